@@ -1,0 +1,1 @@
+//! Analysis of paired-comparison ratings for lacelab.

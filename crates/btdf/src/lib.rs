@@ -1,0 +1,29 @@
+//! Fabric optics for lacelab.
+//!
+//! The principal types are [`HenyeyGreenstein`] (the phase-function lobe), [`WovenBtdfParams`]
+//! (the paper's eq. (3) woven-fabric BTDF) and [`BrdfParams`] (the reflection side); together
+//! they summarise into an [`OpticalSummary`], the handful of numbers the impression analysis and
+//! the optic→motion model use.
+//!
+//! # Direction convention (written once, here)
+//!
+//! Local frame: the fabric lies in the xy plane, its front normal is +z. Both direction vectors
+//! point *away* from the surface (pbrt style): `wi` points toward the light, `wo` toward the
+//! viewer/detector. Light therefore propagates along `−wi`. Transmission means `wo.z` has the
+//! opposite sign to `wi.z`.
+//!
+//! The Henyey–Greenstein angle θ is measured between the incident *propagation* direction `−wi`
+//! and `wo` (θ = 0 forward): `cosθ = −wi·wo`, so `1 − cosθ = |wi + wo|²/2` (computed that way,
+//! without cancellation). For the BTDF the lobe axis is the straight-through continuation `−wi`.
+//!
+//! Angles in files people read (goniometric CSV) are degrees: `theta_i` is measured from the
+//! normal on the light side, `theta_o` from the normal on the outgoing side (so 0..90° for both
+//! transmission and reflection), `phi_i`/`phi_o` are the azimuths of the vectors `wi` and `wo`.
+//! Straight-through transmission and mirror reflection are both at `theta_o = theta_i`,
+//! `phi_o = phi_i + 180°`.
+
+mod hg;
+mod params;
+
+pub use hg::HenyeyGreenstein;
+pub use params::{BrdfParams, MicrofacetDistribution, OpticalSummary, WovenBtdfParams};

@@ -1,0 +1,1 @@
+//! Rating-session logic for lacelab, with no GUI types.

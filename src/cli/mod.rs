@@ -1,0 +1,12 @@
+//! One module per subcommand. Each defines `Args` (clap) and `run(Args) -> anyhow::Result<()>`.
+
+pub mod analyze;
+pub mod bsdf_info;
+pub mod demo;
+pub mod fit;
+pub mod lut;
+pub mod measure;
+pub mod model;
+pub mod observers;
+pub mod session;
+pub mod simulate;

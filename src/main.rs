@@ -1,0 +1,64 @@
+//! The `lacelab` command line: one subcommand per pipeline stage, each a thin layer over the
+//! library crates. Only this binary (and the app) print or touch the terminal.
+
+// The binary is where printing belongs.
+#![allow(clippy::print_stdout, clippy::print_stderr)]
+
+mod cli;
+
+use clap::{Parser, Subcommand};
+
+/// Subjective-evaluation experiments on lace and woven curtains.
+#[derive(Debug, Parser)]
+#[command(name = "lacelab", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run the bundled experiment end to end, headless.
+    Demo(cli::demo::Args),
+    /// Fit the woven BTDF to goniometric CSV or Klems XML data.
+    Fit(cli::fit::Args),
+    /// Summarise an LBNL Klems BSDF XML file.
+    BsdfInfo(cli::bsdf_info::Args),
+    /// Make measurements (synthetic goniometer data).
+    Measure(cli::measure::Args),
+    /// Bake a fitted BTDF into a 2D lookup table.
+    Lut(cli::lut::Args),
+    /// Simulate a cloth scene.
+    Simulate(cli::simulate::Args),
+    /// Run a rating session (headless with --answers).
+    Session(cli::session::Args),
+    /// Simulated observers.
+    Observers(cli::observers::Args),
+    /// Analyse a responses CSV (Scheffé paired comparison).
+    Analyze(cli::analyze::Args),
+    /// Export or apply the optic→motion model.
+    Model(cli::model::Args),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Demo(args) => cli::demo::run(args),
+        Command::Fit(args) => cli::fit::run(args),
+        Command::BsdfInfo(args) => cli::bsdf_info::run(args),
+        Command::Measure(args) => cli::measure::run(args),
+        Command::Lut(args) => cli::lut::run(args),
+        Command::Simulate(args) => cli::simulate::run(args),
+        Command::Session(args) => cli::session::run(args),
+        Command::Observers(args) => cli::observers::run(args),
+        Command::Analyze(args) => cli::analyze::run(args),
+        Command::Model(args) => cli::model::run(args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
