@@ -9,7 +9,7 @@ fn root() -> &'static Path {
 /// The workspace member folders, read from the root Cargo.toml.
 fn member_folders() -> Vec<String> {
     let manifest = std::fs::read_to_string(root().join("Cargo.toml")).expect("read Cargo.toml");
-    let value: toml::Value = manifest.parse().expect("parse Cargo.toml");
+    let value: toml::Table = manifest.parse().expect("parse Cargo.toml");
     value["workspace"]["members"]
         .as_array()
         .expect("workspace.members")
@@ -51,7 +51,7 @@ fn code_map_names_no_missing_folder() {
     let arch = std::fs::read_to_string(root().join("ARCHITECTURE.md")).expect("ARCHITECTURE.md");
     for line in arch.lines() {
         if let Some(rest) = line.strip_prefix("### `") {
-            let folder = rest.trim_end_matches('`');
+            let folder = rest.split('`').next().unwrap_or_default();
             assert!(
                 root().join(folder).is_dir(),
                 "ARCHITECTURE.md maps {folder}, which does not exist"
