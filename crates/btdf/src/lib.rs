@@ -22,8 +22,11 @@
 //! Straight-through transmission and mirror reflection are both at `theta_o = theta_i`,
 //! `phi_o = phi_i + 180°`.
 
+// Models, LUT and summary (issue 2, models part).
 mod hg;
 mod params;
 
 pub use hg::HenyeyGreenstein;
 pub use params::{BrdfParams, MicrofacetDistribution, OpticalSummary, WovenBtdfParams};
+
+// Measured data, Klems import, Levenberg–Marquardt and fitting (issue 2, data/fit part).

@@ -1,0 +1,2 @@
+//! Placeholder until its issue fills it in.
+fn main() {}
