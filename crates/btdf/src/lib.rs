@@ -30,3 +30,10 @@ pub use hg::HenyeyGreenstein;
 pub use params::{BrdfParams, MicrofacetDistribution, OpticalSummary, WovenBtdfParams};
 
 // Measured data, Klems import, Levenberg–Marquardt and fitting (issue 2, data/fit part).
+mod error;
+mod gonio;
+
+pub use error::DataError;
+pub use gonio::{
+    GonioSample, SampleKind, parse_gonio_csv, read_gonio_csv, write_gonio_csv, write_gonio_csv_to,
+};
