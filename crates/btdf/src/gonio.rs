@@ -155,11 +155,13 @@ pub fn parse_gonio_csv(reader: impl Read, file: &Path) -> Result<Vec<GonioSample
         let mut nums = [0.0f64; 5];
         for ((num, &col), name) in nums.iter_mut().zip(&idx).zip(HEADER) {
             let text = record.get(col).unwrap_or("");
-            let v: f64 = text
-                .parse()
-                .map_err(|_| bad(name, text, "not a number"))?;
+            let v: f64 = text.parse().map_err(|_| bad(name, text, "not a number"))?;
             if !v.is_finite() {
-                return Err(bad(name, text, "must be finite (NaN and infinity are rejected)"));
+                return Err(bad(
+                    name,
+                    text,
+                    "must be finite (NaN and infinity are rejected)",
+                ));
             }
             let ok = match name {
                 "theta_i_deg" | "theta_o_deg" => (0.0..=90.0).contains(&v),
@@ -271,11 +273,15 @@ mod tests {
 
     #[test]
     fn nan_value_is_rejected_with_line_and_field() {
-        let err = parse("theta_i_deg,phi_i_deg,theta_o_deg,phi_o_deg,value\n0,0,0,0,1\n0,0,0,0,NaN\n")
-            .expect_err("NaN");
+        let err =
+            parse("theta_i_deg,phi_i_deg,theta_o_deg,phi_o_deg,value\n0,0,0,0,1\n0,0,0,0,NaN\n")
+                .expect_err("NaN");
         let msg = err.to_string();
         assert_eq!(bad_field(err), (3, "value".to_string()));
-        assert!(msg.contains("m.csv") && msg.contains("line 3") && msg.contains("finite"), "{msg}");
+        assert!(
+            msg.contains("m.csv") && msg.contains("line 3") && msg.contains("finite"),
+            "{msg}"
+        );
     }
 
     #[test]
@@ -312,7 +318,16 @@ mod tests {
     #[test]
     fn missing_column_is_named() {
         let e = parse("theta_i_deg,phi_i_deg,theta_o_deg,value\n0,0,0,1\n").expect_err("missing");
-        assert!(matches!(e, DataError::MissingColumn { column: "phi_o_deg", .. }), "{e:?}");
+        assert!(
+            matches!(
+                e,
+                DataError::MissingColumn {
+                    column: "phi_o_deg",
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
     }
 
     #[test]

@@ -32,8 +32,13 @@ pub use params::{BrdfParams, MicrofacetDistribution, OpticalSummary, WovenBtdfPa
 // Measured data, Klems import, Levenberg–Marquardt and fitting (issue 2, data/fit part).
 mod error;
 mod gonio;
+mod klems;
 
 pub use error::DataError;
 pub use gonio::{
     GonioSample, SampleKind, parse_gonio_csv, read_gonio_csv, write_gonio_csv, write_gonio_csv_to,
+};
+pub use klems::{
+    KlemsBasis, KlemsBsdf, KlemsDirection, KlemsLayout, KlemsMatrix, KlemsMatrixSummary,
+    KlemsPatch, KlemsRing, KlemsSummary, parse_klems_xml, read_klems_xml, write_klems_xml,
 };
