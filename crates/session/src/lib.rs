@@ -1,1 +1,23 @@
 //! Rating-session logic for lacelab, with no GUI types.
+//!
+//! An [`Experiment`] (parsed from `experiment.toml` + `fabrics/*.toml`, valid by construction;
+//! [`bundled::lace_curtain`] is the default) yields, per participant, a [`Schedule`]: the trials
+//! of its Scheffé design in a randomised order that is a pure function of (experiment, seed,
+//! participant id). A [`ResponseLog`] records the answers crash-safely (append-only CSV,
+//! fsync per trial, lock file, exact resume). [`simulate_observers`] produces the same CSV from
+//! simulated observers with known latent impressions.
+//!
+//! Rating sign (DESIGN.md): a rating r > 0 for the trial (first, second) on word pair w means
+//! the *first-presented* stimulus shows more of w's positive pole.
+
+pub mod bundled;
+mod error;
+mod experiment;
+mod fabric;
+mod source;
+
+pub use error::{ExperimentError, LogError, ScheduleError, SimulateError};
+pub use experiment::{
+    EXPERIMENT_FILE, Experiment, Mechanics, Method, Presentation, Scale, Stimulus, WordPair,
+};
+pub use fabric::{Fabric, Lace, Optics, Yarn};

@@ -1,0 +1,889 @@
+//! Experiment files: `experiment.toml` plus `fabrics/<id>.toml`, parsed into an [`Experiment`]
+//! that is valid by construction (parse, don't validate). Every error names the file, the line
+//! and the field.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use toml::Spanned;
+
+use crate::error::ExperimentError;
+use crate::fabric::Fabric;
+use crate::source::{DirSource, Source, from_toml, invalid_at, invalid_field};
+
+/// The file name of an experiment inside its folder.
+pub const EXPERIMENT_FILE: &str = "experiment.toml";
+
+/// Which of Scheffé's paired-comparison methods the experiment follows (DESIGN.md table).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Scheffé (1952): each unordered pair to 2n judges, n per order, one judgement each.
+    Original,
+    /// Ura (1959): every participant judges all t(t−1) ordered pairs.
+    Ura,
+    /// Nakaya (1970): every participant judges each unordered pair once.
+    Nakaya,
+    /// Haga: each unordered pair to n judges, one judgement each, order not modelled.
+    Haga,
+}
+
+impl Method {
+    pub const ALL: [Method; 4] = [Method::Original, Method::Ura, Method::Nakaya, Method::Haga];
+
+    /// The name used in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Original => "original",
+            Method::Ura => "ura",
+            Method::Nakaya => "nakaya",
+            Method::Haga => "haga",
+        }
+    }
+
+    /// Whether pairs are dealt out over judges (each judge sees only some pairs).
+    pub fn distributes_pairs(self) -> bool {
+        matches!(self, Method::Original | Method::Haga)
+    }
+
+    /// Whether the method needs a "no difference" midpoint (rating 0) on the scale. All four do:
+    /// their models are symmetric in the rating with 0 meaning "no preference".
+    pub fn needs_midpoint(self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Method, String> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| format!("unknown method `{s}`: expected original, ura, nakaya or haga"))
+    }
+}
+
+/// Bend or shear of a stimulus.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mechanics {
+    /// Not given: the fabric's own KES value (for bend the warp/weft mean).
+    Fabric,
+    /// Given in KES units (B in gf·cm²/cm, G in gf/(cm·deg)).
+    Kes(f64),
+    /// To be predicted from the fabric's optics by the optic→motion model (`"model"`).
+    FromModel,
+}
+
+/// One curtain animation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Stimulus {
+    /// Stimulus id, written in the `first`/`second` columns of the responses CSV.
+    pub id: String,
+    /// Fabric id (`fabrics/<id>.toml`).
+    pub fabric: String,
+    pub bend: Mechanics,
+    pub shear: Mechanics,
+    /// Seed of the animation (wind, initial perturbation).
+    pub seed: u64,
+    /// Cloth scene file relative to the experiment folder, if the stimulus names one.
+    pub scene: Option<String>,
+}
+
+/// A word pair (semantic-differential item): two adjectives, one of them the positive pole.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct WordPair {
+    /// Id written in the `word_pair` column.
+    pub id: String,
+    /// The adjective a positive rating points to (for the first-presented stimulus).
+    pub positive: String,
+    /// The other adjective.
+    pub negative: String,
+}
+
+/// The rating scale: `points` integers symmetric around 0 (−2..+2 for five points).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Scale {
+    points: u32,
+    labels: Vec<String>,
+}
+
+impl Scale {
+    pub fn points(&self) -> u32 {
+        self.points
+    }
+
+    /// Largest rating: `(points − 1) / 2`; ratings run from `−max()` to `max()`.
+    pub fn max(&self) -> i32 {
+        (self.points as i32 - 1) / 2
+    }
+
+    /// Whether `rating` is on the scale.
+    pub fn contains(&self, rating: i32) -> bool {
+        rating.abs() <= self.max()
+    }
+
+    /// Labels from the most negative to the most positive rating.
+    pub fn labels(&self) -> &[String] {
+        &self.labels
+    }
+}
+
+/// How the two animations of a trial are shown.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Presentation {
+    /// Both animations at once, first on the left (otherwise one after the other).
+    pub side_by_side: bool,
+    /// Length of one animation loop, seconds.
+    pub loop_s: f64,
+    /// Both animations start together and loop in step.
+    pub synchronised: bool,
+    /// How many times a participant may replay a trial (0 = none).
+    pub replays: u32,
+}
+
+/// A parsed, valid experiment.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Experiment {
+    id: String,
+    title: String,
+    instructions: String,
+    consent: String,
+    method: Method,
+    pairs_per_judge: u32,
+    seed: u64,
+    break_every: Option<u32>,
+    scale: Scale,
+    presentation: Presentation,
+    stimuli: Vec<Stimulus>,
+    word_pairs: Vec<WordPair>,
+    /// Practice trials as (first, second) stimulus indices; not logged, not analysed.
+    practice: Vec<(usize, usize)>,
+    fabrics: BTreeMap<String, Fabric>,
+    #[serde(skip)]
+    hash: String,
+}
+
+impl Experiment {
+    /// Load `DIR/experiment.toml` and the fabrics it references from `DIR/fabrics/`.
+    pub fn load_dir(dir: &Path) -> Result<Experiment, ExperimentError> {
+        load(&DirSource(dir))
+    }
+
+    pub fn id(&self) -> &str {
+        &self.id
+    }
+    pub fn title(&self) -> &str {
+        &self.title
+    }
+    pub fn instructions(&self) -> &str {
+        &self.instructions
+    }
+    pub fn consent(&self) -> &str {
+        &self.consent
+    }
+    pub fn method(&self) -> Method {
+        self.method
+    }
+    /// Pairs each judge sees in the original and Haga designs (1 = Scheffé's one each).
+    pub fn pairs_per_judge(&self) -> u32 {
+        self.pairs_per_judge
+    }
+    /// Randomisation seed of the schedules.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+    /// A break is offered before every trial whose 0-based index is a positive multiple of this.
+    pub fn break_every(&self) -> Option<u32> {
+        self.break_every
+    }
+    pub fn scale(&self) -> &Scale {
+        &self.scale
+    }
+    pub fn presentation(&self) -> &Presentation {
+        &self.presentation
+    }
+    pub fn stimuli(&self) -> &[Stimulus] {
+        &self.stimuli
+    }
+    pub fn word_pairs(&self) -> &[WordPair] {
+        &self.word_pairs
+    }
+    pub fn practice(&self) -> &[(usize, usize)] {
+        &self.practice
+    }
+    /// The fabric a stimulus references (always defined: checked at load).
+    pub fn fabric(&self, id: &str) -> Option<&Fabric> {
+        self.fabrics.get(id)
+    }
+    /// All fabrics, by id.
+    pub fn fabrics(&self) -> &BTreeMap<String, Fabric> {
+        &self.fabrics
+    }
+
+    /// Stable hash of the experiment's content (`sha256:<hex>` over a canonical JSON form, so
+    /// comments, key order and formatting in the TOML files do not change it; any value does).
+    pub fn hash(&self) -> &str {
+        &self.hash
+    }
+
+    /// Bend B (gf·cm²/cm) and shear G (gf/(cm·deg)) of stimulus `i`; `None` for a value that
+    /// comes from the optic→motion model.
+    pub fn stimulus_kes(&self, i: usize) -> (Option<f64>, Option<f64>) {
+        let s = &self.stimuli[i];
+        let kes = &self.fabrics[&s.fabric].kes;
+        let resolve = |m: Mechanics, own: f64| match m {
+            Mechanics::Fabric => Some(own),
+            Mechanics::Kes(v) => Some(v),
+            Mechanics::FromModel => None,
+        };
+        (
+            resolve(s.bend, 0.5 * (kes.bend_warp + kes.bend_weft)),
+            resolve(s.shear, kes.shear),
+        )
+    }
+
+    /// Index of the stimulus with this id.
+    pub fn stimulus_index(&self, id: &str) -> Option<usize> {
+        self.stimuli.iter().position(|s| s.id == id)
+    }
+
+    fn compute_hash(&self) -> String {
+        #[derive(Serialize)]
+        struct Canonical<'a> {
+            format: &'static str,
+            experiment: &'a Experiment,
+        }
+        let canonical = serde_json::to_vec(&Canonical {
+            format: "lacelab-experiment-v1",
+            experiment: self,
+        })
+        .expect("an Experiment of plain data serializes to JSON");
+        let digest = Sha256::digest(&canonical);
+        let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
+        format!("sha256:{hex}")
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Raw file shapes (what serde sees), turned into the types above by `load`.
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawExperiment {
+    id: Spanned<String>,
+    title: String,
+    method: Spanned<Method>,
+    seed: u64,
+    #[serde(default)]
+    pairs_per_judge: Option<Spanned<u32>>,
+    #[serde(default)]
+    break_every: Option<Spanned<u32>>,
+    #[serde(default)]
+    practice: Vec<Spanned<Vec<Spanned<String>>>>,
+    text: RawText,
+    scale: RawScale,
+    presentation: Spanned<Presentation>,
+    stimuli: Spanned<Vec<RawStimulus>>,
+    word_pairs: Spanned<Vec<RawWordPair>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawText {
+    instructions: Spanned<String>,
+    consent: Spanned<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScale {
+    points: Spanned<u32>,
+    labels: Spanned<Vec<String>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawStimulus {
+    id: Spanned<String>,
+    fabric: Spanned<String>,
+    #[serde(default)]
+    bend: Option<Spanned<toml::Value>>,
+    #[serde(default)]
+    shear: Option<Spanned<toml::Value>>,
+    seed: u64,
+    #[serde(default)]
+    scene: Option<Spanned<String>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawWordPair {
+    id: Spanned<String>,
+    adjectives: Spanned<Vec<String>>,
+    positive: Spanned<String>,
+}
+
+/// Ids go into file names and CSV cells unquoted: keep them to a safe alphabet.
+fn id_problem(id: &str) -> Option<&'static str> {
+    if id.is_empty() {
+        Some("must not be empty")
+    } else if id.len() > 64 {
+        Some("must be at most 64 characters")
+    } else if !id
+        .bytes()
+        .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
+    {
+        Some("may hold only letters, digits, `-` and `_`")
+    } else {
+        None
+    }
+}
+
+pub(crate) fn load(source: &dyn Source) -> Result<Experiment, ExperimentError> {
+    let file = source.display(EXPERIMENT_FILE);
+    let text = source
+        .read(EXPERIMENT_FILE)?
+        .ok_or_else(|| ExperimentError::Io {
+            file: file.clone(),
+            source: std::io::Error::new(std::io::ErrorKind::NotFound, "no experiment.toml"),
+        })?;
+    let raw: RawExperiment = toml::from_str(&text).map_err(|e| from_toml(&file, &text, &e))?;
+    let f = &file;
+    let t = text.as_str();
+    let bad = |span: std::ops::Range<usize>, msg: String| invalid_at(f, t, span.start, msg);
+
+    let check_id = |id: &Spanned<String>, what: &str| match id_problem(id.get_ref()) {
+        Some(problem) => Err(bad(
+            id.span(),
+            format!("{what} `{}` {problem}", id.get_ref()),
+        )),
+        None => Ok(()),
+    };
+    check_id(&raw.id, "experiment id")?;
+
+    let method = *raw.method.get_ref();
+    let scale = parse_scale(&raw.scale, method, f, t)?;
+
+    let pairs_per_judge = match &raw.pairs_per_judge {
+        None => 1,
+        Some(k) if !method.distributes_pairs() => {
+            return Err(bad(
+                k.span(),
+                format!(
+                    "pairs_per_judge applies only to the original and Haga methods, not `{method}` \
+                     (whose participants judge every pair)"
+                ),
+            ));
+        }
+        Some(k) if *k.get_ref() == 0 => {
+            return Err(bad(
+                k.span(),
+                "pairs_per_judge must be at least 1".to_owned(),
+            ));
+        }
+        Some(k) => *k.get_ref(),
+    };
+    let break_every = match &raw.break_every {
+        Some(n) if *n.get_ref() == 0 => {
+            return Err(bad(
+                n.span(),
+                "break_every must be at least 1 (or left out)".to_owned(),
+            ));
+        }
+        other => other.as_ref().map(|n| *n.get_ref()),
+    };
+
+    let presentation = *raw.presentation.get_ref();
+    if !(presentation.loop_s.is_finite() && presentation.loop_s > 0.0) {
+        let offset = t[raw.presentation.span()]
+            .find("loop_s")
+            .map_or(raw.presentation.span().start, |i| {
+                raw.presentation.span().start + i
+            });
+        return Err(invalid_field(
+            f,
+            t,
+            offset,
+            "presentation.loop_s",
+            format!(
+                "{} must be a positive number of seconds",
+                presentation.loop_s
+            ),
+        ));
+    }
+
+    for (field, value) in [
+        ("text.instructions", &raw.text.instructions),
+        ("text.consent", &raw.text.consent),
+    ] {
+        if value.get_ref().trim().is_empty() {
+            return Err(invalid_field(
+                f,
+                t,
+                value.span().start,
+                field,
+                "must not be empty",
+            ));
+        }
+    }
+
+    // Stimuli.
+    if raw.stimuli.get_ref().len() < 2 {
+        return Err(bad(
+            raw.stimuli.span(),
+            format!(
+                "a paired comparison needs at least 2 stimuli, found {}",
+                raw.stimuli.get_ref().len()
+            ),
+        ));
+    }
+    let mut stimuli: Vec<Stimulus> = Vec::new();
+    let mut fabric_spans: Vec<(String, std::ops::Range<usize>)> = Vec::new();
+    for (k, rs) in raw.stimuli.get_ref().iter().enumerate() {
+        check_id(&rs.id, "stimulus id")?;
+        if stimuli.iter().any(|s| s.id == *rs.id.get_ref()) {
+            return Err(bad(
+                rs.id.span(),
+                format!("stimulus id `{}` is defined twice", rs.id.get_ref()),
+            ));
+        }
+        check_id(&rs.fabric, "fabric id")?;
+        let bend = parse_mechanics(
+            rs.bend.as_ref(),
+            &format!("stimuli[{k}].bend"),
+            "gf·cm²/cm",
+            f,
+            t,
+        )?;
+        let shear = parse_mechanics(
+            rs.shear.as_ref(),
+            &format!("stimuli[{k}].shear"),
+            "gf/(cm·deg)",
+            f,
+            t,
+        )?;
+        let scene = match &rs.scene {
+            None => None,
+            Some(scene) => {
+                let rel = scene.get_ref();
+                if Path::new(rel).is_absolute() || rel.split('/').any(|c| c == "..") {
+                    return Err(bad(
+                        scene.span(),
+                        format!("scene `{rel}` must be a path inside the experiment folder"),
+                    ));
+                }
+                if source.exists(rel) == Some(false) {
+                    return Err(bad(
+                        scene.span(),
+                        format!("scene file `{rel}` does not exist in the experiment folder"),
+                    ));
+                }
+                Some(rel.clone())
+            }
+        };
+        if !fabric_spans.iter().any(|(id, _)| id == rs.fabric.get_ref()) {
+            fabric_spans.push((rs.fabric.get_ref().clone(), rs.fabric.span()));
+        }
+        stimuli.push(Stimulus {
+            id: rs.id.get_ref().clone(),
+            fabric: rs.fabric.get_ref().clone(),
+            bend,
+            shear,
+            seed: rs.seed,
+            scene,
+        });
+    }
+
+    // Word pairs.
+    if raw.word_pairs.get_ref().is_empty() {
+        return Err(bad(
+            raw.word_pairs.span(),
+            "at least one word pair is needed".to_owned(),
+        ));
+    }
+    let mut word_pairs: Vec<WordPair> = Vec::new();
+    for rw in raw.word_pairs.get_ref() {
+        check_id(&rw.id, "word pair id")?;
+        if word_pairs.iter().any(|w| w.id == *rw.id.get_ref()) {
+            return Err(bad(
+                rw.id.span(),
+                format!("word pair id `{}` is defined twice", rw.id.get_ref()),
+            ));
+        }
+        let adjectives = rw.adjectives.get_ref();
+        if adjectives.len() != 2
+            || adjectives[0] == adjectives[1]
+            || adjectives.iter().any(|a| a.trim().is_empty())
+        {
+            return Err(bad(
+                rw.adjectives.span(),
+                format!("adjectives must be two different words, found {adjectives:?}"),
+            ));
+        }
+        let positive = rw.positive.get_ref();
+        let negative = if *positive == adjectives[0] {
+            &adjectives[1]
+        } else if *positive == adjectives[1] {
+            &adjectives[0]
+        } else {
+            return Err(bad(
+                rw.positive.span(),
+                format!("positive pole `{positive}` is not one of the adjectives {adjectives:?}"),
+            ));
+        };
+        word_pairs.push(WordPair {
+            id: rw.id.get_ref().clone(),
+            positive: positive.clone(),
+            negative: negative.clone(),
+        });
+    }
+
+    // Practice trials reference stimuli by id.
+    let mut practice = Vec::new();
+    for pair in &raw.practice {
+        let ids = pair.get_ref();
+        if ids.len() != 2 {
+            return Err(bad(
+                pair.span(),
+                format!("a practice trial is two stimulus ids, found {}", ids.len()),
+            ));
+        }
+        let mut idx = [0; 2];
+        for (slot, id) in idx.iter_mut().zip(ids) {
+            *slot = stimuli
+                .iter()
+                .position(|s| s.id == *id.get_ref())
+                .ok_or_else(|| {
+                    bad(
+                        id.span(),
+                        format!("stimulus `{}` is referenced but not defined", id.get_ref()),
+                    )
+                })?;
+        }
+        if idx[0] == idx[1] {
+            return Err(bad(
+                pair.span(),
+                "a practice trial compares two different stimuli".to_owned(),
+            ));
+        }
+        practice.push((idx[0], idx[1]));
+    }
+
+    // Fabrics: every `fabrics/*.toml` is parsed (an unused fabric is still checked); each one a
+    // stimulus references must be among them.
+    let mut fabrics = BTreeMap::new();
+    for rel in source.list_toml("fabrics")? {
+        let id = rel
+            .trim_start_matches("fabrics/")
+            .trim_end_matches(".toml")
+            .to_owned();
+        let display = source.display(&rel);
+        if let Some(problem) = id_problem(&id) {
+            return Err(ExperimentError::Invalid {
+                file: display,
+                line: 1,
+                field: "(file name)".to_owned(),
+                message: format!("fabric id `{id}` (the file name) {problem}"),
+            });
+        }
+        let fabric_text = source.read(&rel)?.unwrap_or_default();
+        fabrics.insert(id, Fabric::parse(&display, &fabric_text)?);
+    }
+    for (id, span) in fabric_spans {
+        if !fabrics.contains_key(&id) {
+            return Err(bad(
+                span,
+                format!("fabric `{id}` is referenced but not defined (no file fabrics/{id}.toml)"),
+            ));
+        }
+    }
+
+    if method.distributes_pairs() {
+        let t_count = stimuli.len() as u64;
+        let n_pairs = match method {
+            Method::Original => t_count * (t_count - 1),
+            _ => t_count * (t_count - 1) / 2,
+        };
+        if u64::from(pairs_per_judge) > n_pairs {
+            let span = raw.pairs_per_judge.as_ref().map_or(0..0, Spanned::span);
+            return Err(bad(
+                span,
+                format!(
+                    "pairs_per_judge = {pairs_per_judge} exceeds the {n_pairs} pairs of the `{method}` design"
+                ),
+            ));
+        }
+    }
+
+    let mut experiment = Experiment {
+        id: raw.id.into_inner(),
+        title: raw.title,
+        instructions: raw.text.instructions.into_inner(),
+        consent: raw.text.consent.into_inner(),
+        method,
+        pairs_per_judge,
+        seed: raw.seed,
+        break_every,
+        scale,
+        presentation,
+        stimuli,
+        word_pairs,
+        practice,
+        fabrics,
+        hash: String::new(),
+    };
+    experiment.hash = experiment.compute_hash();
+    Ok(experiment)
+}
+
+fn parse_scale(
+    raw: &RawScale,
+    method: Method,
+    f: &Path,
+    t: &str,
+) -> Result<Scale, ExperimentError> {
+    let points = *raw.points.get_ref();
+    if method.needs_midpoint() && points % 2 == 0 {
+        return Err(invalid_at(
+            f,
+            t,
+            raw.points.span().start,
+            format!(
+                "{points} points has no midpoint, but method `{method}` needs one (rating 0 = no \
+                 difference): use an odd number such as 5 or 7"
+            ),
+        ));
+    }
+    if !(3..=11).contains(&points) {
+        return Err(invalid_at(
+            f,
+            t,
+            raw.points.span().start,
+            format!("{points} points: use 3 to 11"),
+        ));
+    }
+    let labels = raw.labels.get_ref();
+    if labels.len() != points as usize {
+        return Err(invalid_at(
+            f,
+            t,
+            raw.labels.span().start,
+            format!(
+                "{} labels for a {points}-point scale: give one per point, most negative first",
+                labels.len()
+            ),
+        ));
+    }
+    Ok(Scale {
+        points,
+        labels: labels.clone(),
+    })
+}
+
+fn parse_mechanics(
+    value: Option<&Spanned<toml::Value>>,
+    field: &str,
+    unit: &str,
+    f: &Path,
+    t: &str,
+) -> Result<Mechanics, ExperimentError> {
+    let Some(value) = value else {
+        return Ok(Mechanics::Fabric);
+    };
+    let number = match value.get_ref() {
+        toml::Value::Float(x) => Some(*x),
+        toml::Value::Integer(n) => Some(*n as f64),
+        toml::Value::String(s) if s == "model" => return Ok(Mechanics::FromModel),
+        _ => None,
+    };
+    match number {
+        Some(x) if x.is_finite() && x > 0.0 => Ok(Mechanics::Kes(x)),
+        Some(x) => Err(invalid_field(
+            f,
+            t,
+            value.span().start,
+            field,
+            format!("{x} must be a positive value in {unit}"),
+        )),
+        None => Err(invalid_field(
+            f,
+            t,
+            value.span().start,
+            field,
+            format!(
+                "expected a number in {unit} or \"model\" (from the optic→motion model), found {}",
+                value.get_ref()
+            ),
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bundled;
+    use crate::source::EmbeddedSource;
+
+    /// The bundled experiment with `experiment.toml` edited by `edit`.
+    fn load_edited(edit: impl Fn(&str) -> String) -> (String, Result<Experiment, ExperimentError>) {
+        let text = edit(bundled::EXPERIMENT_TOML);
+        let leaked: &'static str = Box::leak(text.clone().into_boxed_str());
+        let mut files: Vec<(&'static str, &'static str)> = vec![(EXPERIMENT_FILE, leaked)];
+        files.extend(bundled::FABRICS.iter().map(|(p, t)| (*p, *t)));
+        let files: &'static [(&'static str, &'static str)] = Box::leak(files.into_boxed_slice());
+        (
+            text,
+            load(&EmbeddedSource {
+                name: "test",
+                files,
+            }),
+        )
+    }
+
+    fn invalid(result: Result<Experiment, ExperimentError>) -> (usize, String, String) {
+        match result {
+            Err(ExperimentError::Invalid {
+                line,
+                field,
+                message,
+                ..
+            }) => (line, field, message),
+            other => panic!("expected Invalid, got {other:?}"),
+        }
+    }
+
+    fn line_containing(text: &str, needle: &str) -> usize {
+        text.lines()
+            .position(|l| l.contains(needle))
+            .expect("needle in text")
+            + 1
+    }
+
+    #[test]
+    fn bundled_experiment_is_the_papers() {
+        let e = bundled::lace_curtain();
+        assert_eq!(e.stimuli().len(), 8);
+        assert_eq!(e.word_pairs().len(), 10);
+        assert_eq!(e.scale().points(), 5);
+        assert_eq!(e.scale().max(), 2);
+        for pole in ["pliable", "heavy"] {
+            assert!(e.word_pairs().iter().any(|w| w.positive == pole), "{pole}");
+        }
+        assert_eq!(e.fabrics().len(), 3);
+    }
+
+    #[test]
+    fn unknown_key_names_line_and_field() {
+        let (text, r) = load_edited(|s| s.replace("[scale]\n", "[scale]\ncolour = \"red\"\n"));
+        let (line, field, message) = invalid(r);
+        assert_eq!(line, line_containing(&text, "colour"));
+        assert_eq!(field, "scale.colour");
+        assert!(message.contains("unknown field"), "{message}");
+    }
+
+    #[test]
+    fn even_points_are_refused_for_a_method_with_a_midpoint() {
+        let (text, r) = load_edited(|s| s.replace("points = 5", "points = 4"));
+        let (line, field, message) = invalid(r);
+        assert_eq!(line, line_containing(&text, "points = 4"));
+        assert_eq!(field, "scale.points");
+        assert!(message.contains("midpoint"), "{message}");
+    }
+
+    #[test]
+    fn undefined_stimulus_in_practice_is_refused() {
+        let (text, r) =
+            load_edited(|s| s.replacen("practice = [[\"S1\"", "practice = [[\"S99\"", 1));
+        let (line, _field, message) = invalid(r);
+        assert_eq!(line, line_containing(&text, "S99"));
+        assert!(
+            message.contains("`S99` is referenced but not defined"),
+            "{message}"
+        );
+    }
+
+    #[test]
+    fn undefined_fabric_is_refused_at_the_stimulus() {
+        let (text, r) =
+            load_edited(|s| s.replacen("fabric = \"pliable-light\"", "fabric = \"velvet\"", 1));
+        let (line, field, message) = invalid(r);
+        assert_eq!(line, line_containing(&text, "velvet"));
+        assert!(
+            field.starts_with("stimuli[") && field.ends_with("].fabric"),
+            "{field}"
+        );
+        assert!(message.contains("fabrics/velvet.toml"), "{message}");
+    }
+
+    #[test]
+    fn unknown_method_is_refused() {
+        let (text, r) = load_edited(|s| s.replace("method = \"ura\"", "method = \"thurstone\""));
+        let (line, field, _) = invalid(r);
+        assert_eq!(line, line_containing(&text, "thurstone"));
+        assert_eq!(field, "method");
+    }
+
+    #[test]
+    fn positive_pole_must_be_one_of_the_adjectives() {
+        let (_, r) =
+            load_edited(|s| s.replacen("positive = \"pliable\"", "positive = \"floppy\"", 1));
+        let (_, field, message) = invalid(r);
+        assert_eq!(field, "word_pairs[0].positive");
+        assert!(message.contains("floppy"), "{message}");
+    }
+
+    #[test]
+    fn mechanics_accept_numbers_and_model_only() {
+        let (_, r) = load_edited(|s| s.replacen("bend = 0.007", "bend = \"model\"", 1));
+        let e = r.expect("model is allowed");
+        assert_eq!(e.stimuli()[0].bend, Mechanics::FromModel);
+        assert_eq!(e.stimulus_kes(0).0, None);
+        let (_, r) = load_edited(|s| s.replacen("bend = 0.007", "bend = \"stiff\"", 1));
+        let (_, field, _) = invalid(r);
+        assert_eq!(field, "stimuli[0].bend");
+        let (_, r) = load_edited(|s| s.replacen("bend = 0.007", "bend = -1.0", 1));
+        let (_, _, message) = invalid(r);
+        assert!(message.contains("positive"), "{message}");
+    }
+
+    #[test]
+    fn pairs_per_judge_only_for_distributing_methods() {
+        let (_, r) =
+            load_edited(|s| s.replace("method = \"ura\"", "method = \"ura\"\npairs_per_judge = 2"));
+        let (_, field, _) = invalid(r);
+        assert_eq!(field, "pairs_per_judge");
+        let (_, r) = load_edited(|s| {
+            s.replace("method = \"ura\"", "method = \"haga\"\npairs_per_judge = 4")
+        });
+        assert_eq!(r.expect("haga with 4 per judge").pairs_per_judge(), 4);
+    }
+
+    #[test]
+    fn hash_ignores_formatting_but_not_values() {
+        let base = bundled::lace_curtain();
+        let (_, r) =
+            load_edited(|s| format!("# a comment\n{}", s.replace("title = ", "title =  ")));
+        assert_eq!(r.expect("same content").hash(), base.hash());
+        let (_, r) = load_edited(|s| s.replace("seed = 20260613", "seed = 20260614"));
+        assert_ne!(r.expect("other seed").hash(), base.hash());
+        assert!(base.hash().starts_with("sha256:") && base.hash().len() == 7 + 64);
+    }
+
+    #[test]
+    fn loading_the_folder_equals_the_bundled_copy() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/lace-curtain");
+        let from_dir = Experiment::load_dir(&dir).expect("folder loads");
+        assert_eq!(from_dir, bundled::lace_curtain());
+    }
+}
