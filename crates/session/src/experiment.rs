@@ -729,26 +729,28 @@ fn parse_mechanics(
     }
 }
 
+/// The bundled experiment with `experiment.toml` edited by `edit` (tests only).
+#[cfg(test)]
+pub(crate) fn load_edited(edit: impl Fn(&str) -> String) -> Result<Experiment, ExperimentError> {
+    use crate::source::EmbeddedSource;
+    let text = edit(crate::bundled::EXPERIMENT_TOML);
+    let leaked: &'static str = Box::leak(text.into_boxed_str());
+    let mut files: Vec<(&'static str, &'static str)> = vec![(EXPERIMENT_FILE, leaked)];
+    files.extend(crate::bundled::FABRICS.iter().map(|(p, t)| (*p, *t)));
+    let files: &'static [(&'static str, &'static str)] = Box::leak(files.into_boxed_slice());
+    load(&EmbeddedSource {
+        name: "test",
+        files,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::bundled;
-    use crate::source::EmbeddedSource;
 
-    /// The bundled experiment with `experiment.toml` edited by `edit`.
     fn load_edited(edit: impl Fn(&str) -> String) -> (String, Result<Experiment, ExperimentError>) {
-        let text = edit(bundled::EXPERIMENT_TOML);
-        let leaked: &'static str = Box::leak(text.clone().into_boxed_str());
-        let mut files: Vec<(&'static str, &'static str)> = vec![(EXPERIMENT_FILE, leaked)];
-        files.extend(bundled::FABRICS.iter().map(|(p, t)| (*p, *t)));
-        let files: &'static [(&'static str, &'static str)] = Box::leak(files.into_boxed_slice());
-        (
-            text,
-            load(&EmbeddedSource {
-                name: "test",
-                files,
-            }),
-        )
+        (edit(bundled::EXPERIMENT_TOML), super::load_edited(edit))
     }
 
     fn invalid(result: Result<Experiment, ExperimentError>) -> (usize, String, String) {

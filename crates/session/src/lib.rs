@@ -11,11 +11,15 @@
 //! the *first-presented* stimulus shows more of w's positive pole.
 
 pub mod bundled;
+mod design;
 mod error;
 mod experiment;
 mod fabric;
 mod source;
 
+pub use design::{
+    ParticipantId, Schedule, Trial, adjacent_repeats, design_pairs, judges_per_replicate,
+};
 pub use error::{ExperimentError, LogError, ScheduleError, SimulateError};
 pub use experiment::{
     EXPERIMENT_FILE, Experiment, Mechanics, Method, Presentation, Scale, Stimulus, WordPair,
