@@ -25,9 +25,14 @@
 // Models, LUT and summary (issue 2, models part).
 mod hg;
 mod params;
+mod quad;
+mod woven;
 
-pub use hg::HenyeyGreenstein;
-pub use params::{BrdfParams, MicrofacetDistribution, OpticalSummary, WovenBtdfParams};
+pub use hg::{G_MAX, HenyeyGreenstein, Sample};
+pub use params::{
+    BrdfParams, MicrofacetDistribution, OpticalSummary, ParamError, WovenBtdfParams,
+};
+pub use woven::{GapModel, PathLength, Side, WovenModel, direction_from_angles, is_transmission};
 
 // Measured data, Klems import, Levenberg–Marquardt and fitting (issue 2, data/fit part).
 mod error;

@@ -1,0 +1,558 @@
+//! The woven-fabric BTDF of the paper, eq. (3), as a full 4D function, and its named
+//! extensions.
+//!
+//! # What `eval` returns
+//!
+//! A BTDF f(wi, wo) in 1/sr (directions as in the crate doc): transmitted radiance
+//! dL_o = f·L_i·|cosθi|·dω_i. The transmitted fraction of the power arriving from `wi` is
+//! T(wi) = ∫_{back} f·|cosθo| dωo ([`WovenBtdfParams::hemispherical_transmittance`]).
+//!
+//! # The baseline, eq. (3), read faithfully
+//!
+//! `I_out = I_D + k_d·I_in·e^{−τ}·ph_diff·ρ + k_s·I_in·e^{−τ}·ph_spec·ρ` with I_in = 1 and ph the
+//! Henyey–Greenstein phase function (1/sr) of the angle θ between the straight-through direction
+//! −wi and wo (cosθ = −wi·wo):
+//!
+//! f(wi, wo) = I_D + a_d·p(g_diff; θ) + a_s·p(g_spec; θ),  a_d = k_d·e^{−τ}·ρ, a_s = k_s·e^{−τ}·ρ,
+//!
+//! for transmission pairs (wi.z and wo.z of opposite sign), and 0 otherwise: this is a BTDF only,
+//! the backward half of each HG lobe is discarded (not moved into the BRDF), so each k weighs the
+//! whole-sphere lobe and a lobe transmits k·e^{−τ}·ρ·C(g) at normal incidence, C(g) =
+//! [`HenyeyGreenstein::forward_cosine_fraction`].
+//!
+//! **Gap light I_D.** The paper adds I_D as a constant: the light that passes through the gaps
+//! between yarns, without scattering. Faithfully, the baseline treats `gap_transmittance` as a
+//! constant BTDF value in 1/sr, the same for every transmitted direction and every incidence
+//! ([`GapModel::Uniform`]); it transmits π·I_D of the incident power at every incidence. This is
+//! what the paper's formula says, not what gaps physically do (light through a gap continues
+//! straight on, and a fabric of finite thickness closes its gaps at oblique incidence); with
+//! g_diff → 0 the diffuse lobe is the constant 1/(4π) and I_D becomes collinear with a_d.
+//!
+//! The model is the same whichever side the light comes from (only |cosθi| enters).
+//!
+//! # Extensions ([`WovenModel`])
+//!
+//! - [`GapModel::Occluded`]: the gap light falls off with incidence as the open fraction of a
+//!   layer whose gaps are `aspect` times narrower than the layer is thick,
+//!   O(θi) = max(0, 1 − aspect·tanθi) (aspect = 0 is the baseline; aspect = 0.18 closes the gaps
+//!   at 80°). Fabric shades lose most of their gap light between 0° and 80°.
+//! - [`PathLength::Secant`]: the yarn attenuation follows the slant path through the layer,
+//!   e^{−τ/|cosθi|} instead of e^{−τ}; grazing light is absorbed. This makes τ separable from
+//!   k·ρ with data at several incidences. (Non-reciprocal: it uses the incident direction only.)
+//!
+//! Both are parameters of [`WovenModel`] with their own eval and gradient, so the fit can compare
+//! the baseline with each extension on the same data.
+
+use std::f64::consts::PI;
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use crate::hg::{HenyeyGreenstein, one_minus_cos};
+use crate::params::WovenBtdfParams;
+
+/// Which side of the fabric a direction in a goniometric file lies on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Side {
+    /// The front half-space, +z (the side of the front normal).
+    Front,
+    /// The back half-space, −z.
+    Back,
+}
+
+/// Unit vector for a polar angle `theta_deg` measured from the normal *on the given side* and an
+/// azimuth `phi_deg` (degrees, as in the goniometric CSV; see the crate doc):
+/// (sinθ cosφ, sinθ sinφ, ±cosθ), + for [`Side::Front`].
+///
+/// For a transmission row, `wi = direction_from_angles(theta_i, phi_i, Side::Front)` and
+/// `wo = direction_from_angles(theta_o, phi_o, Side::Back)`; for a reflection row both are
+/// `Front`. Straight-through is then θo = θi, φo = φi + 180°.
+pub fn direction_from_angles(theta_deg: f64, phi_deg: f64, side: Side) -> DVec3 {
+    let (st, ct) = theta_deg.to_radians().sin_cos();
+    let (sp, cp) = phi_deg.to_radians().sin_cos();
+    let z = match side {
+        Side::Front => ct,
+        Side::Back => -ct,
+    };
+    DVec3::new(st * cp, st * sp, z)
+}
+
+/// True when `wi` and `wo` lie strictly on opposite sides of the fabric.
+pub fn is_transmission(wi: DVec3, wo: DVec3) -> bool {
+    wi.z * wo.z < 0.0
+}
+
+/// How the gap light I_D depends on the incidence (the shape over outgoing directions stays the
+/// paper's uniform one).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum GapModel {
+    /// The paper: I_D at every incidence.
+    #[default]
+    Uniform,
+    /// I_D·max(0, 1 − aspect·tanθi): the open fraction of gaps `aspect` = thickness / gap width
+    /// (dimensionless, ≥ 0) seen at incidence θi. A fitted parameter of [`WovenModel`].
+    Occluded { aspect: f64 },
+}
+
+/// The optical path through the yarn layer in the attenuation e^{−τ·path}.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PathLength {
+    /// The paper: e^{−τ} whatever the incidence.
+    #[default]
+    Fixed,
+    /// e^{−τ/|cosθi|}, the slant path of the incident light (|cosθi| floored at 1e-6).
+    Secant,
+}
+
+/// The woven BTDF with the chosen extensions. `WovenModel::baseline(p)` evaluates exactly as
+/// `p.eval`.
+///
+/// Its parameter vector (for fitting) is the 7 fields of [`WovenBtdfParams`] in declaration
+/// order followed by the extensions' own parameters ([`WovenModel::param_names`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WovenModel {
+    pub params: WovenBtdfParams,
+    #[serde(default)]
+    pub gap: GapModel,
+    #[serde(default)]
+    pub path_length: PathLength,
+}
+
+/// |cosθi| below this is treated as this in the secant path and tanθi (keeps both finite).
+const MU_MIN: f64 = 1e-6;
+
+impl WovenModel {
+    /// The paper's model: uniform gap light, fixed path.
+    pub fn baseline(params: WovenBtdfParams) -> Self {
+        Self {
+            params,
+            gap: GapModel::Uniform,
+            path_length: PathLength::Fixed,
+        }
+    }
+
+    /// Number of parameters: 7, plus 1 for [`GapModel::Occluded`].
+    pub fn n_params(&self) -> usize {
+        match self.gap {
+            GapModel::Uniform => 7,
+            GapModel::Occluded { .. } => 8,
+        }
+    }
+
+    /// Names of the parameters in vector order.
+    pub fn param_names(&self) -> Vec<&'static str> {
+        let mut names = WovenBtdfParams::PARAM_NAMES.to_vec();
+        if let GapModel::Occluded { .. } = self.gap {
+            names.push("gap_aspect");
+        }
+        names
+    }
+
+    /// The parameters in vector order.
+    pub fn param_vector(&self) -> Vec<f64> {
+        let mut p = self.params.to_array().to_vec();
+        if let GapModel::Occluded { aspect } = self.gap {
+            p.push(aspect);
+        }
+        p
+    }
+
+    /// The same model with parameters taken from `p` (vector order); missing trailing entries keep
+    /// their current values, extra entries are ignored.
+    pub fn with_param_vector(&self, p: &[f64]) -> Self {
+        let mut base = self.params.to_array();
+        for (b, v) in base.iter_mut().zip(p) {
+            *b = *v;
+        }
+        let gap = match self.gap {
+            GapModel::Uniform => GapModel::Uniform,
+            GapModel::Occluded { aspect } => GapModel::Occluded {
+                aspect: p.get(7).copied().unwrap_or(aspect),
+            },
+        };
+        Self {
+            params: WovenBtdfParams::from_array(base),
+            gap,
+            path_length: self.path_length,
+        }
+    }
+
+    /// Gap-light factor O(θi) for |cosθi| = `cos_theta_i`, and its derivative w.r.t. `aspect`.
+    pub fn gap_factor(&self, cos_theta_i: f64) -> (f64, f64) {
+        match self.gap {
+            GapModel::Uniform => (1.0, 0.0),
+            GapModel::Occluded { aspect } => {
+                if aspect == 0.0 {
+                    return (1.0, 0.0);
+                }
+                let mu = cos_theta_i.abs().clamp(MU_MIN, 1.0);
+                let tan = (1.0 - mu * mu).max(0.0).sqrt() / mu;
+                let open = 1.0 - aspect * tan;
+                if open > 0.0 { (open, -tan) } else { (0.0, 0.0) }
+            }
+        }
+    }
+
+    /// Path-length multiplier of τ for |cosθi| = `cos_theta_i`: 1, or 1/max(|cosθi|, 1e-6).
+    pub fn path_factor(&self, cos_theta_i: f64) -> f64 {
+        match self.path_length {
+            PathLength::Fixed => 1.0,
+            PathLength::Secant => 1.0 / cos_theta_i.abs().clamp(MU_MIN, 1.0),
+        }
+    }
+
+    /// The BTDF in 1/sr (see the module doc); 0 unless `wi`, `wo` are a transmission pair.
+    pub fn eval(&self, wi: DVec3, wo: DVec3) -> f64 {
+        if !is_transmission(wi, wo) {
+            return 0.0;
+        }
+        let p = &self.params;
+        let omc = one_minus_cos(wi, wo);
+        let p_d = HenyeyGreenstein::new(p.g_diff).eval_one_minus_cos(omc);
+        let p_s = HenyeyGreenstein::new(p.g_spec).eval_one_minus_cos(omc);
+        let (open, _) = self.gap_factor(wi.z);
+        let att = (-p.tau * self.path_factor(wi.z)).exp();
+        p.gap_transmittance * open + att * p.rho * (p.k_d * p_d + p.k_s * p_s)
+    }
+
+    /// The BTDF and its gradient with respect to the parameter vector
+    /// ([`WovenModel::param_names`]) written into `grad` (which should have
+    /// [`WovenModel::n_params`] entries; extra entries are left untouched). Analytic.
+    pub fn eval_with_gradient(&self, wi: DVec3, wo: DVec3, grad: &mut [f64]) -> f64 {
+        let mut local = [0.0; 8];
+        let value = self.eval_with_gradient_array(wi, wo, &mut local);
+        for (g, l) in grad.iter_mut().zip(&local[..self.n_params()]) {
+            *g = *l;
+        }
+        value
+    }
+
+    fn eval_with_gradient_array(&self, wi: DVec3, wo: DVec3, grad: &mut [f64; 8]) -> f64 {
+        *grad = [0.0; 8];
+        if !is_transmission(wi, wo) {
+            return 0.0;
+        }
+        let p = &self.params;
+        let omc = one_minus_cos(wi, wo);
+        let (p_d, dp_d) = HenyeyGreenstein::new(p.g_diff).eval_and_dg_one_minus_cos(omc);
+        let (p_s, dp_s) = HenyeyGreenstein::new(p.g_spec).eval_and_dg_one_minus_cos(omc);
+        let (open, dopen) = self.gap_factor(wi.z);
+        let path = self.path_factor(wi.z);
+        let att = (-p.tau * path).exp();
+        let lobes = p.k_d * p_d + p.k_s * p_s;
+        let scattered = att * p.rho * lobes;
+        *grad = [
+            open,
+            att * p.rho * p_d,
+            att * p.rho * p_s,
+            -path * scattered,
+            att * lobes,
+            att * p.rho * p.k_d * dp_d,
+            att * p.rho * p.k_s * dp_s,
+            p.gap_transmittance * dopen,
+        ];
+        p.gap_transmittance * open + scattered
+    }
+
+    /// T(wi) = ∫_{back} f(wi, wo)·|cosθo| dωo, the transmitted fraction of the power arriving
+    /// from `wi` (any side): π·I_D·O(θi) for the gap light plus, per lobe,
+    /// k·ρ·e^{−τ·path}·[`HenyeyGreenstein::transmitted_cosine_fraction`].
+    pub fn hemispherical_transmittance(&self, wi: DVec3) -> f64 {
+        let p = &self.params;
+        let mu = wi.z.abs() / wi.length();
+        let (open, _) = self.gap_factor(mu);
+        let att = (-p.tau * self.path_factor(mu)).exp();
+        let t_d = HenyeyGreenstein::new(p.g_diff).transmitted_cosine_fraction(mu);
+        let t_s = HenyeyGreenstein::new(p.g_spec).transmitted_cosine_fraction(mu);
+        PI * p.gap_transmittance * open + att * p.rho * (p.k_d * t_d + p.k_s * t_s)
+    }
+}
+
+impl WovenBtdfParams {
+    /// The paper's eq. (3) as a BTDF in 1/sr (see the `woven` module doc for the exact reading,
+    /// including the gap light): f = I_D + a_d·p(g_diff; θ) + a_s·p(g_spec; θ), cosθ = −wi·wo,
+    /// for a transmission pair (wi.z·wo.z < 0), else 0. `wi`, `wo` unit, in the crate's
+    /// convention.
+    pub fn eval(&self, wi: DVec3, wo: DVec3) -> f64 {
+        WovenModel::baseline(*self).eval(wi, wo)
+    }
+
+    /// [`WovenBtdfParams::eval`] and its analytic gradient with respect to the 7 fields in
+    /// declaration order (gap_transmittance, k_d, k_s, tau, rho, g_diff, g_spec). The k_d, k_s,
+    /// τ, ρ columns are linearly dependent (only a_d, a_s are identifiable). Zero for
+    /// non-transmission pairs; the g entries are 0 where |g| is clamped (see `hg`).
+    pub fn eval_with_gradient(&self, wi: DVec3, wo: DVec3) -> (f64, [f64; 7]) {
+        let mut grad = [0.0; 8];
+        let value = WovenModel::baseline(*self).eval_with_gradient_array(wi, wo, &mut grad);
+        let [g0, g1, g2, g3, g4, g5, g6, _] = grad;
+        (value, [g0, g1, g2, g3, g4, g5, g6])
+    }
+
+    /// [`WovenBtdfParams::eval`] for a transmission row of a goniometric file (degrees; light on
+    /// the front side, detector on the back; see [`direction_from_angles`]).
+    pub fn eval_transmission_deg(
+        &self,
+        theta_i_deg: f64,
+        phi_i_deg: f64,
+        theta_o_deg: f64,
+        phi_o_deg: f64,
+    ) -> f64 {
+        self.eval(
+            direction_from_angles(theta_i_deg, phi_i_deg, Side::Front),
+            direction_from_angles(theta_o_deg, phi_o_deg, Side::Back),
+        )
+    }
+
+    /// T(wi) = ∫_{back} f·|cosθo| dωo for light from `wi`; in the baseline
+    /// π·I_D + a_d·T_HG(g_diff, θi) + a_s·T_HG(g_spec, θi).
+    pub fn hemispherical_transmittance(&self, wi: DVec3) -> f64 {
+        WovenModel::baseline(*self).hemispherical_transmittance(wi)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::quad;
+    use proptest::prelude::*;
+
+    fn sample_params() -> WovenBtdfParams {
+        WovenBtdfParams {
+            gap_transmittance: 0.02,
+            k_d: 0.3,
+            k_s: 0.5,
+            tau: 0.4,
+            rho: 0.8,
+            g_diff: 0.2,
+            g_spec: 0.85,
+        }
+    }
+
+    fn models() -> Vec<WovenModel> {
+        let p = sample_params();
+        vec![
+            WovenModel::baseline(p),
+            WovenModel {
+                params: p,
+                gap: GapModel::Occluded { aspect: 0.3 },
+                path_length: PathLength::Fixed,
+            },
+            WovenModel {
+                params: p,
+                gap: GapModel::Uniform,
+                path_length: PathLength::Secant,
+            },
+            WovenModel {
+                params: p,
+                gap: GapModel::Occluded { aspect: 0.15 },
+                path_length: PathLength::Secant,
+            },
+        ]
+    }
+
+    #[test]
+    fn direction_convention_matches_the_crate_doc() {
+        let wi = direction_from_angles(30.0, 40.0, Side::Front);
+        let straight = direction_from_angles(30.0, 220.0, Side::Back);
+        assert!((straight + wi).length() < 1e-15);
+        let mirror = direction_from_angles(30.0, 220.0, Side::Front);
+        let reflected = DVec3::new(-wi.x, -wi.y, wi.z);
+        assert!((mirror - reflected).length() < 1e-15);
+        assert!((wi.length() - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn baseline_is_eq3_written_out() {
+        let p = sample_params();
+        let wi = direction_from_angles(25.0, 10.0, Side::Front);
+        let wo = direction_from_angles(40.0, 150.0, Side::Back);
+        let cos_theta = -wi.dot(wo);
+        let hg =
+            |g: f64| (1.0 - g * g) / (4.0 * PI * (1.0 + g * g - 2.0 * g * cos_theta).powf(1.5));
+        let expected = p.gap_transmittance
+            + p.k_d * (-p.tau).exp() * hg(p.g_diff) * p.rho
+            + p.k_s * (-p.tau).exp() * hg(p.g_spec) * p.rho;
+        assert!((p.eval(wi, wo) - expected).abs() < 1e-12 * expected);
+        assert_eq!(
+            p.eval_transmission_deg(25.0, 10.0, 40.0, 150.0),
+            p.eval(wi, wo)
+        );
+        // Reflection pairs are not the BTDF's.
+        let wr = direction_from_angles(40.0, 150.0, Side::Front);
+        assert_eq!(p.eval(wi, wr), 0.0);
+        // Same from the back side.
+        assert!((p.eval(-wi, -wo) - expected).abs() < 1e-12 * expected);
+    }
+
+    #[test]
+    fn products_are_what_the_baseline_depends_on() {
+        let p = sample_params();
+        let q = WovenBtdfParams::from_products(
+            p.gap_transmittance,
+            p.a_d(),
+            p.a_s(),
+            p.g_diff,
+            p.g_spec,
+        );
+        let wi = direction_from_angles(10.0, 0.0, Side::Front);
+        for theta_o in [0.0, 10.0, 45.0, 80.0] {
+            let wo = direction_from_angles(theta_o, 180.0, Side::Back);
+            assert!((p.eval(wi, wo) - q.eval(wi, wo)).abs() < 1e-14);
+        }
+        // With the secant path, τ is no longer absorbed by the products at oblique incidence.
+        let secant = |params| WovenModel {
+            params,
+            gap: GapModel::Uniform,
+            path_length: PathLength::Secant,
+        };
+        let wi = direction_from_angles(60.0, 0.0, Side::Front);
+        let wo = direction_from_angles(60.0, 180.0, Side::Back);
+        assert!((secant(p).eval(wi, wo) - secant(q).eval(wi, wo)).abs() > 1e-3);
+    }
+
+    fn check_gradient(model: &WovenModel, wi: DVec3, wo: DVec3) {
+        let n = model.n_params();
+        let mut grad = vec![0.0; n];
+        let value = model.eval_with_gradient(wi, wo, &mut grad);
+        assert!((value - model.eval(wi, wo)).abs() <= 1e-14 * value.max(1.0));
+        let p0 = model.param_vector();
+        for k in 0..n {
+            let h = 1e-6 * p0[k].abs().max(1e-2);
+            let mut plus = p0.clone();
+            plus[k] += h;
+            let mut minus = p0.clone();
+            minus[k] -= h;
+            let fd = (model.with_param_vector(&plus).eval(wi, wo)
+                - model.with_param_vector(&minus).eval(wi, wo))
+                / (2.0 * h);
+            assert!(
+                (grad[k] - fd).abs() <= 1e-6 * fd.abs().max(1e-4),
+                "{:?} {}: analytic {} vs fd {fd}",
+                model.gap,
+                model.param_names()[k],
+                grad[k]
+            );
+        }
+    }
+
+    #[test]
+    fn gradient_matches_central_differences() {
+        for model in models() {
+            for (ti, pi, to, po) in [
+                (0.0, 0.0, 0.0, 0.0),
+                (20.0, 30.0, 25.0, 200.0),
+                (45.0, 0.0, 45.0, 180.0),
+                (60.0, 90.0, 10.0, 90.0),
+                (75.0, 0.0, 70.0, 180.0),
+            ] {
+                let wi = direction_from_angles(ti, pi, Side::Front);
+                let wo = direction_from_angles(to, po, Side::Back);
+                check_gradient(&model, wi, wo);
+            }
+        }
+        // The fixed-size baseline API agrees with the model's.
+        let p = sample_params();
+        let wi = direction_from_angles(20.0, 30.0, Side::Front);
+        let wo = direction_from_angles(25.0, 200.0, Side::Back);
+        let (v, g) = p.eval_with_gradient(wi, wo);
+        let mut g2 = [0.0; 7];
+        let v2 = WovenModel::baseline(p).eval_with_gradient(wi, wo, &mut g2);
+        assert_eq!((v, g), (v2, g2));
+        let wr = direction_from_angles(25.0, 200.0, Side::Front);
+        assert_eq!(p.eval_with_gradient(wi, wr), (0.0, [0.0; 7]));
+    }
+
+    /// ∫_{back} f |cosθo| dωo by 2D Gauss–Legendre in (θo, φo), pieces refined near the lobe.
+    fn brute_transmittance(model: &WovenModel, theta_i_deg: f64) -> f64 {
+        let wi = direction_from_angles(theta_i_deg, 0.0, Side::Front);
+        quad::integrate_composite(0.0, PI / 2.0, 24, |theta_o| {
+            let (st, ct) = theta_o.sin_cos();
+            quad::integrate_composite(0.0, 2.0 * PI, 24, |phi| {
+                let wo = DVec3::new(st * phi.cos(), st * phi.sin(), -ct);
+                model.eval(wi, wo)
+            }) * ct
+                * st
+        })
+    }
+
+    #[test]
+    fn hemispherical_transmittance_matches_quadrature() {
+        for model in models() {
+            for theta_i in [0.0, 30.0, 60.0, 80.0] {
+                let wi = direction_from_angles(theta_i, 0.0, Side::Front);
+                let semi = model.hemispherical_transmittance(wi);
+                let brute = brute_transmittance(&model, theta_i);
+                assert!(
+                    (semi - brute).abs() < 1e-5 * brute,
+                    "{model:?} θi {theta_i}: {semi} vs {brute}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn normal_incidence_transmittance_has_a_closed_form() {
+        let p = sample_params();
+        let c = |g| HenyeyGreenstein::new(g).forward_cosine_fraction();
+        let expected = PI * p.gap_transmittance + p.a_d() * c(p.g_diff) + p.a_s() * c(p.g_spec);
+        let t = p.hemispherical_transmittance(DVec3::Z);
+        assert!((t - expected).abs() < 1e-12, "{t} vs {expected}");
+        // Extensions change nothing at normal incidence.
+        for model in models() {
+            let t2 = model.hemispherical_transmittance(DVec3::Z);
+            assert!((t2 - expected).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn occluded_gaps_close_at_the_cutoff_angle() {
+        let model = WovenModel {
+            params: sample_params(),
+            gap: GapModel::Occluded { aspect: 0.18 },
+            path_length: PathLength::Fixed,
+        };
+        let mu = |deg: f64| deg.to_radians().cos();
+        assert_eq!(model.gap_factor(1.0).0, 1.0);
+        assert!((model.gap_factor(mu(45.0)).0 - 0.82).abs() < 1e-12);
+        assert_eq!(model.gap_factor(mu(80.0)).0, 0.0);
+        assert_eq!(model.gap_factor(0.0).0, 0.0);
+    }
+
+    #[test]
+    fn serde_round_trip_and_defaults() {
+        let model = models()[3];
+        let json = serde_json::to_string(&model).expect("serialise");
+        let back: WovenModel = serde_json::from_str(&json).expect("parse");
+        assert_eq!(back, model);
+        let only_params = format!(
+            "{{\"params\": {}}}",
+            serde_json::to_string(&sample_params()).expect("serialise")
+        );
+        let base: WovenModel = serde_json::from_str(&only_params).expect("parse");
+        assert_eq!(base, WovenModel::baseline(sample_params()));
+    }
+
+    proptest! {
+        #[test]
+        fn eval_is_finite_and_nonnegative_everywhere(
+            ti in 0.0f64..=90.0, pi in 0.0f64..360.0, to in 0.0f64..=90.0, po in 0.0f64..360.0,
+            g_d in -1.0f64..=1.0, g_s in -1.0f64..=1.0, tau in 0.0f64..10.0, which in 0usize..4,
+        ) {
+            let mut model = models()[which];
+            model.params.g_diff = g_d;
+            model.params.g_spec = g_s;
+            model.params.tau = tau;
+            let wi = direction_from_angles(ti, pi, Side::Front);
+            let wo = direction_from_angles(to, po, Side::Back);
+            let mut grad = [0.0; 8];
+            let v = model.eval_with_gradient(wi, wo, &mut grad);
+            prop_assert!(v.is_finite() && v >= 0.0, "f = {v}");
+            prop_assert!(grad.iter().all(|g| g.is_finite()), "{grad:?}");
+            let t = model.hemispherical_transmittance(wi);
+            prop_assert!(t.is_finite() && t >= 0.0);
+        }
+    }
+}
