@@ -38,11 +38,14 @@ pub use woven::{GapModel, PathLength, Side, WovenModel, direction_from_angles, i
 mod error;
 mod gonio;
 mod klems;
+pub mod lm;
+pub mod mgh;
 
 pub use error::DataError;
 pub use gonio::{
     GonioSample, SampleKind, parse_gonio_csv, read_gonio_csv, write_gonio_csv, write_gonio_csv_to,
 };
+pub use lm::{LmReport, Termination, Uncertainty};
 pub use klems::{
     KlemsBasis, KlemsBsdf, KlemsDirection, KlemsLayout, KlemsMatrix, KlemsMatrixSummary,
     KlemsPatch, KlemsRing, KlemsSummary, parse_klems_xml, read_klems_xml, write_klems_xml,
