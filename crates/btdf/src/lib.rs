@@ -23,6 +23,7 @@
 //! `phi_o = phi_i + 180°`.
 
 // Models, LUT and summary (issue 2, models part).
+mod brdf;
 mod hg;
 mod params;
 mod quad;

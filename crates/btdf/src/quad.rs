@@ -70,7 +70,6 @@ pub(crate) fn integrate(a: f64, b: f64, mut f: impl FnMut(f64) -> f64) -> f64 {
         * half
 }
 
-#[cfg(test)]
 /// ∫_a^b f(x) dx with `pieces` equal sub-intervals of the cached rule (for integrands that are
 /// smooth but too peaked for one rule).
 pub(crate) fn integrate_composite(
