@@ -15,6 +15,7 @@ mod design;
 mod error;
 mod experiment;
 mod fabric;
+mod log;
 mod source;
 
 pub use design::{
@@ -25,3 +26,7 @@ pub use experiment::{
     EXPERIMENT_FILE, Experiment, Mechanics, Method, Presentation, Scale, Stimulus, WordPair,
 };
 pub use fabric::{Fabric, Lace, Optics, Yarn};
+pub use log::{
+    LogPaths, OpenReport, ParticipantInfo, RESPONSES_HEADER, Repair, ResponseLog, ResponseRow,
+    SessionMetadata, SessionRun, write_responses_csv,
+};
