@@ -41,12 +41,18 @@ mod gonio;
 mod klems;
 pub mod lm;
 pub mod mgh;
+mod subset;
+mod synth;
 
 pub use error::DataError;
 pub use gonio::{
     GonioSample, SampleKind, parse_gonio_csv, read_gonio_csv, write_gonio_csv, write_gonio_csv_to,
 };
 pub use lm::{LmReport, Termination, Uncertainty};
+pub use subset::{angle_from_straight_through_deg, select_subset};
+pub use synth::{
+    SynthOptions, lace_like_truth, shade_like_truth, synth_grid, synth_measurement,
+};
 pub use klems::{
     KlemsBasis, KlemsBsdf, KlemsDirection, KlemsLayout, KlemsMatrix, KlemsMatrixSummary,
     KlemsPatch, KlemsRing, KlemsSummary, parse_klems_xml, read_klems_xml, write_klems_xml,
