@@ -172,35 +172,46 @@ impl BrdfParams {
     /// Directional albedo of the specular lobe alone with weight 1,
     /// ∫ D·G₂/(4|cosθi||cosθo|)·|cosθo| dωo, for |cosθi| = `cos_theta_i`: ≤ 1, < 1 by the
     /// energy single scattering loses. Integrated over half vectors drawn from D(h)cosθh
-    /// (dωo = 4|wo·h|dωh), where the integrand G₂·|wi·h|/(|cosθi|cosθh) is bounded; composite
-    /// Gauss–Legendre in (u, φ).
+    /// (dωo = 4|wo·h|dωh), where the integrand G₂·(wi·h)/(|cosθi|cosθh) is bounded, up to the
+    /// half-vector angle where wo reaches the horizon: wo.z = R·cos(2θh − δ) with
+    /// δ = atan2(sinθi cosφ, cosθi), so θh_max(φ) = (π/2 + δ)/2 (closed form, so the integrand
+    /// has no kink inside the domain). Composite Gauss–Legendre in (u, φ).
     pub fn specular_albedo(&self, cos_theta_i: f64) -> f64 {
         let mu_i = cos_theta_i.abs().clamp(1e-6, 1.0);
-        let wi = DVec3::new((1.0 - mu_i * mu_i).sqrt(), 0.0, mu_i);
+        let sin_i = (1.0 - mu_i * mu_i).sqrt();
+        let wi = DVec3::new(sin_i, 0.0, mu_i);
         let a2 = self.alpha() * self.alpha();
-        let integrand = |v: f64, phi: f64| {
-            let tan2 = match self.distribution {
-                MicrofacetDistribution::Ggx => a2 * v / (1.0 - v),
-                MicrofacetDistribution::Beckmann => -a2 * (-v).ln_1p(),
-            };
-            let cos_h = 1.0 / (1.0 + tan2).sqrt();
-            let sin_h = (tan2 / (1.0 + tan2)).sqrt();
-            let h = DVec3::new(sin_h * phi.cos(), sin_h * phi.sin(), cos_h);
-            let wi_h = wi.dot(h);
-            let wo = 2.0 * wi_h * h - wi;
-            if wi_h <= 0.0 || wo.z <= 0.0 {
-                return 0.0;
-            }
-            self.masking_shadowing(wi, wo) * wi_h / (mu_i * cos_h)
+        let v_of_tan2 = |tan2: f64| match self.distribution {
+            MicrofacetDistribution::Ggx => tan2 / (a2 + tan2),
+            MicrofacetDistribution::Beckmann => -(-tan2 / a2).exp_m1(),
         };
-        // φ symmetric about the plane of incidence: integrate [0, π] and double.
-        quad::integrate_composite(0.0, 1.0, 8, |v| {
-            if mu_i >= 1.0 {
-                integrand(v, 0.0)
-            } else {
-                quad::integrate_composite(0.0, PI, 4, |phi| integrand(v, phi)) / PI
-            }
-        })
+        let over_v = |phi: f64| {
+            let (sp, cp) = phi.sin_cos();
+            let delta = (sin_i * cp).atan2(mu_i);
+            let theta_max = 0.5 * (0.5 * PI + delta);
+            let v_max = v_of_tan2(theta_max.tan().powi(2)).min(1.0);
+            quad::integrate_composite(0.0, v_max, 4, |v| {
+                let tan2 = match self.distribution {
+                    MicrofacetDistribution::Ggx => a2 * v / (1.0 - v),
+                    MicrofacetDistribution::Beckmann => -a2 * (-v).ln_1p(),
+                };
+                let cos_h = 1.0 / (1.0 + tan2).sqrt();
+                let sin_h = (tan2 / (1.0 + tan2)).sqrt();
+                let h = DVec3::new(sin_h * cp, sin_h * sp, cos_h);
+                let wi_h = wi.dot(h);
+                let wo = 2.0 * wi_h * h - wi;
+                if wi_h <= 0.0 || wo.z <= 0.0 {
+                    return 0.0;
+                }
+                self.masking_shadowing(wi, wo) * wi_h / (mu_i * cos_h)
+            })
+        };
+        if sin_i == 0.0 {
+            over_v(0.0)
+        } else {
+            // φ symmetric about the plane of incidence: integrate [0, π] and normalise by π.
+            quad::integrate_composite(0.0, PI, 4, over_v) / PI
+        }
     }
 
     /// Directional albedo ∫ f·|cosθo| dωo for |cosθi| = `cos_theta_i`: ρ_d + k_s·(specular

@@ -27,12 +27,14 @@ mod brdf;
 mod hg;
 mod params;
 mod quad;
+mod summary;
 mod woven;
 
 pub use hg::{G_MAX, HenyeyGreenstein, Sample};
 pub use params::{
     BrdfParams, MicrofacetDistribution, OpticalSummary, ParamError, WovenBtdfParams,
 };
+pub use summary::optical_summary;
 pub use woven::{GapModel, PathLength, Side, WovenModel, direction_from_angles, is_transmission};
 
 // Measured data, Klems import, Levenberg–Marquardt and fitting (issue 2, data/fit part).
