@@ -16,6 +16,7 @@ mod error;
 mod experiment;
 mod fabric;
 mod log;
+mod observers;
 mod source;
 
 pub use design::{
@@ -29,4 +30,8 @@ pub use fabric::{Fabric, Lace, Optics, Yarn};
 pub use log::{
     LogPaths, OpenReport, ParticipantInfo, RESPONSES_HEADER, Repair, ResponseLog, ResponseRow,
     SessionMetadata, SessionRun, write_responses_csv,
+};
+pub use observers::{
+    FEATURES, ObserverConfig, ObserverTruth, Simulation, StimulusTruth, Truth, WordPairTruth,
+    coefficients_for, design_balance, simulate_observers,
 };
