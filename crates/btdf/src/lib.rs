@@ -39,6 +39,7 @@ pub use woven::{GapModel, PathLength, Side, WovenModel, direction_from_angles, i
 
 // Measured data, Klems import, Levenberg–Marquardt and fitting (issue 2, data/fit part).
 mod error;
+mod fit;
 mod gonio;
 mod klems;
 pub mod lm;
@@ -47,6 +48,9 @@ mod subset;
 mod synth;
 
 pub use error::DataError;
+pub use fit::{
+    BtdfFit, FitError, FitModel, FitOptions, FittedValue, StartOutcome, Weighting, fit_btdf,
+};
 pub use gonio::{
     GonioSample, SampleKind, parse_gonio_csv, read_gonio_csv, write_gonio_csv, write_gonio_csv_to,
 };

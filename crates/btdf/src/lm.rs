@@ -106,6 +106,23 @@ impl Bound {
             (true, true) => (self.upper - self.lower) * 0.5 * z.cos(),
         }
     }
+    /// `x` clamped into the interval and moved off a finite bound by a small margin.
+    fn nudge_inside(self, x: f64) -> f64 {
+        let x = x.clamp(self.lower, self.upper);
+        let margin = if self.lower.is_finite() && self.upper.is_finite() {
+            1e-6 * (self.upper - self.lower)
+        } else {
+            1e-6 * x.abs().max(1e-3)
+        };
+        if self.lower.is_finite() && x - self.lower < margin {
+            self.lower + margin
+        } else if self.upper.is_finite() && self.upper - x < margin {
+            self.upper - margin
+        } else {
+            x
+        }
+    }
+
     fn internal(self, x: f64) -> f64 {
         // Inverse transforms, with x clamped into the interval first.
         let x = x.clamp(self.lower, self.upper);
@@ -306,6 +323,12 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
         m,
         evaluations: 0,
     };
+    // A start on a bound has dx/dz = 0 there and could never leave it: move it inside.
+    let x0: Vec<f64> = x0
+        .iter()
+        .zip(&w.bounds)
+        .map(|(&x, b)| b.nudge_inside(x))
+        .collect();
     let mut z: Vec<f64> = x0
         .iter()
         .zip(&w.bounds)
@@ -326,7 +349,7 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
         },
     };
     if w.residuals(&x, &mut r).is_none() {
-        return fail(Termination::InvalidStart, x0.to_vec(), &w, f64::INFINITY);
+        return fail(Termination::InvalidStart, x0, &w, f64::INFINITY);
     }
     let mut f = sum_sq(&r);
     let mut n_jacobians = 0;
@@ -374,27 +397,51 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
                 *d = 1.0;
             }
         }
+        // QR of J once per Jacobian: ‖J h + r‖² = ‖R h + Qᵀr‖² + const, so each damping
+        // trial only needs the small stacked system [R; √μ D] h = [−Qᵀr; 0] (MINPACK's way).
+        let k_rows = m.min(n);
+        let qr = jac.clone().qr();
+        let r_factor = qr.r();
+        let mut qtr = rv.clone();
+        qr.q_tr_mul(&mut qtr);
         // Inner loop: find an acceptable damping.
         loop {
             if w.evaluations >= max_evaluations {
                 break 'outer Termination::LostPatience;
             }
-            let mut a = DMatrix::zeros(m + n, n);
-            a.view_mut((0, 0), (m, n)).copy_from(&jac);
+            let mut a = DMatrix::zeros(k_rows + n, n);
+            a.view_mut((0, 0), (k_rows, n)).copy_from(&r_factor);
             for j in 0..n {
-                a[(m + j, j)] = (mu * diag[j]).sqrt();
+                a[(k_rows + j, j)] = (mu * diag[j]).sqrt();
             }
-            let mut b = DVector::zeros(m + n);
-            for k in 0..m {
-                b[k] = -r[k];
+            let mut b = DVector::zeros(k_rows + n);
+            for k in 0..k_rows {
+                b[k] = -qtr[k];
             }
-            let qr = a.qr();
-            let qtb = qr.q().transpose() * &b;
-            let Some(h) = qr.r().solve_upper_triangular(&qtb) else {
+            let small = a.qr();
+            let mut qtb = b;
+            small.q_tr_mul(&mut qtb);
+            let Some(h) = small
+                .r()
+                .solve_upper_triangular(&qtb.rows(0, n).into_owned())
+            else {
                 break 'outer Termination::Numerical;
             };
             if h.iter().any(|v| !v.is_finite()) {
                 break 'outer Termination::Numerical;
+            }
+            // A two-sided bound maps z through sin: near the bound dx/dz → 0, so the step in
+            // z can be huge and wrap around to the far side. Limit it to 1 rad (scaling the
+            // whole step keeps it a descent direction).
+            let mut h = h;
+            let mut worst: f64 = 1.0;
+            for (hj, b) in h.iter().zip(&w.bounds) {
+                if b.lower.is_finite() && b.upper.is_finite() {
+                    worst = worst.max(hj.abs());
+                }
+            }
+            if worst > 1.0 {
+                h /= worst;
             }
             // Predicted reduction of F = Σr²: ‖r‖² − ‖r + J h‖².
             let jh = &jac * &h;
