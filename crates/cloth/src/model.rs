@@ -1,0 +1,291 @@
+//! What a simulation is made of: the material in SI, the cloth model built once from a grid
+//! and a rest placement, the environment (gravity, air, wind, colliders) and solver settings.
+
+use glam::DVec3;
+
+use crate::mesh::{BendConstraint, DistanceConstraint, Grid};
+use crate::wind::Wind;
+
+/// Multiplier on the grid-line bending stiffness k = B·width/l³. Calibrated, not trusted: the
+/// exact cantilever elastica (l/c = 1.5, 2, 3) at three resolutions, `examples/calibrate.rs`,
+/// and a cylinder energy test agree with 1.0 within their discretisation error; see
+/// ARCHITECTURE.md for the numbers.
+pub const BENDING_SCALE: f64 = 1.0;
+
+/// Fabric mechanics in SI, converted once from KES values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Material {
+    /// Bending rigidity per unit width for curvature along the length (warp), N·m.
+    pub bend_along_nm: f64,
+    /// Bending rigidity per unit width for curvature across the width (weft), N·m.
+    pub bend_across_nm: f64,
+    /// In-plane shear rigidity per unit width, N/m per radian.
+    pub shear_n_m: f64,
+    /// Areal density, kg/m².
+    pub areal_density_kg_m2: f64,
+    /// Tensile stiffness per unit width, N/m. Default 1e4 N/m: a lace curtain then stretches
+    /// about 0.1 mm under its own weight (DESIGN.md), i.e. near-inextensible.
+    pub tensile_n_m: f64,
+}
+
+impl Material {
+    /// The default tensile stiffness per unit width, N/m (see [`Material::tensile_n_m`]).
+    pub const DEFAULT_TENSILE_N_M: f64 = 1.0e4;
+
+    /// Bending length c = (B/(w·g))^(1/3) in metres, from the softer direction.
+    pub fn bending_length_m(&self, gravity_m_s2: f64) -> f64 {
+        let bend = self.bend_along_nm.min(self.bend_across_nm);
+        (bend / (self.areal_density_kg_m2 * gravity_m_s2)).cbrt()
+    }
+}
+
+/// The static part of a simulation: topology, masses, pins and constraints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClothModel {
+    pub grid: Grid,
+    pub material: Material,
+    /// Triangles for rendering, normals and aerodynamics.
+    pub triangles: Vec<[u32; 3]>,
+    /// Lumped vertex masses in kg.
+    pub mass_kg: Vec<f64>,
+    /// Inverse masses; 0 for pinned vertices.
+    pub inv_mass: Vec<f64>,
+    /// Structural edges (along and across), ordered row by row from the first row.
+    pub stretch: Vec<DistanceConstraint>,
+    /// The two diagonals of every quad, carrying the in-plane shear rigidity.
+    pub shear: Vec<DistanceConstraint>,
+    /// Second-difference bending stencils along every row and column.
+    pub bend: Vec<BendConstraint>,
+}
+
+impl ClothModel {
+    /// Builds the model for `grid` with `material`; `pinned[i]` holds vertex i fixed.
+    /// Rest lengths and bending weights come from the flat material coordinates.
+    pub fn new(grid: Grid, material: Material, pinned: &[bool]) -> Self {
+        let n = grid.n_vertices();
+        debug_assert_eq!(pinned.len(), n);
+        let du = grid.du_m();
+        let dv = grid.dv_m();
+        let flat: Vec<DVec3> = (0..n)
+            .map(|i| {
+                let (u, v) = grid.material_uv(i);
+                DVec3::new(u, v, 0.0)
+            })
+            .collect();
+        let triangles = grid.triangles();
+
+        let mut mass_kg = vec![0.0; n];
+        for t in &triangles {
+            let [a, b, c] = t.map(|k| flat[k as usize]);
+            let area = 0.5 * (b - a).cross(c - a).length();
+            for &k in t {
+                mass_kg[k as usize] += material.areal_density_kg_m2 * area / 3.0;
+            }
+        }
+        let inv_mass = (0..n)
+            .map(|i| if pinned[i] { 0.0 } else { 1.0 / mass_kg[i] })
+            .collect();
+
+        // Stretch: an edge stands for a strip of fabric as wide as its share of the grid
+        // (half at the boundary), so k = Y · share / length.
+        let mut stretch = Vec::new();
+        for row in 0..grid.n_along {
+            for col in 0..grid.n_across - 1 {
+                let share = if row == 0 || row == grid.n_along - 1 {
+                    0.5 * dv
+                } else {
+                    dv
+                };
+                stretch.push(DistanceConstraint {
+                    i: grid.index(row, col) as u32,
+                    j: grid.index(row, col + 1) as u32,
+                    rest_m: du,
+                    compliance: du / (material.tensile_n_m * share),
+                });
+            }
+            if row + 1 < grid.n_along {
+                for col in 0..grid.n_across {
+                    let edge_col = col == 0 || col == grid.n_across - 1;
+                    let share = if edge_col { 0.5 * du } else { du };
+                    stretch.push(DistanceConstraint {
+                        i: grid.index(row, col) as u32,
+                        j: grid.index(row + 1, col) as u32,
+                        rest_m: dv,
+                        compliance: dv / (material.tensile_n_m * share),
+                    });
+                }
+            }
+        }
+
+        // Shear: a quad a×b sheared by γ changes each diagonal d by ±a·b·γ/d, so two diagonal
+        // springs of stiffness k store k·a²b²γ²/d²; equal to ½·G·γ²·a·b when k = G·d²/(2ab).
+        let diag = (du * du + dv * dv).sqrt();
+        let shear_compliance = 2.0 * du * dv / (material.shear_n_m * diag * diag);
+        let mut shear = Vec::new();
+        for row in 0..grid.n_along - 1 {
+            for col in 0..grid.n_across - 1 {
+                let a = grid.index(row, col) as u32;
+                let b = grid.index(row, col + 1) as u32;
+                let c = grid.index(row + 1, col) as u32;
+                let d = grid.index(row + 1, col + 1) as u32;
+                for (i, j) in [(a, d), (b, c)] {
+                    shear.push(DistanceConstraint {
+                        i,
+                        j,
+                        rest_m: diag,
+                        compliance: shear_compliance,
+                    });
+                }
+            }
+        }
+
+        // Bending: second differences along every row and column. A stencil along the length
+        // stands for a strip as wide as its column's share (half at the free edges), so
+        // ½·k·(κl²)² = ½·B·κ²·(share·l) when k = B·share/l³.
+        let mut bend = Vec::new();
+        for row in 1..grid.n_along - 1 {
+            for col in 0..grid.n_across {
+                let share = if col == 0 || col == grid.n_across - 1 {
+                    0.5 * du
+                } else {
+                    du
+                };
+                let k = BENDING_SCALE * material.bend_along_nm * share / (dv * dv * dv);
+                bend.push(BendConstraint {
+                    vertices: [
+                        grid.index(row - 1, col),
+                        grid.index(row, col),
+                        grid.index(row + 1, col),
+                    ]
+                    .map(|v| v as u32),
+                    compliance: 1.0 / k,
+                });
+            }
+        }
+        for row in 0..grid.n_along {
+            for col in 1..grid.n_across - 1 {
+                let share = if row == 0 || row == grid.n_along - 1 {
+                    0.5 * dv
+                } else {
+                    dv
+                };
+                let k = BENDING_SCALE * material.bend_across_nm * share / (du * du * du);
+                bend.push(BendConstraint {
+                    vertices: [
+                        grid.index(row, col - 1),
+                        grid.index(row, col),
+                        grid.index(row, col + 1),
+                    ]
+                    .map(|v| v as u32),
+                    compliance: 1.0 / k,
+                });
+            }
+        }
+        // A stencil with two pinned vertices on one side sits at a clamp (zero slope there).
+        // Its hinge stands for only the free half cell, where the curvature is the mirrored
+        // (ghost-node) second difference 2·v/l²: energy ½·B·(2v/l²)²·(l/2) = 2 × the plain
+        // stencil's. Without this the clamp acts half a cell further back (measured: a 5-segment
+        // cantilever droops 1.44× the exact linear deflection, ≈ ((l + l/2)/l)⁴ at 5 segments).
+        for c in &mut bend {
+            let [a, b, d] = c.vertices.map(|k| pinned[k as usize]);
+            if b && (a ^ d) {
+                c.compliance *= 0.5;
+            }
+        }
+
+        Self {
+            grid,
+            material,
+            triangles,
+            mass_kg,
+            inv_mass,
+            stretch,
+            shear,
+            bend,
+        }
+    }
+
+    /// Whether vertex `i` is pinned.
+    pub fn is_pinned(&self, i: usize) -> bool {
+        self.inv_mass[i] == 0.0
+    }
+
+    /// The highest local angular frequency of the bending stencils, rad/s:
+    /// max over stencils of √(k·(w₀ + 4w₁ + w₂)). Substeps must resolve it (h·ω ≪ 1).
+    pub fn max_bending_omega(&self) -> f64 {
+        self.bend
+            .iter()
+            .map(|c| {
+                let [a, b, d] = c.vertices.map(|k| self.inv_mass[k as usize]);
+                ((a + 4.0 * b + d) / c.compliance).sqrt()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// Number of constraints of all kinds.
+    pub fn n_constraints(&self) -> usize {
+        self.stretch.len() + self.shear.len() + self.bend.len()
+    }
+}
+
+/// A half-space collider: points must stay on the side `normal` points to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plane {
+    pub point: DVec3,
+    /// Unit normal.
+    pub normal: DVec3,
+}
+
+/// Everything outside the cloth that acts on it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Environment {
+    /// Gravity acceleration, m/s² (default (0, −9.80665, 0): y is up).
+    pub gravity_m_s2: DVec3,
+    /// Viscous velocity damping rate, 1/s (stands for internal friction; 0 = none).
+    pub damping_per_s: f64,
+    /// Air density, kg/m³ (1.2 at room conditions).
+    pub air_density_kg_m3: f64,
+    /// Drag coefficient for air flow through the triangle normals (≈1 for a flat plate face on;
+    /// 0 switches air off).
+    pub drag_coefficient: f64,
+    /// The breeze; `None` is still air.
+    pub wind: Option<Wind>,
+    /// Planes the cloth may not cross (wall/window behind, floor).
+    pub colliders: Vec<Plane>,
+    /// Distance kept from colliders, m.
+    pub collision_thickness_m: f64,
+    /// Coulomb friction coefficient against colliders.
+    pub friction: f64,
+}
+
+impl Default for Environment {
+    fn default() -> Self {
+        Self {
+            gravity_m_s2: DVec3::new(0.0, -9.80665, 0.0),
+            damping_per_s: 0.0,
+            air_density_kg_m3: 1.2,
+            drag_coefficient: 0.0,
+            wind: None,
+            colliders: Vec::new(),
+            collision_thickness_m: 0.002,
+            friction: 0.3,
+        }
+    }
+}
+
+/// How hard the solver works: XPBD small steps (many substeps, few iterations).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolverSettings {
+    /// Substeps per simulated second; a step of dt uses ceil(dt · this) equal substeps.
+    pub substeps_per_s: f64,
+    /// Constraint iterations per substep.
+    pub iterations: u32,
+}
+
+/// Everything `step` reads: the model, the environment and the solver settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClothParams {
+    pub model: ClothModel,
+    pub environment: Environment,
+    pub solver: SolverSettings,
+}
