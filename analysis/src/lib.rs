@@ -1,1 +1,32 @@
-//! Analysis of paired-comparison ratings for lacelab.
+//! lacelab-analysis: from paired-comparison ratings to publishable results.
+//!
+//! [`Responses`] (read from the responses CSV by [`read_responses_csv`]) go into [`analyse`],
+//! which returns an [`Analysis`]: one [`WordPairAnalysis`] per word pair with Scheffé scale
+//! values, the ANOVA table and yardsticks from the [`studentized_range`]. The analysis
+//! serialises to the JSON interface of DESIGN.md.
+//!
+//! Sign convention (DESIGN.md): a rating r > 0 of the ordered pair (first, second) means the
+//! first-presented stimulus shows more of the word pair's positive pole; so a stimulus that wins
+//! its comparisons gets a positive scale value.
+//!
+//! The crate is pure: no printing, no terminal, no clock; file IO only in the explicit
+//! `read_*`/`write_*` functions.
+
+mod analysis;
+mod error;
+mod responses;
+mod scheffe;
+mod sequential;
+mod simulate;
+pub mod studentized_range;
+
+pub use analysis::{Analysis, AnalysisOptions, MethodSource, analyse};
+pub use error::AnalysisError;
+pub use responses::{
+    DuplicatePolicy, Judgement, ReadOptions, Responses, Scale, parse_responses_csv,
+    read_responses_csv,
+};
+pub use scheffe::{
+    AnovaRow, Difference, Method, PerLevel, SolvePath, WordPairAnalysis, infer_method,
+};
+pub use simulate::{SimulationSpec, simulate};

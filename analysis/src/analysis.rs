@@ -1,0 +1,153 @@
+//! From [`Responses`] to an [`Analysis`]: one Scheffé analysis per word pair.
+
+use serde::Serialize;
+
+use crate::error::AnalysisError;
+use crate::responses::{Responses, Scale};
+use crate::scheffe::{self, Method, PairData, WordPairAnalysis};
+
+/// What to analyse and how.
+#[derive(Debug, Clone, Default)]
+pub struct AnalysisOptions {
+    /// The method; `None`: infer it from the design (the result says what was inferred).
+    pub method: Option<Method>,
+    /// Declared stimuli in the order wanted (e.g. from the experiment file); a declared stimulus
+    /// never shown gets a null scale value. `None`: every id seen in the file, sorted.
+    pub stimuli: Option<Vec<String>>,
+    /// Fit by least squares even when the closed form applies (to cross-check the two paths).
+    pub force_least_squares: bool,
+}
+
+/// How the method was chosen.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MethodSource {
+    /// Given by the caller (`--method` or the experiment file).
+    Given,
+    /// Inferred from the design.
+    Inferred,
+}
+
+/// The analysis of a responses file; serialises to DESIGN.md's analysis JSON (plus keys).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Analysis {
+    /// The Scheffé method used.
+    pub method: Method,
+    /// One analysis per word pair, in order of first appearance.
+    pub scales: Vec<WordPairAnalysis>,
+    /// Whether the method was given or inferred.
+    pub method_source: MethodSource,
+    /// The rating scale.
+    pub scale: Scale,
+    /// The responses file.
+    pub source: String,
+    /// Whole-file notes (what the reader inferred, what the method inference saw).
+    pub notes: Vec<String>,
+}
+
+impl Analysis {
+    /// The analysis of a word pair by id.
+    pub fn word_pair(&self, word_pair: &str) -> Option<&WordPairAnalysis> {
+        self.scales.iter().find(|s| s.word_pair == word_pair)
+    }
+}
+
+/// Analyses every word pair of `responses`.
+pub fn analyse(responses: &Responses, options: &AnalysisOptions) -> Result<Analysis, AnalysisError> {
+    let mut notes = responses.notes.clone();
+    let (method, method_source) = match options.method {
+        Some(m) => (m, MethodSource::Given),
+        None => {
+            let (m, why) = scheffe::infer_method(responses);
+            notes.push(format!("method inferred: {m} — {why}"));
+            (m, MethodSource::Inferred)
+        }
+    };
+    let stimuli: Vec<String> = match &options.stimuli {
+        Some(list) => {
+            if let Some(unknown) =
+                responses.stimuli.iter().find(|s| !list.iter().any(|d| d == *s))
+            {
+                return Err(AnalysisError::Invalid {
+                    name: "stimuli".into(),
+                    message: format!(
+                        "stimulus `{unknown}` appears in {} but not in the declared stimuli",
+                        responses.source
+                    ),
+                });
+            }
+            list.clone()
+        }
+        None => {
+            let mut list = responses.stimuli.clone();
+            list.sort();
+            list
+        }
+    };
+    // Global stimulus index → position in `stimuli`.
+    let position: Vec<usize> = responses
+        .stimuli
+        .iter()
+        .map(|s| stimuli.iter().position(|d| d == s).expect("checked above"))
+        .collect();
+
+    // Bucket judgement indices by word pair (counting sort: one pass, no per-pair filtering).
+    let n_word_pairs = responses.word_pairs.len();
+    let mut buckets: Vec<Vec<usize>> = vec![Vec::new(); n_word_pairs];
+    for (k, j) in responses.judgements.iter().enumerate() {
+        buckets[j.word_pair as usize].push(k);
+    }
+    let mut scales = Vec::with_capacity(n_word_pairs);
+    for (w, bucket) in buckets.iter().enumerate() {
+        let mut shown = vec![false; stimuli.len()];
+        let mut participant_local = vec![u32::MAX; responses.participants.len()];
+        let mut n_participants = 0u32;
+        for &k in bucket {
+            let j = &responses.judgements[k];
+            shown[position[j.first as usize]] = true;
+            shown[position[j.second as usize]] = true;
+            if participant_local[j.participant as usize] == u32::MAX {
+                participant_local[j.participant as usize] = n_participants;
+                n_participants += 1;
+            }
+        }
+        // Local stimulus index: rank among the shown stimuli, in declared order.
+        let mut local = vec![u32::MAX; stimuli.len()];
+        let mut t = 0u32;
+        for (d, s) in shown.iter().enumerate() {
+            if *s {
+                local[d] = t;
+                t += 1;
+            }
+        }
+        let rows = bucket
+            .iter()
+            .map(|&k| {
+                let j = &responses.judgements[k];
+                (
+                    participant_local[j.participant as usize],
+                    local[position[j.first as usize]],
+                    local[position[j.second as usize]],
+                    j.rating,
+                )
+            })
+            .collect();
+        let data = PairData { t: t as usize, n_participants: n_participants as usize, rows };
+        scales.push(scheffe::analyse_pair_data(
+            method,
+            &responses.word_pairs[w],
+            &stimuli,
+            &shown,
+            &data,
+            options.force_least_squares,
+        )?);
+    }
+    Ok(Analysis {
+        method,
+        scales,
+        method_source,
+        scale: responses.scale,
+        source: responses.source.clone(),
+        notes,
+    })
+}
