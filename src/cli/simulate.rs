@@ -1,8 +1,153 @@
-//! `lacelab simulate` (being built under issue 4).
+//! `lacelab simulate SCENE.toml [--preset P] [-o ANIM] [--obj-last FILE]`: runs a cloth scene,
+//! writes the animation cache (positions + normals per frame) and/or the last frame as OBJ,
+//! and prints the stretch residual and timings.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use lacelab_cloth::{
+    CacheHeader, CacheWriter, Preset, Scene, step, stretch_residual, vertex_normals, write_obj,
+};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Scene file (TOML), e.g. experiments/lace-curtain/scenes/curtain.toml.
+    pub scene: PathBuf,
+    /// Quality preset: draft, standard or reference (default: the scene's [sim] preset).
+    #[arg(long)]
+    pub preset: Option<Preset>,
+    /// Write the animation cache here (lacelab cloth cache v1).
+    #[arg(short = 'o', long = "output")]
+    pub output: Option<PathBuf>,
+    /// Write the last frame as Wavefront OBJ (vertices row-major along the length).
+    #[arg(long)]
+    pub obj_last: Option<PathBuf>,
+    /// Override the scene's duration, s.
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`simulate` is not built yet (issue 4)")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let scene = Scene::load(&args.scene)?;
+    let preset = args.preset.unwrap_or(scene.preset);
+    let mut built = scene
+        .build(preset)
+        .with_context(|| format!("building {}", args.scene.display()))?;
+    let duration_s = args.duration_s.unwrap_or(scene.duration_s);
+    anyhow::ensure!(
+        duration_s.is_finite() && duration_s >= 0.0,
+        "--duration-s must be ≥ 0"
+    );
+    let frame_dt_s = 1.0 / scene.frame_rate_hz;
+    let n_frames = (duration_s * scene.frame_rate_hz).round() as u64;
+    let r = built.resolution;
+    let model = &built.params.model;
+    println!(
+        "{}: preset {preset}, {}×{} vertices ({} constraints), edge {:.1} mm, bending length c = {:.1} mm{}, {} substeps/s × {} iteration(s), {n_frames} frames at {} Hz",
+        args.scene.display(),
+        r.n_across,
+        r.n_along,
+        model.n_constraints(),
+        r.edge_m * 1e3,
+        r.bending_length_m * 1e3,
+        if r.explicit {
+            " (resolution from the scene)"
+        } else if r.limited_by_cost {
+            " (coarsened to the preset's vertex budget)"
+        } else {
+            ""
+        },
+        built.params.solver.substeps_per_s,
+        built.params.solver.iterations,
+        scene.frame_rate_hz,
+    );
+
+    let mut cache = match &args.output {
+        Some(path) => {
+            let file =
+                File::create(path).with_context(|| format!("creating {}", path.display()))?;
+            let header = CacheHeader {
+                n_across: r.n_across as u32,
+                n_along: r.n_along as u32,
+                frame_dt_s,
+                triangles: model.triangles.clone(),
+            };
+            let mut w = CacheWriter::new(BufWriter::new(file), &header)
+                .with_context(|| format!("writing {}", path.display()))?;
+            let normals = vertex_normals(&built.state.positions, &model.triangles);
+            w.write_frame(0.0, &built.state.positions, &normals)?;
+            Some(w)
+        }
+        None => None,
+    };
+
+    let bar = indicatif::ProgressBar::new(n_frames);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} frames [{elapsed_precise} < {eta_precise}]",
+        )
+        .expect("static template"),
+    );
+    let start = Instant::now();
+    let mut step_s = 0.0;
+    for _ in 0..n_frames {
+        let t = Instant::now();
+        step(&mut built.state, &built.params, frame_dt_s);
+        step_s += t.elapsed().as_secs_f64();
+        if let Some(w) = cache.as_mut() {
+            let normals = vertex_normals(&built.state.positions, &built.params.model.triangles);
+            w.write_frame(built.state.time_s, &built.state.positions, &normals)?;
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    if let Some(w) = cache {
+        let mut out = w.finish()?;
+        out.flush()?;
+        println!(
+            "wrote {}",
+            args.output
+                .as_ref()
+                .expect("cache implies a path")
+                .display()
+        );
+    }
+    anyhow::ensure!(
+        built.state.positions.iter().all(|p| p.is_finite()),
+        "the simulation produced non-finite positions"
+    );
+    if let Some(path) = &args.obj_last {
+        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let normals = vertex_normals(&built.state.positions, &built.params.model.triangles);
+        write_obj(
+            BufWriter::new(file),
+            &built.state.positions,
+            &normals,
+            &built.params.model.triangles,
+        )
+        .with_context(|| format!("writing {}", path.display()))?;
+        println!("wrote {}", path.display());
+    }
+    let residual = stretch_residual(&built.state, &built.params.model);
+    let wall_s = start.elapsed().as_secs_f64();
+    println!(
+        "stretch residual: max {:.3} %, rms {:.3} %, mean along the length {:+.3} %",
+        residual.max_strain * 100.0,
+        residual.rms_strain * 100.0,
+        residual.mean_along_strain * 100.0
+    );
+    let substeps = lacelab_cloth::n_substeps(&built.params, frame_dt_s) as f64 * n_frames as f64;
+    println!(
+        "timing: {duration_s:.2} s simulated in {wall_s:.2} s wall ({:.2}× real time; stepping {step_s:.2} s, {:.0} substeps/s)",
+        if wall_s > 0.0 {
+            duration_s / wall_s
+        } else {
+            f64::INFINITY
+        },
+        if step_s > 0.0 { substeps / step_s } else { 0.0 },
+    );
+    Ok(())
 }

@@ -1,2 +1,67 @@
-//! Placeholder until its issue fills it in.
-fn main() {}
+//! Step cost: a 64×64-vertex sheet (stretch 8064 + shear 7938 + bending 7936 ≈ 24k
+//! constraints), 1/60 s frames at 10 substeps × 1 iteration, one core. The goal is ≥ 2000
+//! substeps/s: criterion's time per frame t gives 10/t substeps/s.
+//! `cargo bench -p lacelab-cloth --bench step`
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use lacelab_cloth::{
+    ClothModel, ClothParams, ClothState, Environment, Grid, Material, SolverSettings, Wind, step,
+};
+
+fn sheet_64() -> (ClothParams, ClothState) {
+    let grid = Grid {
+        n_across: 64,
+        n_along: 64,
+        width_m: 1.0,
+        length_m: 1.0,
+    };
+    let material = Material {
+        bend_along_nm: 2e-6,
+        bend_across_nm: 2e-6,
+        shear_n_m: 20.0,
+        areal_density_kg_m2: 0.08,
+        tensile_n_m: Material::DEFAULT_TENSILE_N_M,
+    };
+    let mut pinned = vec![false; grid.n_vertices()];
+    pinned[..grid.n_across].fill(true);
+    let model = ClothModel::new(grid.clone(), material, &pinned);
+    let positions = (0..grid.n_vertices())
+        .map(|i| {
+            let (u, v) = grid.material_uv(i);
+            glam::DVec3::new(u - 0.5, 1.5 - v, 0.02 * (7.0 * u).sin())
+        })
+        .collect();
+    let state = ClothState::at_rest(positions, &model);
+    let environment = Environment {
+        drag_coefficient: 1.0,
+        wind: Some(Wind::new(glam::DVec3::Z, 1.5, 0.5, 2.0, None, 1)),
+        ..Environment::default()
+    };
+    let solver = SolverSettings {
+        substeps_per_s: 600.0,
+        iterations: 1,
+    };
+    (
+        ClothParams {
+            model,
+            environment,
+            solver,
+        },
+        state,
+    )
+}
+
+fn bench_step(c: &mut Criterion) {
+    let (params, mut state) = sheet_64();
+    assert_eq!(lacelab_cloth::n_substeps(&params, 1.0 / 60.0), 10);
+    // Let the sheet start moving so the frames measured are typical.
+    for _ in 0..30 {
+        step(&mut state, &params, 1.0 / 60.0);
+    }
+    c.bench_function("sheet_64x64_frame_10_substeps", |b| {
+        b.iter(|| step(&mut state, &params, 1.0 / 60.0))
+    });
+}
+
+criterion_group!(benches, bench_step);
+criterion_main!(benches);

@@ -19,6 +19,7 @@ mod model;
 mod preset;
 mod scene;
 mod solver;
+pub mod validation;
 mod wind;
 
 pub use cache::{

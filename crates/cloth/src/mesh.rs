@@ -5,8 +5,6 @@
 //! `row * n_across + col` ("row-major along the length"). Each quad is split along one diagonal,
 //! alternating in a checkerboard so the triangulation has no handedness.
 
-use glam::DVec3;
-
 /// Grid topology and rest shape in material coordinates (metres).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {

@@ -56,6 +56,17 @@ pub struct ClothModel {
     pub shear: Vec<DistanceConstraint>,
     /// Second-difference bending stencils along every row and column.
     pub bend: Vec<BendConstraint>,
+    /// Long-range attachments (Kim et al. 2012): each free vertex may be no farther from its
+    /// nearest pinned vertex than in the flat material. Unilateral; empty when switched off.
+    pub tethers: Vec<Tether>,
+}
+
+/// A unilateral distance limit |x_i − x_anchor| ≤ max_m to a pinned anchor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tether {
+    pub vertex: u32,
+    pub anchor: u32,
+    pub max_m: f64,
 }
 
 impl ClothModel {
@@ -192,6 +203,8 @@ impl ClothModel {
                 c.compliance *= 0.5;
             }
         }
+        // A bending-free cloth has no bending stencils (an infinite compliance would give NaN).
+        bend.retain(|c| c.compliance.is_finite());
 
         Self {
             grid,
@@ -202,7 +215,50 @@ impl ClothModel {
             stretch,
             shear,
             bend,
+            tethers: Vec::new(),
         }
+    }
+
+    /// Slack of the long-range attachments: a vertex may be 1 % farther from its anchor than in
+    /// the flat material. Tight tethers (0 %) project every vertex of a swinging strip radially
+    /// and shift a chain's first frequency by 6 % (measured); with 1 % slack they stay inactive
+    /// whenever the solver's own stretch error is below 1 % (the reference preset's is 0.07 %)
+    /// and only cap the coarse presets' stretch.
+    pub const TETHER_SLACK: f64 = 0.01;
+
+    /// Adds long-range attachments from every free vertex to its nearest pinned vertex (in the
+    /// material). One Gauss–Seidel sweep per substep lets a long hanging cloth stretch by
+    /// percent (measured, see ARCHITECTURE.md); these cap that solver error at
+    /// [`ClothModel::TETHER_SLACK`].
+    pub fn with_tethers(mut self) -> Self {
+        let anchors: Vec<usize> = (0..self.inv_mass.len())
+            .filter(|&i| self.is_pinned(i))
+            .collect();
+        if anchors.is_empty() {
+            return self;
+        }
+        let uv = |i: usize| self.grid.material_uv(i);
+        self.tethers = (0..self.inv_mass.len())
+            .filter(|&i| !self.is_pinned(i))
+            .map(|i| {
+                let (u, v) = uv(i);
+                let (anchor, max_m) = anchors
+                    .iter()
+                    .map(|&a| {
+                        let (au, av) = uv(a);
+                        (a, ((u - au).powi(2) + (v - av).powi(2)).sqrt())
+                    })
+                    .fold((anchors[0], f64::INFINITY), |best, c| {
+                        if c.1 < best.1 { c } else { best }
+                    });
+                Tether {
+                    vertex: i as u32,
+                    anchor: anchor as u32,
+                    max_m: max_m * (1.0 + Self::TETHER_SLACK),
+                }
+            })
+            .collect();
+        self
     }
 
     /// Whether vertex `i` is pinned.

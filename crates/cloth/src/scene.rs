@@ -103,6 +103,7 @@ struct RawSim {
     substeps_per_s: Option<Spanned<f64>>,
     iterations: Option<Spanned<i64>>,
     gravity_m_s2: Option<Spanned<f64>>,
+    tethers: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -192,6 +193,8 @@ pub struct Scene {
     pub substeps_per_s: Option<f64>,
     pub iterations: Option<u32>,
     pub gravity_m_s2: f64,
+    /// Long-range attachments to the pins (default on; see `ClothModel::with_tethers`).
+    pub tethers: bool,
     pub air_density_kg_m3: f64,
     pub drag_coefficient: f64,
     pub wind: Option<WindSpec>,
@@ -455,6 +458,7 @@ impl Scene {
             substeps_per_s: None,
             iterations: None,
             gravity_m_s2: None,
+            tethers: None,
         };
         let s = raw.sim.as_ref().unwrap_or(&default_sim);
         let preset = match &s.preset {
@@ -595,6 +599,7 @@ impl Scene {
                 1000.0,
                 9.80665,
             )?,
+            tethers: s.tethers.unwrap_or(true),
             air_density_kg_m3: ctx.opt_range(
                 &a.density_kg_m3,
                 "air.density_kg_m3",
@@ -723,7 +728,10 @@ impl Scene {
                     .collect()
             }
         };
-        let model = ClothModel::new(grid, self.material, &pinned);
+        let mut model = ClothModel::new(grid, self.material, &pinned);
+        if self.tethers {
+            model = model.with_tethers();
+        }
         let mut colliders = Vec::new();
         if let Some(z) = self.wall_z_m {
             colliders.push(Plane {

@@ -51,7 +51,10 @@ pub fn n_substeps(params: &ClothParams, dt_s: f64) -> usize {
     if dt_s <= 0.0 {
         return 0;
     }
-    (dt_s * params.solver.substeps_per_s).ceil().max(1.0) as usize
+    // The tolerance keeps 1/60 s × 600/s at 10 substeps despite rounding.
+    (dt_s * params.solver.substeps_per_s * (1.0 - 1e-12))
+        .ceil()
+        .max(1.0) as usize
 }
 
 /// Advances `state` by `dt_s` seconds. A zero (or negative) `dt_s` leaves the state untouched.
@@ -113,6 +116,14 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
         );
     }
 
+    for t in &model.tethers {
+        let (i, a) = (t.vertex as usize, t.anchor as usize);
+        let d = state.positions[i] - state.positions[a];
+        let len = d.length();
+        if len > t.max_m {
+            state.positions[i] -= d * ((len - t.max_m) / len);
+        }
+    }
     resolve_collisions(state, params);
     let inv_h = 1.0 / h;
     for i in 0..state.positions.len() {

@@ -1,0 +1,102 @@
+//! Validation against exact mechanics (DESIGN.md "Cloth: reference facts for validation").
+//! Tolerances are stated per test; figures per preset come from `examples/report.rs`.
+
+use lacelab_cloth::Preset;
+use lacelab_cloth::validation::{
+    BESSEL_J0_ZEROS, CANTILEVER_EXACT_DEG, bessel_j0, cantilever_chord_angle_deg, chain_swing,
+    hanging_stretch_m,
+};
+
+fn exact_angle(l_over_c: f64) -> f64 {
+    CANTILEVER_EXACT_DEG
+        .iter()
+        .find(|(lc, _)| *lc == l_over_c)
+        .expect("tabulated")
+        .1
+}
+
+/// Reference preset: chord angle within 1° of the exact elastica for l/c = 1.5, 2, 3. The
+/// preset chooses edges of 0.2·c (10–17 vertices along), which keeps the test fast; the
+/// calibration example shows the error halving at 0.1·c (0.15–0.19°).
+#[test]
+fn cantilever_matches_exact_elastica_within_one_degree_at_reference() {
+    for l_over_c in [1.5, 2.0, 3.0] {
+        let (angle, n_along) = cantilever_chord_angle_deg(l_over_c, Preset::Reference);
+        let exact = exact_angle(l_over_c);
+        assert!(
+            (angle - exact).abs() < 1.0,
+            "l/c = {l_over_c}: {angle:.3}° vs exact {exact}° ({n_along} vertices along)"
+        );
+    }
+}
+
+/// Coarser presets are measured, not hidden: standard within 3°, draft within 15° at l/c = 2.
+#[test]
+fn cantilever_error_grows_as_presets_coarsen() {
+    let exact = exact_angle(2.0);
+    let (standard, _) = cantilever_chord_angle_deg(2.0, Preset::Standard);
+    let (draft, _) = cantilever_chord_angle_deg(2.0, Preset::Draft);
+    assert!((standard - exact).abs() < 3.0, "standard {standard:.3}°");
+    assert!((draft - exact).abs() < 15.0, "draft {draft:.3}°");
+}
+
+/// Hanging sheet with a soft tensile stiffness (Y = 20 N/m, so the elastic stretch of 6.1 mm
+/// dwarfs the solver's): within 5 % of ΔL = w·g·L²/(2Y) at the reference preset.
+#[test]
+fn hanging_sheet_stretch_matches_closed_form_at_reference() {
+    let (measured, exact) = hanging_stretch_m(20.0, false, Preset::Reference);
+    assert!(
+        (measured - exact).abs() < 0.05 * exact,
+        "{measured:.6} m vs {exact:.6} m"
+    );
+}
+
+/// Near-inextensible default (Y = 1e4 N/m, exact stretch 0.012 mm on 0.5 m): the solver's own
+/// stretch residual is below 0.5 mm at the reference preset; with the long-range attachments
+/// (1 % slack) it is capped at 1 % of the length at every preset.
+#[test]
+fn near_inextensible_sheet_stretch_residual_is_small_at_every_preset() {
+    let (measured, exact) = hanging_stretch_m(1.0e4, false, Preset::Reference);
+    assert!(
+        (measured - exact).abs() < 5e-4,
+        "reference: {measured:.6} m vs {exact:.6} m"
+    );
+    for preset in Preset::ALL {
+        let (measured, exact) = hanging_stretch_m(1.0e4, true, preset);
+        assert!(
+            (measured - exact).abs() < 0.01 * 0.5 + 1e-4,
+            "{preset}: {measured:.6} m vs {exact:.6} m"
+        );
+    }
+}
+
+#[test]
+fn bessel_zeros_are_zeros() {
+    for z in BESSEL_J0_ZEROS {
+        assert!(bessel_j0(z).abs() < 1e-12);
+    }
+    assert!((bessel_j0(1.0) - 0.765_197_686_557_966_6).abs() < 1e-14);
+}
+
+/// Bending-free hanging strip, 1 m, 41 vertices: the first swing frequency within 0.5 % of
+/// f₁ = 0.5993 Hz and f₂/f₁ within 1 % of 2.295 at the reference preset; its numerical
+/// damping (log decrement) below 0.02 per period.
+#[test]
+fn hanging_chain_swings_at_chain_frequencies_at_reference() {
+    let first = chain_swing(1, 41, Preset::Reference);
+    let second = chain_swing(2, 41, Preset::Reference);
+    assert!((first.exact_hz - 0.5993).abs() < 1e-4);
+    assert!(
+        (first.frequency_hz - first.exact_hz).abs() < 0.005 * first.exact_hz,
+        "f1 {:.5} Hz vs {:.5}",
+        first.frequency_hz,
+        first.exact_hz
+    );
+    let ratio = second.frequency_hz / first.frequency_hz;
+    assert!((ratio - 2.2954).abs() < 0.01 * 2.2954, "f2/f1 = {ratio:.4}");
+    assert!(
+        first.log_decrement >= -1e-3 && first.log_decrement < 0.02,
+        "{first:?}"
+    );
+    assert!(second.log_decrement < 0.05, "{second:?}");
+}
