@@ -14,6 +14,7 @@
 
 mod analysis;
 mod error;
+mod regression;
 mod responses;
 mod scheffe;
 mod sequential;
@@ -22,6 +23,7 @@ pub mod studentized_range;
 
 pub use analysis::{Analysis, AnalysisOptions, MethodSource, analyse};
 pub use error::AnalysisError;
+pub use regression::{Coefficient, INTERCEPT, Regression, fit_linear};
 pub use responses::{
     DuplicatePolicy, Judgement, ReadOptions, Responses, Scale, parse_responses_csv,
     read_responses_csv,

@@ -213,7 +213,26 @@ pub fn cdf(q: f64, n_means: usize, df: f64) -> Result<f64, AnalysisError> {
 
 /// The upper-`alpha` point q_α(t, ν): P(Q > q) = α. Accurate to ≤ 1e-6 in q for
 /// t = 2…50, ν = 2…∞, α ∈ [0.001, 0.2] (see the tests and the sweep example).
+///
+/// One solve costs ~10 ms; results are memoised per (α, t, ν), since simulation studies and
+/// multi-word-pair analyses ask for the same few points again and again.
 pub fn quantile(alpha: f64, n_means: usize, df: f64) -> Result<f64, AnalysisError> {
+    use std::collections::HashMap;
+    use std::sync::Mutex;
+    static MEMO: OnceLock<Mutex<HashMap<(u64, usize, u64), f64>>> = OnceLock::new();
+    let key = (alpha.to_bits(), n_means, df.to_bits());
+    let memo = MEMO.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(&q) = memo.lock().ok().and_then(|m| m.get(&key).copied()).as_ref() {
+        return Ok(q);
+    }
+    let q = solve_quantile(alpha, n_means, df)?;
+    if let Ok(mut m) = memo.lock() {
+        m.insert(key, q);
+    }
+    Ok(q)
+}
+
+fn solve_quantile(alpha: f64, n_means: usize, df: f64) -> Result<f64, AnalysisError> {
     check(n_means, df)?;
     if !(alpha > 0.0 && alpha < 1.0) {
         return Err(AnalysisError::Invalid {
