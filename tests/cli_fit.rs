@@ -1,0 +1,189 @@
+//! End-to-end: the built `lacelab` binary measures, fits and summarises optics data.
+
+use std::path::Path;
+use std::process::Command;
+
+use lacelab_btdf::{
+    KlemsBasis, KlemsBsdf, KlemsDirection, KlemsLayout, KlemsMatrix, lace_like_truth,
+    write_klems_xml,
+};
+
+fn lacelab(args: &[&str], dir: &Path) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_lacelab"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run lacelab");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).expect("read json")).expect("valid json")
+}
+
+#[test]
+fn measure_synth_then_fit_recovers_the_truth() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (ok, _, err) = lacelab(
+        &["measure", "synth", "--seed", "7", "-o", "m.csv"],
+        dir.path(),
+    );
+    assert!(ok, "measure synth failed: {err}");
+    let csv = std::fs::read_to_string(dir.path().join("m.csv")).expect("csv");
+    assert!(csv.starts_with("theta_i_deg,phi_i_deg,theta_o_deg,phi_o_deg,value"));
+    assert_eq!(csv.lines().count(), 2401);
+
+    let (ok, out, err) = lacelab(
+        &["fit", "m.csv", "--points", "40", "-o", "fabric.json"],
+        dir.path(),
+    );
+    assert!(ok, "fit failed: {err}\n{out}");
+    let doc = read_json(&dir.path().join("fabric.json"));
+    let btdf = &doc["btdf"];
+    for field in [
+        "gap_transmittance",
+        "k_d",
+        "k_s",
+        "tau",
+        "rho",
+        "g_diff",
+        "g_spec",
+    ] {
+        assert!(btdf[field].is_f64(), "btdf.{field} missing: {doc}");
+    }
+    let fit = &doc["fit"];
+    assert_eq!(fit["converged"], true);
+    assert_eq!(fit["n_points"], 40);
+    assert!(
+        fit["termination"]
+            .as_str()
+            .expect("termination")
+            .starts_with("converged")
+    );
+    for key in ["rss", "rmse", "rmse_rel", "iterations", "evaluations"] {
+        assert!(fit[key].is_number(), "fit.{key} missing");
+    }
+    assert_eq!(fit["parameters"].as_array().map(Vec::len), Some(5));
+    assert!(fit["parameters"][0]["standard_error"].is_f64());
+    assert!(doc["model"]["params"].is_object());
+
+    // Near the truth: the identifiable quantities within 4 standard errors.
+    let truth = lace_like_truth().params;
+    let near = |value: &serde_json::Value, want: f64| {
+        let v = value["value"].as_f64().expect("value");
+        let se = value["standard_error"].as_f64().expect("se");
+        assert!((v - want).abs() < 4.0 * se, "{value} vs truth {want}");
+    };
+    near(&fit["products"]["a_d"], truth.a_d());
+    near(&fit["products"]["a_s"], truth.a_s());
+    let params = fit["parameters"].as_array().expect("parameters");
+    let by_name = |n: &str| {
+        params
+            .iter()
+            .find(|p| p["name"] == n)
+            .unwrap_or_else(|| panic!("{n} missing"))
+    };
+    near(by_name("gap_transmittance"), truth.gap_transmittance);
+    near(by_name("g_diff"), truth.g_diff);
+    near(by_name("g_spec"), truth.g_spec);
+
+    // The plot is a PNG next to the JSON.
+    let png = std::fs::read(dir.path().join("fabric.png")).expect("png written");
+    assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"));
+}
+
+#[test]
+fn bsdf_info_json_on_a_generated_klems_file() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let truth = lace_like_truth();
+    let basis = KlemsBasis::full();
+    let bsdf = KlemsBsdf {
+        basis: basis.clone(),
+        matrices: vec![
+            KlemsMatrix::from_fn(
+                "Visible",
+                KlemsDirection::TransmissionFront,
+                &basis,
+                |a, b| truth.eval(a, b),
+            ),
+            KlemsMatrix::from_fn("Solar", KlemsDirection::ReflectionBack, &basis, |_, _| {
+                0.1 / std::f64::consts::PI
+            }),
+        ],
+    };
+    std::fs::write(
+        dir.path().join("shade.xml"),
+        write_klems_xml(&bsdf, KlemsLayout::Columns, ", "),
+    )
+    .expect("write xml");
+    let (ok, out, err) = lacelab(&["bsdf-info", "shade.xml", "--json"], dir.path());
+    assert!(ok, "bsdf-info failed: {err}");
+    let json: serde_json::Value = serde_json::from_str(&out).expect("stdout is JSON");
+    assert_eq!(json["basis"], "LBNL/Klems Full");
+    assert_eq!(json["n_patches"], 145);
+    let m = json["matrices"].as_array().expect("matrices");
+    assert_eq!(m.len(), 2);
+    assert_eq!(m[0]["wavelength"], "Visible");
+    assert_eq!(m[0]["direction"], "Transmission Front");
+    let expected = bsdf.matrices[0].hemispherical(0);
+    assert!((m[0]["normal_hemispherical"].as_f64().expect("number") - expected).abs() < 1e-12);
+    assert_eq!(m[1]["direction"], "Reflection Back");
+    assert!((m[1]["normal_hemispherical"].as_f64().expect("number") - 0.1).abs() < 1e-12);
+
+    // Text output names the basis; a broken file is an error naming it.
+    let (ok, out, _) = lacelab(&["bsdf-info", "shade.xml"], dir.path());
+    assert!(ok && out.contains("LBNL/Klems Full") && out.contains("Transmission Front"));
+    std::fs::write(dir.path().join("bad.xml"), "<WindowElement><Optical>").expect("write");
+    let (ok, _, err) = lacelab(&["bsdf-info", "bad.xml"], dir.path());
+    assert!(!ok && err.contains("bad.xml"), "{err}");
+}
+
+#[test]
+fn fit_reads_a_klems_transmission_matrix() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let truth = lace_like_truth();
+    let basis = KlemsBasis::quarter();
+    let bsdf = KlemsBsdf {
+        basis: basis.clone(),
+        matrices: vec![KlemsMatrix::from_fn(
+            "Visible",
+            KlemsDirection::TransmissionFront,
+            &basis,
+            |a, b| truth.eval(a, b),
+        )],
+    };
+    std::fs::write(
+        dir.path().join("q.xml"),
+        write_klems_xml(&bsdf, KlemsLayout::Rows, " "),
+    )
+    .expect("write xml");
+    let (ok, out, err) = lacelab(
+        &["fit", "q.xml", "--points", "all", "--no-plot"],
+        dir.path(),
+    );
+    assert!(ok, "fit failed: {err}\n{out}");
+    let doc = read_json(&dir.path().join("q.fit.json"));
+    assert_eq!(doc["fit"]["n_points"], 41 * 41);
+    let g_spec = doc["btdf"]["g_spec"].as_f64().expect("g_spec");
+    assert!((g_spec - truth.params.g_spec).abs() < 1e-6, "{g_spec}");
+}
+
+#[test]
+fn fit_rejects_a_bad_csv_naming_line_and_field() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(
+        dir.path().join("bad.csv"),
+        "theta_i_deg,phi_i_deg,theta_o_deg,phi_o_deg,value\n0,0,10,180,0.5\n0,0,95,180,0.5\n",
+    )
+    .expect("write");
+    let (ok, _, err) = lacelab(&["fit", "bad.csv"], dir.path());
+    assert!(!ok);
+    assert!(
+        err.contains("bad.csv") && err.contains("line 3") && err.contains("theta_o_deg"),
+        "{err}"
+    );
+}
