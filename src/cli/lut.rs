@@ -1,8 +1,127 @@
-//! `lacelab lut` (being built under issue 2).
+//! `lacelab lut FABRIC.json --size N -o FILE`: bake a fitted woven BTDF into the 2D table the
+//! real-time renderer reads, and report how far the table is from the analytic model.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use lacelab_btdf::{BtdfLut, DirectionSet, WovenBtdfParams, WovenModel, measure_lut_error};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Fitted parameters: the JSON `lacelab fit` writes (its `model` or `btdf` entry), or a bare
+    /// WovenModel / WovenBtdfParams object.
+    pub fabric: PathBuf,
+    /// Resolution N of the N×N table.
+    #[arg(long, default_value_t = 128)]
+    pub size: usize,
+    /// Output file: `.png` writes a 16-bit PNG, anything else (`.f32`, `.bin`) raw f32.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Random direction pairs per accuracy measurement.
+    #[arg(long, default_value_t = 100_000)]
+    pub directions: usize,
+    /// Seed of the random directions.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Also print the error for N = 32, 64, 128, 256, 512 (tables not written).
+    #[arg(long)]
+    pub sweep: bool,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`lut` is not built yet (issue 2)")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let model = read_model(&args.fabric)?;
+    model
+        .params
+        .validate()
+        .with_context(|| format!("{}: fitted parameters", args.fabric.display()))?;
+
+    let start = Instant::now();
+    let lut = BtdfLut::bake(&model, args.size)?;
+    let bake_ms = start.elapsed().as_secs_f64() * 1e3;
+    lut.write(&args.output)?;
+    // Measure what the renderer will get: the table as read back from the file.
+    let written = BtdfLut::read(&args.output)?;
+    let format = if args.output.extension().is_some_and(|e| e == "png") {
+        "16-bit PNG"
+    } else {
+        "raw f32"
+    };
+    println!(
+        "wrote {} ({}×{} {format}, lobe width w = {:.4}); bake {bake_ms:.2} ms",
+        args.output.display(),
+        lut.width,
+        lut.height,
+        lut.lobe_width
+    );
+    print_accuracy(&model, &written, args.directions, args.seed);
+
+    if args.sweep {
+        println!("resolution sweep (f32 tables, not written):");
+        for size in [32, 64, 128, 256, 512] {
+            let start = Instant::now();
+            let lut = BtdfLut::bake(&model, size)?;
+            let ms = start.elapsed().as_secs_f64() * 1e3;
+            print!("  N = {size:3}  bake {ms:8.2} ms  ");
+            print_accuracy(&model, &lut, args.directions, args.seed);
+        }
+    }
+    Ok(())
+}
+
+fn print_accuracy(model: &WovenModel, lut: &BtdfLut, n: usize, seed: u64) {
+    let line = [DirectionSet::CurtainScene, DirectionSet::Uniform]
+        .into_iter()
+        .map(|set| {
+            let acc = measure_lut_error(model, lut, set, n, seed);
+            let below = if acc.n_below_range > 0 {
+                format!(
+                    " ({} pairs below the table's range skipped)",
+                    acc.n_below_range
+                )
+            } else {
+                String::new()
+            };
+            format!(
+                "{}: max {:.4} %, mean {:.5} %{below}",
+                match set {
+                    DirectionSet::CurtainScene => "curtain-scene directions",
+                    DirectionSet::Uniform => "uniform directions",
+                },
+                100.0 * acc.max_relative_error,
+                100.0 * acc.mean_relative_error
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ");
+    println!("relative error vs analytic model over {n} pairs — {line}");
+}
+
+/// The woven model in a fabric JSON: `{"model": WovenModel}`, `{"btdf": WovenModel or
+/// WovenBtdfParams}`, or either object bare.
+fn read_model(path: &Path) -> anyhow::Result<WovenModel> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let candidates = [value.get("model"), value.get("btdf"), Some(&value)];
+    for candidate in candidates.into_iter().flatten() {
+        if let Ok(model) = serde_json::from_value::<WovenModel>(candidate.clone()) {
+            return Ok(model);
+        }
+        if let Ok(params) = serde_json::from_value::<WovenBtdfParams>(candidate.clone()) {
+            return Ok(WovenModel::baseline(params));
+        }
+    }
+    // Say why the most likely candidate failed.
+    let target = value.get("btdf").unwrap_or(&value);
+    let err = serde_json::from_value::<WovenBtdfParams>(target.clone())
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    bail!(
+        "{}: no woven BTDF parameters found (expected a `model` or `btdf` entry, or the \
+         parameters themselves): {err}",
+        path.display()
+    )
 }

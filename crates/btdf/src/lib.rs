@@ -25,12 +25,16 @@
 // Models, LUT and summary (issue 2, models part).
 mod brdf;
 mod hg;
+mod lut;
 mod params;
 mod quad;
 mod summary;
 mod woven;
 
 pub use hg::{G_MAX, HenyeyGreenstein, Sample};
+pub use lut::{
+    BtdfLut, DirectionSet, LutAccuracy, LutError, MAX_LUT_SIZE, lobe_width, measure_lut_error,
+};
 pub use params::{
     BrdfParams, MicrofacetDistribution, OpticalSummary, ParamError, WovenBtdfParams,
 };

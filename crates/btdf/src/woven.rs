@@ -209,12 +209,20 @@ impl WovenModel {
         if !is_transmission(wi, wo) {
             return 0.0;
         }
+        self.eval_incidence_and_angle(wi.z, one_minus_cos(wi, wo))
+    }
+
+    /// The model as a function of the two variables it depends on: |cosθi| = `cos_theta_i` and
+    /// the scattering angle from straight through, 1 − cosθ = `one_minus_cos` ∈ [0, 2].
+    /// [`WovenModel::eval`] is this for transmission pairs; the LUT is baked from it (it is also
+    /// defined where no transmission pair has that angle, which keeps interpolation smooth at
+    /// the edge of the reachable region).
+    pub fn eval_incidence_and_angle(&self, cos_theta_i: f64, one_minus_cos: f64) -> f64 {
         let p = &self.params;
-        let omc = one_minus_cos(wi, wo);
-        let p_d = HenyeyGreenstein::new(p.g_diff).eval_one_minus_cos(omc);
-        let p_s = HenyeyGreenstein::new(p.g_spec).eval_one_minus_cos(omc);
-        let (open, _) = self.gap_factor(wi.z);
-        let att = (-p.tau * self.path_factor(wi.z)).exp();
+        let p_d = HenyeyGreenstein::new(p.g_diff).eval_one_minus_cos(one_minus_cos);
+        let p_s = HenyeyGreenstein::new(p.g_spec).eval_one_minus_cos(one_minus_cos);
+        let (open, _) = self.gap_factor(cos_theta_i);
+        let att = (-p.tau * self.path_factor(cos_theta_i)).exp();
         p.gap_transmittance * open + att * p.rho * (p.k_d * p_d + p.k_s * p_s)
     }
 
