@@ -46,8 +46,15 @@ fn kill_child_writer() {
     log.finish().expect("finish");
 }
 
-/// Run the child on `id`; kill it after `kill_after` (or let it finish). Returns its acks.
-fn run_child(dir: &Path, id: &ParticipantId, kill_after: Option<Duration>) -> Vec<usize> {
+/// When to kill a child: after it has acknowledged `after_acks` trials, `then` later.
+#[derive(Clone, Copy)]
+struct KillPlan {
+    after_acks: usize,
+    then: Duration,
+}
+
+/// Run the child on `id`; kill it as planned (or let it finish). Returns its acks.
+fn run_child(dir: &Path, id: &ParticipantId, kill: Option<KillPlan>) -> Vec<usize> {
     let exe = std::env::current_exe().expect("test binary");
     let mut child = Command::new(exe)
         .args([
@@ -62,23 +69,32 @@ fn run_child(dir: &Path, id: &ParticipantId, kill_after: Option<Duration>) -> Ve
         .stderr(Stdio::null())
         .spawn()
         .expect("spawn child");
-    let stdout = child.stdout.take().expect("piped stdout");
-    let reader = std::thread::spawn(move || {
-        BufReader::new(stdout)
-            .lines()
-            .map_while(Result::ok)
-            .filter_map(|l| l.strip_prefix("ack ").and_then(|n| n.parse().ok()))
-            .collect::<Vec<usize>>()
-    });
-    match kill_after {
-        Some(delay) => {
-            std::thread::sleep(delay);
+    let mut lines = BufReader::new(child.stdout.take().expect("piped stdout")).lines();
+    let mut acks = Vec::new();
+    let mut read_ack = |acks: &mut Vec<usize>| -> bool {
+        for line in lines.by_ref().map_while(Result::ok) {
+            if let Some(n) = line.strip_prefix("ack ").and_then(|n| n.parse().ok()) {
+                acks.push(n);
+                return true;
+            }
+        }
+        false // end of output
+    };
+    match kill {
+        Some(plan) => {
+            while acks.len() < plan.after_acks && read_ack(&mut acks) {}
+            std::thread::sleep(plan.then);
             child.kill().expect("SIGKILL"); // Child::kill sends SIGKILL on Unix
             child.wait().expect("reap");
         }
-        None => assert!(child.wait().expect("wait").success(), "child failed"),
+        None => {}
     }
-    reader.join().expect("reader thread")
+    // Acks written before the child died (or all of them) are still in the pipe.
+    while read_ack(&mut acks) {}
+    if kill.is_none() {
+        assert!(child.wait().expect("wait").success(), "child failed");
+    }
+    acks
 }
 
 /// Trials (1-based) of the complete rows on disk, in file order; a torn last line is ignored.
@@ -151,8 +167,20 @@ fn kill_mid_trial_loses_nothing() {
         if used.last() != Some(&id) {
             used.push(id.clone());
         }
-        let delay = Duration::from_micros(rng.random_range(5_000..100_000));
-        let acks = run_child(dir, &id, Some(delay));
+        // A third of the kills land while the child starts and opens (and repairs) the log;
+        // the rest at a random moment after a random number of acknowledged trials.
+        let plan = if rng.random_bool(1.0 / 3.0) {
+            KillPlan {
+                after_acks: 0,
+                then: Duration::from_micros(rng.random_range(0..30_000)),
+            }
+        } else {
+            KillPlan {
+                after_acks: rng.random_range(1..12),
+                then: Duration::from_micros(rng.random_range(0..4_000)),
+            }
+        };
+        let acks = run_child(dir, &id, Some(plan));
         if !acks.is_empty() {
             kills_with_writes += 1;
         }
@@ -168,7 +196,8 @@ fn kill_mid_trial_loses_nothing() {
                 i + 1
             );
         }
-        if acks.last() == Some(&(n_trials - 1)) {
+        // Complete on disk (the last ack may have died with the child): next participant.
+        if on_disk.len() == n_trials * w {
             participant += 1;
         }
     }

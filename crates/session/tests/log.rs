@@ -268,10 +268,12 @@ fn a_torn_header_is_rewritten() {
 
 fn copy_experiment(to: &Path, edit: impl Fn(&str) -> String) -> Experiment {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/lace-curtain");
-    std::fs::create_dir_all(to.join("fabrics")).expect("mkdir");
-    for entry in std::fs::read_dir(src.join("fabrics")).expect("fabrics") {
-        let entry = entry.expect("entry");
-        std::fs::copy(entry.path(), to.join("fabrics").join(entry.file_name())).expect("copy");
+    for sub in ["fabrics", "scenes"] {
+        std::fs::create_dir_all(to.join(sub)).expect("mkdir");
+        for entry in std::fs::read_dir(src.join(sub)).expect("folder") {
+            let entry = entry.expect("entry");
+            std::fs::copy(entry.path(), to.join(sub).join(entry.file_name())).expect("copy");
+        }
     }
     let text = std::fs::read_to_string(src.join("experiment.toml")).expect("toml");
     std::fs::write(to.join("experiment.toml"), edit(&text)).expect("write");

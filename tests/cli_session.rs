@@ -1,0 +1,402 @@
+//! End-to-end tests of `lacelab session` and `lacelab observers simulate` through the binary.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::Duration;
+
+const BIN: &str = env!("CARGO_BIN_EXE_lacelab");
+const N_TRIALS: usize = 56; // bundled experiment: Ura, 8 stimuli
+const N_WORDS: usize = 10;
+
+fn lacelab(dir: &Path, args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run lacelab")
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Ratings of trial `k` (0-based) in the answers files of these tests.
+fn ratings(k: usize) -> Vec<i32> {
+    (0..N_WORDS)
+        .map(|w| ((k * 3 + w * 5) % 5) as i32 - 2)
+        .collect()
+}
+
+fn write_answers(path: &Path, n_lines: usize) {
+    let text: String = (0..n_lines)
+        .map(|k| {
+            let r: Vec<String> = ratings(k).iter().map(ToString::to_string).collect();
+            format!("{}\n", r.join(" "))
+        })
+        .collect();
+    std::fs::write(path, text).expect("answers file");
+}
+
+/// Data rows of a responses CSV as field vectors; a torn last line is left out.
+fn rows(csv: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(csv).expect("responses csv");
+    let complete = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
+    complete
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect()
+}
+
+/// The CSV holds every trial exactly once, in order, with the answers file's ratings.
+fn assert_complete(csv: &Path) {
+    let rows = rows(csv);
+    assert_eq!(rows.len(), N_TRIALS * N_WORDS, "{}", csv.display());
+    for (k, row) in rows.iter().enumerate() {
+        let (trial, word) = (k / N_WORDS, k % N_WORDS);
+        assert_eq!(row[1], (trial + 1).to_string(), "row {k}");
+        assert_eq!(row[5], ratings(trial)[word].to_string(), "row {k}");
+        assert_eq!(row.len(), 9);
+    }
+}
+
+#[test]
+fn a_headless_session_records_the_answers_file() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    write_answers(&tmp.path().join("answers.txt"), N_TRIALS);
+    let out = lacelab(
+        tmp.path(),
+        &[
+            "session",
+            "--participant",
+            "P001",
+            "--answers",
+            "answers.txt",
+            "--data",
+            "out",
+            "--age-band",
+            "20-29",
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let acks = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter(|l| l.starts_with("saved trial"))
+        .count();
+    assert_eq!(acks, N_TRIALS);
+    let csv = tmp.path().join("out/P001.csv");
+    let text = std::fs::read_to_string(&csv).expect("csv");
+    assert_eq!(
+        text.lines().next(),
+        Some("participant,trial,first,second,word_pair,rating,session,response_ms,timestamp")
+    );
+    assert_complete(&csv);
+    let first_row = &rows(&csv)[0];
+    assert_eq!(
+        first_row[4], "pliable_stiff",
+        "word pairs in the experiment file's order"
+    );
+    let meta: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("out/P001.json")).expect("json"),
+    )
+    .expect("json");
+    assert_eq!(meta["age_band"], "20-29");
+    assert!(meta["completed_at"].is_string());
+}
+
+#[test]
+fn data_goes_to_data_in_the_working_folder_by_default() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    write_answers(&tmp.path().join("a.txt"), 3);
+    let out = lacelab(
+        tmp.path(),
+        &["session", "--participant", "P002", "--answers", "a.txt"],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(rows(&tmp.path().join("data/P002.csv")).len(), 3 * N_WORDS);
+}
+
+#[test]
+fn a_short_answers_file_stops_and_a_longer_one_resumes() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    write_answers(&tmp.path().join("a.txt"), 10);
+    let out = lacelab(
+        tmp.path(),
+        &["session", "--participant", "P003", "--answers", "a.txt"],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("10 of 56"), "{}", stderr(&out));
+    write_answers(&tmp.path().join("a.txt"), N_TRIALS);
+    let out = lacelab(
+        tmp.path(),
+        &["session", "--participant", "P003", "--answers", "a.txt"],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("resuming P003 at trial 11"),
+        "{}",
+        stderr(&out)
+    );
+    assert_complete(&tmp.path().join("data/P003.csv"));
+}
+
+#[test]
+fn killed_sessions_resume_without_losing_or_repeating_a_trial() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    write_answers(&tmp.path().join("a.txt"), N_TRIALS);
+    let csv = tmp.path().join("data/P004.csv");
+    let mut acked = 0usize;
+    // Seeded kill moments (a small LCG keeps the test free of extra dependencies).
+    let mut state: u64 = 20_260_613;
+    for _ in 0..12 {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        let delay = Duration::from_micros(5_000 + (state >> 33) % 60_000);
+        let mut child = Command::new(BIN)
+            .args(["session", "--participant", "P004", "--answers", "a.txt"])
+            .current_dir(tmp.path())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("spawn");
+        let stdout = child.stdout.take().expect("stdout");
+        let reader = std::thread::spawn(move || {
+            BufReader::new(stdout)
+                .lines()
+                .map_while(Result::ok)
+                .filter_map(|l| {
+                    l.strip_prefix("saved trial ")
+                        .and_then(|r| r.split('/').next()?.parse::<usize>().ok())
+                })
+                .max()
+        });
+        std::thread::sleep(delay);
+        child.kill().expect("SIGKILL");
+        child.wait().expect("reap");
+        if let Some(last) = reader.join().expect("reader") {
+            acked = acked.max(last);
+        }
+        // Every acknowledged trial is on disk with all its word pairs.
+        if acked > 0 {
+            let on_disk = rows(&csv);
+            for trial in 1..=acked {
+                let n = on_disk.iter().filter(|r| r[1] == trial.to_string()).count();
+                assert!(
+                    n == N_WORDS,
+                    "acknowledged trial {trial} has {n} rows on disk"
+                );
+            }
+        }
+    }
+    let out = lacelab(
+        tmp.path(),
+        &["session", "--participant", "P004", "--answers", "a.txt"],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_complete(&csv);
+}
+
+#[test]
+fn without_answers_the_error_says_the_window_is_not_built() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = lacelab(tmp.path(), &["session", "--participant", "P005"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("--answers"), "{}", stderr(&out));
+    assert!(!tmp.path().join("data").exists(), "nothing written");
+}
+
+#[test]
+fn a_bad_answers_line_is_named_before_anything_is_written() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    std::fs::write(
+        tmp.path().join("a.txt"),
+        "0 0 0 0 0 0 0 0 0 0\n1 1 1 1 1 1 1 1 1\n",
+    )
+    .expect("write");
+    let out = lacelab(
+        tmp.path(),
+        &["session", "--participant", "P006", "--answers", "a.txt"],
+    );
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out).contains("a.txt:2: 9 ratings"),
+        "{}",
+        stderr(&out)
+    );
+    std::fs::write(tmp.path().join("a.txt"), "0 0 0 0 0 3 0 0 0 0\n").expect("write");
+    let out = lacelab(
+        tmp.path(),
+        &["session", "--participant", "P006", "--answers", "a.txt"],
+    );
+    assert!(
+        stderr(&out).contains("a.txt:1: `3` is not a rating"),
+        "{}",
+        stderr(&out)
+    );
+    assert!(!tmp.path().join("data/P006.csv").exists());
+}
+
+fn copy_bundled(to: &Path, edit: impl Fn(&str) -> String) -> PathBuf {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/lace-curtain");
+    for sub in ["fabrics", "scenes"] {
+        std::fs::create_dir_all(to.join(sub)).expect("mkdir");
+        for entry in std::fs::read_dir(src.join(sub)).expect("folder") {
+            let entry = entry.expect("entry");
+            std::fs::copy(entry.path(), to.join(sub).join(entry.file_name())).expect("copy");
+        }
+    }
+    let text = std::fs::read_to_string(src.join("experiment.toml")).expect("toml");
+    std::fs::write(to.join("experiment.toml"), edit(&text)).expect("write");
+    to.to_owned()
+}
+
+#[test]
+fn a_log_from_another_experiment_is_refused_and_left_alone() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    write_answers(&tmp.path().join("a.txt"), 4);
+    let out = lacelab(
+        tmp.path(),
+        &["session", "--participant", "P007", "--answers", "a.txt"],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let before = std::fs::read(tmp.path().join("data/P007.csv")).expect("csv");
+    let other = copy_bundled(&tmp.path().join("other"), |s| {
+        s.replace("replays = 2", "replays = 1")
+    });
+    let out = lacelab(
+        tmp.path(),
+        &[
+            "session",
+            other.to_str().expect("utf-8"),
+            "--participant",
+            "P007",
+            "--answers",
+            "a.txt",
+        ],
+    );
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out).contains("belongs to another experiment"),
+        "{}",
+        stderr(&out)
+    );
+    assert_eq!(
+        std::fs::read(tmp.path().join("data/P007.csv")).expect("csv"),
+        before
+    );
+}
+
+#[test]
+fn an_experiment_folder_error_names_file_line_and_field() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let dir = copy_bundled(&tmp.path().join("e"), |s| {
+        s.replace("points = 5", "points = 6")
+    });
+    let out = lacelab(
+        tmp.path(),
+        &[
+            "observers",
+            "simulate",
+            dir.to_str().expect("utf-8"),
+            "-n",
+            "2",
+            "-o",
+            "r.csv",
+        ],
+    );
+    assert!(!out.status.success());
+    let err = stderr(&out);
+    assert!(
+        err.contains("experiment.toml:")
+            && err.contains("scale.points")
+            && err.contains("midpoint"),
+        "{err}"
+    );
+}
+
+#[test]
+fn observers_with_the_same_seed_write_identical_files() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    for name in ["a", "b"] {
+        let out = lacelab(
+            tmp.path(),
+            &[
+                "observers",
+                "simulate",
+                "-n",
+                "4",
+                "--seed",
+                "42",
+                "-o",
+                &format!("{name}/responses.csv"),
+            ],
+        );
+        assert!(out.status.success(), "{}", stderr(&out));
+    }
+    let read = |p: &str| std::fs::read(tmp.path().join(p)).expect(p);
+    assert_eq!(read("a/responses.csv"), read("b/responses.csv"));
+    assert_eq!(
+        read("a/responses.truth.json"),
+        read("b/responses.truth.json")
+    );
+    let out = lacelab(
+        tmp.path(),
+        &[
+            "observers",
+            "simulate",
+            "-n",
+            "4",
+            "--seed",
+            "43",
+            "-o",
+            "c.csv",
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_ne!(read("a/responses.csv"), read("c.csv"));
+    let truth: serde_json::Value =
+        serde_json::from_slice(&read("a/responses.truth.json")).expect("json");
+    assert_eq!(truth["observers"].as_array().map(Vec::len), Some(4));
+    assert_eq!(truth["design_balanced"], true);
+    assert_eq!(
+        rows(&tmp.path().join("a/responses.csv")).len(),
+        4 * N_TRIALS * N_WORDS
+    );
+}
+
+#[test]
+fn simulated_observers_write_what_a_session_writes() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    write_answers(&tmp.path().join("a.txt"), N_TRIALS);
+    let out = lacelab(
+        tmp.path(),
+        &["session", "--participant", "P001", "--answers", "a.txt"],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = lacelab(
+        tmp.path(),
+        &["observers", "simulate", "-n", "1", "-o", "sim.csv"],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let header = |p: &str| {
+        std::fs::read_to_string(tmp.path().join(p))
+            .expect(p)
+            .lines()
+            .next()
+            .map(str::to_owned)
+    };
+    assert_eq!(header("sim.csv"), header("data/P001.csv"));
+    let design = |p: &str| -> Vec<Vec<String>> {
+        rows(&tmp.path().join(p))
+            .into_iter()
+            .map(|r| r[..5].to_vec())
+            .collect()
+    };
+    assert_eq!(
+        design("sim.csv"),
+        design("data/P001.csv"),
+        "same schedule, same rows"
+    );
+}
