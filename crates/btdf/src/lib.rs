@@ -2,8 +2,11 @@
 //!
 //! The principal types are [`HenyeyGreenstein`] (the phase-function lobe), [`WovenBtdfParams`]
 //! (the paper's eq. (3) woven-fabric BTDF) and [`BrdfParams`] (the reflection side); together
-//! they summarise into an [`OpticalSummary`], the handful of numbers the impression analysis and
-//! the optic→motion model use.
+//! they summarise into an [`OpticalSummary`] ([`optical_summary`]), the handful of numbers the
+//! impression analysis and the optic→motion model use. [`WovenModel`] is the woven BTDF with the
+//! named extensions ([`GapModel`], [`PathLength`]) that the fit compares with the paper's
+//! baseline, and [`BtdfLut`] is that BTDF baked into the 2D table the real-time renderer reads.
+//! Measured data (goniometric CSV, Klems XML) and the Levenberg–Marquardt fit sit beside them.
 //!
 //! # Direction convention (written once, here)
 //!

@@ -161,7 +161,10 @@ impl BtdfLut {
     fn coordinates(&self, wi: DVec3, wo: DVec3) -> (f64, f64) {
         let theta_i = wi.z.abs().min(1.0).acos();
         let s = (0.5 * one_minus_cos(wi, wo)).sqrt();
-        let t = (s / self.lobe_width).asinh() / (1.0 / self.lobe_width).asinh();
+        // asinh(x) = ln(x + √(x²+1)), exact enough for x ≥ 0 and cheaper than std's
+        // sign-symmetric form.
+        let asinh = |x: f64| (x + (x * x + 1.0).sqrt()).ln();
+        let t = asinh(s / self.lobe_width) / asinh(1.0 / self.lobe_width);
         (
             t.clamp(0.0, 1.0) * (self.width - 1) as f64,
             (theta_i / FRAC_PI_2).clamp(0.0, 1.0) * (self.height - 1) as f64,
