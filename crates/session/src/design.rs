@@ -169,7 +169,7 @@ impl Schedule {
     /// Whether a break is offered before trial `index` (0-based).
     pub fn break_before(&self, index: usize) -> bool {
         self.break_every
-            .is_some_and(|n| index > 0 && index % n as usize == 0)
+            .is_some_and(|n| index > 0 && index.is_multiple_of(n as usize))
     }
 }
 

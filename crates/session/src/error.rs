@@ -63,19 +63,14 @@ pub enum LogError {
     },
     /// The existing log was written for a different experiment (or schedule seed).
     #[error(
-        "{}: this log belongs to another experiment ({found_id}, {found_hash}, seed {found_seed}); \
-         this session is {expected_id}, {expected_hash}, seed {expected_seed}. Nothing was \
-         changed: use another --data folder or participant id",
+        "{}: this log belongs to another experiment ({found}); this session is {expected}. \
+         Nothing was changed: use another --data folder or participant id",
         path.display()
     )]
     ExperimentMismatch {
         path: PathBuf,
-        expected_id: String,
-        expected_hash: String,
-        expected_seed: u64,
-        found_id: String,
-        found_hash: String,
-        found_seed: u64,
+        expected: Box<LogIdentity>,
+        found: Box<LogIdentity>,
     },
     /// The metadata names another participant than its file name.
     #[error("{}: metadata is for participant `{found}`, not `{expected}`", path.display())]
@@ -109,6 +104,24 @@ pub enum LogError {
     /// `append` was called after the last trial.
     #[error("all {n_trials} trials are already answered")]
     Complete { n_trials: usize },
+}
+
+/// What a log belongs to: experiment id and hash, schedule seed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LogIdentity {
+    pub experiment_id: String,
+    pub experiment_hash: String,
+    pub schedule_seed: u64,
+}
+
+impl std::fmt::Display for LogIdentity {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}, {}, seed {}",
+            self.experiment_id, self.experiment_hash, self.schedule_seed
+        )
+    }
 }
 
 /// Simulated observers cannot be run on this experiment.

@@ -654,7 +654,7 @@ fn parse_scale(
     t: &str,
 ) -> Result<Scale, ExperimentError> {
     let points = *raw.points.get_ref();
-    if method.needs_midpoint() && points % 2 == 0 {
+    if method.needs_midpoint() && points.is_multiple_of(2) {
         return Err(invalid_at(
             f,
             t,

@@ -175,7 +175,7 @@ impl Fabric {
             ("bend_hysteresis", k.bend_hysteresis),
             ("shear_hysteresis", k.shear_hysteresis),
         ] {
-            if let Some(v) = value.filter(|v| !(*v >= 0.0)) {
+            if let Some(v) = value.filter(|v| v.is_nan() || *v < 0.0) {
                 return Err(invalid_field(
                     file,
                     text,

@@ -22,7 +22,7 @@ mod source;
 pub use design::{
     ParticipantId, Schedule, Trial, adjacent_repeats, design_pairs, judges_per_replicate,
 };
-pub use error::{ExperimentError, LogError, ScheduleError, SimulateError};
+pub use error::{ExperimentError, LogError, LogIdentity, ScheduleError, SimulateError};
 pub use experiment::{
     EXPERIMENT_FILE, Experiment, Mechanics, Method, Presentation, Scale, Stimulus, WordPair,
 };

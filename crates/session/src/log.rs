@@ -28,7 +28,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use serde::{Deserialize, Serialize};
 
 use crate::design::{ParticipantId, Schedule};
-use crate::error::LogError;
+use crate::error::{LogError, LogIdentity};
 use crate::experiment::Experiment;
 
 /// Header of every responses CSV lacelab writes.
@@ -539,14 +539,17 @@ fn check_metadata(
     if found.experiment_hash != expected.experiment_hash
         || found.schedule_seed != expected.schedule_seed
     {
+        let identity = |m: &SessionMetadata| {
+            Box::new(LogIdentity {
+                experiment_id: m.experiment_id.clone(),
+                experiment_hash: m.experiment_hash.clone(),
+                schedule_seed: m.schedule_seed,
+            })
+        };
         return Err(LogError::ExperimentMismatch {
             path: path.to_owned(),
-            expected_id: expected.experiment_id.clone(),
-            expected_hash: expected.experiment_hash.clone(),
-            expected_seed: expected.schedule_seed,
-            found_id: found.experiment_id.clone(),
-            found_hash: found.experiment_hash.clone(),
-            found_seed: found.schedule_seed,
+            expected: identity(expected),
+            found: identity(found),
         });
     }
     Ok(())

@@ -175,7 +175,7 @@ pub fn design_balance(experiment: &Experiment, n: usize) -> (bool, String) {
             true,
             "Ura: every observer judges all ordered pairs".to_owned(),
         ),
-        Method::Nakaya if n % 2 == 0 => (
+        Method::Nakaya if n.is_multiple_of(2) => (
             true,
             "Nakaya: even number of observers, sides counterbalanced".to_owned(),
         ),
@@ -186,7 +186,7 @@ pub fn design_balance(experiment: &Experiment, n: usize) -> (bool, String) {
         method => {
             let b = judges_per_replicate(method, t, k);
             // Haga balances sides over two replicates; the analysis needs only whole replicates.
-            if n % b == 0 {
+            if n.is_multiple_of(b) {
                 (
                     true,
                     format!(

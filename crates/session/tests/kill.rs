@@ -80,19 +80,16 @@ fn run_child(dir: &Path, id: &ParticipantId, kill: Option<KillPlan>) -> Vec<usiz
         }
         false // end of output
     };
-    match kill {
-        Some(plan) => {
-            while acks.len() < plan.after_acks && read_ack(&mut acks) {}
-            std::thread::sleep(plan.then);
-            child.kill().expect("SIGKILL"); // Child::kill sends SIGKILL on Unix
-            child.wait().expect("reap");
-        }
-        None => {}
+    if let Some(plan) = kill {
+        while acks.len() < plan.after_acks && read_ack(&mut acks) {}
+        std::thread::sleep(plan.then);
+        child.kill().expect("SIGKILL"); // Child::kill sends SIGKILL on Unix
     }
     // Acks written before the child died (or all of them) are still in the pipe.
     while read_ack(&mut acks) {}
+    let status = child.wait().expect("reap the child");
     if kill.is_none() {
-        assert!(child.wait().expect("wait").success(), "child failed");
+        assert!(status.success(), "child failed");
     }
     acks
 }
