@@ -121,11 +121,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     if let Some(path) = &args.obj_last {
         let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        let normals = vertex_normals(&built.state.positions, &built.params.model.triangles);
         write_obj(
             BufWriter::new(file),
             &built.state.positions,
-            &normals,
             &built.params.model.triangles,
         )
         .with_context(|| format!("writing {}", path.display()))?;

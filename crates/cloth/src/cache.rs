@@ -246,14 +246,15 @@ pub fn read_cache(mut r: impl Read) -> Result<AnimationCache, CacheError> {
     })
 }
 
-/// Writes positions (and normals) as a Wavefront OBJ: `v` lines in vertex order (row-major
-/// along the length), `vn` lines in the same order, faces `f a//a b//b c//c` (1-based).
+/// Writes positions as a Wavefront OBJ: `v` lines in vertex order (row-major along the
+/// length: index = row · n_across + col), `vn` lines with the area-weighted vertex normals in
+/// the same order, faces `f a//a b//b c//c` (1-based).
 pub fn write_obj(
     mut out: impl Write,
     positions: &[DVec3],
-    normals: &[DVec3],
     triangles: &[[u32; 3]],
 ) -> std::io::Result<()> {
+    let normals = crate::solver::vertex_normals(positions, triangles);
     writeln!(
         out,
         "# lacelab cloth: {} vertices, row-major along the length",
@@ -262,7 +263,7 @@ pub fn write_obj(
     for p in positions {
         writeln!(out, "v {} {} {}", p.x, p.y, p.z)?;
     }
-    for n in normals {
+    for n in &normals {
         writeln!(out, "vn {} {} {}", n.x, n.y, n.z)?;
     }
     for t in triangles {

@@ -29,6 +29,9 @@ pub struct ClothState {
     pub lambda_distance: Vec<f64>,
     /// Multipliers of the bending constraints, scratch.
     pub lambda_bend: Vec<DVec3>,
+    /// Wind velocity at each vertex for the current step, m/s (scratch; sampled once per
+    /// `step` at its mid time — gusts vary over seconds, a frame is 1/24 s or less).
+    pub wind_m_s: Vec<DVec3>,
 }
 
 impl ClothState {
@@ -42,6 +45,7 @@ impl ClothState {
             time_s: 0.0,
             lambda_distance: vec![0.0; model.stretch.len() + model.shear.len()],
             lambda_bend: vec![DVec3::ZERO; model.bend.len()],
+            wind_m_s: vec![DVec3::ZERO; n],
         }
     }
 }
@@ -64,6 +68,12 @@ pub fn step(state: &mut ClothState, params: &ClothParams, dt_s: f64) {
         return;
     }
     let h = dt_s / n_sub as f64;
+    if let Some(wind) = &params.environment.wind {
+        let t_mid = state.time_s + 0.5 * dt_s;
+        for (w, x) in state.wind_m_s.iter_mut().zip(&state.positions) {
+            *w = wind.velocity(*x, t_mid);
+        }
+    }
     for _ in 0..n_sub {
         substep(state, params, h);
         state.time_s += h;
@@ -213,9 +223,10 @@ fn apply_air(state: &mut ClothState, params: &ClothParams, h: f64) {
         }
         let normal = cross / twice_area;
         let velocity = (state.velocities[a] + state.velocities[b] + state.velocities[c]) / 3.0;
-        let air = match &env.wind {
-            Some(w) => w.velocity((x[a] + x[b] + x[c]) / 3.0, state.time_s),
-            None => DVec3::ZERO,
+        let air = if env.wind.is_some() {
+            (state.wind_m_s[a] + state.wind_m_s[b] + state.wind_m_s[c]) / 3.0
+        } else {
+            DVec3::ZERO
         };
         let relative_n = (air - velocity).dot(normal);
         let beta = 0.5 * env.air_density_kg_m3 * env.drag_coefficient * relative_n.abs() / areal;
