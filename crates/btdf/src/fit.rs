@@ -211,15 +211,91 @@ pub enum FitError {
 
 const G_BOUND: f64 = 0.9995;
 
-struct Problem<'a> {
+/// The BTDF fit as a [`LeastSquares`] problem over the free parameters of a [`FitModel`]
+/// (weighted residuals as in the module doc). [`fit_btdf`] builds and solves it; it is public so
+/// that other solvers (benchmarks, the scipy comparison) can be run on exactly the same problem.
+#[derive(Debug, Clone)]
+pub struct BtdfProblem {
     template: WovenModel,
     free: Vec<usize>,
-    dirs: &'a [(DVec3, DVec3)],
-    y: &'a [f64],
-    weight: &'a [f64],
+    dirs: Vec<(DVec3, DVec3)>,
+    y: Vec<f64>,
+    weight: Vec<f64>,
 }
 
-impl Problem<'_> {
+impl BtdfProblem {
+    /// The fit problem of `options.model` on the transmission samples of `samples`, with the
+    /// template (fixed τ, ρ; extension starting values) [`fit_btdf`] uses.
+    pub fn new(samples: &[GonioSample], options: &FitOptions) -> Result<Self, FitError> {
+        for (field, value) in [("tau", options.fixed_tau), ("rho", options.fixed_rho)] {
+            if !(value.is_finite() && value >= 0.0) || (field == "rho" && value == 0.0) {
+                return Err(FitError::BadFixed {
+                    field,
+                    value,
+                    extra: if field == "rho" { ", rho > 0" } else { "" },
+                });
+            }
+        }
+        let data: Vec<&GonioSample> = samples
+            .iter()
+            .filter(|s| s.kind == SampleKind::Transmission)
+            .collect();
+        if data.is_empty() {
+            return Err(FitError::NoTransmissionSamples {
+                n_total: samples.len(),
+            });
+        }
+        let free = options.model.free();
+        if data.len() <= free.len() {
+            return Err(FitError::TooFewPoints {
+                n_points: data.len(),
+                n_params: free.len(),
+            });
+        }
+        let dirs: Vec<(DVec3, DVec3)> = data.iter().map(|s| (s.wi(), s.wo())).collect();
+        let y: Vec<f64> = data.iter().map(|s| s.value).collect();
+        let ymax = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let weight: Vec<f64> = match options.weighting {
+            Weighting::Relative => {
+                let floor = (1e-3 * ymax).max(f64::MIN_POSITIVE);
+                y.iter().map(|v| 1.0 / v.abs().max(floor)).collect()
+            }
+            Weighting::Absolute => vec![1.0; y.len()],
+        };
+        let template = WovenModel {
+            params: WovenBtdfParams {
+                gap_transmittance: 0.0,
+                k_d: 0.0,
+                k_s: 0.0,
+                tau: if options.model.secant() {
+                    0.3
+                } else {
+                    options.fixed_tau
+                },
+                rho: options.fixed_rho,
+                g_diff: 0.0,
+                g_spec: 0.0,
+            },
+            gap: if options.model.occluded() {
+                GapModel::Occluded { aspect: 0.1 }
+            } else {
+                GapModel::Uniform
+            },
+            path_length: if options.model.secant() {
+                PathLength::Secant
+            } else {
+                PathLength::Fixed
+            },
+        };
+        Ok(Self {
+            template,
+            free,
+            dirs,
+            y,
+            weight,
+        })
+    }
+
     fn model_at(&self, x: &[f64]) -> WovenModel {
         let mut full = self.template.param_vector();
         for (&i, &v) in self.free.iter().zip(x) {
@@ -227,9 +303,47 @@ impl Problem<'_> {
         }
         self.template.with_param_vector(&full)
     }
+
+    /// The model for the free-parameter vector `x`.
+    pub fn model(&self, x: &[f64]) -> WovenModel {
+        self.model_at(x)
+    }
+
+    /// Names of the free parameters, in vector order.
+    pub fn free_names(&self) -> Vec<&'static str> {
+        let names = self.template.param_names();
+        self.free.iter().map(|&i| names[i]).collect()
+    }
+
+    /// The free-parameter vector of `model` (extension parameters it lacks are taken from the
+    /// template).
+    pub fn free_vector(&self, model: &WovenModel) -> Vec<f64> {
+        let full = model.param_vector();
+        let t = self.template.param_vector();
+        self.free
+            .iter()
+            .map(|&i| full.get(i).copied().unwrap_or(t[i]))
+            .collect()
+    }
+
+    /// The bounds [`fit_btdf`] imposes, in vector order.
+    pub fn bounds(&self) -> Vec<Bound> {
+        bounds_for(&self.free)
+    }
+
+    /// The same problem restricted to the samples at `indices`.
+    fn restricted(&self, indices: &[usize]) -> Self {
+        Self {
+            template: self.template,
+            free: self.free.clone(),
+            dirs: indices.iter().map(|&i| self.dirs[i]).collect(),
+            y: indices.iter().map(|&i| self.y[i]).collect(),
+            weight: indices.iter().map(|&i| self.weight[i]).collect(),
+        }
+    }
 }
 
-impl LeastSquares for Problem<'_> {
+impl LeastSquares for BtdfProblem {
     fn n_params(&self) -> usize {
         self.free.len()
     }
@@ -272,7 +386,7 @@ fn bounds_for(free: &[usize]) -> Vec<Bound> {
 
 /// Solve the small linear least-squares problem for the amplitudes (I_D, k_d, k_s) with the
 /// nonlinear parameters of `model` held; each is floored at `floor`.
-fn linear_amplitudes(problem: &Problem, model: &WovenModel, floor: f64) -> [f64; 3] {
+fn linear_amplitudes(problem: &BtdfProblem, model: &WovenModel, floor: f64) -> [f64; 3] {
     let mut ata = [[0.0f64; 3]; 3];
     let mut atb = [0.0f64; 3];
     let mut grad = [0.0; 8];
@@ -335,73 +449,9 @@ fn relabel_lobes(report: &mut LmReport, free: &[usize]) {
 
 /// Fit the woven BTDF to the transmission samples of `samples`.
 pub fn fit_btdf(samples: &[GonioSample], options: &FitOptions) -> Result<BtdfFit, FitError> {
-    for (field, value) in [("tau", options.fixed_tau), ("rho", options.fixed_rho)] {
-        if !(value.is_finite() && value >= 0.0) || (field == "rho" && value == 0.0) {
-            return Err(FitError::BadFixed {
-                field,
-                value,
-                extra: if field == "rho" { ", rho > 0" } else { "" },
-            });
-        }
-    }
-    let data: Vec<&GonioSample> = samples
-        .iter()
-        .filter(|s| s.kind == SampleKind::Transmission)
-        .collect();
-    if data.is_empty() {
-        return Err(FitError::NoTransmissionSamples {
-            n_total: samples.len(),
-        });
-    }
-    let free = options.model.free();
-    if data.len() <= free.len() {
-        return Err(FitError::TooFewPoints {
-            n_points: data.len(),
-            n_params: free.len(),
-        });
-    }
-    let dirs: Vec<(DVec3, DVec3)> = data.iter().map(|s| (s.wi(), s.wo())).collect();
-    let y: Vec<f64> = data.iter().map(|s| s.value).collect();
-    let ymax = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let weight: Vec<f64> = match options.weighting {
-        Weighting::Relative => {
-            let floor = (1e-3 * ymax).max(f64::MIN_POSITIVE);
-            y.iter().map(|v| 1.0 / v.abs().max(floor)).collect()
-        }
-        Weighting::Absolute => vec![1.0; y.len()],
-    };
-    let template = WovenModel {
-        params: WovenBtdfParams {
-            gap_transmittance: 0.0,
-            k_d: 0.0,
-            k_s: 0.0,
-            tau: if options.model.secant() {
-                0.3
-            } else {
-                options.fixed_tau
-            },
-            rho: options.fixed_rho,
-            g_diff: 0.0,
-            g_spec: 0.0,
-        },
-        gap: if options.model.occluded() {
-            GapModel::Occluded { aspect: 0.1 }
-        } else {
-            GapModel::Uniform
-        },
-        path_length: if options.model.secant() {
-            PathLength::Secant
-        } else {
-            PathLength::Fixed
-        },
-    };
-    let problem = Problem {
-        template,
-        free: free.clone(),
-        dirs: &dirs,
-        y: &y,
-        weight: &weight,
-    };
+    let problem = BtdfProblem::new(samples, options)?;
+    let free = problem.free.clone();
+    let (dirs, y) = (&problem.dirs, &problem.y);
     let lm_options = LmOptions {
         bounds: Some(bounds_for(&free)),
         ..options.lm.clone()
@@ -410,25 +460,22 @@ pub fn fit_btdf(samples: &[GonioSample], options: &FitOptions) -> Result<BtdfFit
     let floor = 1e-3 * mean_y.max(f64::MIN_POSITIVE);
 
     // Stage 1 runs on a subset when the data are large.
-    let subset: Option<Vec<usize>> = (y.len() > options.subset_above).then(|| {
-        let owned: Vec<GonioSample> = data.iter().map(|s| (*s).clone()).collect();
-        crate::subset::select_subset(&owned, 40)
-    });
-    let (sub_dirs, sub_y, sub_w): (Vec<_>, Vec<_>, Vec<_>) = match &subset {
-        Some(idx) if idx.len() > free.len() => (
-            idx.iter().map(|&i| dirs[i]).collect(),
-            idx.iter().map(|&i| y[i]).collect(),
-            idx.iter().map(|&i| weight[i]).collect(),
-        ),
-        _ => (dirs.clone(), y.clone(), weight.clone()),
+    let stage1 = if y.len() > options.subset_above {
+        let data: Vec<GonioSample> = samples
+            .iter()
+            .filter(|s| s.kind == SampleKind::Transmission)
+            .cloned()
+            .collect();
+        let idx = crate::subset::select_subset(&data, 40);
+        if idx.len() > free.len() {
+            problem.restricted(&idx)
+        } else {
+            problem.clone()
+        }
+    } else {
+        problem.clone()
     };
-    let stage1 = Problem {
-        template,
-        free: free.clone(),
-        dirs: &sub_dirs,
-        y: &sub_y,
-        weight: &sub_w,
-    };
+    let sub_y = &stage1.y;
     let used_subset = sub_y.len() < y.len();
 
     // Rank the grid starts by their RSS after the linear amplitude solve.
@@ -436,7 +483,7 @@ pub fn fit_btdf(samples: &[GonioSample], options: &FitOptions) -> Result<BtdfFit
     let mut r_buf = vec![0.0; sub_y.len()];
     for g_diff in [-0.2, 0.3] {
         for g_spec in [0.6, 0.85, 0.95] {
-            let mut m = template;
+            let mut m = problem.template;
             m.params.g_diff = g_diff;
             m.params.g_spec = g_spec;
             let [i_d, k_d, k_s] = linear_amplitudes(&stage1, &m, floor);
@@ -535,7 +582,7 @@ pub fn fit_btdf(samples: &[GonioSample], options: &FitOptions) -> Result<BtdfFit
     let a_s = product("a_s", 2);
     let m = y.len() as f64;
     let (mut sq_abs, mut sq_rel, mut n_rel) = (0.0, 0.0, 0usize);
-    for ((wi, wo), &yk) in dirs.iter().zip(&y) {
+    for ((wi, wo), &yk) in dirs.iter().zip(y) {
         let d = model.eval(*wi, *wo) - yk;
         sq_abs += d * d;
         if yk > 0.0 {

@@ -56,7 +56,8 @@ mod synth;
 
 pub use error::DataError;
 pub use fit::{
-    BtdfFit, FitError, FitModel, FitOptions, FittedValue, StartOutcome, Weighting, fit_btdf,
+    BtdfFit, BtdfProblem, FitError, FitModel, FitOptions, FittedValue, StartOutcome, Weighting,
+    fit_btdf,
 };
 pub use gonio::{
     GonioSample, SampleKind, parse_gonio_csv, read_gonio_csv, write_gonio_csv, write_gonio_csv_to,
