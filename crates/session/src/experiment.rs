@@ -871,6 +871,18 @@ mod tests {
         assert_eq!(r.expect("haga with 4 per judge").pairs_per_judge(), 4);
     }
 
+    /// Existing logs are checked against this hash on resume. If this fails after an edit of
+    /// the bundled experiment, update the value. If it fails otherwise, the canonical form
+    /// changed (e.g. a field was added to a type it contains) and every existing log would be
+    /// refused: keep the form stable instead.
+    #[test]
+    fn bundled_hash_is_pinned() {
+        assert_eq!(
+            bundled::lace_curtain().hash(),
+            "sha256:036dea3b158cb9035f0faff1704af3d4d0f5fc0f6c97ecea17a514704fd47354"
+        );
+    }
+
     #[test]
     fn hash_ignores_formatting_but_not_values() {
         let base = bundled::lace_curtain();
