@@ -435,14 +435,14 @@ impl Scene {
                     }
                     rows.push(r as usize);
                 }
-                if let Some([_, along]) = resolution {
-                    if let Some(bad) = rows.iter().find(|&&r| r >= along) {
-                        return ctx.invalid(
-                            p.rows.span(),
-                            "pin.rows",
-                            &format!("row {bad} is past the last row {}", along - 1),
-                        );
-                    }
+                if let Some([_, along]) = resolution
+                    && let Some(bad) = rows.iter().find(|&&r| r >= along)
+                {
+                    return ctx.invalid(
+                        p.rows.span(),
+                        "pin.rows",
+                        &format!("row {bad} is past the last row {}", along - 1),
+                    );
                 }
                 rows
             }
@@ -835,7 +835,7 @@ fn pleat_profile(grid: &Grid, rod: Rod) -> Vec<(f64, f64)> {
                 0.0
             };
             let t = ((k - 1) as f64 + frac) / N as f64;
-            let sign = if span % 2 == 0 { 1.0 } else { -1.0 };
+            let sign = if span.is_multiple_of(2) { 1.0 } else { -1.0 };
             let x = -0.5 * rod_span + (span as f64 + t) * s;
             (x, sign * amplitude * (std::f64::consts::PI * t).sin())
         })

@@ -310,10 +310,10 @@ pub fn energy(state: &ClothState, params: &ClothParams) -> Energy {
     let x = &state.positions;
     let mut kinetic_j = 0.0;
     let mut gravity_j = 0.0;
-    for i in 0..x.len() {
+    for (i, p) in x.iter().enumerate() {
         if model.inv_mass[i] != 0.0 {
             kinetic_j += 0.5 * model.mass_kg[i] * state.velocities[i].length_squared();
-            gravity_j -= model.mass_kg[i] * params.environment.gravity_m_s2.dot(x[i]);
+            gravity_j -= model.mass_kg[i] * params.environment.gravity_m_s2.dot(*p);
         }
     }
     let distance_energy = |cs: &[DistanceConstraint]| -> f64 {
