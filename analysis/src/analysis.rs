@@ -43,6 +43,10 @@ pub struct Analysis {
     pub source: String,
     /// Whole-file notes (what the reader inferred, what the method inference saw).
     pub notes: Vec<String>,
+    /// Regressions of scale values on stimulus attributes, when attributes were supplied
+    /// (see [`crate::fit_impression_models`]); omitted from the JSON when empty.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub regressions: Vec<crate::regression::Regression>,
 }
 
 impl Analysis {
@@ -149,5 +153,6 @@ pub fn analyse(responses: &Responses, options: &AnalysisOptions) -> Result<Analy
         scale: responses.scale,
         source: responses.source.clone(),
         notes,
+        regressions: Vec::new(),
     })
 }

@@ -14,6 +14,8 @@
 
 mod analysis;
 mod error;
+mod model;
+mod output;
 mod regression;
 mod responses;
 mod scheffe;
@@ -23,6 +25,17 @@ pub mod studentized_range;
 
 pub use analysis::{Analysis, AnalysisOptions, MethodSource, analyse};
 pub use error::AnalysisError;
+pub use model::{
+    FeatureTable, FittedOutput, ImpressionModel, InputRange, ModelSpec, OPTICAL_FEATURES,
+    OpticMotionModel, PredictedValue, Prediction, ScaleValues, fit_impression_models,
+    fit_impression_models_from_values, fit_motion_model,
+    parse_feature_table, read_feature_table, read_model_json, read_scale_values_json,
+    synthetic_fabric_catalog_csv, write_model_json,
+};
+pub use output::{
+    report_markdown, write_analysis_json, write_outputs, write_plots, write_regression_plot,
+    write_report_markdown,
+};
 pub use regression::{Coefficient, INTERCEPT, Regression, fit_linear};
 pub use responses::{
     DuplicatePolicy, Judgement, ReadOptions, Responses, Scale, parse_responses_csv,
