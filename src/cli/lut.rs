@@ -32,7 +32,6 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let model = read_model(&args.fabric)?;
     model
-        .params
         .validate()
         .with_context(|| format!("{}: fitted parameters", args.fabric.display()))?;
 
@@ -124,4 +123,39 @@ fn read_model(path: &Path) -> anyhow::Result<WovenModel> {
          parameters themselves): {err}",
         path.display()
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use lacelab_btdf::{GapModel, PathLength};
+
+    const PARAMS: &str = r#"{"gap_transmittance": 0.02, "k_d": 0.3, "k_s": 0.5, "tau": 0.4,
+        "rho": 0.8, "g_diff": 0.2, "g_spec": 0.9}"#;
+
+    fn read(text: &str) -> anyhow::Result<WovenModel> {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("fabric.json");
+        std::fs::write(&path, text).expect("write");
+        read_model(&path)
+    }
+
+    #[test]
+    fn fabric_json_variants_are_read() {
+        let bare = read(PARAMS).expect("bare params");
+        assert_eq!(bare.gap, GapModel::Uniform);
+        assert_eq!(
+            read(&format!(r#"{{"btdf": {PARAMS}}}"#)).expect("btdf key"),
+            bare
+        );
+        let fit_output = format!(
+            r#"{{"btdf": {PARAMS}, "model": {{"params": {PARAMS},
+                "gap": {{"kind": "occluded", "aspect": 0.2}}, "path_length": "secant"}}}}"#
+        );
+        let m = read(&fit_output).expect("model key");
+        assert_eq!(m.gap, GapModel::Occluded { aspect: 0.2 });
+        assert_eq!(m.path_length, PathLength::Secant);
+        let err = read(r#"{"btdf": {"k_d": 1}}"#).expect_err("incomplete");
+        assert!(format!("{err:#}").contains("gap_transmittance"), "{err:#}");
+    }
 }

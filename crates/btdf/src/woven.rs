@@ -49,7 +49,7 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use crate::hg::{HenyeyGreenstein, one_minus_cos};
-use crate::params::WovenBtdfParams;
+use crate::params::{ParamError, WovenBtdfParams};
 
 /// Which side of the fabric a direction in a goniometric file lies on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -131,6 +131,22 @@ impl WovenModel {
             params,
             gap: GapModel::Uniform,
             path_length: PathLength::Fixed,
+        }
+    }
+
+    /// Checks the parameters ([`WovenBtdfParams::validate`]) and the extensions' own
+    /// (`aspect` finite and ≥ 0); the error names the field.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        self.params.validate()?;
+        match self.gap {
+            GapModel::Occluded { aspect } if !(aspect >= 0.0 && aspect.is_finite()) => {
+                Err(ParamError::OutOfRange {
+                    field: "gap_aspect",
+                    value: aspect,
+                    expected: "a finite number >= 0",
+                })
+            }
+            _ => Ok(()),
         }
     }
 
@@ -513,6 +529,22 @@ mod tests {
             let t2 = model.hemispherical_transmittance(DVec3::Z);
             assert!((t2 - expected).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn validation_names_the_bad_field() {
+        assert_eq!(models()[3].validate(), Ok(()));
+        let mut m = models()[1];
+        m.gap = GapModel::Occluded { aspect: -0.1 };
+        let err = m.validate().expect_err("negative aspect");
+        assert!(err.to_string().contains("gap_aspect"), "{err}");
+        m = models()[0];
+        m.params.g_spec = f64::NAN;
+        let err = m.validate().expect_err("NaN g");
+        assert!(err.to_string().contains("g_spec"), "{err}");
+        m.params.g_spec = 0.5;
+        m.params.tau = -1.0;
+        assert!(m.validate().expect_err("τ < 0").to_string().contains("tau"));
     }
 
     #[test]
