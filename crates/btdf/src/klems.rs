@@ -1018,10 +1018,10 @@ mod tests {
             }
         };
         let m = KlemsMatrix::from_fn("Visible", KlemsDirection::TransmissionFront, &basis, clear);
-        for o in 0..145 {
+        for (o, lambda) in lambdas.iter().enumerate() {
             for i in 0..145 {
                 if o == i {
-                    assert!((m.get(o, i) * lambdas[o] - 0.8).abs() < 1e-12);
+                    assert!((m.get(o, i) * lambda - 0.8).abs() < 1e-12);
                 } else {
                     assert_eq!(m.get(o, i), 0.0, "off-diagonal ({o}, {i})");
                 }

@@ -541,14 +541,14 @@ fn covariance<P: LeastSquares>(w: &mut Wrapped<P>, x: &[f64], r: &[f64], rss: f6
     };
     // Scale columns to unit norm so the rank test is about directions, not units.
     let mut scale = vec![1.0; n];
-    for j in 0..n {
+    for (j, sc) in scale.iter_mut().enumerate() {
         let c = jac.column(j).norm();
         if c == 0.0 || !c.is_finite() {
             return Uncertainty::Unavailable {
                 reason: format!("the residuals do not depend on parameter {j} at the optimum"),
             };
         }
-        scale[j] = c;
+        *sc = c;
         jac.column_mut(j).scale_mut(1.0 / c);
     }
     let svd = jac.svd(false, true);
@@ -560,7 +560,8 @@ fn covariance<P: LeastSquares>(w: &mut Wrapped<P>, x: &[f64], r: &[f64], rss: f6
     let s = &svd.singular_values;
     let smax = s.max();
     let smin = s.min();
-    if !(smin > smax * 1e-10) {
+    // Written so that a NaN singular value also lands here.
+    if smin.is_nan() || smin <= smax * 1e-10 {
         return Uncertainty::Unavailable {
             reason: format!(
                 "Jacobian is rank deficient at the optimum (σ_min/σ_max = {:.1e}): a parameter combination is not identifiable",
@@ -649,7 +650,7 @@ mod tests {
             &MghProblem::Meyer.start(),
             &LmOptions::default(),
         );
-        let expect = [0.005_609_636_471, 6181.346_346, 345.223_635_2];
+        let expect = [0.005_609_636_471, 6_181.346_346, 345.223_635_2];
         for (a, b) in rep.params.iter().zip(expect) {
             assert!(((a - b) / b).abs() < 1e-6, "{:?}", rep.params);
         }
