@@ -400,3 +400,68 @@ fn simulated_observers_write_what_a_session_writes() {
         "same schedule, same rows"
     );
 }
+
+fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+    cov / (va * vb).sqrt()
+}
+
+#[test]
+fn lacelab_analyze_recovers_the_simulated_truth() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = lacelab(
+        tmp.path(),
+        &[
+            "observers",
+            "simulate",
+            "-n",
+            "10",
+            "--seed",
+            "1",
+            "-o",
+            "r.csv",
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = lacelab(tmp.path(), &["analyze", "r.csv", "--json", "a.json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let read = |p: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join(p)).expect(p)).expect("json")
+    };
+    let (analysis, truth) = (read("a.json"), read("r.truth.json"));
+    assert_eq!(
+        analysis["method"], "ura",
+        "the design is recognised as Ura's"
+    );
+    let scales = analysis["scales"].as_array().expect("scales");
+    assert_eq!(scales.len(), N_WORDS);
+    for scale in scales {
+        let wp = scale["word_pair"].as_str().expect("word_pair");
+        let true_values = &truth["word_pairs"]
+            .as_array()
+            .expect("word pairs")
+            .iter()
+            .find(|w| w["id"] == wp)
+            .expect("word pair in truth")["scale_values"];
+        let ids: Vec<&str> = scale["stimuli"]
+            .as_array()
+            .expect("stimuli")
+            .iter()
+            .filter_map(|s| s.as_str())
+            .collect();
+        let estimated: Vec<f64> = ids
+            .iter()
+            .map(|i| scale["scale_values"][i].as_f64().expect("value"))
+            .collect();
+        let truth_values: Vec<f64> = ids
+            .iter()
+            .map(|i| true_values[i].as_f64().expect("value"))
+            .collect();
+        let r = pearson(&estimated, &truth_values);
+        assert!(r > 0.95, "{wp}: r = {r}");
+    }
+}
