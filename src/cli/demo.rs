@@ -1,18 +1,263 @@
-//! `lacelab demo`: the bundled experiment end to end, headless.
+//! `lacelab demo`: the bundled lace-curtain experiment end to end, headless.
+//!
+//! Each stage runs the same code as its own subcommand, on the bundled data, and writes into one
+//! folder:
+//!
+//! 1. `optics/`: a synthetic goniometer measurement of the middle fabric (its bundled optics as
+//!    the truth), the paper's 40-point fit of it, and the fitted BTDF baked into a LUT.
+//! 2. `motion/`: the eight stimuli's curtain animations (the bundled curtain scene with each
+//!    stimulus's bend, shear and fabric weight), as animation caches + last frames as OBJ.
+//! 3. `ratings/`: simulated observers rating the stimuli on the experiment's schedules.
+//! 4. `analysis/`: the Scheffé analysis of those ratings (report, JSON, plots).
+//! 5. `model/`: the optic→motion model fitted on the fabric catalogue, applied to the fitted
+//!    fabric of step 1.
 
-use std::path::PathBuf;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context as _;
+use indicatif::{ProgressBar, ProgressStyle};
+use lacelab_cloth::{
+    BEND_KES_TO_NM, CacheHeader, CacheWriter, Preset, SHEAR_KES_TO_N_M_RAD, Scene, step,
+    stretch_residual, vertex_normals, write_obj,
+};
+use lacelab_session::{Experiment, bundled};
+
+use super::{analyze, fit, lut, measure, model, observers};
+
+/// The bundled curtain scene (the stimuli's `scene`), embedded like the experiment itself.
+const CURTAIN_SCENE_TOML: &str = include_str!("../../experiments/lace-curtain/scenes/curtain.toml");
+
+/// The fabric whose optics the demo "measures" and fits.
+const MEASURED_FABRIC: &str = "middle";
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Folder for everything the demo writes.
     #[arg(long, default_value = "demo-out")]
     pub out: PathBuf,
-    /// Smaller, faster settings (for tests and a first look).
+    /// Smaller, faster settings (draft cloth preset, short animations, fewer observers).
     #[arg(long)]
     pub quick: bool,
 }
 
+/// Sizes of the demo's stages.
+struct Settings {
+    cloth_preset: Preset,
+    /// Animation length per stimulus, s (the experiment's loop length unless quick).
+    animation_s: f64,
+    n_observers: usize,
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
-    std::fs::create_dir_all(&args.out)?;
-    anyhow::bail!("the demo pipeline is being assembled")
+    let started = Instant::now();
+    let experiment = bundled::lace_curtain();
+    let settings = if args.quick {
+        Settings {
+            cloth_preset: Preset::Draft,
+            animation_s: 1.0,
+            n_observers: 10,
+        }
+    } else {
+        Settings {
+            cloth_preset: Preset::Standard,
+            animation_s: experiment.presentation().loop_s,
+            n_observers: 20,
+        }
+    };
+    let out = &args.out;
+    let dir = |name: &str| -> anyhow::Result<PathBuf> {
+        let d = out.join(name);
+        std::fs::create_dir_all(&d).with_context(|| format!("creating {}", d.display()))?;
+        Ok(d)
+    };
+    println!(
+        "lacelab demo: experiment `{}` ({} stimuli, {} word pairs, method {}) → {}",
+        experiment.id(),
+        experiment.stimuli().len(),
+        experiment.word_pairs().len(),
+        experiment.method().name(),
+        out.display()
+    );
+
+    println!("\n[1/5] optics: synthetic measurement, 40-point fit, LUT");
+    let fitted = optics_stage(&experiment, &dir("optics")?)?;
+
+    println!(
+        "\n[2/5] motion: {} curtain animations",
+        experiment.stimuli().len()
+    );
+    motion_stage(&experiment, &settings, &dir("motion")?)?;
+
+    println!(
+        "\n[3/5] ratings: {} simulated observers",
+        settings.n_observers
+    );
+    let responses = dir("ratings")?.join("responses.csv");
+    observers::run(observers::Args {
+        command: observers::Command::Simulate(observers::SimulateArgs {
+            experiment: None,
+            n: settings.n_observers,
+            seed: 1,
+            output: responses.clone(),
+            truth: None,
+        }),
+    })?;
+
+    println!("\n[4/5] analysis");
+    let analysis_dir = dir("analysis")?;
+    analysis_stage(&responses, &analysis_dir)?;
+
+    println!("\n[5/5] optic→motion model");
+    model_stage(&analysis_dir, &fitted, &dir("model")?)?;
+
+    println!(
+        "\ndemo finished in {:.1} s; results in {}",
+        started.elapsed().as_secs_f64(),
+        out.display()
+    );
+    Ok(())
+}
+
+/// Measures the middle fabric synthetically, fits it as the paper does, bakes the LUT; returns
+/// the fitted fabric JSON.
+fn optics_stage(experiment: &Experiment, dir: &Path) -> anyhow::Result<PathBuf> {
+    let fabric = experiment
+        .fabric(MEASURED_FABRIC)
+        .with_context(|| format!("the bundled experiment has no fabric `{MEASURED_FABRIC}`"))?;
+    let truth = dir.join(format!("{MEASURED_FABRIC}.truth.json"));
+    let text = serde_json::to_string_pretty(&serde_json::json!({ "btdf": fabric.optics.btdf }))?;
+    std::fs::write(&truth, text).with_context(|| format!("writing {}", truth.display()))?;
+
+    let measurement = dir.join(format!("{MEASURED_FABRIC}.gonio.csv"));
+    measure::run(measure::Args {
+        command: measure::Command::Synth(measure::SynthArgs {
+            model: Some(truth),
+            truth: measure::Truth::Lace,
+            seed: 1,
+            noise: 0.02,
+            output: measurement.clone(),
+        }),
+    })?;
+    let fitted = dir.join(format!("{MEASURED_FABRIC}.fit.json"));
+    fit::run(fit::Args {
+        data: measurement,
+        points: "40".to_owned(),
+        output: Some(fitted.clone()),
+        model: fit::ModelArg::Baseline,
+        tau: 0.0,
+        rho: 1.0,
+        wavelength: None,
+        no_plot: false,
+    })?;
+    lut::run(lut::Args {
+        fabric: fitted.clone(),
+        size: 128,
+        output: dir.join(format!("{MEASURED_FABRIC}.lut.png")),
+        directions: 20_000,
+        seed: 1,
+        sweep: false,
+    })?;
+    Ok(fitted)
+}
+
+/// Simulates every stimulus: the bundled curtain scene with the stimulus's bend and shear (the
+/// fabric's warp/weft ratio kept) and its fabric's weight.
+fn motion_stage(experiment: &Experiment, settings: &Settings, dir: &Path) -> anyhow::Result<()> {
+    let scene_file = "experiments/lace-curtain/scenes/curtain.toml (bundled)";
+    let base = Scene::from_toml_str(CURTAIN_SCENE_TOML, scene_file)?;
+    let frame_dt_s = 1.0 / base.frame_rate_hz;
+    let n_frames = (settings.animation_s * base.frame_rate_hz).round().max(1.0) as u64;
+    let bar = ProgressBar::new(n_frames * experiment.stimuli().len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} frames {msg} [{elapsed} < {eta}]")
+            .context("progress template")?,
+    );
+    let started = Instant::now();
+    let mut lines = Vec::new();
+    for (i, stimulus) in experiment.stimuli().iter().enumerate() {
+        bar.set_message(stimulus.id.clone());
+        let fabric = experiment
+            .fabric(&stimulus.fabric)
+            .with_context(|| format!("stimulus {} names no fabric", stimulus.id))?;
+        let (bend_kes, shear_kes) = experiment.stimulus_kes(i);
+        let bend_kes = bend_kes.with_context(|| {
+            format!(
+                "stimulus {}: bend from the optic→motion model is not supported by the demo",
+                stimulus.id
+            )
+        })?;
+        let shear_kes = shear_kes.with_context(|| {
+            format!(
+                "stimulus {}: shear from the optic→motion model is not supported by the demo",
+                stimulus.id
+            )
+        })?;
+        let kes = &fabric.kes;
+        let mean_bend = 0.5 * (kes.bend_warp + kes.bend_weft);
+        let mut scene = base.clone();
+        scene.material.bend_along_nm = bend_kes * kes.bend_warp / mean_bend * BEND_KES_TO_NM;
+        scene.material.bend_across_nm = bend_kes * kes.bend_weft / mean_bend * BEND_KES_TO_NM;
+        scene.material.shear_n_m = shear_kes * SHEAR_KES_TO_N_M_RAD;
+        scene.material.areal_density_kg_m2 = kes.areal_density_kg_m2();
+        scene.seed = stimulus.seed;
+        let mut built = scene.build(settings.cloth_preset)?;
+        let model = &built.params.model;
+        let r = built.resolution;
+
+        let path = dir.join(format!("{}.anim", stimulus.id));
+        let file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+        let header = CacheHeader {
+            n_across: r.n_across as u32,
+            n_along: r.n_along as u32,
+            frame_dt_s,
+            triangles: model.triangles.clone(),
+        };
+        let mut cache = CacheWriter::new(BufWriter::new(file), &header)?;
+        let mut worst_strain: f64 = 0.0;
+        for _ in 0..n_frames {
+            step(&mut built.state, &built.params, frame_dt_s);
+            let normals = vertex_normals(&built.state.positions, &model.triangles);
+            cache.write_frame(built.state.time_s, &built.state.positions, &normals)?;
+            worst_strain = worst_strain.max(stretch_residual(&built.state, model).max_strain);
+            bar.inc(1);
+        }
+        cache
+            .finish()
+            .with_context(|| format!("writing {}", path.display()))?;
+        let obj = dir.join(format!("{}.last.obj", stimulus.id));
+        let mut obj_file = BufWriter::new(
+            File::create(&obj).with_context(|| format!("creating {}", obj.display()))?,
+        );
+        write_obj(&mut obj_file, &built.state.positions, &model.triangles)?;
+        lines.push(format!(
+            "  {}: {} B = {bend_kes} gf·cm²/cm, G = {shear_kes} gf/(cm·deg), {}×{} vertices, worst edge strain {:.2e}",
+            stimulus.id, stimulus.fabric, r.n_across, r.n_along, worst_strain
+        ));
+    }
+    bar.finish_and_clear();
+    for line in lines {
+        println!("{line}");
+    }
+    let simulated_s = settings.animation_s * experiment.stimuli().len() as f64;
+    let wall_s = started.elapsed().as_secs_f64();
+    println!(
+        "  {simulated_s:.1} s of animation at preset {} in {wall_s:.1} s ({:.2}× real time) → {}",
+        settings.cloth_preset,
+        simulated_s / wall_s,
+        dir.display()
+    );
+    Ok(())
+}
+
+fn analysis_stage(responses: &Path, dir: &Path) -> anyhow::Result<()> {
+    let _ = (responses, dir, analyze::run);
+    anyhow::bail!("analysis stage not wired yet")
+}
+
+fn model_stage(analysis_dir: &Path, fitted: &Path, dir: &Path) -> anyhow::Result<()> {
+    let _ = (analysis_dir, fitted, dir, model::run);
+    anyhow::bail!("model stage not wired yet")
 }
