@@ -368,4 +368,24 @@ mod tests {
         let (wi, wo) = (r.wi(), r.wo());
         assert!((wo - DVec3::new(-wi.x, -wi.y, wi.z)).length() < 1e-12);
     }
+
+    proptest::proptest! {
+        #[test]
+        fn any_valid_row_round_trips(
+            ti in 0.0f64..=90.0, pi in -360.0f64..=360.0,
+            to in 0.0f64..=90.0, po in -360.0f64..=360.0,
+            v in proptest::num::f64::NORMAL | proptest::num::f64::ZERO | proptest::num::f64::SUBNORMAL,
+        ) {
+            let s = vec![GonioSample::transmission(ti, pi, to, po, v)];
+            let mut buf = Vec::new();
+            write_gonio_csv_to(&mut buf, &s).expect("write");
+            let back = parse_gonio_csv(buf.as_slice(), Path::new("p.csv")).expect("read");
+            proptest::prop_assert_eq!(back, s);
+        }
+
+        #[test]
+        fn arbitrary_text_never_panics(text in "[0-9a-z_,.\\n -]{0,200}") {
+            let _ = parse(&text);
+        }
+    }
 }

@@ -1287,4 +1287,23 @@ mod tests {
             }
         ));
     }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// Truncating or corrupting a valid file gives an error, never a panic or a silent
+        /// partial result.
+        #[test]
+        fn truncated_or_corrupted_files_are_errors(cut in 0.0f64..0.99, junk in "[<>/a-z0-9,. ]{1,8}") {
+            let xml = quarter_xml();
+            let at = ((xml.len() as f64) * cut) as usize;
+            let at = (0..=at).rev().find(|&k| xml.is_char_boundary(k)).unwrap_or(0);
+            let truncated = &xml[..at];
+            proptest::prop_assert!(parse_klems_xml(truncated, src()).is_err());
+            let corrupted = format!("{}{junk}{}", &xml[..at], &xml[at..]);
+            match parse_klems_xml(&corrupted, src()) {
+                Ok(b) => proptest::prop_assert_eq!(b.matrices[0].values.len(), 41 * 41),
+                Err(_) => {}
+            }
+        }
+    }
 }
