@@ -455,17 +455,19 @@ mod tests {
 
 /// The synthetic fabric catalogue shipped as `experiments/lace-curtain/fabric-catalog.csv`.
 /// NOT measured data: `n_fabrics` fabrics drawn from stated relations with seeded noise
-/// (ChaCha8, `seed`), following the directions the paper reports. Relations (thickness in mm):
+/// (ChaCha8, `seed`), following the directions the paper reports, with magnitudes calibrated to
+/// the optical summaries of the three bundled fabrics (`experiments/lace-curtain/fabrics`).
+/// Relations (thickness in mm, N an independent standard normal per use):
 ///
-/// - warp ~ U(0.08, 0.30); weft = 0.6·warp + U(0.02, 0.12) (thicker yarns both ways);
-/// - bend B [gf·cm²/cm] = 0.15·warp·(1 + 0.05·N) — rises with warp thickness;
-/// - shear G [gf/(cm·deg)] = (0.15 + 1.5·weft + 0.8·warp)·(1 + 0.05·N);
-/// - specular_reflectance = 0.08 − 0.15·weft + 0.003·N — falls with weft thickness;
-/// - directional_transmittance = 0.50 − 1.1·weft + 0.01·N — falls with weft thickness;
-/// - diffuse_transmittance = 0.15 + 0.5·weft + 0.01·N; diffuse_reflectance = 0.25 + 0.6·weft
-///   + 0.01·N (more yarn scatters more);
+/// - warp ~ U(0.10, 0.32); weft = 0.9·warp + U(−0.02, 0.02);
+/// - bend B [gf·cm²/cm] = 0.74·warp^2.2·(1 + 0.05·N) — rises with warp thickness;
+/// - shear G [gf/(cm·deg)] = (1.65·(warp + weft) − 0.15)·(1 + 0.05·N);
+/// - specular_reflectance = 0.10 − 0.28·weft + 0.003·N — falls with weft thickness;
+/// - directional_transmittance = 0.54 − 1.47·weft + 0.01·N — falls with weft thickness;
+/// - diffuse_reflectance = 0.04 + 1.83·weft + 0.01·N;
+/// - diffuse_transmittance = 0.045 + 0.03·weft + 0.003·N.
 ///
-/// with N independent standard normals. Values are written with 5 significant decimals.
+/// Values are written with 5 decimals.
 pub fn synthetic_fabric_catalog_csv(n_fabrics: usize, seed: u64) -> String {
     use rand::{Rng, SeedableRng};
     use rand_distr::{Distribution, StandardNormal};
@@ -478,14 +480,14 @@ pub fn synthetic_fabric_catalog_csv(n_fabrics: usize, seed: u64) -> String {
     for k in 0..n_fabrics {
         let mut normal = || -> f64 { StandardNormal.sample(&mut rng) };
         let (n1, n2, n3, n4, n5, n6) = (normal(), normal(), normal(), normal(), normal(), normal());
-        let warp: f64 = rng.random_range(0.08..0.30);
-        let weft: f64 = 0.6 * warp + rng.random_range(0.02..0.12);
-        let bend = 0.15 * warp * (1.0 + 0.05 * n1);
-        let shear = (0.15 + 1.5 * weft + 0.8 * warp) * (1.0 + 0.05 * n2);
-        let specular = (0.08 - 0.15 * weft + 0.003 * n3).max(0.005);
-        let directional = 0.50 - 1.1 * weft + 0.01 * n4;
-        let diffuse_t = 0.15 + 0.5 * weft + 0.01 * n5;
-        let diffuse_r = 0.25 + 0.6 * weft + 0.01 * n6;
+        let warp: f64 = rng.random_range(0.10..0.32);
+        let weft: f64 = 0.9 * warp + rng.random_range(-0.02..0.02);
+        let bend = 0.74 * warp.powf(2.2) * (1.0 + 0.05 * n1);
+        let shear = (1.65 * (warp + weft) - 0.15) * (1.0 + 0.05 * n2);
+        let specular = 0.10 - 0.28 * weft + 0.003 * n3;
+        let directional = 0.54 - 1.47 * weft + 0.01 * n4;
+        let diffuse_r = 0.04 + 1.83 * weft + 0.01 * n5;
+        let diffuse_t = 0.045 + 0.03 * weft + 0.003 * n6;
         out.push_str(&format!(
             "F{:02},{specular:.5},{diffuse_r:.5},{directional:.5},{diffuse_t:.5},{warp:.5},{weft:.5},{bend:.5},{shear:.5}\n",
             k + 1

@@ -196,6 +196,8 @@ fn fabric_features(path: &Path) -> anyhow::Result<BTreeMap<String, f64>> {
 fn predict(args: PredictArgs) -> anyhow::Result<()> {
     let model = read_model_json(&args.model)?;
     let features = fabric_features(&args.optics)?;
+    let listed: Vec<String> = features.iter().map(|(k, v)| format!("{k}={v:.5}")).collect();
+    println!("features: {}", listed.join(" "));
     let prediction = model.predict(&features)?;
     for w in &prediction.warnings {
         eprintln!("warning: {w}");
