@@ -1300,9 +1300,8 @@ mod tests {
             let truncated = &xml[..at];
             proptest::prop_assert!(parse_klems_xml(truncated, src()).is_err());
             let corrupted = format!("{}{junk}{}", &xml[..at], &xml[at..]);
-            match parse_klems_xml(&corrupted, src()) {
-                Ok(b) => proptest::prop_assert_eq!(b.matrices[0].values.len(), 41 * 41),
-                Err(_) => {}
+            if let Ok(b) = parse_klems_xml(&corrupted, src()) {
+                proptest::prop_assert_eq!(b.matrices[0].values.len(), 41 * 41);
             }
         }
     }
