@@ -456,6 +456,11 @@ pub fn fit_btdf(samples: &[GonioSample], options: &FitOptions) -> Result<BtdfFit
         bounds: Some(bounds_for(&free)),
         ..options.lm.clone()
     };
+    // The starts skip the covariance; the winner gets it below.
+    let start_options = LmOptions {
+        uncertainty: false,
+        ..lm_options.clone()
+    };
     let mean_y = y.iter().map(|v| v.abs()).sum::<f64>() / y.len() as f64;
     let floor = 1e-3 * mean_y.max(f64::MIN_POSITIVE);
 
@@ -512,7 +517,7 @@ pub fn fit_btdf(samples: &[GonioSample], options: &FitOptions) -> Result<BtdfFit
     let mut starts = Vec::new();
     let mut best: Option<LmReport> = None;
     for (_, x0) in ranked.iter().take(options.n_full_starts.max(1)) {
-        let rep = lm::minimize(&stage1, x0, &lm_options);
+        let rep = lm::minimize(&stage1, x0, &start_options);
         starts.push(StartOutcome {
             start: x0.clone(),
             rss: rep.rss,
@@ -537,6 +542,9 @@ pub fn fit_btdf(samples: &[GonioSample], options: &FitOptions) -> Result<BtdfFit
                 first: starts[0].start.clone(),
             });
         }
+    }
+    if !used_subset && options.lm.uncertainty {
+        report.uncertainty = lm::uncertainty_at(&problem, &report.params, Some(&bounds_for(&free)));
     }
     relabel_lobes(&mut report, &free);
     let model = problem.model_at(&report.params);

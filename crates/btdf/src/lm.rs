@@ -150,6 +150,9 @@ pub struct LmOptions {
     pub bounds: Option<Vec<Bound>>,
     /// Initial damping relative to the scaling.
     pub initial_damping: f64,
+    /// Compute the covariance at the end (one more Jacobian and an SVD). Multi-start callers
+    /// switch it off for the starts and call [`uncertainty_at`] for the winner.
+    pub uncertainty: bool,
 }
 
 impl Default for LmOptions {
@@ -161,6 +164,7 @@ impl Default for LmOptions {
             max_evaluations: 0,
             bounds: None,
             initial_damping: 1e-3,
+            uncertainty: true,
         }
     }
 }
@@ -511,6 +515,10 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
         Uncertainty::Unavailable {
             reason: "numerical failure".into(),
         }
+    } else if !options.uncertainty {
+        Uncertainty::Unavailable {
+            reason: "not requested".into(),
+        }
     } else {
         covariance(&mut w, &x, &r, f)
     };
@@ -524,6 +532,31 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
         n_residuals: m,
         uncertainty,
     }
+}
+
+/// The covariance [`minimize`] reports, computed at `x` (e.g. the winner of a multi-start run
+/// with `uncertainty: false`). `bounds` only steer the finite differences inward.
+pub fn uncertainty_at<P: LeastSquares>(
+    problem: &P,
+    x: &[f64],
+    bounds: Option<&[Bound]>,
+) -> Uncertainty {
+    let (n, m) = (problem.n_params(), problem.n_residuals());
+    let mut w = Wrapped {
+        problem,
+        bounds: bounds.map_or_else(|| vec![Bound::FREE; n], <[Bound]>::to_vec),
+        n,
+        m,
+        evaluations: 0,
+    };
+    let mut r = vec![0.0; m];
+    if w.residuals(x, &mut r).is_none() {
+        return Uncertainty::Unavailable {
+            reason: "the residuals are not defined at these parameters".into(),
+        };
+    }
+    let rss = sum_sq(&r);
+    covariance(&mut w, x, &r, rss)
 }
 
 /// s²(JᵀJ)⁻¹ in the external parameters from the SVD of the column-scaled Jacobian.
@@ -808,6 +841,26 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn uncertainty_at_matches_the_report() {
+        let p = Mgh {
+            problem: MghProblem::Meyer,
+            analytic: true,
+        };
+        let rep = minimize(&p, &MghProblem::Meyer.start(), &LmOptions::default());
+        assert_eq!(uncertainty_at(&p, &rep.params, None), rep.uncertainty);
+        let quiet = minimize(
+            &p,
+            &MghProblem::Meyer.start(),
+            &LmOptions {
+                uncertainty: false,
+                ..LmOptions::default()
+            },
+        );
+        assert!(matches!(quiet.uncertainty, Uncertainty::Unavailable { .. }));
+        assert_eq!(quiet.params, rep.params);
     }
 
     #[test]
