@@ -16,13 +16,18 @@ fn nakaya_50_by_1000_by_10(c: &mut Criterion) {
         seed: 1,
     };
     let responses = simulate(&spec).expect("simulates");
-    let options = AnalysisOptions { method: Some(Method::Nakaya), ..Default::default() };
+    let options = AnalysisOptions {
+        method: Some(Method::Nakaya),
+        ..Default::default()
+    };
     // Warm the studentized-range memo so the timing is the analysis itself (the two quantiles
     // cost ~20 ms once per design).
     let _ = analyse(&responses, &options).expect("analyses");
     let mut group = c.benchmark_group("scheffe");
     group.sample_size(10);
-    group.bench_function("nakaya_50x1000x10", |b| b.iter(|| analyse(&responses, &options).expect("analyses")));
+    group.bench_function("nakaya_50x1000x10", |b| {
+        b.iter(|| analyse(&responses, &options).expect("analyses"))
+    });
     group.finish();
 }
 

@@ -3,5 +3,8 @@
 #![allow(clippy::print_stdout)]
 
 fn main() {
-    print!("{}", lacelab_analysis::synthetic_fabric_catalog_csv(12, 20_261_213));
+    print!(
+        "{}",
+        lacelab_analysis::synthetic_fabric_catalog_csv(12, 20_261_213)
+    );
 }

@@ -57,7 +57,10 @@ impl Analysis {
 }
 
 /// Analyses every word pair of `responses`.
-pub fn analyse(responses: &Responses, options: &AnalysisOptions) -> Result<Analysis, AnalysisError> {
+pub fn analyse(
+    responses: &Responses,
+    options: &AnalysisOptions,
+) -> Result<Analysis, AnalysisError> {
     let mut notes = responses.notes.clone();
     let (method, method_source) = match options.method {
         Some(m) => (m, MethodSource::Given),
@@ -69,8 +72,10 @@ pub fn analyse(responses: &Responses, options: &AnalysisOptions) -> Result<Analy
     };
     let stimuli: Vec<String> = match &options.stimuli {
         Some(list) => {
-            if let Some(unknown) =
-                responses.stimuli.iter().find(|s| !list.iter().any(|d| d == *s))
+            if let Some(unknown) = responses
+                .stimuli
+                .iter()
+                .find(|s| !list.iter().any(|d| d == *s))
             {
                 return Err(AnalysisError::Invalid {
                     name: "stimuli".into(),
@@ -136,7 +141,11 @@ pub fn analyse(responses: &Responses, options: &AnalysisOptions) -> Result<Analy
                 )
             })
             .collect();
-        let data = PairData { t: t as usize, n_participants: n_participants as usize, rows };
+        let data = PairData {
+            t: t as usize,
+            n_participants: n_participants as usize,
+            rows,
+        };
         scales.push(scheffe::analyse_pair_data(
             method,
             &responses.word_pairs[w],

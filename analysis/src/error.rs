@@ -69,7 +69,10 @@ pub enum AnalysisError {
 
 impl AnalysisError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Self::Io { path: path.into(), source }
+        Self::Io {
+            path: path.into(),
+            source,
+        }
     }
 
     pub(crate) fn csv(
@@ -78,6 +81,11 @@ impl AnalysisError {
         field: impl Into<String>,
         message: impl Into<String>,
     ) -> Self {
-        Self::Csv { file: file.to_owned(), line, field: field.into(), message: message.into() }
+        Self::Csv {
+            file: file.to_owned(),
+            line,
+            field: field.into(),
+            message: message.into(),
+        }
     }
 }

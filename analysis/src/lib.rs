@@ -28,9 +28,8 @@ pub use error::AnalysisError;
 pub use model::{
     FeatureTable, FittedOutput, ImpressionModel, InputRange, ModelSpec, OPTICAL_FEATURES,
     OpticMotionModel, PredictedValue, Prediction, ScaleValues, fit_impression_models,
-    fit_impression_models_from_values, fit_motion_model,
-    parse_feature_table, read_feature_table, read_model_json, read_scale_values_json,
-    synthetic_fabric_catalog_csv, write_model_json,
+    fit_impression_models_from_values, fit_motion_model, parse_feature_table, read_feature_table,
+    read_model_json, read_scale_values_json, synthetic_fabric_catalog_csv, write_model_json,
 };
 pub use output::{
     report_markdown, write_analysis_json, write_outputs, write_plots, write_regression_plot,

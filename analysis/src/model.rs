@@ -17,8 +17,12 @@ use crate::error::AnalysisError;
 use crate::regression::{INTERCEPT, Regression, fit_linear};
 
 /// The optical features of `lacelab_btdf::OpticalSummary`, in its field order.
-pub const OPTICAL_FEATURES: [&str; 4] =
-    ["specular_reflectance", "diffuse_reflectance", "directional_transmittance", "diffuse_transmittance"];
+pub const OPTICAL_FEATURES: [&str; 4] = [
+    "specular_reflectance",
+    "diffuse_reflectance",
+    "directional_transmittance",
+    "diffuse_transmittance",
+];
 
 /// A table of named numeric columns keyed by an id column (fabrics, stimuli).
 #[derive(Debug, Clone, PartialEq)]
@@ -36,7 +40,10 @@ pub struct FeatureTable {
 impl FeatureTable {
     /// A column by name.
     pub fn column(&self, name: &str) -> Option<&[f64]> {
-        self.names.iter().position(|n| n == name).map(|k| self.columns[k].as_slice())
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(|k| self.columns[k].as_slice())
     }
 
     /// The value of `name` for row `id`.
@@ -59,15 +66,33 @@ pub fn parse_feature_table(reader: impl Read, source: &str) -> Result<FeatureTab
         .comment(Some(b'#'))
         .trim(csv::Trim::All)
         .from_reader(reader);
-    let header = csv.headers().map_err(|e| AnalysisError::csv(source, 1, "header", e.to_string()))?.clone();
+    let header = csv
+        .headers()
+        .map_err(|e| AnalysisError::csv(source, 1, "header", e.to_string()))?
+        .clone();
     if header.len() < 2 {
-        return Err(AnalysisError::csv(source, 1, "header", "needs an id column and at least one numeric column"));
+        return Err(AnalysisError::csv(
+            source,
+            1,
+            "header",
+            "needs an id column and at least one numeric column",
+        ));
     }
     let names: Vec<String> = header.iter().skip(1).map(str::to_owned).collect();
-    let mut table = FeatureTable { source: source.to_owned(), ids: Vec::new(), names: names.clone(), columns: vec![Vec::new(); names.len()] };
+    let mut table = FeatureTable {
+        source: source.to_owned(),
+        ids: Vec::new(),
+        names: names.clone(),
+        columns: vec![Vec::new(); names.len()],
+    };
     for record in csv.records() {
         let record = record.map_err(|e| {
-            AnalysisError::csv(source, e.position().map_or(0, |p| p.line()), "record", e.to_string())
+            AnalysisError::csv(
+                source,
+                e.position().map_or(0, |p| p.line()),
+                "record",
+                e.to_string(),
+            )
         })?;
         let line = record.position().map_or(0, |p| p.line());
         let id = record.get(0).unwrap_or("");
@@ -75,7 +100,12 @@ pub fn parse_feature_table(reader: impl Read, source: &str) -> Result<FeatureTab
             return Err(AnalysisError::csv(source, line, &header[0], "empty id"));
         }
         if table.ids.iter().any(|i| i == id) {
-            return Err(AnalysisError::csv(source, line, &header[0], format!("`{id}` appears twice")));
+            return Err(AnalysisError::csv(
+                source,
+                line,
+                &header[0],
+                format!("`{id}` appears twice"),
+            ));
         }
         table.ids.push(id.to_owned());
         for (k, name) in names.iter().enumerate() {
@@ -84,7 +114,14 @@ pub fn parse_feature_table(reader: impl Read, source: &str) -> Result<FeatureTab
                 .parse()
                 .ok()
                 .filter(|v: &f64| v.is_finite())
-                .ok_or_else(|| AnalysisError::csv(source, line, name, format!("`{text}` is not a finite number")))?;
+                .ok_or_else(|| {
+                    AnalysisError::csv(
+                        source,
+                        line,
+                        name,
+                        format!("`{text}` is not a finite number"),
+                    )
+                })?;
             table.columns[k].push(value);
         }
     }
@@ -131,13 +168,24 @@ pub struct FittedOutput {
 }
 
 impl FittedOutput {
-    fn from_regression(name: &str, column: &str, unit: &str, fit: &Regression, inputs: Vec<InputRange>) -> Self {
+    fn from_regression(
+        name: &str,
+        column: &str,
+        unit: &str,
+        fit: &Regression,
+        inputs: Vec<InputRange>,
+    ) -> Self {
         Self {
             name: name.to_owned(),
             column: column.to_owned(),
             unit: unit.to_owned(),
             intercept: fit.coefficient(INTERCEPT).map_or(0.0, |c| c.estimate),
-            coefficients: fit.coefficients.iter().skip(1).map(|c| (c.name.clone(), c.estimate)).collect(),
+            coefficients: fit
+                .coefficients
+                .iter()
+                .skip(1)
+                .map(|c| (c.name.clone(), c.estimate))
+                .collect(),
             residual_sd: fit.residual_sd,
             r_squared: fit.r_squared,
             adj_r_squared: fit.adj_r_squared,
@@ -148,7 +196,10 @@ impl FittedOutput {
 
     /// Evaluates the output at named feature values, with a warning per input outside the
     /// fitted range. Errors when an input is missing.
-    pub fn predict(&self, features: &BTreeMap<String, f64>) -> Result<(f64, Vec<String>), AnalysisError> {
+    pub fn predict(
+        &self,
+        features: &BTreeMap<String, f64>,
+    ) -> Result<(f64, Vec<String>), AnalysisError> {
         let mut value = self.intercept;
         let mut warnings = Vec::new();
         for (name, coefficient) in &self.coefficients {
@@ -185,10 +236,21 @@ impl Default for ModelSpec {
     fn default() -> Self {
         Self {
             outputs: vec![
-                ("bend".into(), "bend_gf_cm2_per_cm".into(), "gf·cm²/cm".into()),
-                ("shear".into(), "shear_gf_per_cm_deg".into(), "gf/(cm·deg)".into()),
+                (
+                    "bend".into(),
+                    "bend_gf_cm2_per_cm".into(),
+                    "gf·cm²/cm".into(),
+                ),
+                (
+                    "shear".into(),
+                    "shear_gf_per_cm_deg".into(),
+                    "gf/(cm·deg)".into(),
+                ),
             ],
-            inputs: vec!["specular_reflectance".into(), "diffuse_transmittance".into()],
+            inputs: vec![
+                "specular_reflectance".into(),
+                "diffuse_transmittance".into(),
+            ],
         }
     }
 }
@@ -257,18 +319,37 @@ fn require<'a>(table: &'a FeatureTable, name: &str) -> Result<&'a [f64], Analysi
 
 /// Fits the motion outputs of `spec` on a fabric table; returns the model and the full
 /// regressions (for reports and observed-vs-predicted plots).
-pub fn fit_motion_model(table: &FeatureTable, spec: &ModelSpec) -> Result<(OpticMotionModel, Vec<Regression>), AnalysisError> {
-    let columns: Vec<Vec<f64>> = spec.inputs.iter().map(|n| require(table, n).map(<[f64]>::to_vec)).collect::<Result<_, _>>()?;
+pub fn fit_motion_model(
+    table: &FeatureTable,
+    spec: &ModelSpec,
+) -> Result<(OpticMotionModel, Vec<Regression>), AnalysisError> {
+    let columns: Vec<Vec<f64>> = spec
+        .inputs
+        .iter()
+        .map(|n| require(table, n).map(<[f64]>::to_vec))
+        .collect::<Result<_, _>>()?;
     let mut outputs = Vec::new();
     let mut regressions = Vec::new();
     for (name, column, unit) in &spec.outputs {
         let y = require(table, column)?;
         let fit = fit_linear(name, y, &spec.inputs, &columns, &table.ids)?;
-        outputs.push(FittedOutput::from_regression(name, column, unit, &fit, ranges(table, &spec.inputs, None)));
+        outputs.push(FittedOutput::from_regression(
+            name,
+            column,
+            unit,
+            &fit,
+            ranges(table, &spec.inputs, None),
+        ));
         regressions.push(fit);
     }
     Ok((
-        OpticMotionModel { kind: "lacelab optic-motion model".into(), version: 1, fitted_on: table.source.clone(), outputs, impressions: Vec::new() },
+        OpticMotionModel {
+            kind: "lacelab optic-motion model".into(),
+            version: 1,
+            fitted_on: table.source.clone(),
+            outputs,
+            impressions: Vec::new(),
+        },
         regressions,
     ))
 }
@@ -283,8 +364,11 @@ pub fn fit_impression_models(
     attributes: &FeatureTable,
     inputs: &[String],
 ) -> Result<(Vec<ImpressionModel>, Vec<Regression>), AnalysisError> {
-    let values: ScaleValues =
-        analysis.scales.iter().map(|w| (w.word_pair.clone(), w.scale_values.clone())).collect();
+    let values: ScaleValues = analysis
+        .scales
+        .iter()
+        .map(|w| (w.word_pair.clone(), w.scale_values.clone()))
+        .collect();
     fit_impression_models_from_values(&values, attributes, inputs)
 }
 
@@ -305,7 +389,8 @@ pub fn fit_impression_models_from_values(
         let mut y = Vec::new();
         let mut labels = Vec::new();
         for (stimulus, value) in scale_values {
-            if let (Some(v), Some(row)) = (value, attributes.ids.iter().position(|i| i == stimulus)) {
+            if let (Some(v), Some(row)) = (value, attributes.ids.iter().position(|i| i == stimulus))
+            {
                 rows.push(row);
                 y.push(*v);
                 labels.push(stimulus.clone());
@@ -322,7 +407,12 @@ pub fn fit_impression_models_from_values(
         models.push(ImpressionModel {
             word_pair: word_pair.clone(),
             intercept: fit.coefficients[0].estimate,
-            coefficients: fit.coefficients.iter().skip(1).map(|c| (c.name.clone(), c.estimate)).collect(),
+            coefficients: fit
+                .coefficients
+                .iter()
+                .skip(1)
+                .map(|c| (c.name.clone(), c.estimate))
+                .collect(),
             r_squared: fit.r_squared,
             adj_r_squared: fit.adj_r_squared,
             residual_sd: fit.residual_sd,
@@ -364,7 +454,12 @@ impl OpticMotionModel {
         for o in &self.outputs {
             let (value, w) = o.predict(features)?;
             warnings.extend(w);
-            outputs.push(PredictedValue { name: o.name.clone(), value, unit: o.unit.clone(), residual_sd: o.residual_sd });
+            outputs.push(PredictedValue {
+                name: o.name.clone(),
+                value,
+                unit: o.unit.clone(),
+                residual_sd: o.residual_sd,
+            });
         }
         Ok(Prediction { outputs, warnings })
     }
@@ -379,78 +474,43 @@ pub fn write_model_json(model: &OpticMotionModel, path: &Path) -> Result<(), Ana
 /// Reads a model JSON.
 pub fn read_model_json(path: &Path) -> Result<OpticMotionModel, AnalysisError> {
     let text = std::fs::read_to_string(path).map_err(|e| AnalysisError::io(path, e))?;
-    serde_json::from_str(&text).map_err(|e| AnalysisError::Json { file: path.display().to_string(), message: e.to_string() })
+    serde_json::from_str(&text).map_err(|e| AnalysisError::Json {
+        file: path.display().to_string(),
+        message: e.to_string(),
+    })
 }
 
 /// Reads per-word-pair scale values back from an analysis JSON (the DESIGN.md interface):
 /// `(word_pair, stimulus → value or null)`.
 pub fn read_scale_values_json(path: &Path) -> Result<ScaleValues, AnalysisError> {
     let file = path.display().to_string();
-    let bad = |message: &str| AnalysisError::Json { file: file.clone(), message: message.to_owned() };
+    let bad = |message: &str| AnalysisError::Json {
+        file: file.clone(),
+        message: message.to_owned(),
+    };
     let text = std::fs::read_to_string(path).map_err(|e| AnalysisError::io(path, e))?;
     let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(&e.to_string()))?;
-    let scales = value["scales"].as_array().ok_or_else(|| bad("no `scales` array"))?;
+    let scales = value["scales"]
+        .as_array()
+        .ok_or_else(|| bad("no `scales` array"))?;
     scales
         .iter()
         .map(|s| {
-            let word_pair = s["word_pair"].as_str().ok_or_else(|| bad("a scale without `word_pair`"))?;
-            let values = s["scale_values"].as_object().ok_or_else(|| bad("a scale without `scale_values`"))?;
-            Ok((word_pair.to_owned(), values.iter().map(|(k, v)| (k.clone(), v.as_f64())).collect()))
+            let word_pair = s["word_pair"]
+                .as_str()
+                .ok_or_else(|| bad("a scale without `word_pair`"))?;
+            let values = s["scale_values"]
+                .as_object()
+                .ok_or_else(|| bad("a scale without `scale_values`"))?;
+            Ok((
+                word_pair.to_owned(),
+                values
+                    .iter()
+                    .map(|(k, v)| (k.clone(), v.as_f64()))
+                    .collect(),
+            ))
         })
         .collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn table() -> FeatureTable {
-        // bend = 10 + 100·spec − 20·dt exactly, shear = 1 + spec + dt + small pattern.
-        let mut text = String::from("fabric,specular_reflectance,diffuse_transmittance,bend_gf_cm2_per_cm,shear_gf_per_cm_deg\n");
-        for i in 0..8 {
-            let (s, d) = (0.02 + 0.01 * f64::from(i), 0.3 + 0.05 * f64::from((i * 3) % 5));
-            let bend = 10.0 + 100.0 * s - 20.0 * d;
-            let shear = 1.0 + s + d + [0.01, -0.01][i as usize % 2];
-            text.push_str(&format!("F{i},{s},{d},{bend},{shear}\n"));
-        }
-        parse_feature_table(text.as_bytes(), "t.csv").expect("valid")
-    }
-
-    #[test]
-    fn motion_model_recovers_an_exact_relation_and_warns_out_of_range() {
-        let (model, _) = fit_motion_model(&table(), &ModelSpec::default()).expect("fits");
-        let bend = &model.outputs[0];
-        assert!((bend.intercept - 10.0).abs() < 1e-9);
-        assert!((bend.coefficients["specular_reflectance"] - 100.0).abs() < 1e-9);
-        assert!((bend.coefficients["diffuse_transmittance"] + 20.0).abs() < 1e-9);
-        let features: BTreeMap<String, f64> =
-            [("specular_reflectance".to_owned(), 0.05), ("diffuse_transmittance".to_owned(), 0.4)].into();
-        let p = model.predict(&features).expect("predicts");
-        assert!((p.outputs[0].value - (10.0 + 5.0 - 8.0)).abs() < 1e-9);
-        assert!(p.warnings.is_empty());
-        let far: BTreeMap<String, f64> =
-            [("specular_reflectance".to_owned(), 0.5), ("diffuse_transmittance".to_owned(), 0.4)].into();
-        let p = model.predict(&far).expect("predicts");
-        assert_eq!(p.warnings.len(), 2, "{:?}", p.warnings); // both outputs use specular
-        assert!(p.warnings[0].contains("outside the fitted range"));
-        let missing: BTreeMap<String, f64> = [("specular_reflectance".to_owned(), 0.05)].into();
-        assert!(model.predict(&missing).is_err());
-    }
-
-    #[test]
-    fn model_json_round_trips() {
-        let (model, _) = fit_motion_model(&table(), &ModelSpec::default()).expect("fits");
-        let dir = tempfile::tempdir().expect("tempdir");
-        let path = dir.path().join("m.json");
-        write_model_json(&model, &path).expect("writes");
-        assert_eq!(read_model_json(&path).expect("reads"), model);
-    }
-
-    #[test]
-    fn bad_table_names_line_and_field() {
-        let err = parse_feature_table("fabric,a\nF1,0.1\nF2,x\n".as_bytes(), "f.csv").expect_err("x");
-        assert_eq!(err.to_string(), "f.csv:3: field `a`: `x` is not a finite number");
-    }
 }
 
 /// The synthetic fabric catalogue shipped as `experiments/lace-curtain/fabric-catalog.csv`.
@@ -494,4 +554,72 @@ pub fn synthetic_fabric_catalog_csv(n_fabrics: usize, seed: u64) -> String {
         ));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn table() -> FeatureTable {
+        // bend = 10 + 100·spec − 20·dt exactly, shear = 1 + spec + dt + small pattern.
+        let mut text = String::from(
+            "fabric,specular_reflectance,diffuse_transmittance,bend_gf_cm2_per_cm,shear_gf_per_cm_deg\n",
+        );
+        for i in 0..8 {
+            let (s, d) = (
+                0.02 + 0.01 * f64::from(i),
+                0.3 + 0.05 * f64::from((i * 3) % 5),
+            );
+            let bend = 10.0 + 100.0 * s - 20.0 * d;
+            let shear = 1.0 + s + d + [0.01, -0.01][i as usize % 2];
+            text.push_str(&format!("F{i},{s},{d},{bend},{shear}\n"));
+        }
+        parse_feature_table(text.as_bytes(), "t.csv").expect("valid")
+    }
+
+    #[test]
+    fn motion_model_recovers_an_exact_relation_and_warns_out_of_range() {
+        let (model, _) = fit_motion_model(&table(), &ModelSpec::default()).expect("fits");
+        let bend = &model.outputs[0];
+        assert!((bend.intercept - 10.0).abs() < 1e-9);
+        assert!((bend.coefficients["specular_reflectance"] - 100.0).abs() < 1e-9);
+        assert!((bend.coefficients["diffuse_transmittance"] + 20.0).abs() < 1e-9);
+        let features: BTreeMap<String, f64> = [
+            ("specular_reflectance".to_owned(), 0.05),
+            ("diffuse_transmittance".to_owned(), 0.4),
+        ]
+        .into();
+        let p = model.predict(&features).expect("predicts");
+        assert!((p.outputs[0].value - (10.0 + 5.0 - 8.0)).abs() < 1e-9);
+        assert!(p.warnings.is_empty());
+        let far: BTreeMap<String, f64> = [
+            ("specular_reflectance".to_owned(), 0.5),
+            ("diffuse_transmittance".to_owned(), 0.4),
+        ]
+        .into();
+        let p = model.predict(&far).expect("predicts");
+        assert_eq!(p.warnings.len(), 2, "{:?}", p.warnings); // both outputs use specular
+        assert!(p.warnings[0].contains("outside the fitted range"));
+        let missing: BTreeMap<String, f64> = [("specular_reflectance".to_owned(), 0.05)].into();
+        assert!(model.predict(&missing).is_err());
+    }
+
+    #[test]
+    fn model_json_round_trips() {
+        let (model, _) = fit_motion_model(&table(), &ModelSpec::default()).expect("fits");
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("m.json");
+        write_model_json(&model, &path).expect("writes");
+        assert_eq!(read_model_json(&path).expect("reads"), model);
+    }
+
+    #[test]
+    fn bad_table_names_line_and_field() {
+        let err =
+            parse_feature_table("fabric,a\nF1,0.1\nF2,x\n".as_bytes(), "f.csv").expect_err("x");
+        assert_eq!(
+            err.to_string(),
+            "f.csv:3: field `a`: `x` is not a finite number"
+        );
+    }
 }

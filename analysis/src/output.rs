@@ -20,7 +20,12 @@ fn register_font() {
     static ONCE: OnceLock<()> = OnceLock::new();
     ONCE.get_or_init(|| {
         // The bytes are a valid TTF shipped with epaint; failure would be a packaging bug.
-        let ok = plotters::style::register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT).is_ok();
+        let ok = plotters::style::register_font(
+            FONT,
+            FontStyle::Normal,
+            epaint_default_fonts::UBUNTU_LIGHT,
+        )
+        .is_ok();
         debug_assert!(ok, "bundled font must parse");
     });
 }
@@ -59,7 +64,10 @@ pub fn report_markdown(analysis: &Analysis) -> String {
         }
     );
     let h = analysis.scale.half_width;
-    let _ = writeln!(s, "- Scale: −{h}..+{h}; a positive rating means the first-presented stimulus shows more of the positive pole");
+    let _ = writeln!(
+        s,
+        "- Scale: −{h}..+{h}; a positive rating means the first-presented stimulus shows more of the positive pole"
+    );
     for note in &analysis.notes {
         let _ = writeln!(s, "- Note: {note}");
     }
@@ -71,42 +79,99 @@ pub fn report_markdown(analysis: &Analysis) -> String {
             w.n_participants,
             w.n_judgements,
             match w.path {
-                crate::scheffe::SolvePath::ClosedForm => "the closed forms (complete balanced data)",
-                crate::scheffe::SolvePath::LeastSquares => "least squares (incomplete or unbalanced data)",
+                crate::scheffe::SolvePath::ClosedForm =>
+                    "the closed forms (complete balanced data)",
+                crate::scheffe::SolvePath::LeastSquares =>
+                    "least squares (incomplete or unbalanced data)",
             }
         );
         let mut values: Vec<(&String, &Option<f64>)> = w.scale_values.iter().collect();
-        values.sort_by(|a, b| b.1.unwrap_or(f64::NEG_INFINITY).total_cmp(&a.1.unwrap_or(f64::NEG_INFINITY)));
+        values.sort_by(|a, b| {
+            b.1.unwrap_or(f64::NEG_INFINITY)
+                .total_cmp(&a.1.unwrap_or(f64::NEG_INFINITY))
+        });
         let _ = writeln!(s, "| stimulus | scale value |\n|---|---:|");
         for (name, v) in values {
             let _ = writeln!(s, "| {name} | {} |", opt(*v, 4));
         }
-        let _ = writeln!(s, "\n| term | SS | df | MS | F | p |\n|---|---:|---:|---:|---:|---:|");
+        let _ = writeln!(
+            s,
+            "\n| term | SS | df | MS | F | p |\n|---|---:|---:|---:|---:|---:|"
+        );
         for r in &w.anova {
-            let _ = writeln!(s, "| {} | {:.4} | {} | {} | {} | {} |", r.term, r.ss, r.df, opt(r.ms, 4), opt(r.f, 3), p_text(r.p));
+            let _ = writeln!(
+                s,
+                "| {} | {:.4} | {} | {} | {} | {} |",
+                r.term,
+                r.ss,
+                r.df,
+                opt(r.ms, 4),
+                opt(r.f, 3),
+                p_text(r.p)
+            );
         }
-        let _ = writeln!(s, "\nYardsticks: Y(0.05) = {}, Y(0.01) = {}.\n", opt(w.yardstick.at_05, 4), opt(w.yardstick.at_01, 4));
-        for (level, pairs) in [("5 %", &w.significant_pairs.at_05), ("1 %", &w.significant_pairs.at_01)] {
+        let _ = writeln!(
+            s,
+            "\nYardsticks: Y(0.05) = {}, Y(0.01) = {}.\n",
+            opt(w.yardstick.at_05, 4),
+            opt(w.yardstick.at_01, 4)
+        );
+        for (level, pairs) in [
+            ("5 %", &w.significant_pairs.at_05),
+            ("1 %", &w.significant_pairs.at_01),
+        ] {
             let list: Vec<String> = pairs.iter().map(|[a, b]| format!("{a} > {b}")).collect();
-            let _ = writeln!(s, "- Significant at {level}: {}", if list.is_empty() { "none".to_owned() } else { list.join(", ") });
+            let _ = writeln!(
+                s,
+                "- Significant at {level}: {}",
+                if list.is_empty() {
+                    "none".to_owned()
+                } else {
+                    list.join(", ")
+                }
+            );
         }
         for note in &w.notes {
             let _ = writeln!(s, "- Note: {note}");
         }
     }
     for r in &analysis.regressions {
-        let _ = writeln!(s, "\n## Regression: {} on {}\n", r.response, r.coefficients.iter().skip(1).map(|c| c.name.as_str()).collect::<Vec<_>>().join(", "));
+        let _ = writeln!(
+            s,
+            "\n## Regression: {} on {}\n",
+            r.response,
+            r.coefficients
+                .iter()
+                .skip(1)
+                .map(|c| c.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
         let _ = writeln!(
             s,
             "n = {}, R² = {}, adjusted R² = {}, F = {} (p {}), residual SD = {}.\n",
-            r.n, opt(r.r_squared, 3), opt(r.adj_r_squared, 3), opt(r.f, 3), p_text(r.f_p), opt(r.residual_sd, 4)
+            r.n,
+            opt(r.r_squared, 3),
+            opt(r.adj_r_squared, 3),
+            opt(r.f, 3),
+            p_text(r.f_p),
+            opt(r.residual_sd, 4)
         );
-        let _ = writeln!(s, "| term | estimate | SE | t | p | std. β | VIF |\n|---|---:|---:|---:|---:|---:|---:|");
+        let _ = writeln!(
+            s,
+            "| term | estimate | SE | t | p | std. β | VIF |\n|---|---:|---:|---:|---:|---:|---:|"
+        );
         for c in &r.coefficients {
             let _ = writeln!(
                 s,
                 "| {} | {:.5} | {} | {} | {} | {} | {} |",
-                c.name, c.estimate, opt(c.se, 5), opt(c.t, 3), p_text(c.p), opt(c.standardized_beta, 3), opt(c.vif, 2)
+                c.name,
+                c.estimate,
+                opt(c.se, 5),
+                opt(c.t, 3),
+                p_text(c.p),
+                opt(c.standardized_beta, 3),
+                opt(c.vif, 2)
             );
         }
     }
@@ -119,20 +184,37 @@ pub fn write_report_markdown(analysis: &Analysis, path: &Path) -> Result<(), Ana
 }
 
 fn plot_error(path: &Path, e: impl std::fmt::Display) -> AnalysisError {
-    AnalysisError::Plot { path: path.to_owned(), message: e.to_string() }
+    AnalysisError::Plot {
+        path: path.to_owned(),
+        message: e.to_string(),
+    }
 }
 
-fn draw_scale<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, w: &WordPairAnalysis, method: &str) -> Result<(), String> {
+fn draw_scale<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    w: &WordPairAnalysis,
+    method: &str,
+) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let shown: Vec<(&String, f64)> = w.scale_values.iter().filter_map(|(k, v)| v.map(|v| (k, v))).collect();
+    let shown: Vec<(&String, f64)> = w
+        .scale_values
+        .iter()
+        .filter_map(|(k, v)| v.map(|v| (k, v)))
+        .collect();
     let lo = shown.iter().map(|(_, v)| *v).fold(0.0f64, f64::min);
     let hi = shown.iter().map(|(_, v)| *v).fold(0.0f64, f64::max);
     let y05 = w.yardstick.at_05.unwrap_or(0.0);
     let y01 = w.yardstick.at_01.unwrap_or(0.0);
     let span = (hi - lo).max(y01).max(0.1);
-    let (x0, x1) = (lo - 0.12 * span, (hi + 0.12 * span).max(lo + y01 + 0.05 * span));
+    let (x0, x1) = (
+        lo - 0.12 * span,
+        (hi + 0.12 * span).max(lo + y01 + 0.05 * span),
+    );
     let mut chart = ChartBuilder::on(root)
-        .caption(format!("{} — scale values ({method})", w.word_pair), (FONT, 26))
+        .caption(
+            format!("{} — scale values ({method})", w.word_pair),
+            (FONT, 26),
+        )
         .margin(20)
         .x_label_area_size(40)
         .build_cartesian_2d(x0..x1, -1.0f64..1.0f64)
@@ -147,30 +229,66 @@ fn draw_scale<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, w: &WordPairAna
         .label_style((FONT, 16))
         .draw()
         .map_err(|e| e.to_string())?;
-    chart.draw_series(LineSeries::new([(x0, 0.0), (x1, 0.0)], BLACK.stroke_width(2))).map_err(|e| e.to_string())?;
+    chart
+        .draw_series(LineSeries::new(
+            [(x0, 0.0), (x1, 0.0)],
+            BLACK.stroke_width(2),
+        ))
+        .map_err(|e| e.to_string())?;
     let mut sorted = shown.clone();
     sorted.sort_by(|a, b| a.1.total_cmp(&b.1));
     for (k, (name, v)) in sorted.iter().enumerate() {
         let label_y = if k % 2 == 0 { 0.22 } else { 0.5 };
         chart
-            .draw_series([PathElement::new([(*v, 0.0), (*v, label_y - 0.04)], BLUE.stroke_width(1))])
+            .draw_series([PathElement::new(
+                [(*v, 0.0), (*v, label_y - 0.04)],
+                BLUE.stroke_width(1),
+            )])
             .map_err(|e| e.to_string())?;
-        chart.draw_series([Circle::new((*v, 0.0), 6, BLUE.filled())]).map_err(|e| e.to_string())?;
         chart
-            .draw_series([Text::new((*name).clone(), (*v, label_y), (FONT, 18).into_font().color(&BLACK).pos(plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Center, plotters::style::text_anchor::VPos::Bottom)))])
+            .draw_series([Circle::new((*v, 0.0), 6, BLUE.filled())])
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series([Text::new(
+                (*name).clone(),
+                (*v, label_y),
+                (FONT, 18)
+                    .into_font()
+                    .color(&BLACK)
+                    .pos(plotters::style::text_anchor::Pos::new(
+                        plotters::style::text_anchor::HPos::Center,
+                        plotters::style::text_anchor::VPos::Bottom,
+                    )),
+            )])
             .map_err(|e| e.to_string())?;
     }
-    for (y, value, label, color) in [(-0.45, w.yardstick.at_05, "Y(0.05)", RED), (-0.75, w.yardstick.at_01, "Y(0.01)", MAGENTA)] {
+    for (y, value, label, color) in [
+        (-0.45, w.yardstick.at_05, "Y(0.05)", RED),
+        (-0.75, w.yardstick.at_01, "Y(0.01)", MAGENTA),
+    ] {
         match value {
             Some(len) => {
-                chart.draw_series(LineSeries::new([(lo, y), (lo + len, y)], color.stroke_width(4))).map_err(|e| e.to_string())?;
                 chart
-                    .draw_series([Text::new(format!("{label} = {len:.3}"), (lo, y + 0.2), (FONT, 16).into_font().color(&color))])
+                    .draw_series(LineSeries::new(
+                        [(lo, y), (lo + len, y)],
+                        color.stroke_width(4),
+                    ))
+                    .map_err(|e| e.to_string())?;
+                chart
+                    .draw_series([Text::new(
+                        format!("{label} = {len:.3}"),
+                        (lo, y + 0.2),
+                        (FONT, 16).into_font().color(&color),
+                    )])
                     .map_err(|e| e.to_string())?;
             }
             None => {
                 chart
-                    .draw_series([Text::new(format!("{label} undefined (see notes)"), (lo, y + 0.2), (FONT, 16).into_font().color(&color))])
+                    .draw_series([Text::new(
+                        format!("{label} undefined (see notes)"),
+                        (lo, y + 0.2),
+                        (FONT, 16).into_font().color(&color),
+                    )])
                     .map_err(|e| e.to_string())?;
             }
         }
@@ -179,16 +297,31 @@ fn draw_scale<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, w: &WordPairAna
     root.present().map_err(|e| e.to_string())
 }
 
-fn draw_observed_predicted<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r: &Regression) -> Result<(), String> {
+fn draw_observed_predicted<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    r: &Regression,
+) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let all = r.observed.iter().chain(&r.fitted);
     let lo = all.clone().copied().fold(f64::INFINITY, f64::min);
     let hi = all.copied().fold(f64::NEG_INFINITY, f64::max);
     let pad = 0.1 * (hi - lo).max(1e-6);
     let (a, b) = (lo - pad, hi + pad);
-    let predictors: Vec<&str> = r.coefficients.iter().skip(1).map(|c| c.name.as_str()).collect();
+    let predictors: Vec<&str> = r
+        .coefficients
+        .iter()
+        .skip(1)
+        .map(|c| c.name.as_str())
+        .collect();
     let mut chart = ChartBuilder::on(root)
-        .caption(format!("{}: observed vs predicted (R² = {})", r.response, opt(r.r_squared, 3)), (FONT, 24))
+        .caption(
+            format!(
+                "{}: observed vs predicted (R² = {})",
+                r.response,
+                opt(r.r_squared, 3)
+            ),
+            (FONT, 24),
+        )
         .margin(20)
         .x_label_area_size(45)
         .y_label_area_size(60)
@@ -202,18 +335,35 @@ fn draw_observed_predicted<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r:
         .label_style((FONT, 15))
         .draw()
         .map_err(|e| e.to_string())?;
-    chart.draw_series(LineSeries::new([(a, a), (b, b)], BLACK.mix(0.5).stroke_width(1))).map_err(|e| e.to_string())?;
+    chart
+        .draw_series(LineSeries::new(
+            [(a, a), (b, b)],
+            BLACK.mix(0.5).stroke_width(1),
+        ))
+        .map_err(|e| e.to_string())?;
     for ((label, obs), fit) in r.labels.iter().zip(&r.observed).zip(&r.fitted) {
         let point = EmptyElement::at((*fit, *obs))
             + Circle::new((0, 0), 5, BLUE.filled())
-            + Text::new(label.clone(), (8, -18), (FONT, 15).into_font().color(&BLACK));
+            + Text::new(
+                label.clone(),
+                (8, -18),
+                (FONT, 15).into_font().color(&BLACK),
+            );
         chart.draw_series([point]).map_err(|e| e.to_string())?;
     }
     root.present().map_err(|e| e.to_string())
 }
 
 fn file_stem(name: &str) -> String {
-    name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
 /// Writes `scale_<word_pair>.png/.svg` per word pair and `regression_<response>.png/.svg` per

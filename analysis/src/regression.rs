@@ -84,7 +84,11 @@ impl Regression {
 /// Least-squares solution of X β ≈ y with the columns of X scaled to unit norm first (so the
 /// rank test and R are about the geometry, not the units), refined once. Returns β and
 /// (XᵀX)⁻¹ in the original units.
-fn solve_qr(x: &DMatrix<f64>, y: &DVector<f64>, what: &str) -> Result<(DVector<f64>, DMatrix<f64>), AnalysisError> {
+fn solve_qr(
+    x: &DMatrix<f64>,
+    y: &DVector<f64>,
+    what: &str,
+) -> Result<(DVector<f64>, DMatrix<f64>), AnalysisError> {
     let p = x.ncols();
     let scale: Vec<f64> = (0..p).map(|k| x.column(k).norm()).collect();
     if let Some(k) = scale.iter().position(|&s| s == 0.0) {
@@ -109,13 +113,16 @@ fn solve_qr(x: &DMatrix<f64>, y: &DVector<f64>, what: &str) -> Result<(DVector<f
         });
     }
     let solve = |rhs: &DVector<f64>| {
-        r.solve_upper_triangular(&(q.transpose() * rhs)).expect("R checked non-singular")
+        r.solve_upper_triangular(&(q.transpose() * rhs))
+            .expect("R checked non-singular")
     };
     let mut beta = solve(y);
     // One step of iterative refinement on the residual.
     let residual = y - &xs * &beta;
     beta += solve(&residual);
-    let r_inv = r.solve_upper_triangular(&DMatrix::identity(p, p)).expect("R checked non-singular");
+    let r_inv = r
+        .solve_upper_triangular(&DMatrix::identity(p, p))
+        .expect("R checked non-singular");
     let mut cov = &r_inv * r_inv.transpose();
     for i in 0..p {
         beta[i] /= scale[i];
@@ -167,14 +174,26 @@ pub fn fit_linear(
 ) -> Result<Regression, AnalysisError> {
     let n = y.len();
     let p = predictor_names.len();
-    let fail = |message: String| AnalysisError::Fit { what: format!("regression of {response}"), message };
+    let fail = |message: String| AnalysisError::Fit {
+        what: format!("regression of {response}"),
+        message,
+    };
     if columns.len() != p || columns.iter().any(|c| c.len() != n) || labels.len() != n {
-        return Err(fail("columns, names and labels do not match in length".into()));
+        return Err(fail(
+            "columns, names and labels do not match in length".into(),
+        ));
     }
     if n < p + 1 {
-        return Err(fail(format!("{n} observations cannot determine {} coefficients", p + 1)));
+        return Err(fail(format!(
+            "{n} observations cannot determine {} coefficients",
+            p + 1
+        )));
     }
-    if let Some(v) = y.iter().chain(columns.iter().flatten()).find(|v| !v.is_finite()) {
+    if let Some(v) = y
+        .iter()
+        .chain(columns.iter().flatten())
+        .find(|v| !v.is_finite())
+    {
         return Err(fail(format!("non-finite value {v} in the data")));
     }
     let what = format!("regression of {response}");
@@ -189,9 +208,14 @@ pub fn fit_linear(
     let (y_mean, y_sd) = mean_sd(y);
     let tss: f64 = y.iter().map(|v| (v - y_mean).powi(2)).sum();
     // An exact fit leaves round-off only: treat RSS below 1e-24·TSS as zero.
-    let rss = if rss <= 1e-24 * tss.max(f64::MIN_POSITIVE) { 0.0 } else { rss };
+    let rss = if rss <= 1e-24 * tss.max(f64::MIN_POSITIVE) {
+        0.0
+    } else {
+        rss
+    };
     let sigma2 = (df_residual > 0).then(|| rss / df_residual as f64);
-    let student = (df_residual > 0).then(|| StudentsT::new(0.0, 1.0, df_residual as f64).expect("df > 0"));
+    let student =
+        (df_residual > 0).then(|| StudentsT::new(0.0, 1.0, df_residual as f64).expect("df > 0"));
     let mut coefficients = Vec::with_capacity(p + 1);
     for k in 0..=p {
         let se = sigma2.map(|s2| (s2 * cov[(k, k)]).sqrt());
@@ -202,8 +226,10 @@ pub fn fit_linear(
         } else {
             let (_, x_sd) = mean_sd(&columns[k - 1]);
             let std_beta = (y_sd > 0.0).then(|| beta[k] * x_sd / y_sd);
-            let others: Vec<&[f64]> =
-                (0..p).filter(|&j| j != k - 1).map(|j| columns[j].as_slice()).collect();
+            let others: Vec<&[f64]> = (0..p)
+                .filter(|&j| j != k - 1)
+                .map(|j| columns[j].as_slice())
+                .collect();
             let vif = if others.is_empty() {
                 Some(1.0)
             } else {
@@ -211,8 +237,20 @@ pub fn fit_linear(
             };
             (std_beta, vif)
         };
-        let name = if k == 0 { INTERCEPT.to_owned() } else { predictor_names[k - 1].clone() };
-        coefficients.push(Coefficient { name, estimate: beta[k], se, t, p: p_value, standardized_beta, vif });
+        let name = if k == 0 {
+            INTERCEPT.to_owned()
+        } else {
+            predictor_names[k - 1].clone()
+        };
+        coefficients.push(Coefficient {
+            name,
+            estimate: beta[k],
+            se,
+            t,
+            p: p_value,
+            standardized_beta,
+            vif,
+        });
     }
     let r_squared = (tss > 0.0).then(|| 1.0 - rss / tss);
     let adj_r_squared = r_squared

@@ -127,14 +127,23 @@ impl Responses {
         for (row, (participant, first, second, word_pair, rating)) in
             records.into_iter().enumerate()
         {
-            builder.push(row as u64 + 2, participant, first, second, word_pair, rating)?;
+            builder.push(
+                row as u64 + 2,
+                participant,
+                first,
+                second,
+                word_pair,
+                rating,
+            )?;
         }
         builder.finish(options)
     }
 
     /// Judgements of one word pair.
     pub fn of_word_pair(&self, word_pair: u32) -> impl Iterator<Item = &Judgement> {
-        self.judgements.iter().filter(move |j| j.word_pair == word_pair)
+        self.judgements
+            .iter()
+            .filter(move |j| j.word_pair == word_pair)
     }
 }
 
@@ -168,9 +177,12 @@ impl Builder {
         word_pair: &str,
         rating: i32,
     ) -> Result<(), AnalysisError> {
-        for (field, value) in
-            [("participant", participant), ("first", first), ("second", second), ("word_pair", word_pair)]
-        {
+        for (field, value) in [
+            ("participant", participant),
+            ("first", first),
+            ("second", second),
+            ("word_pair", word_pair),
+        ] {
             if value.is_empty() {
                 return Err(AnalysisError::csv(&self.source, line, field, "empty"));
             }
@@ -197,11 +209,19 @@ impl Builder {
 
     fn finish(self, options: &ReadOptions) -> Result<Responses, AnalysisError> {
         let mut notes = Vec::new();
-        let max_abs = self.judgements.iter().map(|j| j.rating.abs()).max().unwrap_or(0);
+        let max_abs = self
+            .judgements
+            .iter()
+            .map(|j| j.rating.abs())
+            .max()
+            .unwrap_or(0);
         let scale = match options.scale {
             Some(scale) => {
-                if let Some((k, j)) =
-                    self.judgements.iter().enumerate().find(|(_, j)| !scale.contains(j.rating))
+                if let Some((k, j)) = self
+                    .judgements
+                    .iter()
+                    .enumerate()
+                    .find(|(_, j)| !scale.contains(j.rating))
                 {
                     return Err(AnalysisError::csv(
                         &self.source,
@@ -217,7 +237,9 @@ impl Builder {
                 scale
             }
             None => {
-                let scale = Scale { half_width: max_abs.max(2) };
+                let scale = Scale {
+                    half_width: max_abs.max(2),
+                };
                 notes.push(format!(
                     "no scale declared: inferred −{h}..+{h} ({} points) from the largest |rating|",
                     scale.n_points(),
@@ -276,8 +298,13 @@ impl Builder {
                 ),
             });
         }
-        let judgements =
-            self.judgements.into_iter().zip(keep).filter(|(_, k)| *k).map(|(j, _)| j).collect();
+        let judgements = self
+            .judgements
+            .into_iter()
+            .zip(keep)
+            .filter(|(_, k)| *k)
+            .map(|(j, _)| j)
+            .collect();
         Ok(Responses {
             source: self.source,
             participants: self.participants.names,
@@ -290,13 +317,24 @@ impl Builder {
     }
 }
 
-const REQUIRED: [&str; 6] = ["participant", "trial", "first", "second", "word_pair", "rating"];
+const REQUIRED: [&str; 6] = [
+    "participant",
+    "trial",
+    "first",
+    "second",
+    "word_pair",
+    "rating",
+];
 const OPTIONAL: [&str; 3] = ["session", "response_ms", "timestamp"];
 
 /// Reads a responses CSV file.
 pub fn read_responses_csv(path: &Path, options: &ReadOptions) -> Result<Responses, AnalysisError> {
     let file = std::fs::File::open(path).map_err(|e| AnalysisError::io(path, e))?;
-    parse_responses_csv(std::io::BufReader::new(file), &path.display().to_string(), options)
+    parse_responses_csv(
+        std::io::BufReader::new(file),
+        &path.display().to_string(),
+        options,
+    )
 }
 
 /// Parses a responses CSV from any reader; `source` names it in errors.
@@ -305,7 +343,10 @@ pub fn parse_responses_csv(
     source: &str,
     options: &ReadOptions,
 ) -> Result<Responses, AnalysisError> {
-    let mut csv = csv::ReaderBuilder::new().has_headers(true).trim(csv::Trim::All).from_reader(reader);
+    let mut csv = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .trim(csv::Trim::All)
+        .from_reader(reader);
     let headers = csv
         .headers()
         .map_err(|e| AnalysisError::csv(source, 1, "header", e.to_string()))?
@@ -313,7 +354,12 @@ pub fn parse_responses_csv(
     let mut column = HashMap::new();
     for (k, name) in headers.iter().enumerate() {
         if column.insert(name.to_owned(), k).is_some() {
-            return Err(AnalysisError::csv(source, 1, name, "column appears twice in the header"));
+            return Err(AnalysisError::csv(
+                source,
+                1,
+                name,
+                "column appears twice in the header",
+            ));
         }
         if !REQUIRED.contains(&name) && !OPTIONAL.contains(&name) {
             return Err(AnalysisError::csv(
@@ -334,7 +380,10 @@ pub fn parse_responses_csv(
                 source,
                 1,
                 name,
-                format!("required column missing (the header must name {})", REQUIRED.join(",")),
+                format!(
+                    "required column missing (the header must name {})",
+                    REQUIRED.join(",")
+                ),
             ));
         }
     }
@@ -368,7 +417,11 @@ pub fn parse_responses_csv(
             .map_err(|message| AnalysisError::csv(source, line, "rating", message))?;
         if let Some(k) = response_ms {
             let text = record.get(k).unwrap_or("");
-            if !text.is_empty() && text.parse::<f64>().map_or(true, |v| !v.is_finite() || v < 0.0) {
+            if !text.is_empty()
+                && text
+                    .parse::<f64>()
+                    .map_or(true, |v| !v.is_finite() || v < 0.0)
+            {
                 return Err(AnalysisError::csv(
                     source,
                     line,
@@ -387,7 +440,12 @@ pub fn parse_responses_csv(
         )?;
     }
     if builder.judgements.is_empty() {
-        return Err(AnalysisError::csv(source, 0, "record", "no judgements in the file"));
+        return Err(AnalysisError::csv(
+            source,
+            0,
+            "record",
+            "no judgements in the file",
+        ));
     }
     builder.finish(options)
 }
@@ -436,18 +494,31 @@ mod tests {
     fn non_numeric_rating_names_file_line_and_field() {
         let text = format!("{HEADER}p1,1,A,B,stiff,1\np1,2,B,A,stiff,much\n");
         let err = parse(&text, &ReadOptions::default()).expect_err("bad rating");
-        assert_eq!(err.to_string(), "r.csv:3: field `rating`: `much` is not a number");
+        assert_eq!(
+            err.to_string(),
+            "r.csv:3: field `rating`: `much` is not a number"
+        );
         let text = format!("{HEADER}p1,1,A,B,stiff,1.5\n");
         let err = parse(&text, &ReadOptions::default()).expect_err("fractional rating");
-        assert!(err.to_string().contains("r.csv:2: field `rating`: `1.5` is not an integer"));
+        assert!(
+            err.to_string()
+                .contains("r.csv:2: field `rating`: `1.5` is not an integer")
+        );
     }
 
     #[test]
     fn rating_outside_declared_scale_is_an_error() {
         let text = format!("{HEADER}p1,1,A,B,stiff,1\np1,2,B,A,stiff,3\n");
-        let options = ReadOptions { scale: Some(Scale::FIVE_POINT), ..Default::default() };
+        let options = ReadOptions {
+            scale: Some(Scale::FIVE_POINT),
+            ..Default::default()
+        };
         let err = parse(&text, &options).expect_err("3 on a five-point scale");
-        assert!(err.to_string().starts_with("r.csv:3: field `rating`: 3 is outside"), "{err}");
+        assert!(
+            err.to_string()
+                .starts_with("r.csv:3: field `rating`: 3 is outside"),
+            "{err}"
+        );
         // Without a declared scale a seven-point file reads as is, and says what it inferred.
         let r = parse(&text, &ReadOptions::default()).expect("inferred scale");
         assert_eq!(r.scale, Scale::SEVEN_POINT);
@@ -456,9 +527,15 @@ mod tests {
 
     #[test]
     fn missing_header_column_is_an_error() {
-        let err = parse("participant,trial,first,second,rating\np,1,A,B,1\n", &ReadOptions::default())
-            .expect_err("no word_pair");
-        assert!(err.to_string().starts_with("r.csv:1: field `word_pair`: required column"));
+        let err = parse(
+            "participant,trial,first,second,rating\np,1,A,B,1\n",
+            &ReadOptions::default(),
+        )
+        .expect_err("no word_pair");
+        assert!(
+            err.to_string()
+                .starts_with("r.csv:1: field `word_pair`: required column")
+        );
         let err = parse("p1,1,A,B,stiff,1\n", &ReadOptions::default()).expect_err("no header");
         assert!(err.to_string().contains("r.csv:1"), "{err}");
     }
@@ -467,24 +544,46 @@ mod tests {
     fn duplicates_follow_the_policy() {
         let text = format!("{HEADER}p1,1,A,B,stiff,1\np1,2,B,A,stiff,1\np1,3,A,B,stiff,-2\n");
         let err = parse(&text, &ReadOptions::default()).expect_err("duplicate");
-        assert!(err.to_string().starts_with("r.csv:4: field `first,second`: duplicate"), "{err}");
+        assert!(
+            err.to_string()
+                .starts_with("r.csv:4: field `first,second`: duplicate"),
+            "{err}"
+        );
         assert!(err.to_string().contains("at line 2"));
-        let last = ReadOptions { duplicates: DuplicatePolicy::KeepLast, ..Default::default() };
+        let last = ReadOptions {
+            duplicates: DuplicatePolicy::KeepLast,
+            ..Default::default()
+        };
         let r = parse(&text, &last).expect("keep last");
         assert_eq!(r.judgements.len(), 2);
         assert_eq!(r.judgements[1].rating, -2);
         assert!(r.notes.iter().any(|n| n.contains("dropped lines 2")));
-        let all = ReadOptions { duplicates: DuplicatePolicy::KeepAll, ..Default::default() };
+        let all = ReadOptions {
+            duplicates: DuplicatePolicy::KeepAll,
+            ..Default::default()
+        };
         assert_eq!(parse(&text, &all).expect("keep all").judgements.len(), 3);
     }
 
     #[test]
     fn self_comparison_and_bad_trial_are_errors() {
-        let err = parse(&format!("{HEADER}p1,1,A,A,stiff,1\n"), &ReadOptions::default())
-            .expect_err("A vs A");
-        assert!(err.to_string().starts_with("r.csv:2: field `second`"), "{err}");
-        let err = parse(&format!("{HEADER}p1,x,A,B,stiff,1\n"), &ReadOptions::default())
-            .expect_err("trial x");
-        assert!(err.to_string().starts_with("r.csv:2: field `trial`"), "{err}");
+        let err = parse(
+            &format!("{HEADER}p1,1,A,A,stiff,1\n"),
+            &ReadOptions::default(),
+        )
+        .expect_err("A vs A");
+        assert!(
+            err.to_string().starts_with("r.csv:2: field `second`"),
+            "{err}"
+        );
+        let err = parse(
+            &format!("{HEADER}p1,x,A,B,stiff,1\n"),
+            &ReadOptions::default(),
+        )
+        .expect_err("trial x");
+        assert!(
+            err.to_string().starts_with("r.csv:2: field `trial`"),
+            "{err}"
+        );
     }
 }

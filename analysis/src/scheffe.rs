@@ -68,12 +68,13 @@ impl fmt::Display for Method {
 impl FromStr for Method {
     type Err = AnalysisError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Method::ALL.into_iter().find(|m| m.name().eq_ignore_ascii_case(s)).ok_or_else(|| {
-            AnalysisError::Invalid {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(s))
+            .ok_or_else(|| AnalysisError::Invalid {
                 name: "method".into(),
                 message: format!("unknown method `{s}` (expected original, ura, nakaya or haga)"),
-            }
-        })
+            })
     }
 }
 
@@ -185,7 +186,11 @@ fn balanced_replication(method: Method, data: &PairData) -> Option<usize> {
         Method::Ura | Method::Nakaya => {
             let mut count = vec![0u8; data.n_participants * t * t];
             for &(l, i, j, _) in &data.rows {
-                let (a, b) = if method == Method::Nakaya && i > j { (j, i) } else { (i, j) };
+                let (a, b) = if method == Method::Nakaya && i > j {
+                    (j, i)
+                } else {
+                    (i, j)
+                };
                 let cell = &mut count[(l as usize * t + a as usize) * t + b as usize];
                 *cell = cell.saturating_add(1);
             }
@@ -207,14 +212,22 @@ fn balanced_replication(method: Method, data: &PairData) -> Option<usize> {
         Method::Original | Method::Haga => {
             let mut count = vec![0usize; t * t];
             for &(_, i, j, _) in &data.rows {
-                let (a, b) = if method == Method::Haga && i > j { (j, i) } else { (i, j) };
+                let (a, b) = if method == Method::Haga && i > j {
+                    (j, i)
+                } else {
+                    (i, j)
+                };
                 count[a as usize * t + b as usize] += 1;
             }
             let n = count[1];
             let ok = n > 0
                 && (0..t).all(|i| {
                     (0..t).all(|j| {
-                        let expected = if i == j || (method == Method::Haga && i > j) { 0 } else { n };
+                        let expected = if i == j || (method == Method::Haga && i > j) {
+                            0
+                        } else {
+                            n
+                        };
                         count[i * t + j] == expected
                     })
                 });
@@ -266,7 +279,12 @@ fn closed_form(method: Method, data: &PairData, r: usize) -> (Decomposition, Sca
     }
     // a_i = x_i.. − x_.i. (ordered) or x_i.. (folded, x_ji = −x_ij): both Σ_j (x_ij − x_ji).
     let a: Vec<f64> = (0..t)
-        .map(|i| (0..t).filter(|&j| j != i).map(|j| pair_sum[i * t + j] - pair_sum[j * t + i]).sum::<i64>() as f64)
+        .map(|i| {
+            (0..t)
+                .filter(|&j| j != i)
+                .map(|j| pair_sum[i * t + j] - pair_sum[j * t + i])
+                .sum::<i64>() as f64
+        })
         .collect();
     let sq = |v: i64| (v as f64) * (v as f64);
     // Divisor of the main effect: 2tN (ordered) or tN (folded).
@@ -288,7 +306,11 @@ fn closed_form(method: Method, data: &PairData, r: usize) -> (Decomposition, Sca
         }
     }
     let pair_div = if fold { rf } else { 2.0 * rf };
-    terms.push(("combination", s_pairs / pair_div - s_alpha, (t - 1) * (t - 2) / 2));
+    terms.push((
+        "combination",
+        s_pairs / pair_div - s_alpha,
+        (t - 1) * (t - 2) / 2,
+    ));
     if method.models_order() {
         let grand: i64 = pair_sum.iter().sum();
         let s_delta = sq(grand) / (tf * (tf - 1.0) * rf);
@@ -312,9 +334,19 @@ fn closed_form(method: Method, data: &PairData, r: usize) -> (Decomposition, Sca
     };
     let alpha: Vec<f64> = a.iter().map(|v| v / main_div).collect();
     // Var(α̂_i − α̂_j) = 2σ²/(tN) folded, σ²/(tN) ordered (2tN judgements of the main contrast).
-    let v = if fold { 2.0 / (tf * rf) } else { 1.0 / (tf * rf) };
+    let v = if fold {
+        2.0 / (tf * rf)
+    } else {
+        1.0 / (tf * rf)
+    };
     let diff_variance = vec![vec![v; t]; t];
-    (decomposition, ScaleFit { alpha, diff_variance })
+    (
+        decomposition,
+        ScaleFit {
+            alpha,
+            diff_variance,
+        },
+    )
 }
 
 /// Cells: one row per distinct (participant, a, b) (participant ignored when the method has no
@@ -339,7 +371,12 @@ fn cells(method: Method, data: &PairData) -> Cells {
         entry.1 += i64::from(y);
         total_sq += i64::from(x * x);
     }
-    let mut out = Cells { keys: Vec::new(), weight: Vec::new(), y: Vec::new(), within_ss: 0.0 };
+    let mut out = Cells {
+        keys: Vec::new(),
+        weight: Vec::new(),
+        y: Vec::new(),
+        within_ss: 0.0,
+    };
     let mut between = 0.0;
     for (key, (count, sum)) in map {
         let w = (count as f64).sqrt();
@@ -360,8 +397,9 @@ fn least_squares(method: Method, data: &PairData) -> Result<(Decomposition, Scal
     let n_part = data.n_participants;
     let c = cells(method, data);
     let n_rows = c.keys.len();
-    let pairs: Vec<(u32, u32)> =
-        (0..t as u32).flat_map(|i| (i + 1..t as u32).map(move |j| (i, j))).collect();
+    let pairs: Vec<(u32, u32)> = (0..t as u32)
+        .flat_map(|i| (i + 1..t as u32).map(move |j| (i, j)))
+        .collect();
     let mut n_cols = t + pairs.len();
     if method.models_individuals() {
         n_cols += t * n_part;
@@ -380,9 +418,15 @@ fn least_squares(method: Method, data: &PairData) -> Result<(Decomposition, Scal
         ));
     }
     let column = |f: &dyn Fn(u32, u32, u32) -> f64| -> Vec<f64> {
-        c.keys.iter().zip(&c.weight).map(|(&(l, a, b), w)| w * f(l, a, b)).collect()
+        c.keys
+            .iter()
+            .zip(&c.weight)
+            .map(|(&(l, a, b), w)| w * f(l, a, b))
+            .collect()
     };
-    let contrast = |k: u32| move |_l: u32, a: u32, b: u32| f64::from(u8::from(a == k)) - f64::from(u8::from(b == k));
+    let contrast = |k: u32| {
+        move |_l: u32, a: u32, b: u32| f64::from(u8::from(a == k)) - f64::from(u8::from(b == k))
+    };
     let mut fit = SequentialFit::new(c.y.clone());
     let mut terms = Vec::new();
     let main = fit.add_term((0..t as u32).map(|k| column(&contrast(k))));
@@ -390,7 +434,8 @@ fn least_squares(method: Method, data: &PairData) -> Result<(Decomposition, Scal
     if method.models_individuals() {
         let cols = (0..n_part as u32).flat_map(|p| {
             let column = &column;
-            (0..t as u32).map(move |k| column(&|l, a, b| if l == p { contrast(k)(l, a, b) } else { 0.0 }))
+            (0..t as u32)
+                .map(move |k| column(&|l, a, b| if l == p { contrast(k)(l, a, b) } else { 0.0 }))
         });
         let term = fit.add_term(cols);
         terms.push(("main_x_individual", term.ss, term.df));
@@ -443,7 +488,9 @@ fn scale_values_ls(method: Method, t: usize, c: &Cells) -> Result<ScaleFit, Stri
     let n_params = n_alpha + usize::from(method.models_order());
     let n_rows = c.keys.len();
     if n_rows < n_params {
-        return Err(format!("{n_rows} distinct cells cannot determine {n_params} parameters"));
+        return Err(format!(
+            "{n_rows} distinct cells cannot determine {n_params} parameters"
+        ));
     }
     // Sum-to-zero coding: α_{t−1} = −Σ_{k<t−1} α_k.
     let coding = |k: usize, a: usize, b: usize| {
@@ -465,9 +512,11 @@ fn scale_values_ls(method: Method, t: usize, c: &Cells) -> Result<ScaleFit, Stri
     let r = qr.r();
     let max_diag = (0..n_params).map(|k| r[(k, k)].abs()).fold(0.0, f64::max);
     if (0..n_params).any(|k| r[(k, k)].abs() <= 1e-10 * max_diag.max(1e-300)) {
-        return Err("the comparison graph is disconnected (some stimuli are never compared, \
+        return Err(
+            "the comparison graph is disconnected (some stimuli are never compared, \
                     directly or through others, with the rest): scale values are not estimable"
-            .to_owned());
+                .to_owned(),
+        );
     }
     let qty = qr.q().transpose() * &y;
     let beta = r
@@ -491,16 +540,24 @@ fn scale_values_ls(method: Method, t: usize, c: &Cells) -> Result<ScaleFit, Stri
         }
         v
     };
-    let mut diff_variance = vec![vec![0.0; t]; t];
-    for i in 0..t {
-        for j in 0..t {
-            if i != j {
-                let v = contrast(i, j);
-                diff_variance[i][j] = (v.transpose() * &cov * &v)[(0, 0)];
-            }
-        }
-    }
-    Ok(ScaleFit { alpha, diff_variance })
+    let diff_variance: Vec<Vec<f64>> = (0..t)
+        .map(|i| {
+            (0..t)
+                .map(|j| {
+                    if i == j {
+                        0.0
+                    } else {
+                        let v = contrast(i, j);
+                        (v.transpose() * &cov * &v)[(0, 0)]
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    Ok(ScaleFit {
+        alpha,
+        diff_variance,
+    })
 }
 
 /// Infers the method from the shape of the design, with the reason.
@@ -511,12 +568,16 @@ pub fn infer_method(responses: &Responses) -> (Method, String) {
     let mut both_orders_same_participant = false;
     let mut order_counts: HashMap<(u32, u32, u32), usize> = HashMap::new();
     for j in &responses.judgements {
-        *per_participant.entry((j.participant, j.word_pair)).or_default() += 1;
+        *per_participant
+            .entry((j.participant, j.word_pair))
+            .or_default() += 1;
         if ordered.contains(&(j.participant, j.word_pair, j.second, j.first)) {
             both_orders_same_participant = true;
         }
         ordered.insert((j.participant, j.word_pair, j.first, j.second));
-        *order_counts.entry((j.word_pair, j.first, j.second)).or_default() += 1;
+        *order_counts
+            .entry((j.word_pair, j.first, j.second))
+            .or_default() += 1;
     }
     let one_each = per_participant.values().all(|&n| n == 1);
     if one_each {
@@ -563,9 +624,16 @@ pub(crate) fn analyse_pair_data(
     force_least_squares: bool,
 ) -> Result<WordPairAnalysis, AnalysisError> {
     let mut notes = Vec::new();
-    let shown_names: Vec<&String> = stimuli.iter().zip(shown).filter(|(_, s)| **s).map(|(n, _)| n).collect();
+    let shown_names: Vec<&String> = stimuli
+        .iter()
+        .zip(shown)
+        .filter(|(_, s)| **s)
+        .map(|(n, _)| n)
+        .collect();
     for (name, _) in stimuli.iter().zip(shown).filter(|(_, s)| !**s) {
-        notes.push(format!("stimulus `{name}` was never shown on this word pair: scale value null"));
+        notes.push(format!(
+            "stimulus `{name}` was never shown on this word pair: scale value null"
+        ));
     }
     let t = data.t;
     if t < 2 {
@@ -596,18 +664,25 @@ pub(crate) fn analyse_pair_data(
     };
     // Round-off: an error SS within 1e-10 of the total's scale is zero (all ratings agree with
     // the model), not a tiny negative number.
-    let error_ss =
-        if dec.error_ss.abs() <= 1e-10 * dec.total_ss.max(1.0) { 0.0 } else { dec.error_ss };
+    let error_ss = if dec.error_ss.abs() <= 1e-10 * dec.total_ss.max(1.0) {
+        0.0
+    } else {
+        dec.error_ss
+    };
     let ms_error = (dec.error_df > 0).then(|| error_ss / dec.error_df as f64);
     let usable_error = ms_error.filter(|&ms| ms > 0.0);
     if dec.error_df == 0 {
-        notes.push("the error term has 0 degrees of freedom (too few participants or judgements \
+        notes.push(
+            "the error term has 0 degrees of freedom (too few participants or judgements \
                     for this method): F tests and yardsticks are undefined (null)"
-            .to_owned());
+                .to_owned(),
+        );
     } else if usable_error.is_none() {
-        notes.push("the error sum of squares is zero (every rating is explained exactly, e.g. all \
+        notes.push(
+            "the error sum of squares is zero (every rating is explained exactly, e.g. all \
                     ratings equal): F tests and yardsticks are undefined (null)"
-            .to_owned());
+                .to_owned(),
+        );
     }
     let mut anova = Vec::new();
     for (term, ss, df) in dec.terms {
@@ -625,9 +700,23 @@ pub(crate) fn analyse_pair_data(
         if df == 0 {
             notes.push(format!("term `{term}` has 0 degrees of freedom here"));
         }
-        anova.push(AnovaRow { term: term.to_owned(), ss, df, ms, f, p });
+        anova.push(AnovaRow {
+            term: term.to_owned(),
+            ss,
+            df,
+            ms,
+            f,
+            p,
+        });
     }
-    anova.push(AnovaRow { term: "error".into(), ss: error_ss, df: dec.error_df, ms: ms_error, f: None, p: None });
+    anova.push(AnovaRow {
+        term: "error".into(),
+        ss: error_ss,
+        df: dec.error_df,
+        ms: ms_error,
+        f: None,
+        p: None,
+    });
     anova.push(AnovaRow {
         term: "total".into(),
         ss: dec.total_ss,
@@ -638,16 +727,25 @@ pub(crate) fn analyse_pair_data(
     });
 
     let q = |level: f64| {
-        usable_error.map(|_| studentized_range::quantile(level, t, dec.error_df as f64)).transpose()
+        usable_error
+            .map(|_| studentized_range::quantile(level, t, dec.error_df as f64))
+            .transpose()
     };
     let (q05, q01) = (q(0.05)?, q(0.01)?);
     // Tukey(–Kramer): Y_ij = q · √(σ̂² Var(α̂_i − α̂_j)/σ² / 2).
     let pair_yardstick = |qv: Option<f64>, i: usize, j: usize| {
-        qv.zip(usable_error).map(|(qv, mse)| qv * (mse * scale.diff_variance[i][j] / 2.0).sqrt())
+        qv.zip(usable_error)
+            .map(|(qv, mse)| qv * (mse * scale.diff_variance[i][j] / 2.0).sqrt())
     };
     let mut differences = Vec::new();
-    let mut significant_pairs = PerLevel { at_05: Vec::new(), at_01: Vec::new() };
-    let mut largest = PerLevel { at_05: None::<f64>, at_01: None::<f64> };
+    let mut significant_pairs = PerLevel {
+        at_05: Vec::new(),
+        at_01: Vec::new(),
+    };
+    let mut largest = PerLevel {
+        at_05: None::<f64>,
+        at_01: None::<f64>,
+    };
     for i in 0..t {
         for j in i + 1..t {
             let d = scale.alpha[i] - scale.alpha[j];

@@ -27,7 +27,10 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 impl SequentialFit {
     pub(crate) fn new(y: Vec<f64>) -> Self {
-        Self { basis: Vec::new(), residual: y }
+        Self {
+            basis: Vec::new(),
+            residual: y,
+        }
     }
 
     /// Adds a term given by its columns (each of length = number of rows).
@@ -53,7 +56,10 @@ impl SequentialFit {
             }
             v.iter_mut().for_each(|x| *x /= norm);
             let c = dot(&v, &self.residual);
-            self.residual.iter_mut().zip(&v).for_each(|(r, qi)| *r -= c * qi);
+            self.residual
+                .iter_mut()
+                .zip(&v)
+                .for_each(|(r, qi)| *r -= c * qi);
             ss += c * c;
             df += 1;
             self.basis.push(v);

@@ -49,7 +49,8 @@ pub fn simulate(spec: &SimulationSpec) -> Result<Responses, AnalysisError> {
     let mut judgements = Vec::new();
     let mut n_participants = 0u32;
     let rate = |rng: &mut ChaCha8Rng, i: usize, j: usize| {
-        let latent = spec.true_values[i] - spec.true_values[j] + spec.order_effect + noise.sample(rng);
+        let latent =
+            spec.true_values[i] - spec.true_values[j] + spec.order_effect + noise.sample(rng);
         (latent.round() as i32).clamp(-h, h)
     };
     for w in 0..spec.n_word_pairs as u32 {
@@ -64,7 +65,11 @@ pub fn simulate(spec: &SimulationSpec) -> Result<Responses, AnalysisError> {
                         Method::Ura => (i, j, l as u32),
                         Method::Nakaya if i < j => {
                             // Each pair once, in a random order.
-                            if rng.random::<bool>() { (i, j, l as u32) } else { (j, i, l as u32) }
+                            if rng.random::<bool>() {
+                                (i, j, l as u32)
+                            } else {
+                                (j, i, l as u32)
+                            }
                         }
                         Method::Original => {
                             next_participant += 1;

@@ -130,14 +130,21 @@ pub fn range_cdf(w: f64, n_means: usize) -> f64 {
 /// Log density of s = χ_ν/√ν: ln 2 + (ν/2)ln(ν/2) − lnΓ(ν/2) + (ν−1)ln s − νs²/2.
 fn ln_chi_density(s: f64, df: f64) -> f64 {
     let half = 0.5 * df;
-    std::f64::consts::LN_2 + half * half.ln() - ln_gamma(half) + (df - 1.0) * s.ln()
-        - half * s * s
+    std::f64::consts::LN_2 + half * half.ln() - ln_gamma(half) + (df - 1.0) * s.ln() - half * s * s
 }
 
 /// The interval of s outside which f_ν(s) is below e^{−46} (≈ 1e-20) of its peak.
 fn chi_support(df: f64) -> (f64, f64) {
-    let mode = if df > 1.0 { ((df - 1.0) / df).sqrt() } else { 0.0 };
-    let peak = if mode > 0.0 { ln_chi_density(mode, df) } else { ln_chi_density(1e-300, df) };
+    let mode = if df > 1.0 {
+        ((df - 1.0) / df).sqrt()
+    } else {
+        0.0
+    };
+    let peak = if mode > 0.0 {
+        ln_chi_density(mode, df)
+    } else {
+        ln_chi_density(1e-300, df)
+    };
     let below = |s: f64| ln_chi_density(s, df) < peak - 46.0;
     let spread = 1.0 / (2.0 * df).sqrt();
     let mut hi = mode + spread;
@@ -183,7 +190,10 @@ fn check(n_means: usize, df: f64) -> Result<(), AnalysisError> {
 pub fn cdf(q: f64, n_means: usize, df: f64) -> Result<f64, AnalysisError> {
     check(n_means, df)?;
     if q.is_nan() {
-        return Err(AnalysisError::Invalid { name: "q".into(), message: "NaN".into() });
+        return Err(AnalysisError::Invalid {
+            name: "q".into(),
+            message: "NaN".into(),
+        });
     }
     if q <= 0.0 {
         return Ok(0.0);
@@ -204,10 +214,16 @@ pub fn cdf(q: f64, n_means: usize, df: f64) -> Result<f64, AnalysisError> {
     breaks.sort_by(f64::total_cmp);
     breaks.dedup();
     let mut integrand = |s: f64| {
-        if s <= 0.0 { 0.0 } else { ln_chi_density(s, df).exp() * range_cdf(q * s, n_means) }
+        if s <= 0.0 {
+            0.0
+        } else {
+            ln_chi_density(s, df).exp() * range_cdf(q * s, n_means)
+        }
     };
-    let value: f64 =
-        breaks.windows(2).map(|ab| composite(&mut integrand, ab[0], ab[1], 1)).sum();
+    let value: f64 = breaks
+        .windows(2)
+        .map(|ab| composite(&mut integrand, ab[0], ab[1], 1))
+        .sum();
     Ok(value.clamp(0.0, 1.0))
 }
 
@@ -219,7 +235,9 @@ pub fn cdf(q: f64, n_means: usize, df: f64) -> Result<f64, AnalysisError> {
 pub fn quantile(alpha: f64, n_means: usize, df: f64) -> Result<f64, AnalysisError> {
     use std::collections::HashMap;
     use std::sync::Mutex;
-    static MEMO: OnceLock<Mutex<HashMap<(u64, usize, u64), f64>>> = OnceLock::new();
+    /// (α bits, t, ν bits) → q.
+    type Memo = Mutex<HashMap<(u64, usize, u64), f64>>;
+    static MEMO: OnceLock<Memo> = OnceLock::new();
     let key = (alpha.to_bits(), n_means, df.to_bits());
     let memo = MEMO.get_or_init(|| Mutex::new(HashMap::new()));
     if let Some(&q) = memo.lock().ok().and_then(|m| m.get(&key).copied()).as_ref() {
@@ -471,7 +489,10 @@ mod tests {
             (0.05, 10, f64::INFINITY, 4.4741),
         ] {
             let q = quantile(alpha, t, df).expect("valid arguments");
-            assert!((q - expected).abs() < 5e-5, "q({alpha}; {t}, {df}) = {q}, expected {expected}");
+            assert!(
+                (q - expected).abs() < 5e-5,
+                "q({alpha}; {t}, {df}) = {q}, expected {expected}"
+            );
         }
     }
 
@@ -484,7 +505,10 @@ mod tests {
             for q in [0.3, 1.0, 2.5, 4.0, 8.0, 20.0] {
                 let exact = 2.0 * student.cdf(q / SQRT_2) - 1.0;
                 let ours = cdf(q, 2, df).expect("valid");
-                assert!((ours - exact).abs() < 1e-11, "df {df} q {q}: {ours} vs {exact}");
+                assert!(
+                    (ours - exact).abs() < 1e-11,
+                    "df {df} q {q}: {ours} vs {exact}"
+                );
             }
         }
         // erf itself against CPython's math.erf (correctly rounded here).
@@ -498,8 +522,17 @@ mod tests {
     fn gauss_legendre_integrates_polynomials_exactly() {
         let rule = gauss_legendre(16);
         for degree in 0..32 {
-            let sum: f64 = rule.nodes.iter().zip(&rule.weights).map(|(x, w)| w * x.powi(degree)).sum();
-            let exact = if degree % 2 == 0 { 2.0 / (degree as f64 + 1.0) } else { 0.0 };
+            let sum: f64 = rule
+                .nodes
+                .iter()
+                .zip(&rule.weights)
+                .map(|(x, w)| w * x.powi(degree))
+                .sum();
+            let exact = if degree % 2 == 0 {
+                2.0 / (degree as f64 + 1.0)
+            } else {
+                0.0
+            };
             assert!((sum - exact).abs() < 1e-14, "degree {degree}: {sum}");
         }
     }
@@ -532,11 +565,17 @@ mod tests {
             for k in 0..80 {
                 let q = k as f64 * 0.25;
                 let p = cdf(q, 6, df).expect("valid");
-                assert!((0.0..=1.0).contains(&p) && p + 1e-15 >= previous, "q {q}: {p}");
+                assert!(
+                    (0.0..=1.0).contains(&p) && p + 1e-15 >= previous,
+                    "q {q}: {p}"
+                );
                 previous = p;
             }
             // P(Q ≤ 19.75) for t = 6: ≈ 0.99 at ν = 2 (heavy tail), 1 − 1e-6 at ν = 10.
-            assert!(previous > if df == 2.0 { 0.98 } else { 1.0 - 1e-6 }, "ν {df}: {previous}");
+            assert!(
+                previous > if df == 2.0 { 0.98 } else { 1.0 - 1e-6 },
+                "ν {df}: {previous}"
+            );
         }
     }
 

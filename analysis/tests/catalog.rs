@@ -1,7 +1,9 @@
 //! The shipped synthetic fabric catalogue is exactly what its documented generator writes, and
 //! the motion model fitted on it follows the relations it was generated from.
 
-use lacelab_analysis::{ModelSpec, fit_motion_model, parse_feature_table, synthetic_fabric_catalog_csv};
+use lacelab_analysis::{
+    ModelSpec, fit_motion_model, parse_feature_table, synthetic_fabric_catalog_csv,
+};
 
 const SHIPPED: &str = include_str!("../../experiments/lace-curtain/fabric-catalog.csv");
 
@@ -27,7 +29,10 @@ fn fitted_model_follows_the_generating_relations() {
         cov / (va * vb).sqrt()
     };
     assert!(corr(warp, bend) > 0.9 && corr(weft, spec) < -0.9);
-    let spec_only = ModelSpec { inputs: vec!["specular_reflectance".into()], ..ModelSpec::default() };
+    let spec_only = ModelSpec {
+        inputs: vec!["specular_reflectance".into()],
+        ..ModelSpec::default()
+    };
     let (model, _) = fit_motion_model(&table, &spec_only).expect("fits");
     // Less specular reflection ⇒ thicker weft ⇒ thicker warp ⇒ stiffer.
     assert!(model.outputs[0].coefficients["specular_reflectance"] < 0.0);

@@ -1,6 +1,9 @@
 //! Regression against exact rational arithmetic on ill-conditioned polynomial fits, and the
 //! textbook identities of its inference.
 
+// Matrix elimination reads best with explicit indices.
+#![allow(clippy::needless_range_loop)]
+
 use lacelab_analysis::fit_linear;
 use num_bigint::BigInt;
 use num_rational::BigRational;
@@ -39,7 +42,9 @@ fn exact_least_squares(columns: &[Vec<f64>], y: &[f64]) -> Vec<f64> {
             }
         }
     }
-    (0..p).map(|k| (&a[k][p] / &a[k][k]).to_f64().expect("finite")).collect()
+    (0..p)
+        .map(|k| (&a[k][p] / &a[k][k]).to_f64().expect("finite"))
+        .collect()
 }
 
 /// Naive f64 normal equations (Gaussian elimination on XᵀX), to show what the QR avoids.
@@ -55,7 +60,9 @@ fn normal_equations_f64(columns: &[Vec<f64>], y: &[f64]) -> Vec<f64> {
         a[r][p] = (0..n).map(|i| x(i, r) * y[i]).sum();
     }
     for k in 0..p {
-        let pivot = (k..p).max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs())).expect("rows");
+        let pivot = (k..p)
+            .max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs()))
+            .expect("rows");
         a.swap(k, pivot);
         for r in k + 1..p {
             let f = a[r][k] / a[k][k];
@@ -72,15 +79,25 @@ fn normal_equations_f64(columns: &[Vec<f64>], y: &[f64]) -> Vec<f64> {
 }
 
 fn max_relative_error(a: &[f64], exact: &[f64]) -> f64 {
-    a.iter().zip(exact).map(|(a, e)| (a - e).abs() / e.abs().max(1e-300)).fold(0.0, f64::max)
+    a.iter()
+        .zip(exact)
+        .map(|(a, e)| (a - e).abs() / e.abs().max(1e-300))
+        .fold(0.0, f64::max)
 }
 
-fn polynomial_design(degree: i32, n_points: usize) -> (Vec<Vec<f64>>, Vec<f64>, Vec<String>, Vec<String>) {
+fn polynomial_design(
+    degree: i32,
+    n_points: usize,
+) -> (Vec<Vec<f64>>, Vec<f64>, Vec<String>, Vec<String>) {
     // x = i/16 on [0, 1.5]: dyadic, so x^k is exact in f64 and the rational problem is the same
     // problem. y: a fixed irregular integer pattern / 8.
     let xs: Vec<f64> = (0..n_points).map(|i| i as f64 / 16.0).collect();
-    let columns = (1..=degree).map(|k| xs.iter().map(|x| x.powi(k)).collect()).collect();
-    let y = (0..n_points).map(|i| ((i * 7919 + 13) % 23) as f64 / 8.0).collect();
+    let columns = (1..=degree)
+        .map(|k| xs.iter().map(|x| x.powi(k)).collect())
+        .collect();
+    let y = (0..n_points)
+        .map(|i| ((i * 7919 + 13) % 23) as f64 / 8.0)
+        .collect();
     let names = (1..=degree).map(|k| format!("x^{k}")).collect();
     let labels = (0..n_points).map(|i| format!("o{i}")).collect();
     (columns, y, names, labels)
@@ -96,10 +113,16 @@ fn polynomial_fits_match_exact_rational_solutions() {
         let fit = fit_linear("y", &y, &names, &columns, &labels).expect("fits");
         let ours: Vec<f64> = fit.coefficients.iter().map(|c| c.estimate).collect();
         let error = max_relative_error(&ours, &exact);
-        assert!(error < tolerance, "degree {degree}: relative error {error:e}");
+        assert!(
+            error < tolerance,
+            "degree {degree}: relative error {error:e}"
+        );
         if degree == 8 {
             let naive = max_relative_error(&normal_equations_f64(&columns, &y), &exact);
-            assert!(naive > 1e3 * error, "normal equations {naive:e} vs QR {error:e}");
+            assert!(
+                naive > 1e3 * error,
+                "normal equations {naive:e} vs QR {error:e}"
+            );
         }
     }
 }
@@ -107,11 +130,20 @@ fn polynomial_fits_match_exact_rational_solutions() {
 #[test]
 fn inference_matches_textbook_identities() {
     // y = 1 + 2a − b + noise pattern; check R², F and t against their definitions.
-    let a: Vec<f64> = (0..12).map(|i| f64::from(i)).collect();
+    let a: Vec<f64> = (0..12).map(f64::from).collect();
     let b: Vec<f64> = (0..12).map(|i| f64::from((i * 5) % 7)).collect();
-    let y: Vec<f64> = (0..12).map(|i| 1.0 + 2.0 * a[i] - b[i] + [0.3, -0.2, 0.1, -0.4][i % 4]).collect();
+    let y: Vec<f64> = (0..12)
+        .map(|i| 1.0 + 2.0 * a[i] - b[i] + [0.3, -0.2, 0.1, -0.4][i % 4])
+        .collect();
     let labels: Vec<String> = (0..12).map(|i| i.to_string()).collect();
-    let fit = fit_linear("y", &y, &["a".into(), "b".into()], &[a.clone(), b.clone()], &labels).expect("fits");
+    let fit = fit_linear(
+        "y",
+        &y,
+        &["a".into(), "b".into()],
+        &[a.clone(), b.clone()],
+        &labels,
+    )
+    .expect("fits");
     let rss: f64 = fit.residuals.iter().map(|r| r * r).sum();
     let mean = y.iter().sum::<f64>() / 12.0;
     let tss: f64 = y.iter().map(|v| (v - mean).powi(2)).sum();
@@ -145,11 +177,26 @@ fn degenerate_inputs_are_errors_or_nulls() {
     let labels: Vec<String> = (0..3).map(|i| i.to_string()).collect();
     let x = vec![1.0, 2.0, 3.0];
     // Collinear predictors.
-    let err = fit_linear("y", &[1.0, 2.0, 4.0], &["a".into(), "b".into()], &[x.clone(), x.iter().map(|v| 2.0 * v).collect()], &labels)
-        .expect_err("collinear");
+    let err = fit_linear(
+        "y",
+        &[1.0, 2.0, 4.0],
+        &["a".into(), "b".into()],
+        &[x.clone(), x.iter().map(|v| 2.0 * v).collect()],
+        &labels,
+    )
+    .expect_err("collinear");
     assert!(err.to_string().contains("collinear"), "{err}");
     // Too few observations.
-    assert!(fit_linear("y", &[1.0, 2.0], &["a".into(), "b".into()], &[vec![1.0, 2.0], vec![0.0, 1.0]], &labels[..2]).is_err());
+    assert!(
+        fit_linear(
+            "y",
+            &[1.0, 2.0],
+            &["a".into(), "b".into()],
+            &[vec![1.0, 2.0], vec![0.0, 1.0]],
+            &labels[..2]
+        )
+        .is_err()
+    );
     // An exact fit: residual SD 0, t undefined, no NaN.
     let fit = fit_linear("y", &[3.0, 5.0, 7.0], &["a".into()], &[x], &labels).expect("fits");
     assert_eq!(fit.residual_sd, Some(0.0));

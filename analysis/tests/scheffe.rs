@@ -11,11 +11,17 @@ fn close(a: f64, b: f64, tol: f64) -> bool {
 }
 
 fn term<'a>(w: &'a WordPairAnalysis, name: &str) -> &'a lacelab_analysis::AnovaRow {
-    w.anova.iter().find(|r| r.term == name).unwrap_or_else(|| panic!("no term {name}"))
+    w.anova
+        .iter()
+        .find(|r| r.term == name)
+        .unwrap_or_else(|| panic!("no term {name}"))
 }
 
 fn options(method: Method) -> AnalysisOptions {
-    AnalysisOptions { method: Some(method), ..Default::default() }
+    AnalysisOptions {
+        method: Some(method),
+        ..Default::default()
+    }
 }
 
 fn from_csv(text: &str) -> Responses {
@@ -55,7 +61,11 @@ fn nakaya_matches_the_hand_computation() {
         assert!(close(row.ss, ss, 1e-13) && row.df == df, "{name}: {row:?}");
     }
     let main = term(w, "main");
-    assert!(close(main.f.expect("F defined"), (56.0 / 12.0) / (1.0 / 6.0), 1e-12));
+    assert!(close(
+        main.f.expect("F defined"),
+        (56.0 / 12.0) / (1.0 / 6.0),
+        1e-12
+    ));
     // σ̂² = 1/6, q(0.05; 3, 1) — the yardstick is q·√(σ̂²/(tN)).
     let q = lacelab_analysis::studentized_range::quantile(0.05, 3, 1.0).expect("q");
     let y = w.yardstick.at_05.expect("defined");
@@ -65,7 +75,8 @@ fn nakaya_matches_the_hand_computation() {
 #[test]
 fn winning_first_gives_a_positive_scale_value() {
     // DESIGN.md sign convention: r > 0 means the first-presented stimulus shows more.
-    let text = "participant,trial,first,second,word_pair,rating\nP,1,A,B,stiff,2\nP,2,B,A,stiff,-2\n";
+    let text =
+        "participant,trial,first,second,word_pair,rating\nP,1,A,B,stiff,2\nP,2,B,A,stiff,-2\n";
     let a = analyse(&from_csv(text), &options(Method::Ura)).expect("analyses");
     assert!(a.scales[0].scale_values["A"].expect("shown") > 0.0);
 }
@@ -90,18 +101,35 @@ fn closed_form_and_least_squares_agree_on_complete_data() {
         let closed = analyse(&responses, &options(method)).expect("closed");
         let ls = analyse(
             &responses,
-            &AnalysisOptions { method: Some(method), force_least_squares: true, ..Default::default() },
+            &AnalysisOptions {
+                method: Some(method),
+                force_least_squares: true,
+                ..Default::default()
+            },
         )
         .expect("least squares");
         let (c, l) = (&closed.scales[0], &ls.scales[0]);
-        assert_eq!((c.path, l.path), (SolvePath::ClosedForm, SolvePath::LeastSquares), "{method}");
+        assert_eq!(
+            (c.path, l.path),
+            (SolvePath::ClosedForm, SolvePath::LeastSquares),
+            "{method}"
+        );
         assert_eq!(c.anova.len(), l.anova.len());
         for (a, b) in c.anova.iter().zip(&l.anova) {
             assert_eq!((&a.term, a.df), (&b.term, b.df), "{method}");
-            assert!(close(a.ss, b.ss, 1e-9), "{method} {}: {} vs {}", a.term, a.ss, b.ss);
+            assert!(
+                close(a.ss, b.ss, 1e-9),
+                "{method} {}: {} vs {}",
+                a.term,
+                a.ss,
+                b.ss
+            );
         }
         for (s, v) in &c.scale_values {
-            assert!(close(v.expect("shown"), l.scale_values[s].expect("shown"), 1e-10), "{method}");
+            assert!(
+                close(v.expect("shown"), l.scale_values[s].expect("shown"), 1e-10),
+                "{method}"
+            );
         }
         let (yc, yl) = (c.yardstick.at_05.expect("y"), l.yardstick.at_05.expect("y"));
         assert!(close(yc, yl, 1e-9), "{method}: yardstick {yc} vs {yl}");
@@ -112,15 +140,25 @@ fn closed_form_and_least_squares_agree_on_complete_data() {
 fn shared_terms_are_identical_across_methods_for_the_same_cells() {
     // Ura data analysed as original (participants ignored): α̂, S_α, S_γ, S_T are the same
     // functions of the cells; likewise Nakaya data analysed as Haga.
-    for (data_method, other) in [(Method::Ura, Method::Original), (Method::Nakaya, Method::Haga)] {
+    for (data_method, other) in [
+        (Method::Ura, Method::Original),
+        (Method::Nakaya, Method::Haga),
+    ] {
         let responses = simulate(&spec(data_method, 6, 5)).expect("simulates");
         let a = analyse(&responses, &options(data_method)).expect("a");
         let b = analyse(&responses, &options(other)).expect("b");
         let (a, b) = (&a.scales[0], &b.scales[0]);
-        assert_eq!(b.path, SolvePath::ClosedForm, "{other} closed form on {data_method} data");
+        assert_eq!(
+            b.path,
+            SolvePath::ClosedForm,
+            "{other} closed form on {data_method} data"
+        );
         for name in ["main", "combination", "total"] {
             let (x, y) = (term(a, name), term(b, name));
-            assert!(close(x.ss, y.ss, 1e-12) && x.df == y.df, "{data_method}/{other} {name}");
+            assert!(
+                close(x.ss, y.ss, 1e-12) && x.df == y.df,
+                "{data_method}/{other} {name}"
+            );
         }
         assert_eq!(a.scale_values, b.scale_values);
     }
@@ -130,21 +168,67 @@ fn shared_terms_are_identical_across_methods_for_the_same_cells() {
 fn degrees_of_freedom_follow_design_md() {
     let (t, n) = (5usize, 4usize);
     for (method, expected) in [
-        (Method::Ura, vec![t - 1, (t - 1) * (n - 1), (t - 1) * (t - 2) / 2, 1, n - 1,
-            t * (t - 1) * n - (t - 1) * n - (t - 1) * (t - 2) / 2 - n, t * (t - 1) * n]),
-        (Method::Nakaya, vec![t - 1, (t - 1) * (n - 1), (t - 1) * (t - 2) / 2,
-            (t - 1) * (t - 2) * (n - 1) / 2, t * (t - 1) * n / 2]),
-        (Method::Original, vec![t - 1, (t - 1) * (t - 2) / 2, 1, t * (t - 1) / 2 - 1,
-            t * (t - 1) * (n - 1), t * (t - 1) * n]),
-        (Method::Haga, vec![t - 1, (t - 1) * (t - 2) / 2, t * (t - 1) * (n - 1) / 2,
-            t * (t - 1) * n / 2]),
+        (
+            Method::Ura,
+            vec![
+                t - 1,
+                (t - 1) * (n - 1),
+                (t - 1) * (t - 2) / 2,
+                1,
+                n - 1,
+                t * (t - 1) * n - (t - 1) * n - (t - 1) * (t - 2) / 2 - n,
+                t * (t - 1) * n,
+            ],
+        ),
+        (
+            Method::Nakaya,
+            vec![
+                t - 1,
+                (t - 1) * (n - 1),
+                (t - 1) * (t - 2) / 2,
+                (t - 1) * (t - 2) * (n - 1) / 2,
+                t * (t - 1) * n / 2,
+            ],
+        ),
+        (
+            Method::Original,
+            vec![
+                t - 1,
+                (t - 1) * (t - 2) / 2,
+                1,
+                t * (t - 1) / 2 - 1,
+                t * (t - 1) * (n - 1),
+                t * (t - 1) * n,
+            ],
+        ),
+        (
+            Method::Haga,
+            vec![
+                t - 1,
+                (t - 1) * (t - 2) / 2,
+                t * (t - 1) * (n - 1) / 2,
+                t * (t - 1) * n / 2,
+            ],
+        ),
     ] {
-        let a = analyse(&simulate(&spec(method, n, 3)).expect("sim"), &options(method)).expect("a");
+        let a = analyse(
+            &simulate(&spec(method, n, 3)).expect("sim"),
+            &options(method),
+        )
+        .expect("a");
         let dfs: Vec<usize> = a.scales[0].anova.iter().map(|r| r.df).collect();
         assert_eq!(dfs, expected, "{method}");
         let w = &a.scales[0];
-        let sum: f64 = w.anova.iter().filter(|r| r.term != "total").map(|r| r.ss).sum();
-        assert!(close(sum, term(w, "total").ss, 1e-12), "{method}: SS add up to S_T");
+        let sum: f64 = w
+            .anova
+            .iter()
+            .filter(|r| r.term != "total")
+            .map(|r| r.ss)
+            .sum();
+        assert!(
+            close(sum, term(w, "total").ss, 1e-12),
+            "{method}: SS add up to S_T"
+        );
     }
 }
 
@@ -153,18 +237,37 @@ fn scale_values_converge_to_the_truth_as_participants_grow() {
     // Rounding to the five-point scale shrinks differences; the truth of the *rounded* observer
     // is E[round(α_i − α_j + δ + ε)], so compare differences with a fine simulation instead:
     // the RMS error must fall roughly as 1/√N.
-    let truth = analyse(&simulate(&spec(Method::Nakaya, 4000, 99)).expect("sim"), &options(Method::Nakaya))
-        .expect("a");
-    let reference: Vec<f64> = truth.scales[0].scale_values.values().map(|v| v.expect("shown")).collect();
+    let truth = analyse(
+        &simulate(&spec(Method::Nakaya, 4000, 99)).expect("sim"),
+        &options(Method::Nakaya),
+    )
+    .expect("a");
+    let reference: Vec<f64> = truth.scales[0]
+        .scale_values
+        .values()
+        .map(|v| v.expect("shown"))
+        .collect();
     let mut rms = Vec::new();
     for n in [10, 40, 160] {
         let mut total = 0.0;
         let n_repeats = 20;
         for seed in 0..n_repeats {
-            let a = analyse(&simulate(&spec(Method::Nakaya, n, 1000 + seed)).expect("sim"), &options(Method::Nakaya))
-                .expect("a");
-            let values: Vec<f64> = a.scales[0].scale_values.values().map(|v| v.expect("shown")).collect();
-            total += values.iter().zip(&reference).map(|(a, b)| (a - b).powi(2)).sum::<f64>() / 5.0;
+            let a = analyse(
+                &simulate(&spec(Method::Nakaya, n, 1000 + seed)).expect("sim"),
+                &options(Method::Nakaya),
+            )
+            .expect("a");
+            let values: Vec<f64> = a.scales[0]
+                .scale_values
+                .values()
+                .map(|v| v.expect("shown"))
+                .collect();
+            total += values
+                .iter()
+                .zip(&reference)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>()
+                / 5.0;
         }
         rms.push((total / n_repeats as f64).sqrt());
     }
@@ -217,7 +320,12 @@ fn incomplete_data_fall_back_to_least_squares_and_say_so() {
     let w = &a.scales[0];
     assert_eq!(w.path, SolvePath::LeastSquares);
     assert!(w.notes.iter().any(|n| n.contains("least squares")));
-    let sum: f64 = w.anova.iter().filter(|r| r.term != "total").map(|r| r.ss).sum();
+    let sum: f64 = w
+        .anova
+        .iter()
+        .filter(|r| r.term != "total")
+        .map(|r| r.ss)
+        .sum();
     assert!(close(sum, term(w, "total").ss, 1e-10));
     assert_eq!(term(w, "total").df, 5 * 20 - 7);
 }
@@ -239,7 +347,11 @@ fn method_is_inferred_from_the_design() {
     for method in Method::ALL {
         let responses = simulate(&spec(method, 3, 21)).expect("sim");
         let a = analyse(&responses, &AnalysisOptions::default()).expect("analyses");
-        let expected = if method == Method::Haga { Method::Haga } else { method };
+        let expected = if method == Method::Haga {
+            Method::Haga
+        } else {
+            method
+        };
         assert_eq!(a.method, expected, "data simulated as {method}");
         assert!(a.notes.iter().any(|n| n.starts_with("method inferred")));
     }
@@ -253,11 +365,23 @@ fn json_has_no_nan(a: &lacelab_analysis::Analysis) -> serde_json::Value {
         for r in &w.anova {
             values.extend([Some(r.ss), r.ms, r.f, r.p].into_iter().flatten());
         }
-        values.extend([w.yardstick.at_05, w.yardstick.at_01, w.error_variance].into_iter().flatten());
+        values.extend(
+            [w.yardstick.at_05, w.yardstick.at_01, w.error_variance]
+                .into_iter()
+                .flatten(),
+        );
         for d in &w.differences {
-            values.extend([Some(d.difference), d.ci95_low, d.ci95_high].into_iter().flatten());
+            values.extend(
+                [Some(d.difference), d.ci95_low, d.ci95_high]
+                    .into_iter()
+                    .flatten(),
+            );
         }
-        assert!(values.iter().all(|v| v.is_finite()), "{}: {values:?}", w.word_pair);
+        assert!(
+            values.iter().all(|v| v.is_finite()),
+            "{}: {values:?}",
+            w.word_pair
+        );
     }
     serde_json::from_str(&serde_json::to_string(a).expect("serialises")).expect("valid JSON")
 }
@@ -274,7 +398,11 @@ fn all_equal_ratings_give_null_f_and_a_note() {
     let w = &a.scales[0];
     assert_eq!(term(w, "error").ss, 0.0);
     assert!(term(w, "main").f.is_none() && w.yardstick.at_05.is_none());
-    assert!(w.notes.iter().any(|n| n.contains("error sum of squares is zero")));
+    assert!(
+        w.notes
+            .iter()
+            .any(|n| n.contains("error sum of squares is zero"))
+    );
     assert!(w.scale_values.values().all(|v| *v == Some(0.0)));
     let json = json_has_no_nan(&a);
     assert!(json["scales"][0]["anova"][0]["f"].is_null());
@@ -305,8 +433,17 @@ fn one_participant_two_stimuli_and_unseen_stimuli_are_clear() {
     };
     let a = analyse(&responses, &declared).expect("analyses");
     assert_eq!(a.scales[0].scale_values["D"], None);
-    assert!(close(a.scales[0].scale_values["A"].expect("shown"), 1.0, 1e-14));
-    assert!(a.scales[0].notes.iter().any(|n| n.contains("`D` was never shown")));
+    assert!(close(
+        a.scales[0].scale_values["A"].expect("shown"),
+        1.0,
+        1e-14
+    ));
+    assert!(
+        a.scales[0]
+            .notes
+            .iter()
+            .any(|n| n.contains("`D` was never shown"))
+    );
     let json = json_has_no_nan(&a);
     assert!(json["scales"][0]["scale_values"]["D"].is_null());
 }
@@ -314,7 +451,10 @@ fn one_participant_two_stimuli_and_unseen_stimuli_are_clear() {
 #[test]
 fn duplicates_kept_are_analysed_by_least_squares() {
     let text = format!("{NAKAYA_BY_HAND}P1,4,A,B,soft,1\n");
-    let all = ReadOptions { duplicates: DuplicatePolicy::KeepAll, ..Default::default() };
+    let all = ReadOptions {
+        duplicates: DuplicatePolicy::KeepAll,
+        ..Default::default()
+    };
     let r = parse_responses_csv(text.as_bytes(), "d.csv", &all).expect("reads");
     let a = analyse(&r, &options(Method::Nakaya)).expect("analyses");
     assert_eq!(a.scales[0].path, SolvePath::LeastSquares);
@@ -323,13 +463,25 @@ fn duplicates_kept_are_analysed_by_least_squares() {
 
 #[test]
 fn anova_table_snapshot() {
-    let a = analyse(&simulate(&spec(Method::Ura, 3, 42)).expect("sim"), &options(Method::Ura)).expect("a");
+    let a = analyse(
+        &simulate(&spec(Method::Ura, 3, 42)).expect("sim"),
+        &options(Method::Ura),
+    )
+    .expect("a");
     let rows: Vec<String> = a.scales[0]
         .anova
         .iter()
         .map(|r| {
             let opt = |v: Option<f64>| v.map_or("-".to_owned(), |v| format!("{v:.4}"));
-            format!("{:<20} {:>10.4} {:>4} {:>9} {:>9} {:>8}", r.term, r.ss, r.df, opt(r.ms), opt(r.f), opt(r.p))
+            format!(
+                "{:<20} {:>10.4} {:>4} {:>9} {:>9} {:>8}",
+                r.term,
+                r.ss,
+                r.df,
+                opt(r.ms),
+                opt(r.f),
+                opt(r.p)
+            )
         })
         .collect();
     insta::assert_snapshot!(rows.join("\n"));

@@ -41,7 +41,8 @@ pub struct Args {
 }
 
 fn parse_method(s: &str) -> Result<Method, String> {
-    s.parse().map_err(|e: lacelab_analysis::AnalysisError| e.to_string())
+    s.parse()
+        .map_err(|e: lacelab_analysis::AnalysisError| e.to_string())
 }
 
 fn parse_duplicates(s: &str) -> Result<DuplicatePolicy, String> {
@@ -85,7 +86,9 @@ fn load_experiment(dir: &std::path::Path) -> anyhow::Result<FromExperiment> {
     }
     Ok(FromExperiment {
         method,
-        scale: Scale { half_width: experiment.scale().max() },
+        scale: Scale {
+            half_width: experiment.scale().max(),
+        },
         attributes: FeatureTable {
             source: dir.display().to_string(),
             ids: stimuli.clone(),
@@ -97,12 +100,19 @@ fn load_experiment(dir: &std::path::Path) -> anyhow::Result<FromExperiment> {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let experiment = args.experiment.as_deref().map(load_experiment).transpose()?;
+    let experiment = args
+        .experiment
+        .as_deref()
+        .map(load_experiment)
+        .transpose()?;
     let scale = args
         .scale
         .map(|h| Scale { half_width: h })
         .or(experiment.as_ref().map(|e| e.scale));
-    let read = ReadOptions { scale, duplicates: args.duplicates };
+    let read = ReadOptions {
+        scale,
+        duplicates: args.duplicates,
+    };
     let responses = read_responses_csv(&args.responses, &read)?;
     let options = AnalysisOptions {
         method: args.method.or(experiment.as_ref().map(|e| e.method)),
@@ -112,14 +122,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut analysis = analyse(&responses, &options)?;
     let attributes = match &args.stimulus_attributes {
         Some(path) => Some(read_feature_table(path)?),
-        None => experiment.map(|e| e.attributes).filter(|t| !t.names.is_empty()),
+        None => experiment
+            .map(|e| e.attributes)
+            .filter(|t| !t.names.is_empty()),
     };
     if let Some(table) = attributes {
-        let predictors =
-            if args.predictors.is_empty() { table.names.clone() } else { args.predictors.clone() };
+        let predictors = if args.predictors.is_empty() {
+            table.names.clone()
+        } else {
+            args.predictors.clone()
+        };
         match fit_impression_models(&analysis, &table, &predictors) {
             Ok((_, regressions)) => analysis.regressions = regressions,
-            Err(e) => analysis.notes.push(format!("no impression regression: {e}")),
+            Err(e) => analysis
+                .notes
+                .push(format!("no impression regression: {e}")),
         }
     }
 
@@ -130,7 +147,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for w in &analysis.scales {
         let mut values: Vec<(&String, &Option<f64>)> = w.scale_values.iter().collect();
         values.sort_by(|a, b| {
-            b.1.unwrap_or(f64::NEG_INFINITY).total_cmp(&a.1.unwrap_or(f64::NEG_INFINITY))
+            b.1.unwrap_or(f64::NEG_INFINITY)
+                .total_cmp(&a.1.unwrap_or(f64::NEG_INFINITY))
         });
         let shown: Vec<String> = values
             .iter()

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use lacelab_analysis::{
     AnalysisOptions, ModelSpec, OPTICAL_FEATURES, ReadOptions, analyse,
-    fit_impression_models_from_values, fit_motion_model, read_scale_values_json, read_feature_table, read_model_json, write_model_json,
-    write_regression_plot,
+    fit_impression_models_from_values, fit_motion_model, read_feature_table, read_model_json,
+    read_scale_values_json, write_model_json, write_regression_plot,
 };
 use lacelab_btdf::{BrdfParams, WovenBtdfParams, optical_summary};
 
@@ -85,7 +85,11 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
                 let responses =
                     lacelab_analysis::read_responses_csv(source, &ReadOptions::default())?;
                 let analysis = analyse(&responses, &AnalysisOptions::default())?;
-                analysis.scales.into_iter().map(|w| (w.word_pair, w.scale_values)).collect()
+                analysis
+                    .scales
+                    .into_iter()
+                    .map(|w| (w.word_pair, w.scale_values))
+                    .collect()
             };
         let attributes = match (&args.stimulus_attributes, &args.experiment) {
             (Some(path), _) => read_feature_table(path)?,
@@ -100,9 +104,14 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
     write_model_json(&model, &args.out)?;
     for o in &model.outputs {
         let r2 = o.r_squared.map_or("null".to_owned(), |v| format!("{v:.3}"));
-        let sd = o.residual_sd.map_or("null".to_owned(), |v| format!("{v:.4}"));
-        let terms: Vec<String> =
-            o.coefficients.iter().map(|(k, v)| format!("{v:+.4}·{k}")).collect();
+        let sd = o
+            .residual_sd
+            .map_or("null".to_owned(), |v| format!("{v:.4}"));
+        let terms: Vec<String> = o
+            .coefficients
+            .iter()
+            .map(|(k, v)| format!("{v:+.4}·{k}"))
+            .collect();
         println!(
             "{} [{}] = {:.4} {}  (R² {r2}, residual SD {sd}, n {})",
             o.name,
@@ -118,7 +127,11 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
         for r in &regressions {
             write_regression_plot(r, dir)?;
         }
-        println!("wrote {} plots into {}", 2 * regressions.len(), dir.display());
+        println!(
+            "wrote {} plots into {}",
+            2 * regressions.len(),
+            dir.display()
+        );
     }
     Ok(())
 }
@@ -134,7 +147,10 @@ fn stimulus_kes_table(dir: &Path) -> anyhow::Result<lacelab_analysis::FeatureTab
                 bend.push(b);
                 shear.push(g);
             }
-            _ => bail!("stimulus `{}` takes its bend/shear from the model itself", ids[i]),
+            _ => bail!(
+                "stimulus `{}` takes its bend/shear from the model itself",
+                ids[i]
+            ),
         }
     }
     Ok(lacelab_analysis::FeatureTable {
@@ -147,17 +163,28 @@ fn stimulus_kes_table(dir: &Path) -> anyhow::Result<lacelab_analysis::FeatureTab
 
 /// Named optical features of a fabric file.
 fn fabric_features(path: &Path) -> anyhow::Result<BTreeMap<String, f64>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let from_params = |btdf: WovenBtdfParams, brdf: Option<BrdfParams>| {
         let s = optical_summary(&btdf, brdf.as_ref());
-        let values =
-            [s.specular_reflectance, s.diffuse_reflectance, s.directional_transmittance, s.diffuse_transmittance];
-        OPTICAL_FEATURES.iter().map(|n| (*n).to_owned()).zip(values).collect::<BTreeMap<_, _>>()
+        let values = [
+            s.specular_reflectance,
+            s.diffuse_reflectance,
+            s.directional_transmittance,
+            s.diffuse_transmittance,
+        ];
+        OPTICAL_FEATURES
+            .iter()
+            .map(|n| (*n).to_owned())
+            .zip(values)
+            .collect::<BTreeMap<_, _>>()
     };
     if path.extension().is_some_and(|e| e == "toml") {
         let value: toml::Value =
             toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
-        let optics = value.get("optics").with_context(|| format!("{}: no [optics]", path.display()))?;
+        let optics = value
+            .get("optics")
+            .with_context(|| format!("{}: no [optics]", path.display()))?;
         let btdf: WovenBtdfParams = optics
             .get("btdf")
             .with_context(|| format!("{}: no [optics.btdf]", path.display()))?
@@ -196,14 +223,19 @@ fn fabric_features(path: &Path) -> anyhow::Result<BTreeMap<String, f64>> {
 fn predict(args: PredictArgs) -> anyhow::Result<()> {
     let model = read_model_json(&args.model)?;
     let features = fabric_features(&args.optics)?;
-    let listed: Vec<String> = features.iter().map(|(k, v)| format!("{k}={v:.5}")).collect();
+    let listed: Vec<String> = features
+        .iter()
+        .map(|(k, v)| format!("{k}={v:.5}"))
+        .collect();
     println!("features: {}", listed.join(" "));
     let prediction = model.predict(&features)?;
     for w in &prediction.warnings {
         eprintln!("warning: {w}");
     }
     for o in &prediction.outputs {
-        let band = o.residual_sd.map_or(String::new(), |sd| format!(" ± {sd:.4} (residual SD)"));
+        let band = o
+            .residual_sd
+            .map_or(String::new(), |sd| format!(" ± {sd:.4} (residual SD)"));
         println!("{} = {:.5} {}{band}", o.name, o.value, o.unit);
     }
     Ok(())
