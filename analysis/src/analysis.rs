@@ -47,6 +47,25 @@ pub struct Analysis {
     /// (see [`crate::fit_impression_models`]); omitted from the JSON when empty.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub regressions: Vec<crate::regression::Regression>,
+    /// Bootstrap intervals of the scale values per word pair, when requested (see
+    /// [`crate::bootstrap_scale_values`]); omitted from the JSON when empty.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub bootstrap: Vec<WordPairBootstrap>,
+}
+
+/// Bootstrap intervals of one word pair's scale values.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WordPairBootstrap {
+    /// The word pair.
+    pub word_pair: String,
+    /// Coverage of the intervals.
+    pub level: f64,
+    /// Resamples drawn.
+    pub n_resamples: usize,
+    /// Seed used.
+    pub seed: u64,
+    /// One interval per stimulus.
+    pub intervals: Vec<crate::extras::ScaleInterval>,
 }
 
 impl Analysis {
@@ -111,6 +130,7 @@ pub fn analyse(
         let mut shown = vec![false; stimuli.len()];
         let mut participant_local = vec![u32::MAX; responses.participants.len()];
         let mut n_participants = 0u32;
+        let mut participant_names = Vec::new();
         for &k in bucket {
             let j = &responses.judgements[k];
             shown[position[j.first as usize]] = true;
@@ -118,6 +138,7 @@ pub fn analyse(
             if participant_local[j.participant as usize] == u32::MAX {
                 participant_local[j.participant as usize] = n_participants;
                 n_participants += 1;
+                participant_names.push(responses.participants[j.participant as usize].clone());
             }
         }
         // Local stimulus index: rank among the shown stimuli, in declared order.
@@ -152,6 +173,7 @@ pub fn analyse(
             &stimuli,
             &shown,
             &data,
+            &participant_names,
             options.force_least_squares,
         )?);
     }
@@ -163,5 +185,6 @@ pub fn analyse(
         source: responses.source.clone(),
         notes,
         regressions: Vec::new(),
+        bootstrap: Vec::new(),
     })
 }

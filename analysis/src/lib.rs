@@ -14,6 +14,7 @@
 
 mod analysis;
 mod error;
+mod extras;
 mod model;
 mod output;
 mod regression;
@@ -23,8 +24,9 @@ mod sequential;
 mod simulate;
 pub mod studentized_range;
 
-pub use analysis::{Analysis, AnalysisOptions, MethodSource, analyse};
+pub use analysis::{Analysis, AnalysisOptions, MethodSource, WordPairBootstrap, analyse};
 pub use error::AnalysisError;
+pub use extras::{BootstrapOptions, ParticipantConsistency, ScaleInterval, bootstrap_scale_values};
 pub use model::{
     FeatureTable, FittedOutput, ImpressionModel, InputRange, ModelSpec, OPTICAL_FEATURES,
     OpticMotionModel, PredictedValue, Prediction, ScaleValues, fit_impression_models,

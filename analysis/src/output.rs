@@ -134,6 +134,46 @@ pub fn report_markdown(analysis: &Analysis) -> String {
         for note in &w.notes {
             let _ = writeln!(s, "- Note: {note}");
         }
+        if let Some(b) = analysis
+            .bootstrap
+            .iter()
+            .find(|b| b.word_pair == w.word_pair)
+        {
+            let _ = writeln!(
+                s,
+                "\nBootstrap ({} resamples of participants, seed {}), {:.0} % percentile intervals:\n\n| stimulus | low | high | SE |\n|---|---:|---:|---:|",
+                b.n_resamples,
+                b.seed,
+                100.0 * b.level
+            );
+            for i in &b.intervals {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | {} |",
+                    i.stimulus,
+                    opt(i.low, 4),
+                    opt(i.high, 4),
+                    opt(i.se, 4)
+                );
+            }
+        }
+        if !w.participants.is_empty() {
+            let _ = writeln!(
+                s,
+                "\n| participant | r with group | circular triads | flagged |\n|---|---:|---:|---|"
+            );
+            for p in &w.participants {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {}/{} | {} |",
+                    p.participant,
+                    opt(p.correlation_with_group, 3),
+                    p.circular_triads,
+                    p.max_circular_triads,
+                    if p.flagged { "**yes**" } else { "no" }
+                );
+            }
+        }
     }
     for r in &analysis.regressions {
         let _ = writeln!(

@@ -165,6 +165,8 @@ pub struct WordPairAnalysis {
     pub significant_pairs: PerLevel<Vec<[String; 2]>>,
     /// What a reader must know (null values, dropped stimuli, the path taken).
     pub notes: Vec<String>,
+    /// Per-participant consistency (methods with individuals: Ura, Nakaya; else empty).
+    pub participants: Vec<crate::extras::ParticipantConsistency>,
 }
 
 /// Judgements of one word pair in local indices.
@@ -621,6 +623,7 @@ pub(crate) fn analyse_pair_data(
     stimuli: &[String],
     shown: &[bool],
     data: &PairData,
+    participant_names: &[String],
     force_least_squares: bool,
 ) -> Result<WordPairAnalysis, AnalysisError> {
     let mut notes = Vec::new();
@@ -791,5 +794,10 @@ pub(crate) fn analyse_pair_data(
         differences,
         significant_pairs,
         notes,
+        participants: if method.models_individuals() {
+            crate::extras::participant_consistency(participant_names, t, &data.rows, &scale.alpha)
+        } else {
+            Vec::new()
+        },
     })
 }

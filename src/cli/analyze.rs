@@ -4,9 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use lacelab_analysis::{
-    AnalysisOptions, DuplicatePolicy, FeatureTable, Method, ReadOptions, Scale, analyse,
-    fit_impression_models, read_feature_table, read_responses_csv, write_analysis_json,
-    write_outputs,
+    AnalysisOptions, BootstrapOptions, DuplicatePolicy, FeatureTable, Method, ReadOptions, Scale,
+    WordPairBootstrap, analyse, bootstrap_scale_values, fit_impression_models, read_feature_table,
+    read_responses_csv, write_analysis_json, write_outputs,
 };
 
 #[derive(Debug, clap::Args)]
@@ -32,6 +32,12 @@ pub struct Args {
     /// Attributes to regress on (comma-separated); default: every attribute column.
     #[arg(long, value_delimiter = ',')]
     pub predictors: Vec<String>,
+    /// Bootstrap resamples of participants for intervals of the scale values (0: none).
+    #[arg(long, default_value_t = 0)]
+    pub bootstrap: usize,
+    /// Seed of the bootstrap.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
     /// Write the analysis JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -120,6 +126,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         force_least_squares: false,
     };
     let mut analysis = analyse(&responses, &options)?;
+    if args.bootstrap > 0 {
+        let boot = BootstrapOptions {
+            n_resamples: args.bootstrap,
+            seed: args.seed,
+            level: 0.95,
+        };
+        let fixed = AnalysisOptions {
+            method: Some(analysis.method),
+            ..options.clone()
+        };
+        analysis.bootstrap = bootstrap_scale_values(&responses, &fixed, &boot)?
+            .into_iter()
+            .map(|(word_pair, intervals)| WordPairBootstrap {
+                word_pair,
+                level: boot.level,
+                n_resamples: boot.n_resamples,
+                seed: boot.seed,
+                intervals,
+            })
+            .collect();
+    }
     let attributes = match &args.stimulus_attributes {
         Some(path) => Some(read_feature_table(path)?),
         None => experiment
@@ -165,6 +192,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
         for note in &w.notes {
             println!("  note: {note}");
+        }
+        for p in w.participants.iter().filter(|p| p.flagged) {
+            println!(
+                "  flagged participant {}: r with group {}, {} of {} triads circular",
+                p.participant,
+                p.correlation_with_group
+                    .map_or("null".to_owned(), |r| format!("{r:.2}")),
+                p.circular_triads,
+                p.max_circular_triads
+            );
         }
     }
     if let Some(path) = &args.json {
