@@ -23,8 +23,8 @@ pub mod validation;
 mod wind;
 
 pub use cache::{
-    AnimationCache, CACHE_MAGIC, CACHE_VERSION, CacheError, CacheHeader, CacheWriter, read_cache,
-    write_obj,
+    AnimationCache, CACHE_MAGIC, CACHE_VERSION, CacheError, CacheFrame, CacheHeader, CacheWriter,
+    read_cache, write_obj,
 };
 pub use kes::{
     BEND_HYST_KES_TO_N, BEND_KES_TO_NM, KesValues, SHEAR_HYST_KES_TO_N_M, SHEAR_KES_TO_N_M_RAD,
