@@ -172,3 +172,49 @@ fn model_export_and_predict_round_trip_with_range_warnings() {
     assert!(output.status.success());
     assert!(String::from_utf8_lossy(&output.stderr).contains("outside the fitted range"));
 }
+
+#[test]
+fn analyze_takes_method_stimuli_and_kes_from_the_bundled_experiment() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let csv = dir.path().join("ura.csv");
+    // Ura: 3 participants judge all 56 ordered pairs of S1..S8 on one word pair.
+    let mut text = String::from("participant,trial,first,second,word_pair,rating\n");
+    for p in 0..3 {
+        let mut trial = 0;
+        for a in 1..=8 {
+            for b in 1..=8 {
+                if a != b {
+                    trial += 1;
+                    let rating = (a - b).clamp(-2, 2) + if (p + a + b) % 4 == 0 { -1 } else { 0 };
+                    text.push_str(&format!(
+                        "P{p},{trial},S{a},S{b},pliable_stiff,{}\n",
+                        rating.clamp(-2, 2)
+                    ));
+                }
+            }
+        }
+    }
+    std::fs::write(&csv, text).expect("write");
+    let experiment = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/lace-curtain");
+    let json = dir.path().join("a.json");
+    let output = lacelab()
+        .arg("analyze")
+        .arg(&csv)
+        .arg("--experiment")
+        .arg(&experiment)
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .expect("runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let value: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    assert_eq!(value["method"], "ura");
+    assert_eq!(value["method_source"], "given");
+    assert_eq!(value["scales"][0]["path"], "closed_form");
+    assert_eq!(value["regressions"][0]["response"], "pliable_stiff");
+}

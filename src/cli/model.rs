@@ -141,16 +141,13 @@ fn stimulus_kes_table(dir: &Path) -> anyhow::Result<lacelab_analysis::FeatureTab
         .with_context(|| format!("reading experiment {}", dir.display()))?;
     let ids: Vec<String> = experiment.stimuli().iter().map(|s| s.id.clone()).collect();
     let (mut bend, mut shear) = (Vec::new(), Vec::new());
-    for i in 0..ids.len() {
+    for (i, id) in ids.iter().enumerate() {
         match experiment.stimulus_kes(i) {
             (Some(b), Some(g)) => {
                 bend.push(b);
                 shear.push(g);
             }
-            _ => bail!(
-                "stimulus `{}` takes its bend/shear from the model itself",
-                ids[i]
-            ),
+            _ => bail!("stimulus `{id}` takes its bend/shear from the model itself"),
         }
     }
     Ok(lacelab_analysis::FeatureTable {
