@@ -224,3 +224,50 @@ pub fn bootstrap_scale_values(
         })
         .collect())
 }
+
+/// Estimated power: the fraction of `n_simulations` simulated experiments (design, noise and
+/// true values from `spec`; its `n_replications` replaced by each entry of `replications`) in
+/// which stimuli 0 and 1 differ significantly by the yardstick at `level` (0.05 or 0.01).
+/// Set `spec.true_values[1] − spec.true_values[0]` to the difference to detect.
+pub fn power_by_simulation(
+    spec: &crate::simulate::SimulationSpec,
+    replications: &[usize],
+    level: f64,
+    n_simulations: usize,
+) -> Result<Vec<(usize, f64)>, AnalysisError> {
+    let options = AnalysisOptions {
+        method: Some(spec.method),
+        ..Default::default()
+    };
+    replications
+        .iter()
+        .map(|&n| {
+            let mut hits = 0usize;
+            for k in 0..n_simulations {
+                let mut s = spec.clone();
+                s.n_replications = n;
+                s.n_word_pairs = 1;
+                s.seed = spec
+                    .seed
+                    .wrapping_add((n as u64) << 32)
+                    .wrapping_add(k as u64);
+                let analysis = analyse(&crate::simulate::simulate(&s)?, &options)?;
+                let w = &analysis.scales[0];
+                let d = w
+                    .differences
+                    .first()
+                    .ok_or_else(|| AnalysisError::Invalid {
+                        name: "spec".into(),
+                        message: "needs at least two stimuli".into(),
+                    })?;
+                let significant = if level == 0.01 {
+                    d.significant.at_01
+                } else {
+                    d.significant.at_05
+                };
+                hits += usize::from(significant == Some(true));
+            }
+            Ok((n, hits as f64 / n_simulations as f64))
+        })
+        .collect()
+}

@@ -26,7 +26,10 @@ pub mod studentized_range;
 
 pub use analysis::{Analysis, AnalysisOptions, MethodSource, WordPairBootstrap, analyse};
 pub use error::AnalysisError;
-pub use extras::{BootstrapOptions, ParticipantConsistency, ScaleInterval, bootstrap_scale_values};
+pub use extras::{
+    BootstrapOptions, ParticipantConsistency, ScaleInterval, bootstrap_scale_values,
+    power_by_simulation,
+};
 pub use model::{
     FeatureTable, FittedOutput, ImpressionModel, InputRange, ModelSpec, OPTICAL_FEATURES,
     OpticMotionModel, PredictedValue, Prediction, ScaleValues, fit_impression_models,

@@ -91,3 +91,28 @@ fn bootstrap_is_seeded_and_its_se_matches_the_plug_in_one() {
         );
     }
 }
+
+#[test]
+fn power_grows_with_participants_and_stays_small_without_a_difference() {
+    let mut spec = SimulationSpec {
+        method: Method::Nakaya,
+        true_values: vec![0.0, 0.5, 0.0, 0.0],
+        n_replications: 0,
+        n_word_pairs: 1,
+        noise_sd: 1.0,
+        order_effect: 0.0,
+        scale: Scale::FIVE_POINT,
+        seed: 5,
+    };
+    let power =
+        lacelab_analysis::power_by_simulation(&spec, &[4, 16, 48], 0.05, 100).expect("runs");
+    assert!(
+        power[0].1 < power[1].1 && power[1].1 < power[2].1,
+        "{power:?}"
+    );
+    assert!(power[2].1 > 0.8, "{power:?}");
+    spec.true_values = vec![0.0; 4];
+    let null = lacelab_analysis::power_by_simulation(&spec, &[16], 0.05, 200).expect("runs");
+    // One of six pairs under a family-wise 5 % test: well under 5 %.
+    assert!(null[0].1 < 0.05, "{null:?}");
+}
