@@ -46,38 +46,51 @@ pub(crate) fn participant_consistency(
     alpha: &[f64],
 ) -> Vec<ParticipantConsistency> {
     let n = names.len();
-    // preference[l][i*t+j] = Σ ratings of i over j (antisymmetric).
-    let mut preference = vec![vec![0i64; t * t]; n];
+    // preference[(l·t + i)·t + j] = Σ ratings of i over j (antisymmetric).
+    let mut preference = vec![0i32; n * t * t];
     for &(l, i, j, r) in rows {
-        let (i, j, r) = (i as usize, j as usize, i64::from(r));
-        preference[l as usize][i * t + j] += r;
-        preference[l as usize][j * t + i] -= r;
+        let (l, i, j) = (l as usize, i as usize, j as usize);
+        preference[(l * t + i) * t + j] += r;
+        preference[(l * t + j) * t + i] -= r;
     }
     let max_triads = if t % 2 == 1 {
         t * (t * t - 1) / 24
     } else {
         t * (t * t - 4) / 24
     };
+    let words = t.div_ceil(64);
     (0..n)
         .map(|l| {
-            let p = &preference[l];
+            let p = &preference[l * t * t..(l + 1) * t * t];
             let own: Vec<f64> = (0..t)
-                .map(|i| (0..t).map(|j| p[i * t + j]).sum::<i64>() as f64)
+                .map(|i| p[i * t..(i + 1) * t].iter().map(|&v| f64::from(v)).sum())
                 .collect();
             let correlation = pearson(&own, alpha);
-            let beats = |a: usize, b: usize| p[a * t + b] > 0;
-            let mut triads = 0;
+            // Bitsets: beats[i] = {j : i strictly preferred to j}, beaten[i] = {j : j over i}.
+            // A cyclic triad i→j→k→i is counted once from each of its three vertices.
+            let mut beats = vec![0u64; t * words];
+            let mut beaten = vec![0u64; t * words];
             for i in 0..t {
-                for j in i + 1..t {
-                    for k in j + 1..t {
-                        if (beats(i, j) && beats(j, k) && beats(k, i))
-                            || (beats(j, i) && beats(k, j) && beats(i, k))
-                        {
-                            triads += 1;
-                        }
+                for j in 0..t {
+                    if p[i * t + j] > 0 {
+                        beats[i * words + j / 64] |= 1 << (j % 64);
+                        beaten[j * words + i / 64] |= 1 << (i % 64);
                     }
                 }
             }
+            let mut count = 0usize;
+            for i in 0..t {
+                for j in 0..t {
+                    if p[i * t + j] > 0 {
+                        count += (0..words)
+                            .map(|w| {
+                                (beats[j * words + w] & beaten[i * words + w]).count_ones() as usize
+                            })
+                            .sum::<usize>();
+                    }
+                }
+            }
+            let triads = count / 3;
             let flagged =
                 correlation.is_some_and(|c| c < 0.2) || (max_triads > 0 && triads * 4 > max_triads);
             ParticipantConsistency {
@@ -270,4 +283,43 @@ pub fn power_by_simulation(
             Ok((n, hits as f64 / n_simulations as f64))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bitset_triad_count_equals_brute_force() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        for t in [3usize, 7, 70] {
+            let mut rows = Vec::new();
+            for i in 0..t as u32 {
+                for j in i + 1..t as u32 {
+                    rows.push((0, i, j, rng.random_range(-2..=2)));
+                }
+            }
+            let alpha = vec![0.0; t];
+            let got = participant_consistency(&["p".into()], t, &rows, &alpha)[0].circular_triads;
+            let mut p = vec![0i32; t * t];
+            for &(_, i, j, r) in &rows {
+                p[i as usize * t + j as usize] += r;
+                p[j as usize * t + i as usize] -= r;
+            }
+            let beats = |a: usize, b: usize| p[a * t + b] > 0;
+            let mut brute = 0;
+            for i in 0..t {
+                for j in i + 1..t {
+                    for k in j + 1..t {
+                        if (beats(i, j) && beats(j, k) && beats(k, i))
+                            || (beats(j, i) && beats(k, j) && beats(i, k))
+                        {
+                            brute += 1;
+                        }
+                    }
+                }
+            }
+            assert_eq!(got, brute, "t = {t}");
+        }
+    }
 }
