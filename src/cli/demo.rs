@@ -29,6 +29,8 @@ use super::{analyze, fit, lut, measure, model, observers};
 
 /// The bundled curtain scene (the stimuli's `scene`), embedded like the experiment itself.
 const CURTAIN_SCENE_TOML: &str = include_str!("../../experiments/lace-curtain/scenes/curtain.toml");
+/// The bundled fabric catalogue the optic→motion model is fitted on.
+const FABRIC_CATALOG_CSV: &str = include_str!("../../experiments/lace-curtain/fabric-catalog.csv");
 
 /// The fabric whose optics the demo "measures" and fits.
 const MEASURED_FABRIC: &str = "middle";
@@ -82,14 +84,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         out.display()
     );
 
+    // Every later stage reads the experiment from disk, exactly as a researcher's copy would be.
+    let experiment_dir = dir("experiment")?;
+    write_bundled_experiment(&experiment_dir)?;
+
     println!("\n[1/5] optics: synthetic measurement, 40-point fit, LUT");
-    let fitted = optics_stage(&experiment, &dir("optics")?)?;
+    let fabric_optics = optics_stage(&experiment, &dir("optics")?)?;
 
     println!(
         "\n[2/5] motion: {} curtain animations",
         experiment.stimuli().len()
     );
-    motion_stage(&experiment, &settings, &dir("motion")?)?;
+    motion_stage(&experiment, &experiment_dir, &settings, &dir("motion")?)?;
 
     println!(
         "\n[3/5] ratings: {} simulated observers",
@@ -98,7 +104,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let responses = dir("ratings")?.join("responses.csv");
     observers::run(observers::Args {
         command: observers::Command::Simulate(observers::SimulateArgs {
-            experiment: None,
+            experiment: Some(experiment_dir.clone()),
             n: settings.n_observers,
             seed: 1,
             output: responses.clone(),
@@ -108,10 +114,48 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
     println!("\n[4/5] analysis");
     let analysis_dir = dir("analysis")?;
-    analysis_stage(&responses, &analysis_dir)?;
+    analyze::run(analyze::Args {
+        responses,
+        method: None,
+        experiment: Some(experiment_dir.clone()),
+        scale: None,
+        duplicates: lacelab_analysis::DuplicatePolicy::Error,
+        stimulus_attributes: None,
+        predictors: Vec::new(),
+        bootstrap: if args.quick { 0 } else { 200 },
+        seed: 1,
+        json: None,
+        out: Some(analysis_dir.clone()),
+    })?;
 
     println!("\n[5/5] optic→motion model");
-    model_stage(&analysis_dir, &fitted, &dir("model")?)?;
+    let model_dir = dir("model")?;
+    let model_json = model_dir.join("model.json");
+    model::run(model::Args {
+        command: model::Command::Export(model::ExportArgs {
+            fabrics: experiment_dir.join("fabric-catalog.csv"),
+            inputs: Vec::new(),
+            impressions: Some(analysis_dir.join("analysis.json")),
+            experiment: Some(experiment_dir.clone()),
+            stimulus_attributes: None,
+            out: model_json.clone(),
+            plots: Some(model_dir.clone()),
+        }),
+    })?;
+    let fabric = experiment
+        .fabric(MEASURED_FABRIC)
+        .with_context(|| format!("the bundled experiment has no fabric `{MEASURED_FABRIC}`"))?;
+    println!(
+        "predicting the `{MEASURED_FABRIC}` fabric (fitted BTDF + its BRDF) — its bundled KES values are B = {:.4} gf·cm²/cm (warp/weft mean), G = {:.3} gf/(cm·deg):",
+        0.5 * (fabric.kes.bend_warp + fabric.kes.bend_weft),
+        fabric.kes.shear
+    );
+    model::run(model::Args {
+        command: model::Command::Predict(model::PredictArgs {
+            model: model_json,
+            optics: fabric_optics,
+        }),
+    })?;
 
     println!(
         "\ndemo finished in {:.1} s; results in {}",
@@ -121,8 +165,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Writes the bundled experiment (experiment, fabrics, curtain scene, fabric catalogue) into
+/// `dir`, so the run can be repeated on, and edited from, files.
+fn write_bundled_experiment(dir: &Path) -> anyhow::Result<()> {
+    let files = [
+        (lacelab_session::EXPERIMENT_FILE, bundled::EXPERIMENT_TOML),
+        ("scenes/curtain.toml", CURTAIN_SCENE_TOML),
+        ("fabric-catalog.csv", FABRIC_CATALOG_CSV),
+    ];
+    for (name, text) in files.into_iter().chain(bundled::FABRICS) {
+        let path = dir.join(name);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent)
+                .with_context(|| format!("creating {}", parent.display()))?;
+        }
+        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+    }
+    println!("wrote the bundled experiment to {}", dir.display());
+    Ok(())
+}
+
 /// Measures the middle fabric synthetically, fits it as the paper does, bakes the LUT; returns
-/// the fitted fabric JSON.
+/// a fabric JSON with the fitted BTDF and the fabric's BRDF (reflection is not measured here).
 fn optics_stage(experiment: &Experiment, dir: &Path) -> anyhow::Result<PathBuf> {
     let fabric = experiment
         .fabric(MEASURED_FABRIC)
@@ -160,17 +224,50 @@ fn optics_stage(experiment: &Experiment, dir: &Path) -> anyhow::Result<PathBuf> 
         seed: 1,
         sweep: false,
     })?;
-    Ok(fitted)
+    let fitted_json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(&fitted)
+            .with_context(|| format!("reading {}", fitted.display()))?,
+    )
+    .with_context(|| format!("parsing {}", fitted.display()))?;
+    let optics = dir.join(format!("{MEASURED_FABRIC}.optics.json"));
+    let text = serde_json::to_string_pretty(&serde_json::json!({
+        "btdf": fitted_json["btdf"],
+        "brdf": fabric.optics.brdf,
+    }))?;
+    std::fs::write(&optics, text).with_context(|| format!("writing {}", optics.display()))?;
+    Ok(optics)
 }
 
 /// Simulates every stimulus: the bundled curtain scene with the stimulus's bend and shear (the
 /// fabric's warp/weft ratio kept) and its fabric's weight.
-fn motion_stage(experiment: &Experiment, settings: &Settings, dir: &Path) -> anyhow::Result<()> {
-    let scene_file = "experiments/lace-curtain/scenes/curtain.toml (bundled)";
-    let base = Scene::from_toml_str(CURTAIN_SCENE_TOML, scene_file)?;
-    let frame_dt_s = 1.0 / base.frame_rate_hz;
-    let n_frames = (settings.animation_s * base.frame_rate_hz).round().max(1.0) as u64;
-    let bar = ProgressBar::new(n_frames * experiment.stimuli().len() as u64);
+fn motion_stage(
+    experiment: &Experiment,
+    experiment_dir: &Path,
+    settings: &Settings,
+    dir: &Path,
+) -> anyhow::Result<()> {
+    let mut scenes = std::collections::BTreeMap::new();
+    for stimulus in experiment.stimuli() {
+        let name = stimulus
+            .scene
+            .as_deref()
+            .with_context(|| format!("stimulus {} names no cloth scene", stimulus.id))?;
+        if !scenes.contains_key(name) {
+            scenes.insert(name.to_owned(), Scene::load(&experiment_dir.join(name))?);
+        }
+    }
+    let n_frames_of = |scene: &Scene| {
+        (settings.animation_s * scene.frame_rate_hz)
+            .round()
+            .max(1.0) as u64
+    };
+    let total_frames: u64 = experiment
+        .stimuli()
+        .iter()
+        .filter_map(|s| s.scene.as_deref().and_then(|n| scenes.get(n)))
+        .map(n_frames_of)
+        .sum();
+    let bar = ProgressBar::new(total_frames);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} frames {msg} [{elapsed} < {eta}]")
             .context("progress template")?,
@@ -197,6 +294,9 @@ fn motion_stage(experiment: &Experiment, settings: &Settings, dir: &Path) -> any
         })?;
         let kes = &fabric.kes;
         let mean_bend = 0.5 * (kes.bend_warp + kes.bend_weft);
+        let base = &scenes[stimulus.scene.as_deref().unwrap_or_default()];
+        let frame_dt_s = 1.0 / base.frame_rate_hz;
+        let n_frames = n_frames_of(base);
         let mut scene = base.clone();
         scene.material.bend_along_nm = bend_kes * kes.bend_warp / mean_bend * BEND_KES_TO_NM;
         scene.material.bend_across_nm = bend_kes * kes.bend_weft / mean_bend * BEND_KES_TO_NM;
@@ -250,14 +350,4 @@ fn motion_stage(experiment: &Experiment, settings: &Settings, dir: &Path) -> any
         dir.display()
     );
     Ok(())
-}
-
-fn analysis_stage(responses: &Path, dir: &Path) -> anyhow::Result<()> {
-    let _ = (responses, dir, analyze::run);
-    anyhow::bail!("analysis stage not wired yet")
-}
-
-fn model_stage(analysis_dir: &Path, fitted: &Path, dir: &Path) -> anyhow::Result<()> {
-    let _ = (analysis_dir, fitted, dir, model::run);
-    anyhow::bail!("model stage not wired yet")
 }
