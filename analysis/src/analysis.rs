@@ -119,26 +119,31 @@ pub fn analyse(
         .map(|s| stimuli.iter().position(|d| d == s).expect("checked above"))
         .collect();
 
-    // Bucket judgement indices by word pair (counting sort: one pass, no per-pair filtering).
+    // Copy judgements into per-word-pair buckets of compact rows in one sequential pass; each
+    // bucket is then mapped to local indices in place (no gathers through index lists).
     let n_word_pairs = responses.word_pairs.len();
-    let mut buckets: Vec<Vec<usize>> = vec![Vec::new(); n_word_pairs];
-    for (k, j) in responses.judgements.iter().enumerate() {
-        buckets[j.word_pair as usize].push(k);
+    let mut counts = vec![0usize; n_word_pairs];
+    for j in &responses.judgements {
+        counts[j.word_pair as usize] += 1;
+    }
+    let mut buckets: Vec<Vec<(u32, u32, u32, i32)>> =
+        counts.iter().map(|&n| Vec::with_capacity(n)).collect();
+    for j in &responses.judgements {
+        buckets[j.word_pair as usize].push((j.participant, j.first, j.second, j.rating));
     }
     let mut scales = Vec::with_capacity(n_word_pairs);
-    for (w, bucket) in buckets.iter().enumerate() {
+    for (w, mut rows) in buckets.into_iter().enumerate() {
         let mut shown = vec![false; stimuli.len()];
         let mut participant_local = vec![u32::MAX; responses.participants.len()];
         let mut n_participants = 0u32;
         let mut participant_names = Vec::new();
-        for &k in bucket {
-            let j = &responses.judgements[k];
-            shown[position[j.first as usize]] = true;
-            shown[position[j.second as usize]] = true;
-            if participant_local[j.participant as usize] == u32::MAX {
-                participant_local[j.participant as usize] = n_participants;
+        for &(participant, first, second, _) in &rows {
+            shown[position[first as usize]] = true;
+            shown[position[second as usize]] = true;
+            if participant_local[participant as usize] == u32::MAX {
+                participant_local[participant as usize] = n_participants;
                 n_participants += 1;
-                participant_names.push(responses.participants[j.participant as usize].clone());
+                participant_names.push(responses.participants[participant as usize].clone());
             }
         }
         // Local stimulus index: rank among the shown stimuli, in declared order.
@@ -150,18 +155,12 @@ pub fn analyse(
                 t += 1;
             }
         }
-        let rows = bucket
-            .iter()
-            .map(|&k| {
-                let j = &responses.judgements[k];
-                (
-                    participant_local[j.participant as usize],
-                    local[position[j.first as usize]],
-                    local[position[j.second as usize]],
-                    j.rating,
-                )
-            })
-            .collect();
+        let global_to_local: Vec<u32> = position.iter().map(|&d| local[d]).collect();
+        for row in &mut rows {
+            row.0 = participant_local[row.0 as usize];
+            row.1 = global_to_local[row.1 as usize];
+            row.2 = global_to_local[row.2 as usize];
+        }
         let data = PairData {
             t: t as usize,
             n_participants: n_participants as usize,

@@ -186,30 +186,30 @@ fn balanced_replication(method: Method, data: &PairData) -> Option<usize> {
     }
     match method {
         Method::Ura | Method::Nakaya => {
-            let mut count = vec![0u8; data.n_participants * t * t];
+            // Complete ⇔ the right number of judgements and no cell judged twice (pigeonhole:
+            // then every cell holds exactly one) — one pass over the rows, no scan of N·t² cells.
+            let per_participant = if method == Method::Ura {
+                t * (t - 1)
+            } else {
+                t * (t - 1) / 2
+            };
+            if data.rows.len() != per_participant * data.n_participants {
+                return None;
+            }
+            let mut seen = vec![false; data.n_participants * t * t];
             for &(l, i, j, _) in &data.rows {
                 let (a, b) = if method == Method::Nakaya && i > j {
                     (j, i)
                 } else {
                     (i, j)
                 };
-                let cell = &mut count[(l as usize * t + a as usize) * t + b as usize];
-                *cell = cell.saturating_add(1);
+                let cell = &mut seen[(l as usize * t + a as usize) * t + b as usize];
+                if *cell {
+                    return None;
+                }
+                *cell = true;
             }
-            let ok = (0..data.n_participants).all(|l| {
-                (0..t).all(|i| {
-                    (0..t).all(|j| {
-                        let c = count[(l * t + i) * t + j];
-                        let expected = match method {
-                            _ if i == j => 0,
-                            Method::Nakaya if i > j => 0,
-                            _ => 1,
-                        };
-                        c == expected
-                    })
-                })
-            });
-            ok.then_some(data.n_participants)
+            Some(data.n_participants)
         }
         Method::Original | Method::Haga => {
             let mut count = vec![0usize; t * t];
