@@ -105,8 +105,9 @@ fn polynomial_design(
 
 #[test]
 fn polynomial_fits_match_exact_rational_solutions() {
-    // Measured (this test, x86-64): max relative coefficient error vs exact
-    // degree 4: QR ~1e-14, degree 8: QR ~1e-10 while f64 normal equations are off by > 1e-4.
+    // Measured (this test, x86-64, 25 points on [0, 1.5]): max relative coefficient error of
+    // the QR fit vs exact: degree 4 1.5e-14, degree 6 2.2e-11, degree 8 5.7e-12 (the refinement
+    // step helps); f64 normal equations at degree 8: 2.0e-6.
     for (degree, tolerance) in [(4, 1e-12), (6, 1e-10), (8, 1e-8)] {
         let (columns, y, names, labels) = polynomial_design(degree, 25);
         let exact = exact_least_squares(&columns, &y);
