@@ -1,6 +1,7 @@
 //! Multiple linear regression with an intercept, by Householder QR of the column-equilibrated
 //! design plus one step of iterative refinement — never the normal equations, which square the
-//! condition number (a degree-8 polynomial fit loses every digit that way; see the tests).
+//! condition number (on the degree-8 polynomial test fit they are off by 2e-6 relative where
+//! this is at 6e-12; see tests/regression.rs).
 
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
