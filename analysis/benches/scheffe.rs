@@ -21,7 +21,7 @@ fn nakaya_50_by_1000_by_10(c: &mut Criterion) {
         ..Default::default()
     };
     // Warm the studentized-range memo so the timing is the analysis itself (the two quantiles
-    // cost ~20 ms once per design).
+    // are computed once per design).
     let _ = analyse(&responses, &options).expect("analyses");
     let mut group = c.benchmark_group("scheffe");
     group.sample_size(10);

@@ -391,7 +391,7 @@ fn cells(method: Method, data: &PairData) -> Cells {
     out
 }
 
-/// Largest least-squares problem (rows × columns²) attempted, ≈ a few seconds.
+/// Largest least-squares problem attempted, as rows × columns² (the Gram–Schmidt work).
 const MAX_LS_WORK: f64 = 4e9;
 
 fn least_squares(method: Method, data: &PairData) -> Result<(Decomposition, ScaleFit), String> {

@@ -230,8 +230,9 @@ pub fn cdf(q: f64, n_means: usize, df: f64) -> Result<f64, AnalysisError> {
 /// The upper-`alpha` point q_α(t, ν): P(Q > q) = α. Accurate to ≤ 1e-6 in q for
 /// t = 2…50, ν = 2…∞, α ∈ [0.001, 0.2] (see the tests and the sweep example).
 ///
-/// One solve costs ~10 ms; results are memoised per (α, t, ν), since simulation studies and
-/// multi-word-pair analyses ask for the same few points again and again.
+/// A solve takes a few dozen CDF evaluations, each a double integral; results are memoised per
+/// (α, t, ν), since simulation studies and multi-word-pair analyses ask for the same few points
+/// again and again.
 pub fn quantile(alpha: f64, n_means: usize, df: f64) -> Result<f64, AnalysisError> {
     use std::collections::HashMap;
     use std::sync::Mutex;
