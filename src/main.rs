@@ -38,6 +38,8 @@ enum Command {
     Analyze(cli::analyze::Args),
     /// Export or apply the optic→motion model.
     Model(cli::model::Args),
+    /// Measure each stage's quality knob: cost against error.
+    Tradeoff(cli::tradeoff::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -53,6 +55,7 @@ fn main() -> std::process::ExitCode {
         Command::Observers(args) => cli::observers::run(args),
         Command::Analyze(args) => cli::analyze::run(args),
         Command::Model(args) => cli::model::run(args),
+        Command::Tradeoff(args) => cli::tradeoff::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -10,3 +10,4 @@ pub mod model;
 pub mod observers;
 pub mod session;
 pub mod simulate;
+pub mod tradeoff;
