@@ -51,12 +51,19 @@ fn quick_demo_writes_every_stage() {
     for scale in scales {
         let values = scale["scale_values"].as_object().expect("scale_values");
         assert_eq!(values.len(), 8, "{scale}");
-        assert!(values.values().all(|v| v.as_f64().is_some_and(f64::is_finite)));
+        assert!(
+            values
+                .values()
+                .all(|v| v.as_f64().is_some_and(f64::is_finite))
+        );
     }
 
     // Every animation has the frames the quick setting asks for, and the prediction ran.
     let cache = std::fs::File::open(out.path().join("motion/S1.anim")).expect("open cache");
     let anim = lacelab_cloth::read_cache(std::io::BufReader::new(cache)).expect("read cache");
     assert_eq!(anim.frames.len(), 30, "1 s at 30 Hz");
-    assert!(stdout.contains("bend = "), "no prediction printed:\n{stdout}");
+    assert!(
+        stdout.contains("bend = "),
+        "no prediction printed:\n{stdout}"
+    );
 }

@@ -38,9 +38,7 @@ pub use hg::{G_MAX, HenyeyGreenstein, Sample};
 pub use lut::{
     BtdfLut, DirectionSet, LutAccuracy, LutError, MAX_LUT_SIZE, lobe_width, measure_lut_error,
 };
-pub use params::{
-    BrdfParams, MicrofacetDistribution, OpticalSummary, ParamError, WovenBtdfParams,
-};
+pub use params::{BrdfParams, MicrofacetDistribution, OpticalSummary, ParamError, WovenBtdfParams};
 pub use summary::optical_summary;
 pub use woven::{GapModel, PathLength, Side, WovenModel, direction_from_angles, is_transmission};
 
@@ -62,12 +60,10 @@ pub use fit::{
 pub use gonio::{
     GonioSample, SampleKind, parse_gonio_csv, read_gonio_csv, write_gonio_csv, write_gonio_csv_to,
 };
-pub use lm::{LmReport, Termination, Uncertainty};
-pub use subset::{angle_from_straight_through_deg, select_subset};
-pub use synth::{
-    SynthOptions, lace_like_truth, shade_like_truth, synth_grid, synth_measurement,
-};
 pub use klems::{
     KlemsBasis, KlemsBsdf, KlemsDirection, KlemsLayout, KlemsMatrix, KlemsMatrixSummary,
     KlemsPatch, KlemsRing, KlemsSummary, parse_klems_xml, read_klems_xml, write_klems_xml,
 };
+pub use lm::{LmReport, Termination, Uncertainty};
+pub use subset::{angle_from_straight_through_deg, select_subset};
+pub use synth::{SynthOptions, lace_like_truth, shade_like_truth, synth_grid, synth_measurement};
