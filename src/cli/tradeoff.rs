@@ -1,18 +1,727 @@
 //! `lacelab tradeoff [--quick] [-o DIR]`: speed/accuracy measurements of each stage's quality
-//! knob (being built).
+//! knob, all in one run so that the ratios compare.
+//!
+//! Sections (each a knob, its cost and its error against a reference):
+//! 1. BTDF LUT size N: bake time and bytes against the relative error of the table vs the
+//!    analytic model, for the lace-like and shade-like truths, over the curtain-scene and
+//!    uniform direction sets.
+//! 2. BTDF fit points: fit time (median of repeats) against the RMSE over all 2400 samples of a
+//!    seeded synthetic measurement (2 % noise) of the lace-like truth, and the error of each
+//!    identifiable product/parameter vs the truth, also in units of its reported standard error.
+//! 3. Cloth presets: the exact-elastica cantilever (l/c = 2.0 → 41.487°) chord-angle error and
+//!    cost; on the bundled curtain over a short run, the wall time per simulated second, the
+//!    stretch residual, and the displacement vs the reference preset at tracked material points.
+//!
+//! The presets choose different grids, so vertex-by-vertex comparison is impossible: the
+//! curtain is compared at a fixed lattice of material points (u, v) — 5 across × 4 down the
+//! drop, down to the hem — whose world positions are bilinear interpolations in each preset's
+//! own (u, v) grid. A windy curtain is a chaotic system, so part of that difference is
+//! divergence of trajectories, not discretisation error; the report says so.
+//!
+//! Timings are wall-clock on this machine; only ratios within one run compare.
 
+use std::fmt::Write as _;
 use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use lacelab_btdf::{
+    BtdfFit, BtdfLut, DirectionSet, FitOptions, GonioSample, SynthOptions, WovenModel, fit_btdf,
+    lace_like_truth, measure_lut_error, select_subset, shade_like_truth, synth_measurement,
+};
+use lacelab_cloth::validation::cantilever_chord_angle_deg;
+use lacelab_cloth::{Grid, Preset, Scene, step, stretch_residual};
+use serde::Serialize;
+
+/// The bundled curtain scene, embedded so the binary does not depend on the source tree.
+const CURTAIN_TOML: &str = include_str!("../../experiments/lace-curtain/scenes/curtain.toml");
+
+/// Cantilever overhang in bending lengths and its exact elastica chord angle (DESIGN.md).
+const CANTILEVER_L_OVER_C: f64 = 2.0;
+const CANTILEVER_EXACT_DEG: f64 = 41.487;
+
+/// Tracked material points: fractions of the width and of the drop.
+const TRACK_U: [f64; 5] = [0.05, 0.275, 0.5, 0.725, 0.95];
+const TRACK_V: [f64; 4] = [0.25, 0.5, 0.75, 1.0];
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Fewer, smaller measurements.
+    /// Fewer, smaller measurements (seconds rather than minutes).
     #[arg(long)]
     pub quick: bool,
-    /// Folder for the report.
+    /// Folder for the report (tradeoff.md, tradeoff.json).
     #[arg(short = 'o', long = "out", default_value = "tradeoff-out")]
     pub out: PathBuf,
 }
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`tradeoff` is being built")
+#[derive(Debug, Serialize)]
+struct Report {
+    quick: bool,
+    nproc: usize,
+    profile: &'static str,
+    note: &'static str,
+    total_wall_s: f64,
+    lut: LutSection,
+    fit: FitSection,
+    cloth: ClothSection,
+}
+
+#[derive(Debug, Serialize)]
+struct LutSection {
+    n_directions: usize,
+    seed: u64,
+    rows: Vec<LutRow>,
+}
+
+#[derive(Debug, Serialize)]
+struct LutRow {
+    truth: &'static str,
+    size: usize,
+    bake_ms: f64,
+    bytes: usize,
+    curtain_max_rel: f64,
+    curtain_mean_rel: f64,
+    uniform_max_rel: f64,
+    uniform_mean_rel: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct FitSection {
+    n_samples: usize,
+    relative_noise: f64,
+    seed: u64,
+    repeats: usize,
+    rows: Vec<FitRow>,
+}
+
+#[derive(Debug, Serialize)]
+struct FitRow {
+    points: usize,
+    fit_ms_median: f64,
+    converged: bool,
+    /// √(mean ((f − y)/y)²) over all samples y of the noisy measurement.
+    rmse_rel_vs_data: f64,
+    /// √(mean ((f − f_true)/f_true)²) over all sample directions (noise-free truth).
+    rmse_rel_vs_truth: f64,
+    params: Vec<ParamError>,
+}
+
+#[derive(Debug, Serialize)]
+struct ParamError {
+    name: &'static str,
+    estimate: f64,
+    truth: f64,
+    error: f64,
+    standard_error: Option<f64>,
+    /// error / standard_error.
+    z: Option<f64>,
+}
+
+#[derive(Debug, Serialize)]
+struct ClothSection {
+    cantilever_l_over_c: f64,
+    cantilever_exact_deg: f64,
+    cantilever: Vec<CantileverRow>,
+    curtain_duration_s: f64,
+    curtain_frame_dt_s: f64,
+    curtain: Vec<CurtainRow>,
+    comparison: &'static str,
+}
+
+#[derive(Debug, Serialize)]
+struct CantileverRow {
+    preset: &'static str,
+    n_along: usize,
+    chord_angle_deg: f64,
+    error_deg: f64,
+    wall_s: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct CurtainRow {
+    preset: &'static str,
+    n_across: usize,
+    n_along: usize,
+    substeps_per_s: f64,
+    wall_s: f64,
+    /// Wall seconds per simulated second (1 = real time).
+    wall_per_sim_s: f64,
+    max_strain: f64,
+    rms_strain: f64,
+    /// RMS distance to the reference preset at the tracked material points, m.
+    tracked_rms_vs_reference_m: f64,
+    tracked_max_vs_reference_m: f64,
+    /// RMS over all vertices, only when the grid equals the reference's.
+    vertex_rms_vs_reference_m: Option<f64>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let started = Instant::now();
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let nproc = std::thread::available_parallelism().map_or(1, |n| n.get());
+
+    eprintln!("tradeoff: BTDF LUT sizes …");
+    let lut = lut_section(args.quick)?;
+    eprintln!("tradeoff: BTDF fit points …");
+    let fit = fit_section(args.quick)?;
+    eprintln!("tradeoff: cloth presets …");
+    let cloth = cloth_section(args.quick)?;
+
+    let report = Report {
+        quick: args.quick,
+        nproc,
+        profile: if cfg!(debug_assertions) {
+            "dev"
+        } else {
+            "release"
+        },
+        note: "timings are wall-clock on this machine; only ratios within one run compare",
+        total_wall_s: started.elapsed().as_secs_f64(),
+        lut,
+        fit,
+        cloth,
+    };
+    check_finite(&serde_json::to_value(&report)?, "report")?;
+
+    let json_path = args.out.join("tradeoff.json");
+    std::fs::write(&json_path, serde_json::to_string_pretty(&report)? + "\n")
+        .with_context(|| format!("writing {}", json_path.display()))?;
+    let md = markdown(&report);
+    let md_path = args.out.join("tradeoff.md");
+    std::fs::write(&md_path, &md).with_context(|| format!("writing {}", md_path.display()))?;
+
+    print_summary(&report);
+    println!("wrote {} and {}", md_path.display(), json_path.display());
+    Ok(())
+}
+
+fn lut_section(quick: bool) -> anyhow::Result<LutSection> {
+    let sizes: &[usize] = if quick {
+        &[32, 128]
+    } else {
+        &[32, 64, 128, 256, 512]
+    };
+    let n_directions = if quick { 20_000 } else { 200_000 };
+    let seed = 1;
+    let mut rows = Vec::new();
+    for (truth, model) in [
+        ("lace-like", lace_like_truth()),
+        ("shade-like", shade_like_truth()),
+    ] {
+        for &size in sizes {
+            let start = Instant::now();
+            let lut = BtdfLut::bake(&model, size)
+                .with_context(|| format!("baking the {truth} LUT at N = {size}"))?;
+            let bake_ms = start.elapsed().as_secs_f64() * 1e3;
+            let curtain =
+                measure_lut_error(&model, &lut, DirectionSet::CurtainScene, n_directions, seed);
+            let uniform =
+                measure_lut_error(&model, &lut, DirectionSet::Uniform, n_directions, seed);
+            rows.push(LutRow {
+                truth,
+                size,
+                bake_ms,
+                bytes: lut.to_raw_bytes().len(),
+                curtain_max_rel: curtain.max_relative_error,
+                curtain_mean_rel: curtain.mean_relative_error,
+                uniform_max_rel: uniform.max_relative_error,
+                uniform_mean_rel: uniform.mean_relative_error,
+            });
+        }
+    }
+    Ok(LutSection {
+        n_directions,
+        seed,
+        rows,
+    })
+}
+
+fn fit_section(quick: bool) -> anyhow::Result<FitSection> {
+    let truth = lace_like_truth();
+    let synth = SynthOptions::default();
+    let data = synth_measurement(&truth, &synth);
+    let truth_values: Vec<f64> = data.iter().map(|s| truth.eval(s.wi(), s.wo())).collect();
+    let points: &[usize] = if quick {
+        &[40, usize::MAX]
+    } else {
+        &[20, 40, 80, 200, usize::MAX]
+    };
+    let repeats = if quick { 3 } else { 5 };
+    let options = FitOptions::default();
+    let mut rows = Vec::new();
+    for &n in points {
+        let subset: Vec<GonioSample> = if n >= data.len() {
+            data.clone()
+        } else {
+            select_subset(&data, n)
+                .iter()
+                .map(|&i| data[i].clone())
+                .collect()
+        };
+        let mut times = Vec::with_capacity(repeats);
+        let mut fit: Option<BtdfFit> = None;
+        for _ in 0..repeats {
+            let start = Instant::now();
+            let f = fit_btdf(&subset, &options)
+                .with_context(|| format!("fitting {} points", subset.len()))?;
+            times.push(start.elapsed().as_secs_f64() * 1e3);
+            fit = Some(f);
+        }
+        let fit = fit.context("at least one repeat")?;
+        times.sort_by(f64::total_cmp);
+        let rel_rmse = |reference: &mut dyn Iterator<Item = (f64, f64)>| {
+            let (sum, n) = reference
+                .filter(|(_, y)| *y > 0.0)
+                .fold((0.0, 0usize), |(s, n), (f, y)| {
+                    (s + ((f - y) / y).powi(2), n + 1)
+                });
+            (sum / n.max(1) as f64).sqrt()
+        };
+        let fitted: Vec<f64> = data
+            .iter()
+            .map(|s| fit.model.eval(s.wi(), s.wo()))
+            .collect();
+        let rmse_rel_vs_data = rel_rmse(&mut fitted.iter().zip(&data).map(|(&f, s)| (f, s.value)));
+        let rmse_rel_vs_truth = rel_rmse(&mut fitted.iter().copied().zip(truth_values.clone()));
+        rows.push(FitRow {
+            points: subset.len(),
+            fit_ms_median: times[times.len() / 2],
+            converged: fit.converged(),
+            rmse_rel_vs_data,
+            rmse_rel_vs_truth,
+            params: param_errors(&fit, &truth)?,
+        });
+    }
+    Ok(FitSection {
+        n_samples: data.len(),
+        relative_noise: synth.relative_noise,
+        seed: synth.seed,
+        repeats,
+        rows,
+    })
+}
+
+/// The identifiable quantities of the baseline fit (DESIGN.md: I_D, the products a_d and a_s,
+/// and the two asymmetry parameters) against the truth.
+fn param_errors(fit: &BtdfFit, truth: &WovenModel) -> anyhow::Result<Vec<ParamError>> {
+    let t = truth.params;
+    let by_name = |n: &str| {
+        fit.fitted
+            .iter()
+            .find(|v| v.name == n)
+            .with_context(|| format!("the fit reports no {n}"))
+    };
+    let mut out = Vec::new();
+    for (v, want) in [
+        (by_name("gap_transmittance")?, t.gap_transmittance),
+        (&fit.a_d, t.a_d()),
+        (&fit.a_s, t.a_s()),
+        (by_name("g_diff")?, t.g_diff),
+        (by_name("g_spec")?, t.g_spec),
+    ] {
+        let error = v.value - want;
+        out.push(ParamError {
+            name: v.name,
+            estimate: v.value,
+            truth: want,
+            error,
+            standard_error: v.standard_error,
+            z: v.standard_error.filter(|se| *se > 0.0).map(|se| error / se),
+        });
+    }
+    Ok(out)
+}
+
+fn cloth_section(quick: bool) -> anyhow::Result<ClothSection> {
+    let mut cantilever = Vec::new();
+    for preset in Preset::ALL {
+        let start = Instant::now();
+        let (angle, n_along) = cantilever_chord_angle_deg(CANTILEVER_L_OVER_C, preset);
+        cantilever.push(CantileverRow {
+            preset: preset.name(),
+            n_along,
+            chord_angle_deg: angle,
+            error_deg: angle - CANTILEVER_EXACT_DEG,
+            wall_s: start.elapsed().as_secs_f64(),
+        });
+    }
+
+    let scene = Scene::from_toml_str(CURTAIN_TOML, "experiments/lace-curtain/scenes/curtain.toml")
+        .context("the bundled curtain scene")?;
+    let duration_s = if quick { 0.5 } else { 3.0 };
+    let frame_dt_s = 1.0 / scene.frame_rate_hz;
+    let frames = (duration_s / frame_dt_s).round() as usize;
+    struct Run {
+        preset: Preset,
+        grid: Grid,
+        substeps_per_s: f64,
+        wall_s: f64,
+        positions: Vec<[f64; 3]>,
+        tracked: Vec<[f64; 3]>,
+        max_strain: f64,
+        rms_strain: f64,
+    }
+    let mut runs = Vec::new();
+    for preset in Preset::ALL {
+        let mut built = scene
+            .build(preset)
+            .with_context(|| format!("building the curtain at {preset}"))?;
+        let start = Instant::now();
+        for _ in 0..frames {
+            step(&mut built.state, &built.params, frame_dt_s);
+        }
+        let wall_s = start.elapsed().as_secs_f64();
+        let residual = stretch_residual(&built.state, &built.params.model);
+        let grid = built.params.model.grid.clone();
+        // glam is not a dependency of the binary: plain arrays from here on.
+        let positions: Vec<[f64; 3]> = built.state.positions.iter().map(|p| p.to_array()).collect();
+        let tracked = tracked_points(&grid, &positions);
+        runs.push(Run {
+            preset,
+            substeps_per_s: built.params.solver.substeps_per_s,
+            grid,
+            wall_s,
+            positions,
+            tracked,
+            max_strain: residual.max_strain,
+            rms_strain: residual.rms_strain,
+        });
+    }
+    let reference = runs
+        .iter()
+        .find(|r| r.preset == Preset::Reference)
+        .context("the reference preset ran")?;
+    let curtain = runs
+        .iter()
+        .map(|r| {
+            let d: Vec<f64> = r
+                .tracked
+                .iter()
+                .zip(&reference.tracked)
+                .map(|(a, b)| distance(a, b))
+                .collect();
+            let vertex_rms = (r.grid == reference.grid).then(|| {
+                rms(r
+                    .positions
+                    .iter()
+                    .zip(&reference.positions)
+                    .map(|(a, b)| distance(a, b)))
+            });
+            CurtainRow {
+                preset: r.preset.name(),
+                n_across: r.grid.n_across,
+                n_along: r.grid.n_along,
+                substeps_per_s: r.substeps_per_s,
+                wall_s: r.wall_s,
+                wall_per_sim_s: r.wall_s / (frames as f64 * frame_dt_s),
+                max_strain: r.max_strain,
+                rms_strain: r.rms_strain,
+                tracked_rms_vs_reference_m: rms(d.iter().copied()),
+                tracked_max_vs_reference_m: d.iter().copied().fold(0.0, f64::max),
+                vertex_rms_vs_reference_m: vertex_rms,
+            }
+        })
+        .collect();
+    Ok(ClothSection {
+        cantilever_l_over_c: CANTILEVER_L_OVER_C,
+        cantilever_exact_deg: CANTILEVER_EXACT_DEG,
+        cantilever,
+        curtain_duration_s: frames as f64 * frame_dt_s,
+        curtain_frame_dt_s: frame_dt_s,
+        curtain,
+        comparison: "the presets use different grids, so the curtain is compared at 20 material \
+                     points (u = 5 %, 27.5 %, 50 %, 72.5 %, 95 % of the width × v = 25 %, 50 %, \
+                     75 %, 100 % of the drop), each interpolated bilinearly in its preset's own \
+                     (u, v) grid; a windy curtain is chaotic, so part of the difference is \
+                     divergence of trajectories, not discretisation error alone",
+    })
+}
+
+fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+fn rms(values: impl Iterator<Item = f64>) -> f64 {
+    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v * v, n + 1));
+    (sum / n.max(1) as f64).sqrt()
+}
+
+/// World positions of the tracked material points, bilinear in the (u, v) grid.
+fn tracked_points(grid: &Grid, positions: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    let cell = |x: f64, n: usize| {
+        let x = x.clamp(0.0, (n - 1) as f64);
+        let i = (x.floor() as usize).min(n - 2);
+        (i, x - i as f64)
+    };
+    let mut out = Vec::with_capacity(TRACK_U.len() * TRACK_V.len());
+    for &fv in &TRACK_V {
+        for &fu in &TRACK_U {
+            let (col, a) = cell(fu * (grid.n_across - 1) as f64, grid.n_across);
+            let (row, b) = cell(fv * (grid.n_along - 1) as f64, grid.n_along);
+            let p = |r: usize, c: usize| positions[grid.index(r, c)];
+            let w = [
+                (p(row, col), (1.0 - a) * (1.0 - b)),
+                (p(row, col + 1), a * (1.0 - b)),
+                (p(row + 1, col), (1.0 - a) * b),
+                (p(row + 1, col + 1), a * b),
+            ];
+            out.push(std::array::from_fn(|k| {
+                w.iter().map(|(x, wt)| x[k] * wt).sum()
+            }));
+        }
+    }
+    out
+}
+
+/// Every number in the report is finite (a NaN would otherwise pass as a figure).
+fn check_finite(value: &serde_json::Value, path: &str) -> anyhow::Result<()> {
+    match value {
+        serde_json::Value::Number(n) => {
+            anyhow::ensure!(
+                n.as_f64().is_some_and(f64::is_finite),
+                "{path} is not finite"
+            );
+        }
+        // serde_json writes non-finite floats as null; only Option fields may be null.
+        serde_json::Value::Null => {
+            anyhow::ensure!(
+                path.ends_with("standard_error")
+                    || path.ends_with(".z")
+                    || path.ends_with("vertex_rms_vs_reference_m"),
+                "{path} is null (NaN or ∞?)"
+            );
+        }
+        serde_json::Value::Array(a) => {
+            for (i, v) in a.iter().enumerate() {
+                check_finite(v, &format!("{path}[{i}]"))?;
+            }
+        }
+        serde_json::Value::Object(o) => {
+            for (k, v) in o {
+                check_finite(v, &format!("{path}.{k}"))?;
+            }
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
+fn pct(x: f64) -> String {
+    format!("{:.3} %", 100.0 * x)
+}
+
+fn opt(x: Option<f64>, digits: usize) -> String {
+    x.map_or_else(|| "–".into(), |v| format!("{v:.digits$}"))
+}
+
+fn markdown(r: &Report) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "# lacelab tradeoff{}\n",
+        if r.quick { " (--quick)" } else { "" }
+    );
+    let _ = writeln!(
+        s,
+        "Machine: nproc = {}; build profile: {}; total {:.1} s.\n\n**Timings are wall-clock on this \
+         machine; only ratios within one run compare.** Errors are against a reference stated per \
+         section.\n",
+        r.nproc, r.profile, r.total_wall_s
+    );
+
+    let l = &r.lut;
+    let _ = writeln!(
+        s,
+        "## 1. BTDF LUT size\n\nRelative error |f_lut − f|/f of the baked table vs the analytic \
+         model, over {} seeded random direction pairs (seed {}) per set; bytes = the raw f32 file.\n",
+        l.n_directions, l.seed
+    );
+    let _ = writeln!(
+        s,
+        "| truth | N | bake ms | bytes | curtain max | curtain mean | uniform max | uniform mean |\n|---|---:|---:|---:|---:|---:|---:|---:|"
+    );
+    for row in &l.rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.2} | {} | {} | {} | {} | {} |",
+            row.truth,
+            row.size,
+            row.bake_ms,
+            row.bytes,
+            pct(row.curtain_max_rel),
+            pct(row.curtain_mean_rel),
+            pct(row.uniform_max_rel),
+            pct(row.uniform_mean_rel)
+        );
+    }
+
+    let f = &r.fit;
+    let _ = writeln!(
+        s,
+        "\n## 2. BTDF fit: number of points\n\nBaseline fit (default options) to a subset \
+         (`select_subset`) of a synthetic measurement of the lace-like truth: {} samples, {} % \
+         multiplicative noise, seed {}. Time = median of {} fit(s). RMSE is relative, over all {} \
+         samples: vs the noisy data (the noise floor is {} %) and vs the noise-free truth.\n",
+        f.n_samples,
+        100.0 * f.relative_noise,
+        f.seed,
+        f.repeats,
+        f.n_samples,
+        100.0 * f.relative_noise
+    );
+    let _ = writeln!(
+        s,
+        "| points | fit ms | converged | RMSE vs data | RMSE vs truth |\n|---:|---:|:---:|---:|---:|"
+    );
+    for row in &f.rows {
+        let _ = writeln!(
+            s,
+            "| {} | {:.1} | {} | {} | {} |",
+            row.points,
+            row.fit_ms_median,
+            if row.converged { "yes" } else { "no" },
+            pct(row.rmse_rel_vs_data),
+            pct(row.rmse_rel_vs_truth)
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nError of each identifiable quantity (estimate − truth; z = error / reported standard \
+         error):\n"
+    );
+    let names: Vec<&str> = f
+        .rows
+        .first()
+        .map(|row| row.params.iter().map(|p| p.name).collect())
+        .unwrap_or_default();
+    let _ = write!(s, "| points |");
+    for n in &names {
+        let _ = write!(s, " {n} error (z) |");
+    }
+    let _ = writeln!(s, "\n|---:|{}", "---:|".repeat(names.len()));
+    for row in &f.rows {
+        let _ = write!(s, "| {} |", row.points);
+        for p in &row.params {
+            let _ = write!(s, " {:+.2e} ({}) |", p.error, opt(p.z, 2));
+        }
+        let _ = writeln!(s);
+    }
+    if let Some(row) = f.rows.first() {
+        let _ = write!(s, "\nTruth:");
+        for p in &row.params {
+            let _ = write!(s, " {} = {:.4};", p.name, p.truth);
+        }
+        let _ = writeln!(s);
+    }
+
+    let c = &r.cloth;
+    let _ = writeln!(
+        s,
+        "\n## 3. Cloth presets\n\n### Cantilever (exact elastica, l/c = {}: {}°)\n\n| preset | vertices along | chord angle ° | error ° | wall ms |\n|---|---:|---:|---:|---:|",
+        c.cantilever_l_over_c, c.cantilever_exact_deg
+    );
+    for row in &c.cantilever {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.3} | {:+.3} | {:.1} |",
+            row.preset,
+            row.n_along,
+            row.chord_angle_deg,
+            row.error_deg,
+            row.wall_s * 1e3
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\n### Bundled curtain, {:.2} s simulated (frames of {:.4} s)\n\nStrain = |l − l₀|/l₀ \
+         over the stretch and shear edges at the end. Comparison with the reference: {}.\n",
+        c.curtain_duration_s, c.curtain_frame_dt_s, c.comparison
+    );
+    let _ = writeln!(
+        s,
+        "| preset | grid | substeps/s | wall s | wall s per sim s | max strain | rms strain | tracked rms vs ref mm | tracked max vs ref mm | vertex rms vs ref mm |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"
+    );
+    for row in &c.curtain {
+        let _ = writeln!(
+            s,
+            "| {} | {}×{} | {:.0} | {:.2} | {:.2} | {} | {} | {:.2} | {:.2} | {} |",
+            row.preset,
+            row.n_across,
+            row.n_along,
+            row.substeps_per_s,
+            row.wall_s,
+            row.wall_per_sim_s,
+            pct(row.max_strain),
+            pct(row.rms_strain),
+            row.tracked_rms_vs_reference_m * 1e3,
+            row.tracked_max_vs_reference_m * 1e3,
+            opt(row.vertex_rms_vs_reference_m.map(|m| m * 1e3), 2)
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\n(vertex rms is given only where the grid equals the reference's; – otherwise.)\n\n## 4. Analysis\n\nNot measured: the studentized-range quantile has no quality knob (it is computed to \
+         ~1e-10), and the Scheffé analysis cost study was left out."
+    );
+    s
+}
+
+fn print_summary(r: &Report) {
+    println!(
+        "tradeoff ({}, nproc {}, {} profile, {:.1} s; wall-clock, compare ratios only)",
+        if r.quick { "quick" } else { "full" },
+        r.nproc,
+        r.profile,
+        r.total_wall_s
+    );
+    for row in &r.lut.rows {
+        println!(
+            "  LUT {:10} N={:4}: bake {:8.2} ms, {:8} B, curtain max {}, uniform max {}",
+            row.truth,
+            row.size,
+            row.bake_ms,
+            row.bytes,
+            pct(row.curtain_max_rel),
+            pct(row.uniform_max_rel)
+        );
+    }
+    for row in &r.fit.rows {
+        let worst_z = row
+            .params
+            .iter()
+            .filter_map(|p| p.z)
+            .fold(0.0, |m: f64, z| m.max(z.abs()));
+        println!(
+            "  fit {:4} points: {:8.1} ms, RMSE vs data {}, vs truth {}, worst |z| {:.2}",
+            row.points,
+            row.fit_ms_median,
+            pct(row.rmse_rel_vs_data),
+            pct(row.rmse_rel_vs_truth),
+            worst_z
+        );
+    }
+    for row in &r.cloth.cantilever {
+        println!(
+            "  cantilever {:9}: {:+.3}° vs exact, {:.1} ms",
+            row.preset,
+            row.error_deg,
+            row.wall_s * 1e3
+        );
+    }
+    for row in &r.cloth.curtain {
+        println!(
+            "  curtain {:9} {}×{}: {:.2} wall s per sim s, max strain {}, tracked rms vs reference {:.2} mm",
+            row.preset,
+            row.n_across,
+            row.n_along,
+            row.wall_per_sim_s,
+            pct(row.max_strain),
+            row.tracked_rms_vs_reference_m * 1e3
+        );
+    }
 }

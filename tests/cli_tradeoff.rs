@@ -1,0 +1,119 @@
+//! `lacelab tradeoff --quick` measures every stage's knob and writes the report; the measured
+//! errors shrink as quality rises (real properties of the LUT, the fit and the cloth presets).
+
+use std::process::Command;
+
+use serde_json::Value;
+
+/// Every number under `v` is finite; returns how many there were.
+fn count_finite(v: &Value, path: &str) -> usize {
+    match v {
+        Value::Number(n) => {
+            let x = n.as_f64().expect("a number");
+            assert!(x.is_finite(), "{path} = {x}");
+            1
+        }
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .map(|(i, x)| count_finite(x, &format!("{path}[{i}]")))
+            .sum(),
+        Value::Object(o) => o
+            .iter()
+            .map(|(k, x)| count_finite(x, &format!("{path}.{k}")))
+            .sum(),
+        _ => 0,
+    }
+}
+
+fn num(v: &Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} missing in {v}"))
+}
+
+#[test]
+fn quick_tradeoff_writes_the_report_and_errors_shrink_with_quality() {
+    let out = tempfile::tempdir().expect("temp dir");
+    let run = Command::new(env!("CARGO_BIN_EXE_lacelab"))
+        .args(["tradeoff", "--quick", "-o"])
+        .arg(out.path())
+        .output()
+        .expect("run lacelab tradeoff");
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "tradeoff failed:\n{stdout}\n{stderr}");
+    assert!(stdout.contains("curtain reference"), "{stdout}");
+
+    let md = std::fs::read_to_string(out.path().join("tradeoff.md")).expect("tradeoff.md");
+    assert!(md.contains("nproc = "), "{md}");
+    assert!(md.contains("only ratios within one run compare"), "{md}");
+    for heading in ["## 1. BTDF LUT", "## 2. BTDF fit", "## 3. Cloth presets"] {
+        assert!(md.contains(heading), "{heading} missing:\n{md}");
+    }
+
+    let json: Value = serde_json::from_str(
+        &std::fs::read_to_string(out.path().join("tradeoff.json")).expect("tradeoff.json"),
+    )
+    .expect("valid JSON");
+    assert!(count_finite(&json, "report") > 50);
+    assert!(num(&json, "nproc") >= 1.0);
+
+    // LUT: both truths at N = 32 and 128; the larger table is more accurate on the curtain set.
+    let lut = json["lut"]["rows"].as_array().expect("lut rows");
+    for truth in ["lace-like", "shade-like"] {
+        let row = |n: f64| {
+            lut.iter()
+                .find(|r| r["truth"] == truth && num(r, "size") == n)
+                .unwrap_or_else(|| panic!("{truth} N = {n} missing"))
+        };
+        let (small, large) = (row(32.0), row(128.0));
+        for key in ["curtain_max_rel", "curtain_mean_rel", "uniform_max_rel"] {
+            assert!(
+                num(large, key) < num(small, key),
+                "{truth} {key}: N=128 {} not below N=32 {}",
+                num(large, key),
+                num(small, key)
+            );
+        }
+        assert!(num(large, "bytes") > num(small, "bytes"));
+    }
+
+    // Fit: 40 points and all 2400; every identifiable quantity reported, the full fit closer
+    // to the truth, both residuals at the 2 % noise floor.
+    let fit = json["fit"]["rows"].as_array().expect("fit rows");
+    assert_eq!(fit.len(), 2);
+    assert_eq!(num(&fit[1], "points"), 2400.0);
+    for row in fit {
+        assert_eq!(row["params"].as_array().expect("params").len(), 5);
+        let rmse = num(row, "rmse_rel_vs_data");
+        assert!((rmse - 0.02).abs() < 0.006, "RMSE vs data {rmse}");
+        assert!(row["converged"].as_bool().expect("converged"));
+    }
+    assert!(num(&fit[1], "rmse_rel_vs_truth") < num(&fit[0], "rmse_rel_vs_truth"));
+
+    // Cloth: the reference cantilever is closer to the exact elastica than the draft one, and
+    // the reference curtain is the costliest per simulated second.
+    let cloth = &json["cloth"];
+    let cant = cloth["cantilever"].as_array().expect("cantilever rows");
+    let err = |p: &str| {
+        num(
+            cant.iter().find(|r| r["preset"] == p).expect("preset row"),
+            "error_deg",
+        )
+        .abs()
+    };
+    assert!(err("reference") < err("draft"), "{cant:?}");
+    assert!(err("reference") < 1.0);
+    let curtain = cloth["curtain"].as_array().expect("curtain rows");
+    assert_eq!(curtain.len(), 3);
+    let by = |p: &str| {
+        curtain
+            .iter()
+            .find(|r| r["preset"] == p)
+            .expect("preset row")
+    };
+    assert_eq!(num(by("reference"), "tracked_rms_vs_reference_m"), 0.0);
+    assert!(num(by("draft"), "tracked_rms_vs_reference_m") > 0.0);
+    assert!(num(by("reference"), "wall_per_sim_s") > num(by("draft"), "wall_per_sim_s"));
+}
