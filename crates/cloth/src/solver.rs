@@ -659,6 +659,21 @@ mod tests {
         schedule.update(&model, inv_h2);
         // The reordering is real: more than one constraint per level on average.
         assert!(schedule.level_ends.len() * 2 < schedule.distance.len() + schedule.bend.len());
+        // Within a level no vertex is touched twice (what makes the reordering exact).
+        let (mut d0, mut b0) = (0, 0);
+        for &(d1, b1) in &schedule.level_ends {
+            let (d1, b1) = (d1 as usize, b1 as usize);
+            let mut touched: Vec<u32> = schedule.distance[d0..d1]
+                .iter()
+                .flat_map(|c| [c.i, c.j])
+                .chain(schedule.bend[b0..b1].iter().flat_map(|c| c.vertices))
+                .collect();
+            let n = touched.len();
+            touched.sort_unstable();
+            touched.dedup();
+            assert_eq!(touched.len(), n);
+            (d0, b0) = (d1, b1);
+        }
         let mut x = x0.clone();
         let mut lambda_distance = vec![0.0; schedule.distance.len()];
         let mut lambda_bend = vec![DVec3::ZERO; schedule.bend.len()];
