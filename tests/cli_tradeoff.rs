@@ -48,7 +48,12 @@ fn quick_tradeoff_writes_the_report_and_errors_shrink_with_quality() {
     let md = std::fs::read_to_string(out.path().join("tradeoff.md")).expect("tradeoff.md");
     assert!(md.contains("nproc = "), "{md}");
     assert!(md.contains("only ratios within one run compare"), "{md}");
-    for heading in ["## 1. BTDF LUT", "## 2. BTDF fit", "## 3. Cloth presets"] {
+    for heading in [
+        "## 1. BTDF LUT",
+        "## 2. BTDF fit",
+        "## 3. Cloth presets",
+        "## 4. Scheffé analysis",
+    ] {
         assert!(md.contains(heading), "{heading} missing:\n{md}");
     }
 
@@ -116,4 +121,10 @@ fn quick_tradeoff_writes_the_report_and_errors_shrink_with_quality() {
     assert_eq!(num(by("reference"), "tracked_rms_vs_reference_m"), 0.0);
     assert!(num(by("draft"), "tracked_rms_vs_reference_m") > 0.0);
     assert!(num(by("reference"), "wall_per_sim_s") > num(by("draft"), "wall_per_sim_s"));
+
+    // Analysis: at the bundled size the closed form and least squares agree to rounding.
+    let analysis = json["analysis"]["rows"].as_array().expect("analysis rows");
+    assert_eq!(analysis.len(), 2);
+    let diff = num(&analysis[0], "max_scale_value_difference");
+    assert!(diff < 1e-9, "closed form vs least squares differ by {diff}");
 }

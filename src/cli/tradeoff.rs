@@ -11,6 +11,8 @@
 //! 3. Cloth presets: the exact-elastica cantilever (l/c = 2.0 → 41.487°) chord-angle error and
 //!    cost; on the bundled curtain over a short run, the wall time per simulated second, the
 //!    stretch residual, and the displacement vs the reference preset at tracked material points.
+//! 4. Scheffé analysis (no accuracy knob): cost by design size, closed form vs least squares,
+//!    and how far the two paths' scale values differ.
 //!
 //! The presets choose different grids, so vertex-by-vertex comparison is impossible: the
 //! curtain is compared at a fixed lattice of material points (u, v) — 5 across × 4 down the
@@ -64,6 +66,27 @@ struct Report {
     lut: LutSection,
     fit: FitSection,
     cloth: ClothSection,
+    analysis: AnalysisSection,
+}
+
+#[derive(Debug, Serialize)]
+struct AnalysisSection {
+    repeats: usize,
+    rows: Vec<AnalysisRow>,
+}
+
+#[derive(Debug, Serialize)]
+struct AnalysisRow {
+    design: String,
+    method: String,
+    judgements: usize,
+    closed_form_ms: f64,
+    /// None when the analysis refuses least squares at this size (`least_squares_note` says).
+    least_squares_ms: Option<f64>,
+    /// max |α̂_closed − α̂_least-squares| over stimuli and word pairs (the two must agree on
+    /// complete balanced data).
+    max_scale_value_difference: Option<f64>,
+    least_squares_note: Option<String>,
 }
 
 #[derive(Debug, Serialize)]
@@ -167,6 +190,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let fit = fit_section(args.quick)?;
     eprintln!("tradeoff: cloth presets …");
     let cloth = cloth_section(args.quick)?;
+    eprintln!("tradeoff: Scheffé analysis sizes …");
+    let analysis = analysis_section(args.quick)?;
 
     let report = Report {
         quick: args.quick,
@@ -181,6 +206,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         lut,
         fit,
         cloth,
+        analysis,
     };
     check_finite(&serde_json::to_value(&report)?, "report")?;
 
@@ -438,6 +464,88 @@ fn cloth_section(quick: bool) -> anyhow::Result<ClothSection> {
     })
 }
 
+fn analysis_section(quick: bool) -> anyhow::Result<AnalysisSection> {
+    use lacelab_analysis::{AnalysisOptions, Method, Scale, SimulationSpec, analyse, simulate};
+    let repeats = 3;
+    let large_n = if quick { 100 } else { 1000 };
+    let designs = [
+        (
+            "bundled: 8 stimuli × 10 participants × 10 word pairs".to_string(),
+            Method::Ura,
+            8,
+            10,
+        ),
+        (
+            format!("large: 50 stimuli × {large_n} participants × 10 word pairs"),
+            Method::Nakaya,
+            50,
+            large_n,
+        ),
+    ];
+    let mut rows = Vec::new();
+    for (design, method, t, n) in designs {
+        let spec = SimulationSpec {
+            method,
+            true_values: (0..t)
+                .map(|i| 2.0 * i as f64 / (t - 1) as f64 - 1.0)
+                .collect(),
+            n_replications: n,
+            n_word_pairs: 10,
+            noise_sd: 1.0,
+            order_effect: 0.1,
+            scale: Scale::FIVE_POINT,
+            seed: 1,
+        };
+        let responses = simulate(&spec).with_context(|| format!("simulating {design}"))?;
+        let timed = |least_squares: bool| -> anyhow::Result<(f64, lacelab_analysis::Analysis)> {
+            let options = AnalysisOptions {
+                method: Some(method),
+                force_least_squares: least_squares,
+                ..Default::default()
+            };
+            // The first call also fills the studentized-range memo: warm it, then time.
+            let mut result = analyse(&responses, &options)?;
+            let mut times = Vec::with_capacity(repeats);
+            for _ in 0..repeats {
+                let start = Instant::now();
+                result = analyse(&responses, &options)?;
+                times.push(start.elapsed().as_secs_f64() * 1e3);
+            }
+            times.sort_by(f64::total_cmp);
+            Ok((times[times.len() / 2], result))
+        };
+        let (closed_ms, closed) = timed(false)?;
+        let (ls_ms, max_diff, note) = match timed(true) {
+            Ok((ls_ms, ls)) => {
+                let mut max_diff: f64 = 0.0;
+                for (a, b) in closed.scales.iter().zip(&ls.scales) {
+                    for (id, va) in &a.scale_values {
+                        let vb = b.scale_values.get(id).copied().flatten();
+                        match (va, vb) {
+                            (Some(x), Some(y)) => max_diff = max_diff.max((x - y).abs()),
+                            _ => anyhow::bail!(
+                                "{design}: stimulus {id} has no scale value on one path"
+                            ),
+                        }
+                    }
+                }
+                (Some(ls_ms), Some(max_diff), None)
+            }
+            Err(e) => (None, None, Some(format!("least squares not run: {e:#}"))),
+        };
+        rows.push(AnalysisRow {
+            design,
+            method: method.to_string(),
+            judgements: responses.judgements.len(),
+            closed_form_ms: closed_ms,
+            least_squares_ms: ls_ms,
+            max_scale_value_difference: max_diff,
+            least_squares_note: note,
+        });
+    }
+    Ok(AnalysisSection { repeats, rows })
+}
+
 fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a.iter()
         .zip(b)
@@ -492,7 +600,10 @@ fn check_finite(value: &serde_json::Value, path: &str) -> anyhow::Result<()> {
             anyhow::ensure!(
                 path.ends_with("standard_error")
                     || path.ends_with(".z")
-                    || path.ends_with("vertex_rms_vs_reference_m"),
+                    || path.ends_with("vertex_rms_vs_reference_m")
+                    || path.ends_with("least_squares_ms")
+                    || path.ends_with("max_scale_value_difference")
+                    || path.ends_with("least_squares_note"),
                 "{path} is null (NaN or ∞?)"
             );
         }
@@ -665,9 +776,32 @@ fn markdown(r: &Report) -> String {
     }
     let _ = writeln!(
         s,
-        "\n(vertex rms is given only where the grid equals the reference's; – otherwise.)\n\n## 4. Analysis\n\nNot measured: the studentized-range quantile has no quality knob (it is computed to \
-         ~1e-10), and the Scheffé analysis cost study was left out."
+        "\n(vertex rms is given only where the grid equals the reference's; – otherwise.)\n\n## 4. Scheffé analysis\n\nThe studentized-range quantile has no quality knob (it is \
+         computed to ~1e-10), so this section measures the analysis cost by design size, by the \
+         closed form and by least squares (`force_least_squares`), on simulated complete \
+         balanced data (seed 1); the two paths must agree. Time = median of {} after a warm-up \
+         call.\n\n| design | method | judgements | closed form ms | least squares ms | max \
+         \\|Δ scale value\\| |\n|---|---|---:|---:|---:|---:|",
+        r.analysis.repeats
     );
+    for row in &r.analysis.rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.2} | {} | {} |",
+            row.design,
+            row.method,
+            row.judgements,
+            row.closed_form_ms,
+            opt(row.least_squares_ms, 2),
+            row.max_scale_value_difference
+                .map_or_else(|| "–".into(), |d| format!("{d:.1e}"))
+        );
+    }
+    for row in &r.analysis.rows {
+        if let Some(note) = &row.least_squares_note {
+            let _ = writeln!(s, "\n{}: {note}", row.design);
+        }
+    }
     s
 }
 
@@ -722,6 +856,17 @@ fn print_summary(r: &Report) {
             row.wall_per_sim_s,
             pct(row.max_strain),
             row.tracked_rms_vs_reference_m * 1e3
+        );
+    }
+    for row in &r.analysis.rows {
+        println!(
+            "  analysis {} ({} judgements): closed form {:.2} ms, least squares {} ms, max |Δα| {}",
+            row.design,
+            row.judgements,
+            row.closed_form_ms,
+            opt(row.least_squares_ms, 2),
+            row.max_scale_value_difference
+                .map_or_else(|| "–".into(), |d| format!("{d:.1e}"))
         );
     }
 }
