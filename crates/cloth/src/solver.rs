@@ -124,25 +124,19 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
         state.positions[i] += v * h;
     }
 
-    state.lambda_distance.fill(0.0);
-    state.lambda_bend.fill(DVec3::ZERO);
-    let schedule = &state.schedule;
-    for _ in 0..params.solver.iterations {
-        let (mut d0, mut b0) = (0, 0);
-        for &(d1, b1) in &schedule.level_ends {
-            let (d1, b1) = (d1 as usize, b1 as usize);
-            project_distances(
-                &mut state.positions,
-                &schedule.distance[d0..d1],
-                &mut state.lambda_distance[d0..d1],
-            );
-            project_bending(
-                &mut state.positions,
-                &schedule.bend[b0..b1],
-                &mut state.lambda_bend[b0..b1],
-            );
-            (d0, b0) = (d1, b1);
-        }
+    // The multipliers start each substep at zero: the first sweep writes them without reading.
+    for iteration in 0..params.solver.iterations {
+        let sweep_fn = if iteration == 0 {
+            sweep::<true>
+        } else {
+            sweep::<false>
+        };
+        sweep_fn(
+            &mut state.positions,
+            &state.schedule,
+            &mut state.lambda_distance,
+            &mut state.lambda_bend,
+        );
     }
 
     for t in &model.tethers {
@@ -365,7 +359,28 @@ impl Schedule {
     }
 }
 
-fn project_distances(x: &mut [DVec3], constraints: &[PackedDistance], lambda: &mut [f64]) {
+/// One Gauss–Seidel sweep over all constraints in wavefront order; `FIRST`: the multipliers
+/// are zero (not read).
+fn sweep<const FIRST: bool>(
+    x: &mut [DVec3],
+    schedule: &Schedule,
+    lambda_distance: &mut [f64],
+    lambda_bend: &mut [DVec3],
+) {
+    let (mut d0, mut b0) = (0, 0);
+    for &(d1, b1) in &schedule.level_ends {
+        let (d1, b1) = (d1 as usize, b1 as usize);
+        project_distances::<FIRST>(x, &schedule.distance[d0..d1], &mut lambda_distance[d0..d1]);
+        project_bending::<FIRST>(x, &schedule.bend[b0..b1], &mut lambda_bend[b0..b1]);
+        (d0, b0) = (d1, b1);
+    }
+}
+
+fn project_distances<const FIRST: bool>(
+    x: &mut [DVec3],
+    constraints: &[PackedDistance],
+    lambda: &mut [f64],
+) {
     for (c, lambda) in constraints.iter().zip(lambda.iter_mut()) {
         let (i, j) = (c.i as usize, c.j as usize);
         let d = x[i] - x[j];
@@ -376,22 +391,43 @@ fn project_distances(x: &mut [DVec3], constraints: &[PackedDistance], lambda: &m
         }
         let inv_len = 1.0 / len;
         let violation = len - c.rest_m;
-        let dlambda = (-violation - c.alpha * *lambda) * c.inv_denom;
-        *lambda += dlambda;
+        // With λ = 0, −violation − α̃·0 is −violation exactly, and 0 + Δλ is what += stores.
+        let dlambda = if FIRST {
+            -violation * c.inv_denom
+        } else {
+            (-violation - c.alpha * *lambda) * c.inv_denom
+        };
+        *lambda = if FIRST {
+            0.0 + dlambda
+        } else {
+            *lambda + dlambda
+        };
         let correction = d * (dlambda * inv_len);
         x[i] += correction * c.w_i;
         x[j] -= correction * c.w_j;
     }
 }
 
-fn project_bending(x: &mut [DVec3], constraints: &[PackedBend], lambda: &mut [DVec3]) {
+fn project_bending<const FIRST: bool>(
+    x: &mut [DVec3],
+    constraints: &[PackedBend],
+    lambda: &mut [DVec3],
+) {
     for (c, lambda) in constraints.iter().zip(lambda.iter_mut()) {
         let [a, b, d] = c.vertices.map(|k| k as usize);
         // The energy ½k|v|² with v = x₀ − 2x₁ + x₂ is linear in x: three decoupled scalar
         // constraints (the components of v) with the same gradient norm, solved together.
         let v = x[a] - x[b] * 2.0 + x[d];
-        let dlambda = (-v - *lambda * c.alpha) * c.inv_denom;
-        *lambda += dlambda;
+        let dlambda = if FIRST {
+            -v * c.inv_denom
+        } else {
+            (-v - *lambda * c.alpha) * c.inv_denom
+        };
+        *lambda = if FIRST {
+            DVec3::ZERO + dlambda
+        } else {
+            *lambda + dlambda
+        };
         x[a] += dlambda * c.w_a;
         x[b] -= dlambda * c.w_b2;
         x[d] += dlambda * c.w_d;
@@ -677,17 +713,7 @@ mod tests {
         let mut x = x0.clone();
         let mut lambda_distance = vec![0.0; schedule.distance.len()];
         let mut lambda_bend = vec![DVec3::ZERO; schedule.bend.len()];
-        let (mut d0, mut b0) = (0, 0);
-        for &(d1, b1) in &schedule.level_ends {
-            let (d1, b1) = (d1 as usize, b1 as usize);
-            project_distances(
-                &mut x,
-                &schedule.distance[d0..d1],
-                &mut lambda_distance[d0..d1],
-            );
-            project_bending(&mut x, &schedule.bend[b0..b1], &mut lambda_bend[b0..b1]);
-            (d0, b0) = (d1, b1);
-        }
+        sweep::<true>(&mut x, &schedule, &mut lambda_distance, &mut lambda_bend);
         assert_ne!(expected, x0);
         for (a, b) in x.iter().zip(&expected) {
             for k in 0..3 {
