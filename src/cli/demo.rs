@@ -316,12 +316,17 @@ fn motion_stage(
             triangles: model.triangles.clone(),
         };
         let mut cache = CacheWriter::new(BufWriter::new(file), &header)?;
+        // Stretch is solver error (a real curtain stretches ~0.1 mm): report the worst edge of
+        // any frame (a few edges near the rings under gusts) and the mean over edges and frames.
         let mut worst_strain: f64 = 0.0;
+        let mut sum_rms_strain = 0.0;
         for _ in 0..n_frames {
             step(&mut built.state, &built.params, frame_dt_s);
             let normals = vertex_normals(&built.state.positions, &model.triangles);
             cache.write_frame(built.state.time_s, &built.state.positions, &normals)?;
-            worst_strain = worst_strain.max(stretch_residual(&built.state, model).max_strain);
+            let residual = stretch_residual(&built.state, model);
+            worst_strain = worst_strain.max(residual.max_strain);
+            sum_rms_strain += residual.rms_strain;
             bar.inc(1);
         }
         cache
@@ -333,8 +338,13 @@ fn motion_stage(
         );
         write_obj(&mut obj_file, &built.state.positions, &model.triangles)?;
         lines.push(format!(
-            "  {}: {} B = {bend_kes} gf·cm²/cm, G = {shear_kes} gf/(cm·deg), {}×{} vertices, worst edge strain {:.2e}",
-            stimulus.id, stimulus.fabric, r.n_across, r.n_along, worst_strain
+            "  {}: {} B = {bend_kes} gf·cm²/cm, G = {shear_kes} gf/(cm·deg), {}×{} vertices, edge strain rms {:.2} % (worst edge {:.1} %)",
+            stimulus.id,
+            stimulus.fabric,
+            r.n_across,
+            r.n_along,
+            100.0 * sum_rms_strain / n_frames as f64,
+            100.0 * worst_strain
         ));
     }
     bar.finish_and_clear();
