@@ -750,7 +750,7 @@ fn markdown(r: &Report) -> String {
     let _ = writeln!(
         s,
         "\n### Bundled curtain, {:.2} s simulated (frames of {:.4} s)\n\nStrain = |l − l₀|/l₀ \
-         over the stretch and shear edges at the end. Comparison with the reference: {}.\n",
+         over the stretch (structural) edges at the end (`stretch_residual`). Comparison with the reference: {}.\n",
         c.curtain_duration_s, c.curtain_frame_dt_s, c.comparison
     );
     let _ = writeln!(
