@@ -23,7 +23,7 @@ use lacelab_cloth::{
     BEND_KES_TO_NM, CacheHeader, CacheWriter, Preset, SHEAR_KES_TO_N_M_RAD, Scene, step,
     stretch_residual, vertex_normals, write_obj,
 };
-use lacelab_session::{Experiment, bundled};
+use lacelab_session::{Experiment, Fabric, bundled};
 
 use super::{analyze, fit, lut, measure, model, observers};
 
@@ -88,8 +88,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let experiment_dir = dir("experiment")?;
     write_bundled_experiment(&experiment_dir)?;
 
+    let measured_fabric = experiment
+        .fabric(MEASURED_FABRIC)
+        .with_context(|| format!("the bundled experiment has no fabric `{MEASURED_FABRIC}`"))?;
+
     println!("\n[1/5] optics: synthetic measurement, 40-point fit, LUT");
-    let fabric_optics = optics_stage(&experiment, &dir("optics")?)?;
+    let fabric_optics = optics_stage(measured_fabric, &dir("optics")?)?;
 
     println!(
         "\n[2/5] motion: {} curtain animations",
@@ -142,13 +146,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             plots: Some(model_dir.clone()),
         }),
     })?;
-    let fabric = experiment
-        .fabric(MEASURED_FABRIC)
-        .with_context(|| format!("the bundled experiment has no fabric `{MEASURED_FABRIC}`"))?;
+    let kes = &measured_fabric.kes;
     println!(
         "predicting the `{MEASURED_FABRIC}` fabric (fitted BTDF + its BRDF) — its bundled KES values are B = {:.4} gf·cm²/cm (warp/weft mean), G = {:.3} gf/(cm·deg):",
-        0.5 * (fabric.kes.bend_warp + fabric.kes.bend_weft),
-        fabric.kes.shear
+        0.5 * (kes.bend_warp + kes.bend_weft),
+        kes.shear
     );
     model::run(model::Args {
         command: model::Command::Predict(model::PredictArgs {
@@ -187,10 +189,7 @@ fn write_bundled_experiment(dir: &Path) -> anyhow::Result<()> {
 
 /// Measures the middle fabric synthetically, fits it as the paper does, bakes the LUT; returns
 /// a fabric JSON with the fitted BTDF and the fabric's BRDF (reflection is not measured here).
-fn optics_stage(experiment: &Experiment, dir: &Path) -> anyhow::Result<PathBuf> {
-    let fabric = experiment
-        .fabric(MEASURED_FABRIC)
-        .with_context(|| format!("the bundled experiment has no fabric `{MEASURED_FABRIC}`"))?;
+fn optics_stage(fabric: &Fabric, dir: &Path) -> anyhow::Result<PathBuf> {
     let truth = dir.join(format!("{MEASURED_FABRIC}.truth.json"));
     let text = serde_json::to_string_pretty(&serde_json::json!({ "btdf": fabric.optics.btdf }))?;
     std::fs::write(&truth, text).with_context(|| format!("writing {}", truth.display()))?;
@@ -246,27 +245,25 @@ fn motion_stage(
     settings: &Settings,
     dir: &Path,
 ) -> anyhow::Result<()> {
+    // Each scene file is loaded once; `scene_names[i]` is stimulus i's.
     let mut scenes = std::collections::BTreeMap::new();
+    let mut scene_names = Vec::with_capacity(experiment.stimuli().len());
     for stimulus in experiment.stimuli() {
         let name = stimulus
             .scene
             .as_deref()
             .with_context(|| format!("stimulus {} names no cloth scene", stimulus.id))?;
         if !scenes.contains_key(name) {
-            scenes.insert(name.to_owned(), Scene::load(&experiment_dir.join(name))?);
+            scenes.insert(name, Scene::load(&experiment_dir.join(name))?);
         }
+        scene_names.push(name);
     }
     let n_frames_of = |scene: &Scene| {
         (settings.animation_s * scene.frame_rate_hz)
             .round()
             .max(1.0) as u64
     };
-    let total_frames: u64 = experiment
-        .stimuli()
-        .iter()
-        .filter_map(|s| s.scene.as_deref().and_then(|n| scenes.get(n)))
-        .map(n_frames_of)
-        .sum();
+    let total_frames: u64 = scene_names.iter().map(|n| n_frames_of(&scenes[n])).sum();
     let bar = ProgressBar::new(total_frames);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} frames {msg} [{elapsed} < {eta}]")
@@ -274,7 +271,7 @@ fn motion_stage(
     );
     let started = Instant::now();
     let mut lines = Vec::new();
-    for (i, stimulus) in experiment.stimuli().iter().enumerate() {
+    for (i, (stimulus, scene_name)) in experiment.stimuli().iter().zip(&scene_names).enumerate() {
         bar.set_message(stimulus.id.clone());
         let fabric = experiment
             .fabric(&stimulus.fabric)
@@ -294,7 +291,7 @@ fn motion_stage(
         })?;
         let kes = &fabric.kes;
         let mean_bend = 0.5 * (kes.bend_warp + kes.bend_weft);
-        let base = &scenes[stimulus.scene.as_deref().unwrap_or_default()];
+        let base = &scenes[scene_name];
         let frame_dt_s = 1.0 / base.frame_rate_hz;
         let n_frames = n_frames_of(base);
         let mut scene = base.clone();
