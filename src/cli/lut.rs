@@ -97,8 +97,8 @@ fn print_accuracy(model: &WovenModel, lut: &BtdfLut, n: usize, seed: u64) {
 }
 
 /// The woven model in a fabric JSON: `{"model": WovenModel}`, `{"btdf": WovenModel or
-/// WovenBtdfParams}`, or either object bare.
-fn read_model(path: &Path) -> anyhow::Result<WovenModel> {
+/// WovenBtdfParams}`, or either object bare. `lacelab measure synth --model` reads the same.
+pub fn read_model(path: &Path) -> anyhow::Result<WovenModel> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let value: serde_json::Value =

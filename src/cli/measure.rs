@@ -1,12 +1,11 @@
 //! `lacelab measure synth`: a synthetic OGM-3-like goniophotometer measurement (2400 samples,
 //! seeded noise) written as goniometric CSV, so the fit can be exercised without an instrument.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use lacelab_btdf::{
-    SynthOptions, WovenBtdfParams, WovenModel, lace_like_truth, shade_like_truth,
-    synth_measurement, write_gonio_csv,
+    SynthOptions, lace_like_truth, shade_like_truth, synth_measurement, write_gonio_csv,
 };
 
 #[derive(Debug, clap::Args)]
@@ -57,37 +56,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 }
 
-/// The woven model in a fabric JSON: `{"model": WovenModel}`, `{"btdf": WovenBtdfParams}`, or
-/// either bare.
-pub fn read_model(path: &Path) -> anyhow::Result<WovenModel> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let value: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
-    for candidate in [value.get("model"), value.get("btdf"), Some(&value)]
-        .into_iter()
-        .flatten()
-    {
-        if let Ok(model) = serde_json::from_value::<WovenModel>(candidate.clone()) {
-            return Ok(model);
-        }
-        if let Ok(params) = serde_json::from_value::<WovenBtdfParams>(candidate.clone()) {
-            return Ok(WovenModel::baseline(params));
-        }
-    }
-    bail!(
-        "{}: no woven BTDF parameters (expected a `model` or `btdf` entry with the fields \
-         gap_transmittance, k_d, k_s, tau, rho, g_diff, g_spec)",
-        path.display()
-    )
-}
-
 fn synth(args: SynthArgs) -> anyhow::Result<()> {
     if !(args.noise.is_finite() && args.noise >= 0.0) {
         bail!("--noise must be a finite number ≥ 0 (got {})", args.noise);
     }
     let model = match &args.model {
-        Some(path) => read_model(path)?,
+        Some(path) => super::lut::read_model(path)?,
         None => match args.truth {
             Truth::Lace => lace_like_truth(),
             Truth::Shade => shade_like_truth(),
