@@ -1,0 +1,872 @@
+//! The realtime path on wgpu: pipelines built once per scene setup, per-frame curtain geometry
+//! passed in, the frame read back as linear radiance.
+//!
+//! Pass 1 draws the room (window, sky, sun disc, wall, floor) by casting the camera ray per
+//! pixel with the same room trace as the CPU. Pass 2 draws the curtain's triangles sorted back
+//! to front, blended as `colour + destination · hole`, so a hole shows what lies behind it
+//! (further folds, then the room) attenuated by its straight-through transmittance. Both into a
+//! 4× multisampled Rgba16Float target, resolved and read back.
+
+use std::sync::mpsc;
+
+use glam::DVec3;
+use lacelab_btdf::BtdfLut;
+use wgpu::util::DeviceExt;
+
+use crate::envmap::{
+    CubeMap, PrefilterSettings, PrefilteredEnvironment, ShadingTables, TABLE_SIZE,
+};
+use crate::error::RenderError;
+use crate::mesh::CurtainMesh;
+use crate::scene::{LinearImage, SceneSetup};
+
+/// Whether GPU tests must find an adapter (`LACELAB_REQUIRE_ADAPTER=1`, set by CI).
+pub fn require_adapter() -> bool {
+    std::env::var("LACELAB_REQUIRE_ADAPTER").is_ok_and(|v| v == "1")
+}
+
+/// A device and queue, owned here or shared with the app's window.
+#[derive(Debug, Clone)]
+pub struct GpuContext {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    /// Adapter name and backend, e.g. "llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan)".
+    pub adapter: String,
+}
+
+impl GpuContext {
+    /// The adapter chosen by `WGPU_BACKEND` / `WGPU_ADAPTER_NAME` or the default; `Ok(None)`
+    /// when the machine has none.
+    pub fn new() -> Result<Option<Self>, RenderError> {
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = match pollster::block_on(wgpu::util::initialize_adapter_from_env_or_default(
+            &instance, None,
+        )) {
+            Ok(a) => a,
+            Err(_) => return Ok(None),
+        };
+        let info = adapter.get_info();
+        let limits = wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits());
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("lacelab-render"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits,
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::Gpu(format!("requesting a device from {}: {e}", info.name)))?;
+        Ok(Some(Self {
+            device,
+            queue,
+            adapter: format!("{} ({:?})", info.name, info.backend),
+        }))
+    }
+}
+
+/// Quality knobs of the realtime path.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RealtimeSettings {
+    /// LUT side (N×N texels of ln f).
+    pub lut_size: usize,
+    /// Multisample count: 1 or 4.
+    pub msaa: u32,
+    pub prefilter: PrefilterSettings,
+}
+
+impl Default for RealtimeSettings {
+    fn default() -> Self {
+        Self {
+            lut_size: 128,
+            msaa: 4,
+            prefilter: PrefilterSettings::default(),
+        }
+    }
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    clip_from_world: [[f32; 4]; 4],
+    cam_pos: [f32; 4],
+    cam_right: [f32; 4],
+    cam_up: [f32; 4],
+    cam_fwd: [f32; 4],
+    viewport: [f32; 4],
+    room: [f32; 4],
+    window: [f32; 4],
+    wall_radiance: [f32; 4],
+    floor_radiance: [f32; 4],
+    fill_radiance: [f32; 4],
+    sun_dir: [f32; 4],
+    sun_irradiance: [f32; 4],
+    sun_disc: [f32; 4],
+    env_centre: [f32; 4],
+    btdf: [f32; 4],
+    lut_meta: [f32; 4],
+    brdf: [f32; 4],
+    pattern: [f32; 4],
+    tables: [[f32; 4]; TABLE_SIZE],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Vertex {
+    position: [f32; 3],
+    normal: [f32; 3],
+    uv: [f32; 2],
+}
+
+fn v4(v: DVec3, w: f64) -> [f32; 4] {
+    [v.x as f32, v.y as f32, v.z as f32, w as f32]
+}
+
+/// The realtime renderer of one scene setup.
+pub struct RealtimeRenderer {
+    width: u32,
+    height: u32,
+    msaa: u32,
+    camera_position: DVec3,
+    background: wgpu::RenderPipeline,
+    curtain: wgpu::RenderPipeline,
+    bind_group: wgpu::BindGroup,
+    target: wgpu::Texture,
+    resolve: Option<wgpu::Texture>,
+    readback: wgpu::Buffer,
+    padded_row: u32,
+    vertex_buffer: Option<(wgpu::Buffer, usize)>,
+    index_buffer: Option<(wgpu::Buffer, usize)>,
+    /// Bytes of the LUT on the GPU.
+    pub lut_bytes: usize,
+    /// Time spent baking the LUT, prefiltering and building tables, seconds.
+    pub setup_s: f64,
+}
+
+const TARGET_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+
+fn half_to_f32(h: u16) -> f32 {
+    let sign = if h & 0x8000 != 0 { -1.0 } else { 1.0 };
+    let exp = (h >> 10) & 0x1f;
+    let frac = f32::from(h & 0x3ff);
+    sign * match exp {
+        0 => frac * 2f32.powi(-24),
+        31 => {
+            if frac == 0.0 {
+                f32::INFINITY
+            } else {
+                f32::NAN
+            }
+        }
+        e => (1.0 + frac / 1024.0) * 2f32.powi(i32::from(e) - 15),
+    }
+}
+
+fn f32_to_half(v: f32) -> u16 {
+    // Round-to-nearest via f64; values here are finite radiances well inside f16's range.
+    let v = v.clamp(-65504.0, 65504.0);
+    if v == 0.0 {
+        return 0;
+    }
+    let sign = if v < 0.0 { 0x8000u16 } else { 0 };
+    let a = f64::from(v.abs());
+    let e = a.log2().floor() as i32;
+    if e < -14 {
+        let m = (a / 2f64.powi(-24)).round() as u16;
+        return sign | m.min(0x3ff);
+    }
+    let mut m = ((a / 2f64.powi(e) - 1.0) * 1024.0).round() as u32;
+    let mut e = e;
+    if m == 1024 {
+        m = 0;
+        e += 1;
+    }
+    sign | (((e + 15) as u16) << 10) | m as u16
+}
+
+fn cube_texture(ctx: &GpuContext, map: &CubeMap, label: &str) -> wgpu::TextureView {
+    let data: Vec<u16> = map.texels.iter().flat_map(|t| t.map(f32_to_half)).collect();
+    let texture = ctx.device.create_texture_with_data(
+        &ctx.queue,
+        &wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width: map.size as u32,
+                height: map.size as u32,
+                depth_or_array_layers: 6,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba16Float,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        },
+        wgpu::util::TextureDataOrder::LayerMajor,
+        bytemuck::cast_slice(&data),
+    );
+    texture.create_view(&wgpu::TextureViewDescriptor {
+        dimension: Some(wgpu::TextureViewDimension::Cube),
+        ..Default::default()
+    })
+}
+
+/// Box-filtered mip chain of an 8-bit square tile (sides halve down to 1).
+fn mip_chain(size: usize, base: &[u8]) -> Vec<Vec<u8>> {
+    let mut levels = vec![base.to_vec()];
+    let mut s = size;
+    while s > 1 && s % 2 == 0 {
+        let prev = levels.last().map(Vec::as_slice).unwrap_or(&[]);
+        let h = s / 2;
+        let mut next = Vec::with_capacity(h * h);
+        for j in 0..h {
+            for i in 0..h {
+                let at = |x: usize, y: usize| u32::from(prev[y * s + x]);
+                let sum = at(2 * i, 2 * j)
+                    + at(2 * i + 1, 2 * j)
+                    + at(2 * i, 2 * j + 1)
+                    + at(2 * i + 1, 2 * j + 1);
+                next.push(((sum + 2) / 4) as u8);
+            }
+        }
+        levels.push(next);
+        s = h;
+    }
+    levels
+}
+
+impl RealtimeRenderer {
+    pub fn new(
+        ctx: &GpuContext,
+        setup: &SceneSetup,
+        settings: &RealtimeSettings,
+    ) -> Result<Self, RenderError> {
+        let started = std::time::Instant::now();
+        if !(settings.msaa == 1 || settings.msaa == 4) {
+            return Err(RenderError::Invalid {
+                field: "msaa",
+                reason: format!("{} samples; use 1 or 4", settings.msaa),
+            });
+        }
+        if setup.width == 0 || setup.height == 0 {
+            return Err(RenderError::Invalid {
+                field: "size",
+                reason: format!("{}×{} is empty", setup.width, setup.height),
+            });
+        }
+        let max = ctx.device.limits().max_texture_dimension_2d;
+        if setup.width > max || setup.height > max {
+            return Err(RenderError::Invalid {
+                field: "size",
+                reason: format!(
+                    "{}×{} exceeds the adapter's {max}",
+                    setup.width, setup.height
+                ),
+            });
+        }
+        let look = &setup.look;
+        let lut =
+            BtdfLut::bake(&look.btdf, settings.lut_size).map_err(|e| RenderError::Invalid {
+                field: "lut_size",
+                reason: e.to_string(),
+            })?;
+        let tables = ShadingTables::new(look, &lut);
+        let centre = setup.camera.target;
+        let env = PrefilteredEnvironment::new(&setup.lighting, look, centre, settings.prefilter);
+        let device = &ctx.device;
+
+        // Uniforms.
+        let cam = &setup.camera;
+        let (right, up, forward) = cam.basis();
+        let tan_half = (0.5 * cam.vertical_fov_deg.to_radians()).tan();
+        let aspect = f64::from(setup.width) / f64::from(setup.height);
+        let lighting = &setup.lighting;
+        let room = lighting.room;
+        let sun = lighting.sun;
+        let mut table_rows = [[0f32; 4]; TABLE_SIZE];
+        table_rows.copy_from_slice(&tables.rows);
+        let params = Params {
+            clip_from_world: cam
+                .clip_from_world(setup.width, setup.height)
+                .as_mat4()
+                .to_cols_array_2d(),
+            cam_pos: v4(cam.position, 1.0),
+            cam_right: v4(right, tan_half * aspect),
+            cam_up: v4(up, tan_half),
+            cam_fwd: v4(forward, 0.0),
+            viewport: [setup.width as f32, setup.height as f32, 0.0, 0.0],
+            room: match room {
+                Some(r) => [
+                    r.wall_z_m as f32,
+                    r.floor_y_m as f32,
+                    1.0,
+                    r.floor_albedo as f32,
+                ],
+                None => [0.0; 4],
+            },
+            window: match room {
+                Some(r) => [
+                    r.window_x_m[0] as f32,
+                    r.window_x_m[1] as f32,
+                    r.window_y_m[0] as f32,
+                    r.window_y_m[1] as f32,
+                ],
+                None => [0.0; 4],
+            },
+            wall_radiance: v4(room.map_or(DVec3::ZERO, |r| r.wall_radiance), 0.0),
+            floor_radiance: v4(room.map_or(DVec3::ZERO, |r| r.floor_radiance), 0.0),
+            fill_radiance: v4(lighting.fill_radiance, 0.0),
+            sun_dir: match sun {
+                Some(s) => v4(s.direction, s.angular_radius.cos()),
+                None => [0.0, 1.0, 0.0, 2.0],
+            },
+            sun_irradiance: match sun {
+                Some(s) => v4(s.irradiance, 1.0),
+                None => [0.0; 4],
+            },
+            sun_disc: v4(sun.map_or(DVec3::ZERO, |s| s.disc_radiance()), 0.0),
+            env_centre: v4(centre, 0.0),
+            btdf: [
+                look.btdf.params.gap_transmittance as f32,
+                look.gap_aspect() as f32,
+                look.openness() as f32,
+                look.yarn_weight() as f32,
+            ],
+            lut_meta: [
+                lut.width as f32,
+                lut.height as f32,
+                lut.lobe_width as f32,
+                (1.0 / lut.lobe_width).asinh() as f32,
+            ],
+            brdf: [
+                look.brdf.diffuse_reflectance as f32,
+                look.brdf.specular_rate as f32,
+                look.brdf.roughness as f32,
+                match look.brdf.distribution {
+                    lacelab_btdf::MicrofacetDistribution::Ggx => 0.0,
+                    lacelab_btdf::MicrofacetDistribution::Beckmann => 1.0,
+                },
+            ],
+            pattern: [look.pattern().tile_m as f32, 0.0, 0.0, 0.0],
+            tables: table_rows,
+        };
+        let uniforms = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("params"),
+            contents: bytemuck::bytes_of(&params),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+
+        // Textures.
+        let sky = &lighting.sky;
+        let sky_data: Vec<u16> = sky
+            .texels
+            .iter()
+            .flat_map(|t| [t[0], t[1], t[2], 1.0].map(f32_to_half))
+            .collect();
+        let sky_texture = device.create_texture_with_data(
+            &ctx.queue,
+            &wgpu::TextureDescriptor {
+                label: Some("sky"),
+                size: wgpu::Extent3d {
+                    width: sky.width as u32,
+                    height: sky.height as u32,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Rgba16Float,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            bytemuck::cast_slice(&sky_data),
+        );
+        let lut_texture = device.create_texture_with_data(
+            &ctx.queue,
+            &wgpu::TextureDescriptor {
+                label: Some("btdf lut"),
+                size: wgpu::Extent3d {
+                    width: lut.width as u32,
+                    height: lut.height as u32,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::R32Float,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            bytemuck::cast_slice(&lut.log_values),
+        );
+        let lut_bytes = lut.log_values.len() * 4;
+        let pattern = look.pattern();
+        let mips = mip_chain(pattern.size, &pattern.coverage);
+        let pattern_texture = device.create_texture_with_data(
+            &ctx.queue,
+            &wgpu::TextureDescriptor {
+                label: Some("lace pattern"),
+                size: wgpu::Extent3d {
+                    width: pattern.size as u32,
+                    height: pattern.size as u32,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: mips.len() as u32,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::R8Unorm,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            &mips.concat(),
+        );
+        let cubes = [
+            cube_texture(ctx, &env.diffuse_lobe, "env diffuse lobe"),
+            cube_texture(ctx, &env.directional_lobe, "env directional lobe"),
+            cube_texture(ctx, &env.cosine, "env cosine"),
+            cube_texture(ctx, &env.specular, "env specular"),
+        ];
+        let clamp_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("clamp"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        let sky_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("sky"),
+            address_mode_u: wgpu::AddressMode::Repeat,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        let repeat_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("repeat"),
+            address_mode_u: wgpu::AddressMode::Repeat,
+            address_mode_v: wgpu::AddressMode::Repeat,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            anisotropy_clamp: 1,
+            ..Default::default()
+        });
+
+        let texture_entry = |binding: u32, dim: wgpu::TextureViewDimension, filterable: bool| {
+            wgpu::BindGroupLayoutEntry {
+                binding,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable },
+                    view_dimension: dim,
+                    multisampled: false,
+                },
+                count: None,
+            }
+        };
+        let sampler_entry = |binding: u32| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+            count: None,
+        };
+        use wgpu::TextureViewDimension as D;
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("scene"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                texture_entry(1, D::D2, true),
+                sampler_entry(2),
+                texture_entry(3, D::D2, false),
+                texture_entry(4, D::D2, true),
+                sampler_entry(5),
+                texture_entry(6, D::Cube, true),
+                texture_entry(7, D::Cube, true),
+                texture_entry(8, D::Cube, true),
+                texture_entry(9, D::Cube, true),
+                sampler_entry(10),
+            ],
+        });
+        let sky_view = sky_texture.create_view(&Default::default());
+        let lut_view = lut_texture.create_view(&Default::default());
+        let pattern_view = pattern_texture.create_view(&Default::default());
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("scene"),
+            layout: &layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: uniforms.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&sky_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(&clamp_sampler),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&lut_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::TextureView(&pattern_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: wgpu::BindingResource::Sampler(&repeat_sampler),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 6,
+                    resource: wgpu::BindingResource::TextureView(&cubes[0]),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 7,
+                    resource: wgpu::BindingResource::TextureView(&cubes[1]),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 8,
+                    resource: wgpu::BindingResource::TextureView(&cubes[2]),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 9,
+                    resource: wgpu::BindingResource::TextureView(&cubes[3]),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 10,
+                    resource: wgpu::BindingResource::Sampler(&sky_sampler),
+                },
+            ],
+        });
+
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("curtain.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("shaders/curtain.wgsl").into()),
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("scene"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let multisample = wgpu::MultisampleState {
+            count: settings.msaa,
+            ..Default::default()
+        };
+        let background = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("background"),
+            layout: Some(&pipeline_layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_background"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: None,
+            multisample,
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_background"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: TARGET_FORMAT,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let curtain = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("curtain"),
+            layout: Some(&pipeline_layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_curtain"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<Vertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2],
+                })],
+            },
+            primitive: wgpu::PrimitiveState {
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: None,
+            multisample,
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_curtain"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: TARGET_FORMAT,
+                    blend: Some(wgpu::BlendState {
+                        color: wgpu::BlendComponent {
+                            src_factor: wgpu::BlendFactor::One,
+                            dst_factor: wgpu::BlendFactor::SrcAlpha,
+                            operation: wgpu::BlendOperation::Add,
+                        },
+                        alpha: wgpu::BlendComponent::OVER,
+                    }),
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+
+        let target_desc = |samples: u32, usage: wgpu::TextureUsages| wgpu::TextureDescriptor {
+            label: Some("frame"),
+            size: wgpu::Extent3d {
+                width: setup.width,
+                height: setup.height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: samples,
+            dimension: wgpu::TextureDimension::D2,
+            format: TARGET_FORMAT,
+            usage,
+            view_formats: &[],
+        };
+        let target = device.create_texture(&target_desc(
+            settings.msaa,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        ));
+        let resolve = (settings.msaa > 1).then(|| {
+            device.create_texture(&target_desc(
+                1,
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            ))
+        });
+        let padded_row = (setup.width * 8).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: u64::from(padded_row) * u64::from(setup.height),
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        Ok(Self {
+            width: setup.width,
+            height: setup.height,
+            msaa: settings.msaa,
+            camera_position: cam.position,
+            background,
+            curtain,
+            bind_group,
+            target,
+            resolve,
+            readback,
+            padded_row,
+            vertex_buffer: None,
+            index_buffer: None,
+            lut_bytes,
+            setup_s: started.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Uploads `mesh` with its triangles sorted back to front from the camera.
+    fn upload(&mut self, ctx: &GpuContext, mesh: &CurtainMesh) {
+        let vertices: Vec<Vertex> = mesh
+            .positions
+            .iter()
+            .zip(&mesh.normals)
+            .zip(&mesh.uvs)
+            .map(|((p, n), uv)| Vertex {
+                position: p.as_vec3().to_array(),
+                normal: n.as_vec3().to_array(),
+                uv: [uv[0] as f32, uv[1] as f32],
+            })
+            .collect();
+        let mut order: Vec<(f64, usize)> = mesh
+            .triangles
+            .iter()
+            .enumerate()
+            .map(|(k, t)| {
+                let c = (mesh.positions[t[0] as usize]
+                    + mesh.positions[t[1] as usize]
+                    + mesh.positions[t[2] as usize])
+                    / 3.0;
+                (c.distance_squared(self.camera_position), k)
+            })
+            .collect();
+        // Farthest first; ties by index so the order is deterministic.
+        order.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        let indices: Vec<u32> = order.iter().flat_map(|&(_, k)| mesh.triangles[k]).collect();
+        let write = |slot: &mut Option<(wgpu::Buffer, usize)>,
+                     bytes: &[u8],
+                     usage: wgpu::BufferUsages,
+                     label: &str| {
+            match slot {
+                Some((buffer, len)) if *len == bytes.len() => {
+                    ctx.queue.write_buffer(buffer, 0, bytes)
+                }
+                _ => {
+                    *slot = Some((
+                        ctx.device
+                            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                                label: Some(label),
+                                contents: bytes,
+                                usage: usage | wgpu::BufferUsages::COPY_DST,
+                            }),
+                        bytes.len(),
+                    ))
+                }
+            }
+        };
+        write(
+            &mut self.vertex_buffer,
+            bytemuck::cast_slice(&vertices),
+            wgpu::BufferUsages::VERTEX,
+            "vertices",
+        );
+        write(
+            &mut self.index_buffer,
+            bytemuck::cast_slice(&indices),
+            wgpu::BufferUsages::INDEX,
+            "indices",
+        );
+    }
+
+    /// Encodes the two passes for `mesh` into the renderer's target.
+    fn encode(&mut self, ctx: &GpuContext, mesh: &CurtainMesh) -> wgpu::CommandEncoder {
+        self.upload(ctx, mesh);
+        let mut encoder = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("frame"),
+            });
+        let target_view = self.target.create_view(&Default::default());
+        let resolve_view = self
+            .resolve
+            .as_ref()
+            .map(|t| t.create_view(&Default::default()));
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("frame"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &target_view,
+                    depth_slice: None,
+                    resolve_target: resolve_view.as_ref(),
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, &self.bind_group, &[]);
+            pass.set_pipeline(&self.background);
+            pass.draw(0..3, 0..1);
+            if let (Some((vb, _)), Some((ib, len))) = (&self.vertex_buffer, &self.index_buffer) {
+                pass.set_pipeline(&self.curtain);
+                pass.set_vertex_buffer(0, vb.slice(..));
+                pass.set_index_buffer(ib.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..(*len / 4) as u32, 0, 0..1);
+            }
+        }
+        encoder
+    }
+
+    /// Renders one frame and reads it back as linear radiance.
+    pub fn render(
+        &mut self,
+        ctx: &GpuContext,
+        mesh: &CurtainMesh,
+    ) -> Result<LinearImage, RenderError> {
+        let mut encoder = self.encode(ctx, mesh);
+        let source = self.resolve.as_ref().unwrap_or(&self.target);
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: source,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(self.padded_row),
+                    rows_per_image: Some(self.height),
+                },
+            },
+            wgpu::Extent3d {
+                width: self.width,
+                height: self.height,
+                depth_or_array_layers: 1,
+            },
+        );
+        ctx.queue.submit([encoder.finish()]);
+        let slice = self.readback.slice(..);
+        let (tx, rx) = mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        ctx.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| RenderError::Gpu(format!("waiting for the frame: {e}")))?;
+        rx.recv()
+            .map_err(|e| RenderError::Gpu(format!("readback channel: {e}")))?
+            .map_err(|e| RenderError::Gpu(format!("mapping the frame: {e}")))?;
+        let mut image = LinearImage::new(self.width, self.height);
+        {
+            let data = slice
+                .get_mapped_range()
+                .map_err(|e| RenderError::Gpu(format!("reading the frame: {e}")))?;
+            for y in 0..self.height as usize {
+                let row = &data[y * self.padded_row as usize..];
+                for x in 0..self.width as usize {
+                    let px = &row[x * 8..x * 8 + 8];
+                    let h = |k: usize| half_to_f32(u16::from_le_bytes([px[2 * k], px[2 * k + 1]]));
+                    image.pixels[y * self.width as usize + x] = [h(0), h(1), h(2)];
+                }
+            }
+        }
+        self.readback.unmap();
+        let _ = self.msaa;
+        Ok(image)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn half_float_conversion_round_trips() {
+        for v in [
+            0.0f32, 1.0, 0.5, 0.1, 3.25, 1e-3, 6.1e-5, 1e-6, 1000.0, 65504.0,
+        ] {
+            let back = half_to_f32(f32_to_half(v));
+            assert!((back - v).abs() <= v * 1e-3 + 6e-8, "{v} → {back}");
+        }
+    }
+
+    #[test]
+    fn mip_chain_keeps_the_mean() {
+        let base: Vec<u8> = (0..64 * 64).map(|k| ((k * 37) % 256) as u8).collect();
+        let chain = mip_chain(64, &base);
+        assert_eq!(chain.len(), 7);
+        let mean = |v: &[u8]| v.iter().map(|&c| f64::from(c)).sum::<f64>() / v.len() as f64;
+        for level in &chain {
+            assert!((mean(level) - mean(&base)).abs() < 1.0);
+        }
+    }
+}

@@ -1,0 +1,308 @@
+// The realtime path. Mirrors the CPU definitions: `Lighting::radiance` (room trace),
+// `FabricLook` (holes and yarn), `BtdfLut::eval` (warped ln-f table), `BrdfParams::eval`.
+// Colours are linear radiance; the frame is written to an Rgba16Float target.
+
+struct Params {
+    clip_from_world: mat4x4<f32>,
+    cam_pos: vec4<f32>,
+    // xyz: camera right, up, forward; right.w = tan(fov/2)·aspect, up.w = tan(fov/2).
+    cam_right: vec4<f32>,
+    cam_up: vec4<f32>,
+    cam_fwd: vec4<f32>,
+    // width, height.
+    viewport: vec4<f32>,
+    // wall_z, floor_y, has_room, floor_albedo.
+    room: vec4<f32>,
+    // x0, x1, y0, y1 of the window opening.
+    window: vec4<f32>,
+    wall_radiance: vec4<f32>,
+    floor_radiance: vec4<f32>,
+    fill_radiance: vec4<f32>,
+    // xyz toward the sun, w = cos(angular radius).
+    sun_dir: vec4<f32>,
+    // rgb irradiance, w = 1 if there is a sun.
+    sun_irradiance: vec4<f32>,
+    sun_disc: vec4<f32>,
+    env_centre: vec4<f32>,
+    // I_D, occluded-gap aspect, openness h, 1/(1 − h).
+    btdf: vec4<f32>,
+    // LUT width, height, lobe width w, asinh(1/w).
+    lut_meta: vec4<f32>,
+    // ρ_d, k_s, α, distribution (0 GGX, 1 Beckmann).
+    brdf: vec4<f32>,
+    // pattern tile (m).
+    pattern: vec4<f32>,
+    // Per |cosθo| (64 entries): diffuse-lobe, directional-lobe, residual-gap transmitted
+    // fraction, specular albedo.
+    tables: array<vec4<f32>, 64>,
+}
+
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var sky_map: texture_2d<f32>;
+@group(0) @binding(2) var clamp_sampler: sampler;
+@group(0) @binding(3) var lut: texture_2d<f32>;
+@group(0) @binding(4) var pattern_map: texture_2d<f32>;
+@group(0) @binding(5) var repeat_sampler: sampler;
+@group(0) @binding(6) var cube_diffuse: texture_cube<f32>;
+@group(0) @binding(7) var cube_directional: texture_cube<f32>;
+@group(0) @binding(8) var cube_cosine: texture_cube<f32>;
+@group(0) @binding(9) var cube_specular: texture_cube<f32>;
+@group(0) @binding(10) var sky_sampler: sampler;
+
+const PI: f32 = 3.14159265358979;
+
+fn sky(d: vec3<f32>) -> vec3<f32> {
+    let u = atan2(d.x, -d.z) / (2.0 * PI) + 0.5;
+    let v = acos(clamp(d.y, -1.0, 1.0)) / PI;
+    return textureSampleLevel(sky_map, sky_sampler, vec2<f32>(u, v), 0.0).rgb;
+}
+
+fn in_window(x: f32, y: f32) -> bool {
+    return x >= P.window.x && x <= P.window.y && y >= P.window.z && y <= P.window.w;
+}
+
+fn sun_visible(p: vec3<f32>) -> bool {
+    if P.sun_irradiance.w < 0.5 {
+        return false;
+    }
+    if P.room.z < 0.5 {
+        return true;
+    }
+    let d = P.sun_dir.xyz;
+    if d.z >= 0.0 || p.z <= P.room.x {
+        return false;
+    }
+    let t = (P.room.x - p.z) / d.z;
+    let hit = p + d * t;
+    return in_window(hit.x, hit.y);
+}
+
+// Lighting::radiance.
+fn radiance(p: vec3<f32>, d: vec3<f32>, with_sun_disc: bool) -> vec3<f32> {
+    var s = sky(d);
+    if with_sun_disc && P.sun_irradiance.w > 0.5 && dot(d, P.sun_dir.xyz) >= P.sun_dir.w {
+        s = s + P.sun_disc.rgb;
+    }
+    if P.room.z < 0.5 {
+        return s;
+    }
+    var t_wall = 1e30;
+    if d.z < 0.0 && p.z > P.room.x {
+        t_wall = (P.room.x - p.z) / d.z;
+    }
+    var t_floor = 1e30;
+    if d.y < 0.0 && p.y > P.room.y {
+        t_floor = (P.room.y - p.y) / d.y;
+    }
+    if t_wall < t_floor {
+        let hit = p + d * t_wall;
+        if in_window(hit.x, hit.y) {
+            return s;
+        }
+        return P.wall_radiance.rgb;
+    }
+    if t_floor < 1e29 {
+        let hit = p + d * t_floor;
+        var l = P.floor_radiance.rgb;
+        if sun_visible(hit + vec3<f32>(0.0, 1e-5, 0.0)) {
+            l = l + P.sun_irradiance.rgb * (P.room.w * max(P.sun_dir.y, 0.0) / PI);
+        }
+        return l;
+    }
+    return P.fill_radiance.rgb;
+}
+
+// ---------------------------------------------------------------- background
+
+struct BgOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) ndc: vec2<f32>,
+}
+
+@vertex
+fn vs_background(@builtin(vertex_index) i: u32) -> BgOut {
+    let xy = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u)) * 2.0 - 1.0;
+    var out: BgOut;
+    out.clip = vec4<f32>(xy, 0.0, 1.0);
+    out.ndc = xy;
+    return out;
+}
+
+@fragment
+fn fs_background(in: BgOut) -> @location(0) vec4<f32> {
+    let d = normalize(P.cam_fwd.xyz + P.cam_right.xyz * (in.ndc.x * P.cam_right.w)
+        + P.cam_up.xyz * (in.ndc.y * P.cam_up.w));
+    return vec4<f32>(radiance(P.cam_pos.xyz, d, true), 1.0);
+}
+
+// ---------------------------------------------------------------- curtain
+
+struct VIn {
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+}
+
+struct VOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) world: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+}
+
+@vertex
+fn vs_curtain(v: VIn) -> VOut {
+    var out: VOut;
+    out.clip = P.clip_from_world * vec4<f32>(v.position, 1.0);
+    out.world = v.position;
+    out.normal = v.normal;
+    out.uv = v.uv;
+    return out;
+}
+
+fn table(mu: f32) -> vec4<f32> {
+    let x = clamp(mu, 0.0, 1.0) * 63.0;
+    let i = min(u32(floor(x)), 62u);
+    let f = x - f32(i);
+    return mix(P.tables[i], P.tables[i + 1u], f);
+}
+
+fn gap_btdf(mu: f32) -> f32 {
+    var open = 1.0;
+    if P.btdf.y > 0.0 {
+        let m = clamp(mu, 1e-6, 1.0);
+        let tan_t = sqrt(max(1.0 - m * m, 0.0)) / m;
+        open = max(1.0 - P.btdf.y * tan_t, 0.0);
+    }
+    return P.btdf.x * open;
+}
+
+fn carried_by_holes(mu: f32) -> f32 {
+    return min(P.btdf.z / PI, gap_btdf(mu));
+}
+
+fn hole_transmittance(mu: f32) -> f32 {
+    if P.btdf.z <= 0.0 {
+        return 0.0;
+    }
+    return min(PI * gap_btdf(mu) / P.btdf.z, 1.0);
+}
+
+fn lut_texel(i: u32, j: u32) -> f32 {
+    return textureLoad(lut, vec2<u32>(i, j), 0).r;
+}
+
+// BtdfLut::eval for a transmission pair with |cosθi| = mu_i.
+fn lut_eval(mu_i: f32, wi: vec3<f32>, wo: vec3<f32>) -> f32 {
+    let w = P.lut_meta.z;
+    let theta_i = acos(clamp(mu_i, 0.0, 1.0));
+    let s = 0.5 * length(wi + wo);
+    let q = s / w;
+    let t = log(q + sqrt(q * q + 1.0)) / P.lut_meta.w;
+    let x = clamp(t, 0.0, 1.0) * (P.lut_meta.x - 1.0);
+    let y = clamp(theta_i / (0.5 * PI), 0.0, 1.0) * (P.lut_meta.y - 1.0);
+    let i = min(u32(floor(x)), u32(P.lut_meta.x) - 2u);
+    let j = min(u32(floor(y)), u32(P.lut_meta.y) - 2u);
+    let fx = x - f32(i);
+    let fy = y - f32(j);
+    let top = mix(lut_texel(i, j), lut_texel(i + 1u, j), fx);
+    let bottom = mix(lut_texel(i, j + 1u), lut_texel(i + 1u, j + 1u), fx);
+    return exp(mix(top, bottom, fy));
+}
+
+fn smith_lambda(cos_t: f32) -> f32 {
+    let c = clamp(abs(cos_t), 1e-6, 1.0);
+    if c >= 1.0 {
+        return 0.0;
+    }
+    let tan_t = sqrt(1.0 - c * c) / c;
+    let alpha = max(P.brdf.z, 1e-4);
+    if P.brdf.w < 0.5 {
+        return 0.5 * (sqrt(1.0 + alpha * alpha * tan_t * tan_t) - 1.0);
+    }
+    // Beckmann: Walter et al.'s rational approximation of the exact Λ (the CPU uses erfc).
+    let a = 1.0 / (alpha * tan_t);
+    if a >= 1.6 {
+        return 0.0;
+    }
+    return (1.0 - 1.259 * a + 0.396 * a * a) / (3.535 * a + 2.181 * a * a);
+}
+
+// BrdfParams::eval with cosines against the normal.
+fn brdf_eval(n: vec3<f32>, wi: vec3<f32>, wo: vec3<f32>) -> f32 {
+    let ci = dot(n, wi);
+    let co = dot(n, wo);
+    if ci <= 0.0 || co <= 0.0 {
+        return 0.0;
+    }
+    let h = normalize(wi + wo);
+    let ch = dot(n, h);
+    let alpha = max(P.brdf.z, 1e-4);
+    let a2 = alpha * alpha;
+    var d = 0.0;
+    if P.brdf.w < 0.5 {
+        let t = ch * ch * (a2 - 1.0) + 1.0;
+        d = a2 / (PI * t * t);
+    } else {
+        let c2 = ch * ch;
+        d = exp(-(1.0 - c2) / (c2 * a2)) / (PI * a2 * c2 * c2);
+    }
+    let g2 = 1.0 / (1.0 + smith_lambda(ci) + smith_lambda(co));
+    return P.brdf.x / PI + P.brdf.y * d * g2 / (4.0 * ci * co);
+}
+
+// A lookup behind the curtain, corrected for parallax: the ray from p is met with the wall
+// plane and the cube map (captured at the curtain's centre) is read toward that point.
+fn back_direction(p: vec3<f32>, d: vec3<f32>) -> vec3<f32> {
+    if P.room.z > 0.5 && d.z < 0.0 && p.z > P.room.x {
+        let t = (P.room.x - p.z) / d.z;
+        let q = p + d * t;
+        return normalize(q - P.env_centre.xyz);
+    }
+    return d;
+}
+
+fn cube(which: u32, d: vec3<f32>) -> vec3<f32> {
+    switch which {
+        case 0u: { return textureSampleLevel(cube_diffuse, clamp_sampler, d, 0.0).rgb; }
+        case 1u: { return textureSampleLevel(cube_directional, clamp_sampler, d, 0.0).rgb; }
+        case 2u: { return textureSampleLevel(cube_cosine, clamp_sampler, d, 0.0).rgb; }
+        default: { return textureSampleLevel(cube_specular, clamp_sampler, d, 0.0).rgb; }
+    }
+}
+
+@fragment
+fn fs_curtain(in: VOut) -> @location(0) vec4<f32> {
+    let coverage = textureSample(pattern_map, repeat_sampler, in.uv / P.pattern.x).r;
+    let p = in.world;
+    let wo = normalize(P.cam_pos.xyz - p);
+    var n = normalize(in.normal);
+    if dot(n, wo) < 0.0 {
+        n = -n;
+    }
+    let mu_o = clamp(dot(n, wo), 0.0, 1.0);
+    let hole = (1.0 - coverage) * hole_transmittance(mu_o);
+    let yarn = coverage * P.btdf.w;
+    let tab = table(mu_o);
+
+    let axis = -wo;
+    let transmitted = tab.x * cube(0u, back_direction(p, axis))
+        + tab.y * cube(1u, back_direction(p, axis))
+        + tab.z * cube(2u, back_direction(p, -n));
+    let r = reflect(-wo, n);
+    let reflected = P.brdf.x * cube(2u, n) + tab.w * cube(3u, r);
+    var sun = vec3<f32>(0.0);
+    if sun_visible(p) {
+        let s = P.sun_dir.xyz;
+        let cs = dot(n, s);
+        if cs < 0.0 {
+            let f = max(lut_eval(-cs, s, wo) - carried_by_holes(-cs), 0.0);
+            sun = P.sun_irradiance.rgb * (f * -cs);
+        } else {
+            sun = P.sun_irradiance.rgb * (brdf_eval(n, s, wo) * cs);
+        }
+    }
+    let colour = yarn * (transmitted + reflected + sun);
+    // Blended as colour + destination · alpha: alpha is what the hole lets through.
+    return vec4<f32>(colour, hole);
+}
