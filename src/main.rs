@@ -30,6 +30,10 @@ enum Command {
     Lut(cli::lut::Args),
     /// Simulate a cloth scene.
     Simulate(cli::simulate::Args),
+    /// Render a cloth animation with a fabric's look (realtime GPU or accurate CPU path).
+    Render(cli::render::Args),
+    /// Simulate and render every stimulus of an experiment.
+    Bake(cli::bake::Args),
     /// Run a rating session (headless with --answers).
     Session(cli::session::Args),
     /// Simulated observers.
@@ -51,6 +55,8 @@ fn main() -> std::process::ExitCode {
         Command::Measure(args) => cli::measure::run(args),
         Command::Lut(args) => cli::lut::run(args),
         Command::Simulate(args) => cli::simulate::run(args),
+        Command::Render(args) => cli::render::run(args),
+        Command::Bake(args) => cli::bake::run(args),
         Command::Session(args) => cli::session::run(args),
         Command::Observers(args) => cli::observers::run(args),
         Command::Analyze(args) => cli::analyze::run(args),

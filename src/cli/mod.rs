@@ -1,6 +1,7 @@
 //! One module per subcommand. Each defines `Args` (clap) and `run(Args) -> anyhow::Result<()>`.
 
 pub mod analyze;
+pub mod bake;
 pub mod bsdf_info;
 pub mod demo;
 pub mod fit;
@@ -8,6 +9,7 @@ pub mod lut;
 pub mod measure;
 pub mod model;
 pub mod observers;
+pub mod render;
 pub mod session;
 pub mod simulate;
 pub mod tradeoff;

@@ -67,6 +67,7 @@ struct Report {
     fit: FitSection,
     cloth: ClothSection,
     analysis: AnalysisSection,
+    render: lacelab_stimuli::RenderTradeoff,
 }
 
 #[derive(Debug, Serialize)]
@@ -192,6 +193,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cloth = cloth_section(args.quick)?;
     eprintln!("tradeoff: Scheffé analysis sizes …");
     let analysis = analysis_section(args.quick)?;
+    eprintln!("tradeoff: renderer paths, samples and LUT sizes …");
+    let render = render_section(args.quick, &args.out)?;
 
     let report = Report {
         quick: args.quick,
@@ -207,6 +210,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         fit,
         cloth,
         analysis,
+        render,
     };
     check_finite(&serde_json::to_value(&report)?, "report")?;
 
@@ -630,6 +634,99 @@ fn opt(x: Option<f64>, digits: usize) -> String {
     x.map_or_else(|| "–".into(), |v| format!("{v:.digits$}"))
 }
 
+/// The renderer's knobs on one frame of the bundled curtain; writes the realtime error map.
+fn render_section(
+    quick: bool,
+    out: &std::path::Path,
+) -> anyhow::Result<lacelab_stimuli::RenderTradeoff> {
+    let experiment = lacelab_session::bundled::lace_curtain();
+    let scene = lacelab_cloth::Scene::from_toml_str(
+        include_str!("../../experiments/lace-curtain/scenes/curtain.toml"),
+        "bundled:scenes/curtain.toml",
+    )?;
+    let gpu = lacelab_render::GpuContext::new()?;
+    if gpu.is_none() {
+        eprintln!("tradeoff: no GPU adapter: the realtime rows are left out");
+    }
+    let r = lacelab_stimuli::render_tradeoff(&experiment, &scene, quick, gpu.as_ref())?;
+    if !r.error_map.is_empty() {
+        lacelab_render::write_png(
+            &out.join("render-error-map.png"),
+            r.width,
+            r.height,
+            &r.error_map,
+        )?;
+    }
+    Ok(r)
+}
+
+fn markdown_render(s: &mut String, r: &lacelab_stimuli::RenderTradeoff) {
+    let _ = writeln!(
+        s,
+        "\n## Renderer\n\nOne frame of the bundled curtain (middle fabric, window-noon, frontal), {}×{}. \
+         Reference: the accurate path at {}×{} supersamples × {} lobe samples ({:.2} s). Differences are \
+         per-pixel luminance relative to the reference's mean (linear), and 8-bit sRGB levels after \
+         ACES. Adapter: {}.\n",
+        r.width,
+        r.height,
+        r.reference_samples.0,
+        r.reference_samples.0,
+        r.reference_samples.1,
+        r.reference_s,
+        r.adapter
+            .as_deref()
+            .unwrap_or("none (realtime rows left out)")
+    );
+    let _ = writeln!(
+        s,
+        "| path | setting | s/frame | mean | p99 | max | mean sRGB | max sRGB |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for row in &r.accurate {
+        let d = &row.difference;
+        let _ = writeln!(
+            s,
+            "| accurate | {}×{} spp, {} lobe | {:.3} | {} | {} | {} | {:.2} | {:.0} |",
+            row.samples_per_axis,
+            row.samples_per_axis,
+            row.lobe_samples,
+            row.seconds_per_frame,
+            pct(d.mean_relative_linear),
+            pct(d.p99_relative_linear),
+            pct(d.max_relative_linear),
+            d.mean_srgb_levels,
+            d.max_srgb_levels
+        );
+    }
+    for row in &r.realtime {
+        let d = &row.difference;
+        let _ = writeln!(
+            s,
+            "| realtime | LUT {}² ({} B), MSAA {} | {:.3} (+{:.2} setup) | {} | {} | {} | {:.2} | {:.0} |",
+            row.lut_size,
+            row.lut_bytes,
+            row.msaa,
+            row.seconds_per_frame,
+            row.setup_s,
+            pct(d.mean_relative_linear),
+            pct(d.p99_relative_linear),
+            pct(d.max_relative_linear),
+            d.mean_srgb_levels,
+            d.max_srgb_levels
+        );
+    }
+    if let Some(t) = r.hd_realtime_s {
+        let _ = writeln!(s, "\n1280×720 realtime frame: {:.3} s.", t);
+    }
+    if let Some(t) = r.hd_accurate_s {
+        let _ = writeln!(
+            s,
+            "1280×720 accurate frame at 1×1 spp, 1 lobe sample: {:.2} s.",
+            t
+        );
+    }
+}
+
 fn markdown(r: &Report) -> String {
     let mut s = String::new();
     let _ = writeln!(
@@ -802,6 +899,7 @@ fn markdown(r: &Report) -> String {
             let _ = writeln!(s, "\n{}: {note}", row.design);
         }
     }
+    markdown_render(&mut s, &r.render);
     s
 }
 
@@ -856,6 +954,27 @@ fn print_summary(r: &Report) {
             row.wall_per_sim_s,
             pct(row.max_strain),
             row.tracked_rms_vs_reference_m * 1e3
+        );
+    }
+    for row in &r.render.accurate {
+        println!(
+            "  render accurate {}×{} spp, {} lobe: {:.3} s/frame, mean {} p99 {} vs reference",
+            row.samples_per_axis,
+            row.samples_per_axis,
+            row.lobe_samples,
+            row.seconds_per_frame,
+            pct(row.difference.mean_relative_linear),
+            pct(row.difference.p99_relative_linear)
+        );
+    }
+    for row in &r.render.realtime {
+        println!(
+            "  render realtime LUT {} MSAA {}: {:.3} s/frame, mean {} p99 {} vs accurate reference",
+            row.lut_size,
+            row.msaa,
+            row.seconds_per_frame,
+            pct(row.difference.mean_relative_linear),
+            pct(row.difference.p99_relative_linear)
         );
     }
     for row in &r.analysis.rows {

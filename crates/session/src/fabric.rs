@@ -54,6 +54,16 @@ pub struct Lace {
 }
 
 impl Fabric {
+    /// Reads and parses a fabric file (`fabrics/<id>.toml`); errors name the file, line and
+    /// field.
+    pub fn load(path: &Path) -> Result<Fabric, ExperimentError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ExperimentError::Io {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(path, &text)
+    }
+
     /// Parse a fabric file. `file` is only used in messages.
     pub(crate) fn parse(file: &Path, text: &str) -> Result<Fabric, ExperimentError> {
         let fabric: Fabric = toml::from_str(text).map_err(|e| from_toml(file, text, &e))?;
