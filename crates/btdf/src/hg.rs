@@ -1,11 +1,15 @@
-//! The Henyey–Greenstein phase function in the DESIGN.md convention: θ is the angle between the
-//! incident *propagation* direction and the outgoing direction (θ = 0 forward).
+//! The Henyey–Greenstein phase function in the project's convention (docs/formats.md,
+//! "Directions"): θ is the angle between the incident *propagation* direction and the outgoing
+//! direction (θ = 0 forward).
 //!
 //! p(θ) = (1−g²) / (4π (1+g²−2g cosθ)^{3/2}), ∫ p dω = 1, ⟨cosθ⟩ = g.
 //!
 //! Numerics, once and here:
-//! - the denominator is evaluated as (1−g)² + 2g(1−cosθ), with 1−cosθ = |wi+wo|²/2 taken from the
-//!   unit vectors (no `1 − dot` cancellation near the forward peak), and 1−g² as (1−g)(1+g);
+//! - the denominator 1+g²−2g cosθ is evaluated as a sum of two non-negative terms: for g ≥ 0 as
+//!   (1−g)² + 2g(1−cosθ), for g < 0 as (1+g)² + 2|g|(1+cosθ) (the same number; the other form
+//!   would cancel at the backward peak, where it is 1e-18 at the clamp); 1−cosθ = |wi+wo|²/2 is
+//!   taken from the unit vectors (no `1 − dot` cancellation near the forward peak), and 1−g² is
+//!   (1−g)(1+g);
 //! - sampling uses the cancellation-free pair 1∓cosθ with D = 1−g+2gu (no special case at g = 0);
 //! - |g| = 1 is a Dirac delta, which has no density. We **clamp** |g| to [`G_MAX`] = 1 − 1e-9 in
 //!   every method: the clamped lobe is a valid HG lobe (it still integrates to 1, `sample` and
@@ -57,8 +61,15 @@ impl HenyeyGreenstein {
     /// Uses the cancellation-free denominator (1−g)² + 2g(1−cosθ) and the factor
     /// 1−g² = (1−g)(1+g).
     pub fn eval_one_minus_cos(&self, one_minus_cos: f64) -> f64 {
+        let omc = one_minus_cos.clamp(0.0, 2.0);
+        self.eval_pair(omc, 2.0 - omc)
+    }
+
+    /// p from both 1 − cosθ and 1 + cosθ (whichever the denominator of this g needs; the
+    /// sampler has both exactly).
+    fn eval_pair(&self, one_minus_cos: f64, one_plus_cos: f64) -> f64 {
         let g = self.g_used();
-        let denom = denominator(g, one_minus_cos);
+        let denom = denominator(g, one_minus_cos, one_plus_cos);
         (1.0 - g) * (1.0 + g) / (4.0 * PI * denom * denom.sqrt())
     }
 
@@ -68,12 +79,20 @@ impl HenyeyGreenstein {
     /// g is clamped.
     pub fn eval_and_dg_one_minus_cos(&self, one_minus_cos: f64) -> (f64, f64) {
         let g = self.g_used();
-        let p = self.eval_one_minus_cos(one_minus_cos);
+        let omc = one_minus_cos.clamp(0.0, 2.0);
+        let opc = 2.0 - omc;
+        let p = self.eval_pair(omc, opc);
         if self.g != g {
             return (p, 0.0);
         }
-        let d = denominator(g, one_minus_cos);
-        let dlog = -2.0 * g / ((1.0 - g) * (1.0 + g)) - 3.0 * (one_minus_cos - (1.0 - g)) / d;
+        let d = denominator(g, omc, opc);
+        // ∂d/∂g = 2(x − (1−g)) = 2((1+g) − (1+cosθ)), written without cancellation at the peak.
+        let half_dd = if g >= 0.0 {
+            omc - (1.0 - g)
+        } else {
+            (1.0 + g) - opc
+        };
+        let dlog = -2.0 * g / ((1.0 - g) * (1.0 + g)) - 3.0 * half_dd / d;
         (p, p * dlog)
     }
 
@@ -91,7 +110,7 @@ impl HenyeyGreenstein {
     /// Samples the lobe in its local frame, whose forward (propagation) axis is +z: the returned
     /// `wo.z` is cosθ. `u` ∈ [0, 1)². `None` only for `u` outside [0, 1].
     ///
-    /// Cancellation-free form (DESIGN.md): with D = 1−g+2gu,
+    /// Cancellation-free form (docs/reference-values.md, "Henyey–Greenstein"): with D = 1−g+2gu,
     /// 1−cosθ = 2(1−g)²(1−u)(1+gu)/D², 1+cosθ = 2(1+g)²u(1−g+gu)/D². u = 1 is forward.
     pub fn sample(&self, u: [f64; 2]) -> Option<Sample> {
         if !(0.0..=1.0).contains(&u[0]) || !(0.0..=1.0).contains(&u[1]) {
@@ -103,7 +122,7 @@ impl HenyeyGreenstein {
         let sin_theta = (omc * opc).max(0.0).sqrt();
         let phi = 2.0 * PI * u[1];
         let wo = DVec3::new(sin_theta * phi.cos(), sin_theta * phi.sin(), cos_theta);
-        let value = self.eval_one_minus_cos(omc);
+        let value = self.eval_pair(omc, opc);
         (value.is_finite() && value > 0.0).then_some(Sample {
             wo,
             value,
@@ -126,13 +145,14 @@ impl HenyeyGreenstein {
     pub fn cdf_cos(&self, cos_theta: f64) -> f64 {
         let g = self.g_used();
         let mu = cos_theta.clamp(-1.0, 1.0);
-        let r = denominator(g, 1.0 - mu).sqrt();
+        let r = denominator(g, 1.0 - mu, 1.0 + mu).sqrt();
         (1.0 - g) * (1.0 + mu) / (r * (1.0 + g + r))
     }
 
     /// F(g): fraction of the lobe in the forward hemisphere (cosθ > 0), which at normal incidence
     /// is the transmitted fraction of the lobe's *power* (∫ p dω, no cosine weight).
-    /// DESIGN.md's F(g) = 1 − (1−g²)/(2g)·(1/√(1+g²) − 1/(1+g)), evaluated cancellation-free as
+    /// The textbook F(g) = 1 − (1−g²)/(2g)·(1/√(1+g²) − 1/(1+g)) (docs/reference-values.md),
+    /// evaluated cancellation-free as
     /// 1 − (1−g)/(s(1+g+s)), s = √(1+g²); F(0) = 1/2.
     pub fn forward_fraction(&self) -> f64 {
         1.0 - self.cdf_cos(0.0)
@@ -192,19 +212,25 @@ impl HenyeyGreenstein {
         let g = self.g_used();
         let m = m.clamp(-1.0, 1.0);
         let r1 = 1.0 - g;
-        let rm = denominator(g, 1.0 - m).sqrt();
+        let rm = denominator(g, 1.0 - m, 1.0 + m).sqrt();
         let sum = rm + r1;
         (1.0 + g) * (1.0 - m) / (2.0 * sum * rm)
             * (2.0 * g * (1.0 - m) * (1.0 - m) / (sum * sum) + (1.0 + m))
     }
 }
 
-/// (1−g)² + 2g·(1−cosθ), the HG denominator base, ≥ 0 for |g| ≤ 1 and 1−cosθ ∈ [0, 2].
-fn denominator(g: f64, one_minus_cos: f64) -> f64 {
-    ((1.0 - g) * (1.0 - g) + 2.0 * g * one_minus_cos).max(0.0)
+/// 1 + g² − 2g·cosθ, the HG denominator base, as two non-negative terms: (1−g)² + 2g(1−cosθ)
+/// for g ≥ 0 and (1+g)² + 2|g|(1+cosθ) for g < 0. ≥ (1−|g|)² > 0 for |g| ≤ [`G_MAX`].
+fn denominator(g: f64, one_minus_cos: f64, one_plus_cos: f64) -> f64 {
+    if g >= 0.0 {
+        (1.0 - g) * (1.0 - g) + 2.0 * g * one_minus_cos.max(0.0)
+    } else {
+        (1.0 + g) * (1.0 + g) - 2.0 * g * one_plus_cos.max(0.0)
+    }
 }
 
-/// (1 − cosθ, 1 + cosθ) of the HG sample for CDF value u (DESIGN.md's cancellation-free form).
+/// (1 − cosθ, 1 + cosθ) of the HG sample for CDF value u (the cancellation-free form of
+/// docs/reference-values.md).
 fn one_minus_and_plus_cos_from_u(g: f64, u: f64) -> (f64, f64) {
     let d = 1.0 - g + 2.0 * g * u;
     let d2 = d * d;
@@ -304,7 +330,7 @@ mod tests {
             let hg = HenyeyGreenstein::new(g);
             let f = brute_mu_integral(&hg, |mu| if mu > 0.0 { 1.0 } else { 0.0 });
             assert!((hg.forward_fraction() - f).abs() < 1e-10, "F({g})");
-            // DESIGN.md's form, away from g = 0 where it cancels.
+            // The textbook form, away from g = 0 where it cancels.
             if g.abs() > 1e-3 {
                 let s = (1.0 + g * g).sqrt();
                 let design = 1.0 - (1.0 - g * g) / (2.0 * g) * (1.0 / s - 1.0 / (1.0 + g));
@@ -417,7 +443,7 @@ mod tests {
         assert_eq!(HenyeyGreenstein::new(0.5).sample([1.5, 0.0]), None);
     }
 
-    /// χ² test of sampled cosines against the pdf integrated per bin (bins equiprobable).
+    /// χ² test of sampled cosines against the pdf integrated per bin (40 bins uniform in μ).
     #[test]
     fn sampled_histogram_matches_pdf() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
@@ -425,7 +451,7 @@ mod tests {
         let n = 40_000;
         for g in [-0.9, -0.3, 0.0, 0.4, 0.95] {
             let hg = HenyeyGreenstein::new(g);
-            // Bin edges in μ from the brute-force integrated pdf (not from the code's CDF).
+            // Bin probabilities from the pdf integrated by quadrature (not from the code's CDF).
             let mut counts = vec![0usize; n_bins];
             let mu_edges: Vec<f64> = (0..=n_bins)
                 .map(|k| -1.0 + 2.0 * k as f64 / n_bins as f64)
@@ -468,6 +494,135 @@ mod tests {
                     (d - fd).abs() <= 1e-5 * fd.abs().max(1e-3),
                     "g {g}, 1−cos {omc}: {d} vs {fd}"
                 );
+            }
+        }
+    }
+
+    /// Asymmetries at and beyond the clamp |g| > 1 − 1e-9 on the forward side (all evaluate as
+    /// `G_MAX`); the backward side is their negatives.
+    const CLAMPED_G: [f64; 5] = [G_MAX, 1.0 - 1e-10, 1.0 - 1e-15, 1.0, 2.0];
+
+    /// ∫₀^{x_max} 2π p(x) dx over x = 1 − cosθ with dyadic pieces down to 2⁻¹²⁰·x_max, which
+    /// resolves a forward peak of width (1−g)²/(2g) ≈ 5e-19 at the clamp; `h` weights by x.
+    fn forward_peak_integral(hg: &HenyeyGreenstein, x_max: f64, h: impl Fn(f64) -> f64) -> f64 {
+        let mut total = 0.0;
+        let mut hi = x_max;
+        for _ in 0..120 {
+            let lo = 0.5 * hi;
+            total += quad::integrate(lo, hi, |x| 2.0 * PI * hg.eval_one_minus_cos(x) * h(x));
+            hi = lo;
+        }
+        total + quad::integrate(0.0, hi, |x| 2.0 * PI * hg.eval_one_minus_cos(x) * h(x))
+    }
+
+    /// The module doc's claims for the clamped lobe: it integrates to 1 and its mean cosine is
+    /// the clamped g (an unclamped g = 1 − 1e-15 would have a peak 1e-30 wide that no f64
+    /// quadrature in 1 − cosθ could see).
+    #[test]
+    fn clamped_lobes_integrate_to_one_with_mean_cosine_g_max() {
+        for g in CLAMPED_G {
+            let hg = HenyeyGreenstein::new(g);
+            assert_eq!(hg.g_used(), G_MAX, "g = {g}");
+            let total = forward_peak_integral(&hg, 2.0, |_| 1.0);
+            assert!((total - 1.0).abs() < 1e-10, "g = {g}: ∫p dω = {total}");
+            let mean = forward_peak_integral(&hg, 2.0, |x| 1.0 - x);
+            assert!((mean - G_MAX).abs() < 1e-10, "g = {g}: ⟨cosθ⟩ = {mean}");
+            // The hemispherical fractions of a (near-)delta lobe along the axis.
+            // (Exactly 1 − O(1 − g): F(G_MAX) = 1 − 1.2e-9.)
+            assert!((hg.forward_fraction() - 1.0).abs() < 1e-8, "F({g})");
+            assert!((hg.forward_cosine_fraction() - 1.0).abs() < 1e-8, "C({g})");
+            for mu_i in [1.0, 0.5, 0.1] {
+                let t = hg.transmitted_cosine_fraction(mu_i);
+                assert!((t - mu_i).abs() < 1e-8, "g {g}, μi {mu_i}: {t}");
+            }
+            let back = HenyeyGreenstein::new(-g);
+            assert!(back.forward_fraction().abs() < 1e-8, "F({})", -g);
+            assert!(
+                back.transmitted_cosine_fraction(0.5).abs() < 1e-8,
+                "T({})",
+                -g
+            );
+        }
+    }
+
+    /// p for −g at 1 − cosθ = 2 − y is p for g at y (the lobe mirrored through the origin): at
+    /// every exactly representable y down to 0, i.e. at the backward peak itself, where the
+    /// one-sided denominator (1−g)² + 2g(1−cosθ) cancels to 0 and would give ∞. With the
+    /// forward-side normalisation above this is the backward side's.
+    #[test]
+    fn negative_clamped_lobes_mirror_the_forward_ones_up_to_the_backward_peak() {
+        for g in CLAMPED_G {
+            let (fwd, back) = (HenyeyGreenstein::new(g), HenyeyGreenstein::new(-g));
+            // 2 − y is exact for y = 2⁻ᵏ, k ≤ 52.
+            for k in 0..=53 {
+                let y = if k == 53 { 0.0 } else { 2.0f64.powi(-k) };
+                let (a, b) = (back.eval_one_minus_cos(2.0 - y), fwd.eval_one_minus_cos(y));
+                assert!(
+                    a.is_finite() && (a - b).abs() <= 1e-12 * b,
+                    "g {g}, y {y}: {a} vs {b}"
+                );
+                let (_, d) = back.eval_and_dg_one_minus_cos(2.0 - y);
+                assert!(d.is_finite(), "g {}, y {y}", -g);
+            }
+            assert_eq!(back.cdf_cos(-1.0), 0.0, "g {}", -g);
+            assert_eq!(back.cdf_cos(1.0), 1.0, "g {}", -g);
+            // Sampling mirrors too: u for −g is 1 − u for g (dyadic u, so 1 − u is exact).
+            for k in 0..=64 {
+                let u = k as f64 / 64.0;
+                let (sb, sf) = (
+                    back.sample([u, 0.125]).expect("u in range"),
+                    fwd.sample([1.0 - u, 0.125]).expect("u in range"),
+                );
+                assert!((sb.wo.z + sf.wo.z).abs() < 1e-15, "g {g}, u {u}");
+                assert!((sb.wo.x - sf.wo.x).abs() <= 1e-12 * sf.wo.x.abs() + 1e-300);
+                assert!(
+                    (sb.pdf - sf.pdf).abs() <= 1e-12 * sf.pdf,
+                    "g {g}, u {u}: {} vs {}",
+                    sb.pdf,
+                    sf.pdf
+                );
+            }
+        }
+    }
+
+    /// Sampling and pdf stay consistent in the clamp region: the probability that 1 − cosθ is
+    /// below the sampled value — the pdf integrated by quadrature — is 1 − u, and the sample's
+    /// pdf is p at the sampled direction. The local direction keeps 1 − cosθ = (x²+y²)/(1+z)
+    /// to full relative precision even where cosθ itself rounds to 1.
+    #[test]
+    fn clamped_lobes_sample_what_their_pdf_integrates_to() {
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        for g in CLAMPED_G {
+            let hg = HenyeyGreenstein::new(g);
+            for _ in 0..30 {
+                let u = [rng.random::<f64>(), rng.random::<f64>()];
+                let s = hg.sample(u).expect("u in range");
+                assert!((s.wo.length() - 1.0).abs() < 1e-12);
+                let omc = (s.wo.x * s.wo.x + s.wo.y * s.wo.y) / (1.0 + s.wo.z);
+                let below = forward_peak_integral(&hg, omc, |_| 1.0);
+                assert!(
+                    (below - (1.0 - u[0])).abs() < 1e-9,
+                    "g {g}: P(1−cosθ < {omc:e}) = {below} vs 1 − u = {}",
+                    1.0 - u[0]
+                );
+                let p = hg.eval_one_minus_cos(omc);
+                assert!((s.pdf - p).abs() <= 1e-9 * p, "g {g}: {} vs {p}", s.pdf);
+            }
+        }
+    }
+
+    /// Beyond the clamp the derivative in g is 0, as is a finite difference of the clamped
+    /// function whose both points lie beyond it.
+    #[test]
+    fn derivative_beyond_the_clamp_is_zero_like_the_finite_difference() {
+        for g in [1.0 - 1e-10, 1.0, 2.0, -1.0 + 1e-10, -1.0, -2.0] {
+            for omc in [0.0, 1e-19, 1e-3, 1.0, 2.0] {
+                let (_, d) = HenyeyGreenstein::new(g).eval_and_dg_one_minus_cos(omc);
+                let h = 1e-11;
+                let fd = (HenyeyGreenstein::new(g + h).eval_one_minus_cos(omc)
+                    - HenyeyGreenstein::new(g - h).eval_one_minus_cos(omc))
+                    / (2.0 * h);
+                assert_eq!((d, fd), (0.0, 0.0), "g {g}, 1−cos {omc}");
             }
         }
     }
