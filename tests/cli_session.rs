@@ -1,6 +1,7 @@
 //! End-to-end tests of `lacelab session` and `lacelab observers simulate` through the binary.
 
 use std::io::{BufRead, BufReader};
+use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::Duration;
@@ -141,61 +142,127 @@ fn a_short_answers_file_stops_and_a_longer_one_resumes() {
     assert_complete(&tmp.path().join("data/P003.csv"));
 }
 
+/// One run of `lacelab session` for `id`, killed with SIGKILL at a chosen moment: `after_acks`
+/// acknowledgements and then `then` later (`after_acks` = 0: `then` after the start). Returns
+/// the trials it acknowledged and whether the kill landed before the run exited on its own.
+fn killed_run(dir: &Path, id: &str, after_acks: usize, then: Duration) -> (Vec<usize>, bool) {
+    let mut child = Command::new(BIN)
+        .args(["session", "--participant", id, "--answers", "a.txt"])
+        .current_dir(dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn");
+    let mut lines = BufReader::new(child.stdout.take().expect("stdout")).lines();
+    let ack = |line: std::io::Result<String>| {
+        line.ok()?
+            .strip_prefix("saved trial ")?
+            .split('/')
+            .next()?
+            .parse::<usize>()
+            .ok()
+    };
+    let mut acks = Vec::new();
+    while acks.len() < after_acks {
+        match lines.next() {
+            Some(line) => acks.extend(ack(line)),
+            None => break,
+        }
+    }
+    std::thread::sleep(then);
+    child.kill().expect("SIGKILL");
+    let status = child.wait().expect("reap");
+    acks.extend(lines.filter_map(ack));
+    (acks, status.signal() == Some(9))
+}
+
 #[test]
 fn killed_sessions_resume_without_losing_or_repeating_a_trial() {
     let tmp = tempfile::tempdir().expect("tmp");
     write_answers(&tmp.path().join("a.txt"), N_TRIALS);
-    let csv = tmp.path().join("data/P004.csv");
-    let mut acked = 0usize;
-    // Seeded kill moments (a small LCG keeps the test free of extra dependencies).
+    // Kill moments adapt to this machine: time one whole session (start-up to the first
+    // acknowledgement, then the time per trial) and place the kills inside those spans.
+    let start = std::time::Instant::now();
+    let mut whole = Command::new(BIN)
+        .args(["session", "--participant", "P900", "--answers", "a.txt"])
+        .current_dir(tmp.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn");
+    let mut lines = BufReader::new(whole.stdout.take().expect("stdout")).lines();
+    let first = lines
+        .next()
+        .map(|_| start.elapsed())
+        .expect("an acknowledgement");
+    assert_eq!(lines.count(), N_TRIALS - 1, "the timed session completes");
+    assert!(whole.wait().expect("reap").success());
+    let startup = first.max(Duration::from_micros(200));
+    let per_trial =
+        ((start.elapsed() - first) / (N_TRIALS as u32 - 1)).max(Duration::from_micros(20));
+
+    // Seeded kill plans (a small LCG keeps the test free of extra dependencies): a third land
+    // during start-up (open, lock take-over, repair), the rest after 1–8 acknowledgements and
+    // up to one trial's time later, i.e. mid-session.
     let mut state: u64 = 20_260_613;
-    for _ in 0..12 {
+    let mut draw = |n: u64| {
         state = state
             .wrapping_mul(6_364_136_223_846_793_005)
             .wrapping_add(1_442_695_040_888_963_407);
-        let delay = Duration::from_micros(5_000 + (state >> 33) % 60_000);
-        let mut child = Command::new(BIN)
-            .args(["session", "--participant", "P004", "--answers", "a.txt"])
-            .current_dir(tmp.path())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("spawn");
-        let stdout = child.stdout.take().expect("stdout");
-        let reader = std::thread::spawn(move || {
-            BufReader::new(stdout)
-                .lines()
-                .map_while(Result::ok)
-                .filter_map(|l| {
-                    l.strip_prefix("saved trial ")
-                        .and_then(|r| r.split('/').next()?.parse::<usize>().ok())
-                })
-                .max()
-        });
-        std::thread::sleep(delay);
-        child.kill().expect("SIGKILL");
-        child.wait().expect("reap");
-        if let Some(last) = reader.join().expect("reader") {
-            acked = acked.max(last);
+        (state >> 33) % n
+    };
+    let n_rounds = 12;
+    let mut participant = 4;
+    let mut used = vec![participant];
+    let mut acked: Vec<usize> = Vec::new();
+    let mut mid_session = 0;
+    for _ in 0..n_rounds {
+        let id = format!("P{participant:03}");
+        let (after_acks, then) = if draw(3) == 0 {
+            (0, startup.mul_f64(draw(1000) as f64 / 1000.0))
+        } else {
+            (
+                1 + draw(8) as usize,
+                per_trial.mul_f64(draw(1000) as f64 / 1000.0),
+            )
+        };
+        let (acks, killed) = killed_run(tmp.path(), &id, after_acks, then);
+        acked.extend(&acks);
+        // Every acknowledged trial of this participant is on disk with all its word pairs, once.
+        // (A kill during the first start-up may come before the log exists.)
+        let csv = tmp.path().join(format!("data/{id}.csv"));
+        let on_disk = if csv.exists() { rows(&csv) } else { Vec::new() };
+        for &trial in &acked {
+            let n = on_disk.iter().filter(|r| r[1] == trial.to_string()).count();
+            assert_eq!(
+                n, N_WORDS,
+                "{id}: acknowledged trial {trial} has {n} rows on disk"
+            );
         }
-        // Every acknowledged trial is on disk with all its word pairs.
-        if acked > 0 {
-            let on_disk = rows(&csv);
-            for trial in 1..=acked {
-                let n = on_disk.iter().filter(|r| r[1] == trial.to_string()).count();
-                assert!(
-                    n == N_WORDS,
-                    "acknowledged trial {trial} has {n} rows on disk"
-                );
-            }
+        let complete = on_disk.len() == N_TRIALS * N_WORDS;
+        if killed && !acks.is_empty() && !complete {
+            mid_session += 1;
+        }
+        if complete {
+            participant += 1;
+            used.push(participant);
+            acked.clear();
         }
     }
-    let out = lacelab(
-        tmp.path(),
-        &["session", "--participant", "P004", "--answers", "a.txt"],
+    assert!(
+        mid_session >= n_rounds / 2,
+        "only {mid_session} of {n_rounds} kills landed mid-session (start-up {startup:?}, \
+         {per_trial:?} per trial)"
     );
-    assert!(out.status.success(), "{}", stderr(&out));
-    assert_complete(&csv);
+    for p in used {
+        let id = format!("P{p:03}");
+        let out = lacelab(
+            tmp.path(),
+            &["session", "--participant", &id, "--answers", "a.txt"],
+        );
+        assert!(out.status.success(), "{}", stderr(&out));
+        assert_complete(&tmp.path().join(format!("data/{id}.csv")));
+    }
 }
 
 #[test]
@@ -401,13 +468,75 @@ fn simulated_observers_write_what_a_session_writes() {
     );
 }
 
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
+/// Pearson r of `a` and `b`, the least-squares slope of `a` on `b`, and the RMS of a − b.
+fn agreement(a: &[f64], b: &[f64]) -> (f64, f64, f64) {
     let n = a.len() as f64;
     let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
     let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
     let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
     let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
-    cov / (va * vb).sqrt()
+    let rms = (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / n).sqrt();
+    (cov / (va * vb).sqrt(), cov / vb, rms)
+}
+
+/// erfc(x) (Numerical Recipes' Chebyshev fit, relative error below 1.2e-7: ample here).
+fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let poly = [
+        -1.265_512_23,
+        1.000_023_68,
+        0.374_091_96,
+        0.096_784_18,
+        -0.186_288_06,
+        0.278_868_07,
+        -1.135_203_98,
+        1.488_515_87,
+        -0.822_152_23,
+        0.170_872_77,
+    ]
+    .iter()
+    .rev()
+    .fold(0.0, |acc, c| c + t * acc);
+    let r = t * (-z * z + poly).exp();
+    if x >= 0.0 { r } else { 2.0 - r }
+}
+
+/// E[clamp(round(μ + ε), −h, h)], ε ~ N(0, σ²): Σ_{k=1..h} P(μ + ε > k − ½) − P(μ + ε < ½ − k).
+fn expected_rating(mu: f64, sd: f64, h: i32) -> f64 {
+    let phi = |x: f64| 0.5 * erfc(-x / std::f64::consts::SQRT_2);
+    (1..=h)
+        .map(|k| {
+            let c = f64::from(k) - 0.5;
+            phi((mu - c) / sd) - phi((-c - mu) / sd)
+        })
+        .sum()
+}
+
+/// What Ura's α̂_i = (x_i.. − x_.i.)/(2tN) converges to for these observers, from everything
+/// the truth file records: observer l rates (first i, second j) as
+/// round(s_l·(μ_i + a_il − μ_j − a_jl + δ + δ_l) + ε), clamped to the scale.
+fn ura_limit(truth: &serde_json::Value, word_pair: &serde_json::Value, ids: &[&str]) -> Vec<f64> {
+    let f = |v: &serde_json::Value| v.as_f64().expect("a number");
+    let sd = f(&truth["config"]["noise_sd"]);
+    let observers = truth["observers"].as_array().expect("observers");
+    let wp = word_pair["id"].as_str().expect("id");
+    let t = ids.len() as f64;
+    ids.iter()
+        .map(|i| {
+            let mut sum = 0.0;
+            for o in observers {
+                let v = |s: &str| f(&word_pair["scale_values"][s]) + f(&o["deviations"][wp][s]);
+                let bias = f(&word_pair["order_bias"]) + f(&o["order_bias"][wp]);
+                let usage = f(&o["scale_usage"]);
+                for j in ids.iter().filter(|j| *j != i) {
+                    sum += expected_rating(usage * (v(i) - v(j) + bias), sd, 2)
+                        - expected_rating(usage * (v(j) - v(i) + bias), sd, 2);
+                }
+            }
+            sum / (2.0 * t * observers.len() as f64)
+        })
+        .collect()
 }
 
 #[test]
@@ -441,12 +570,12 @@ fn lacelab_analyze_recovers_the_simulated_truth() {
     assert_eq!(scales.len(), N_WORDS);
     for scale in scales {
         let wp = scale["word_pair"].as_str().expect("word_pair");
-        let true_values = &truth["word_pairs"]
+        let word_pair = truth["word_pairs"]
             .as_array()
             .expect("word pairs")
             .iter()
             .find(|w| w["id"] == wp)
-            .expect("word pair in truth")["scale_values"];
+            .expect("word pair in truth");
         let ids: Vec<&str> = scale["stimuli"]
             .as_array()
             .expect("stimuli")
@@ -457,11 +586,23 @@ fn lacelab_analyze_recovers_the_simulated_truth() {
             .iter()
             .map(|i| scale["scale_values"][i].as_f64().expect("value"))
             .collect();
-        let truth_values: Vec<f64> = ids
+        let latent: Vec<f64> = ids
             .iter()
-            .map(|i| true_values[i].as_f64().expect("value"))
+            .map(|i| word_pair["scale_values"][i].as_f64().expect("value"))
             .collect();
-        let r = pearson(&estimated, &truth_values);
+        // The order of the latent impressions is recovered...
+        let (r, _, _) = agreement(&estimated, &latent);
         assert!(r > 0.95, "{wp}: r = {r}");
+        // ...but r is blind to scale (2·truth correlates perfectly), and the five-point scale
+        // really shrinks large differences (slopes 0.77–1.03 on the latent values here). So the
+        // estimates must match, in slope and absolute error, what the observer model makes them
+        // converge to; the noise left is ≈ 0.04 per value for 10 observers.
+        let limit = ura_limit(&truth, word_pair, &ids);
+        let (_, slope, rms) = agreement(&estimated, &limit);
+        assert!(
+            (slope - 1.0).abs() < 0.1,
+            "{wp}: slope {slope} on the limit {limit:?}"
+        );
+        assert!(rms < 0.08, "{wp}: rms error {rms} from the limit {limit:?}");
     }
 }

@@ -433,13 +433,69 @@ mod tests {
         x.iter().map(|v| v / (2.0 * t as f64 * n as f64)).collect()
     }
 
-    fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    /// Pearson r of `a` and `b`, the least-squares slope of `a` on `b`, and the RMS of a − b.
+    fn agreement(a: &[f64], b: &[f64]) -> (f64, f64, f64) {
         let n = a.len() as f64;
         let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
         let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
         let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
         let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
-        cov / (va * vb).sqrt()
+        let rms = (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / n).sqrt();
+        (cov / (va * vb).sqrt(), cov / vb, rms)
+    }
+
+    /// erfc(x) (Numerical Recipes' Chebyshev fit, relative error below 1.2e-7).
+    fn erfc(x: f64) -> f64 {
+        let z = x.abs();
+        let t = 1.0 / (1.0 + 0.5 * z);
+        let poly = [
+            -1.265_512_23,
+            1.000_023_68,
+            0.374_091_96,
+            0.096_784_18,
+            -0.186_288_06,
+            0.278_868_07,
+            -1.135_203_98,
+            1.488_515_87,
+            -0.822_152_23,
+            0.170_872_77,
+        ]
+        .iter()
+        .rev()
+        .fold(0.0, |acc, c| c + t * acc);
+        let r = t * (-z * z + poly).exp();
+        if x >= 0.0 { r } else { 2.0 - r }
+    }
+
+    /// E[clamp(round(μ + ε), −h, h)] for ε ~ N(0, σ²), the thresholds of the module doc.
+    fn expected_rating(mu: f64, sd: f64, h: i32) -> f64 {
+        let phi = |x: f64| 0.5 * erfc(-x / std::f64::consts::SQRT_2);
+        (1..=h)
+            .map(|k| {
+                let c = f64::from(k) - 0.5;
+                phi((mu - c) / sd) - phi((-c - mu) / sd)
+            })
+            .sum()
+    }
+
+    /// The limit of Ura's α̂ for the drawn observers, in closed form from the model of the
+    /// module doc and the draws recorded in the truth (deviations, biases, scale usage).
+    fn ura_limit(truth: &Truth, wp: &WordPairTruth, ids: &[String], h: i32) -> Vec<f64> {
+        let sd = truth.config.noise_sd;
+        ids.iter()
+            .map(|i| {
+                let mut sum = 0.0;
+                for o in &truth.observers {
+                    let v = |s: &String| wp.scale_values[s] + o.deviations[&wp.id][s];
+                    let bias = wp.order_bias + o.order_bias[&wp.id];
+                    for j in ids.iter().filter(|j| *j != i) {
+                        sum += expected_rating(o.scale_usage * (v(i) - v(j) + bias), sd, h)
+                            - expected_rating(o.scale_usage * (v(j) - v(i) + bias), sd, h);
+                    }
+                }
+                sum / (2.0 * ids.len() as f64 * truth.observers.len() as f64)
+            })
+            .collect()
     }
 
     #[test]
@@ -447,11 +503,19 @@ mod tests {
         let e = bundled::lace_curtain();
         let n = 10;
         let sim = simulate_observers(&e, &ObserverConfig::new(n, 7)).expect("simulate");
+        let ids: Vec<String> = e.stimuli().iter().map(|s| s.id.clone()).collect();
         for wp in &sim.truth.word_pairs {
-            let truth: Vec<f64> = e.stimuli().iter().map(|s| wp.scale_values[&s.id]).collect();
+            let truth: Vec<f64> = ids.iter().map(|s| wp.scale_values[s]).collect();
             let alpha = ura_alpha(&sim.rows, &e, &wp.id, n);
-            let r = pearson(&alpha, &truth);
+            let (r, _, _) = agreement(&alpha, &truth);
             assert!(r > 0.9, "{}: r = {r}", wp.id);
+            // r is blind to a scale error (2·truth correlates perfectly), and rounding to five
+            // points really shrinks large differences: compare slope and absolute error with
+            // the estimate's limit under the model instead (noise ≈ 0.04 per value here).
+            let limit = ura_limit(&sim.truth, wp, &ids, e.scale().max());
+            let (_, slope, rms) = agreement(&alpha, &limit);
+            assert!((slope - 1.0).abs() < 0.1, "{}: slope {slope}", wp.id);
+            assert!(rms < 0.08, "{}: rms error {rms}", wp.id);
         }
     }
 
