@@ -74,7 +74,7 @@ fn nakaya_matches_the_hand_computation() {
 
 #[test]
 fn winning_first_gives_a_positive_scale_value() {
-    // DESIGN.md sign convention: r > 0 means the first-presented stimulus shows more.
+    // Sign convention (docs/formats.md): r > 0 means the first-presented stimulus shows more.
     let text =
         "participant,trial,first,second,word_pair,rating\nP,1,A,B,stiff,2\nP,2,B,A,stiff,-2\n";
     let a = analyse(&from_csv(text), &options(Method::Ura)).expect("analyses");
@@ -165,7 +165,7 @@ fn shared_terms_are_identical_across_methods_for_the_same_cells() {
 }
 
 #[test]
-fn degrees_of_freedom_follow_design_md() {
+fn degrees_of_freedom_follow_the_method_formulas() {
     let (t, n) = (5usize, 4usize);
     for (method, expected) in [
         (
@@ -232,25 +232,51 @@ fn degrees_of_freedom_follow_design_md() {
     }
 }
 
+/// E[clamp(round(μ + ε), −h, h)] for ε ~ N(0, σ²): the simulated observer's expected rating
+/// (clamp∘round = Σ_{k=1..h} [x > k − ½] − [x < −(k − ½)]; ties have probability zero).
+fn expected_rating(mu: f64, sd: f64, h: i32) -> f64 {
+    let phi = |x: f64| 0.5 * libm::erfc(-x / std::f64::consts::SQRT_2);
+    (1..=h)
+        .map(|k| {
+            let c = f64::from(k) - 0.5;
+            (1.0 - phi((c - mu) / sd)) - phi((-c - mu) / sd)
+        })
+        .sum()
+}
+
+/// What Nakaya's α̂_i = x_i../(tN) converges to for the simulation's observers, in closed form:
+/// each pair is shown once in a random order, so the folded rating of i over j has mean
+/// ½[m(α_i − α_j + δ) + m(α_i − α_j − δ)], m the expected rating above.
+fn nakaya_limit(s: &SimulationSpec) -> Vec<f64> {
+    let t = s.true_values.len();
+    let m = |mu: f64| expected_rating(mu, s.noise_sd, s.scale.half_width);
+    (0..t)
+        .map(|i| {
+            (0..t)
+                .filter(|&j| j != i)
+                .map(|j| {
+                    let d = s.true_values[i] - s.true_values[j];
+                    0.5 * (m(d + s.order_effect) + m(d - s.order_effect))
+                })
+                .sum::<f64>()
+                / t as f64
+        })
+        .collect()
+}
+
 #[test]
 fn scale_values_converge_to_the_truth_as_participants_grow() {
-    // Rounding to the five-point scale shrinks differences; the truth of the *rounded* observer
-    // is E[round(α_i − α_j + δ + ε)], so compare differences with a fine simulation instead:
-    // the RMS error must fall roughly as 1/√N.
-    let truth = analyse(
-        &simulate(&spec(Method::Nakaya, 4000, 99)).expect("sim"),
-        &options(Method::Nakaya),
-    )
-    .expect("a");
-    let reference: Vec<f64> = truth.scales[0]
-        .scale_values
-        .values()
-        .map(|v| v.expect("shown"))
-        .collect();
+    // The truth is the simulation's own: rounding to the five-point scale shrinks differences,
+    // so the limit is E[x_i..]/(tN) of the rounded observer, computed in closed form above (not
+    // estimated by the code under test). The RMS error must fall as 1/√N with no floor, and the
+    // mean over repeats at the largest N must sit on the limit within its standard error.
+    let limit = nakaya_limit(&spec(Method::Nakaya, 1, 0));
+    let n_repeats = 20;
     let mut rms = Vec::new();
+    let mut last = Vec::new();
     for n in [10, 40, 160] {
         let mut total = 0.0;
-        let n_repeats = 20;
+        last.clear();
         for seed in 0..n_repeats {
             let a = analyse(
                 &simulate(&spec(Method::Nakaya, n, 1000 + seed)).expect("sim"),
@@ -264,10 +290,11 @@ fn scale_values_converge_to_the_truth_as_participants_grow() {
                 .collect();
             total += values
                 .iter()
-                .zip(&reference)
+                .zip(&limit)
                 .map(|(a, b)| (a - b).powi(2))
                 .sum::<f64>()
                 / 5.0;
+            last.push(values);
         }
         rms.push((total / n_repeats as f64).sqrt());
     }
@@ -276,8 +303,19 @@ fn scale_values_converge_to_the_truth_as_participants_grow() {
         let ratio = rms[k] / rms[k + 1];
         assert!((1.6..2.5).contains(&ratio), "rms {rms:?}");
     }
-    // And the recovered order is the true order.
-    assert!(reference.windows(2).all(|w| w[0] < w[1]), "{reference:?}");
+    for (i, &expected) in limit.iter().enumerate() {
+        let xs: Vec<f64> = last.iter().map(|v| v[i]).collect();
+        let mean = xs.iter().sum::<f64>() / n_repeats as f64;
+        let sd =
+            (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n_repeats - 1) as f64).sqrt();
+        let se = sd / (n_repeats as f64).sqrt();
+        assert!(
+            (mean - expected).abs() < 4.0 * se,
+            "stimulus {i}: mean {mean:.4} vs limit {expected:.4} (SE {se:.4})"
+        );
+    }
+    // And the limit keeps the true order.
+    assert!(limit.windows(2).all(|w| w[0] < w[1]), "{limit:?}");
 }
 
 #[test]
@@ -339,7 +377,27 @@ fn seven_point_data_analyse_as_is() {
     assert!(responses.judgements.iter().any(|j| j.rating.abs() == 3));
     let a = analyse(&responses, &options(Method::Nakaya)).expect("analyses");
     assert_eq!(a.scale, Scale::SEVEN_POINT);
-    assert!(term(&a.scales[0], "main").f.is_some());
+    // The ±3 ratings count as 3 (nothing is clamped to five points): α̂_i = x_i../(tN) and
+    // S_α = Σ x_i..²/(tN) from the judgements directly.
+    let (t, n) = (5usize, 10usize);
+    let mut x = vec![0.0; t];
+    for j in &responses.judgements {
+        x[j.first as usize] += f64::from(j.rating);
+        x[j.second as usize] -= f64::from(j.rating);
+    }
+    let w = &a.scales[0];
+    for (i, xi) in x.iter().enumerate() {
+        let alpha = w.scale_values[&format!("S{i:02}")].expect("shown");
+        assert!(close(alpha, xi / (t * n) as f64, 1e-13), "S{i:02}: {alpha}");
+    }
+    let main = term(w, "main");
+    let s_alpha: f64 = x.iter().map(|v| v * v).sum::<f64>() / (t * n) as f64;
+    assert!(close(main.ss, s_alpha, 1e-12), "{} vs {s_alpha}", main.ss);
+    let error = term(w, "error");
+    let f = (main.ss / 4.0) / (error.ss / error.df as f64);
+    assert!(close(main.f.expect("F defined"), f, 1e-12));
+    // True values spread 1.4 scale steps with noise 1.5: the main effect is plain at N = 10.
+    assert!(main.p.expect("p defined") < 0.01, "{main:?}");
 }
 
 #[test]
@@ -347,12 +405,7 @@ fn method_is_inferred_from_the_design() {
     for method in Method::ALL {
         let responses = simulate(&spec(method, 3, 21)).expect("sim");
         let a = analyse(&responses, &AnalysisOptions::default()).expect("analyses");
-        let expected = if method == Method::Haga {
-            Method::Haga
-        } else {
-            method
-        };
-        assert_eq!(a.method, expected, "data simulated as {method}");
+        assert_eq!(a.method, method, "data simulated as {method}");
         assert!(a.notes.iter().any(|n| n.starts_with("method inferred")));
     }
 }
