@@ -118,8 +118,27 @@ fn quick_tradeoff_writes_the_report_and_errors_shrink_with_quality() {
             .find(|r| r["preset"] == p)
             .expect("preset row")
     };
-    assert_eq!(num(by("reference"), "tracked_rms_vs_reference_m"), 0.0);
-    assert!(num(by("draft"), "tracked_rms_vs_reference_m") > 0.0);
+    // The coarser presets against the reference at the 20 tracked material points: a finite
+    // positive distance, max ≥ rms, below 0.1 m (points mismatched between the presets' grids
+    // would be tens of centimetres apart), no per-vertex figure across different grids, and the
+    // standard preset closer to the reference than the draft one (each preset really ran at
+    // its own resolution).
+    let tracked = |p: &str| {
+        let (rms, max) = (
+            num(by(p), "tracked_rms_vs_reference_m"),
+            num(by(p), "tracked_max_vs_reference_m"),
+        );
+        assert!(
+            rms > 0.0 && rms <= max && max < 0.1,
+            "{p}: rms {rms} m, max {max} m"
+        );
+        assert!(
+            by(p)["vertex_rms_vs_reference_m"].is_null(),
+            "{p}: grids differ"
+        );
+        rms
+    };
+    assert!(tracked("standard") < tracked("draft"), "{curtain:?}");
     assert!(num(by("reference"), "wall_per_sim_s") > num(by("draft"), "wall_per_sim_s"));
 
     // Analysis: at the bundled size the closed form and least squares agree to rounding.

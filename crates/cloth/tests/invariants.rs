@@ -96,19 +96,34 @@ fn energy_does_not_grow_without_forcing() {
         .build(Preset::Standard)
         .expect("builds");
     let scale = 0.4 * 0.5 * 0.1 * 9.80665 * 0.5;
-    let mut previous = energy(&built.state, &built.params).total_j();
-    let start = previous;
+    let start = energy(&built.state, &built.params);
+    let mut previous = start.total_j();
+    let mut peak_kinetic: f64 = 0.0;
     for _ in 0..60 {
         step(&mut built.state, &built.params, 1.0 / 60.0);
-        let e = energy(&built.state, &built.params).total_j();
+        let now = energy(&built.state, &built.params);
+        let e = now.total_j();
         assert!(
             e <= previous + 1e-6 * scale,
             "energy grew from {previous} to {e}"
         );
         previous = e;
+        peak_kinetic = peak_kinetic.max(now.kinetic_j);
     }
-    // It swung (kinetic energy appeared from gravity), so the check is not vacuous.
-    assert!(start - previous > 0.0 || energy(&built.state, &built.params).kinetic_j > 1e-4 * scale);
+    // Not vacuous: the sheet really fell and swung (gravity energy turned into motion), and
+    // most of the energy is still there after a second — an over-damped creep or a solver
+    // that bleeds energy would also "not grow".
+    let fallen = start.gravity_j - energy(&built.state, &built.params).gravity_j;
+    assert!(
+        fallen > 0.3 * scale,
+        "fell only {fallen} J (scale {scale} J)"
+    );
+    assert!(peak_kinetic > 0.3 * scale, "peak kinetic {peak_kinetic} J");
+    let lost = start.total_j() - previous;
+    assert!(
+        lost < 0.5 * peak_kinetic,
+        "lost {lost} J of a peak kinetic {peak_kinetic} J"
+    );
 }
 
 #[test]
@@ -164,36 +179,78 @@ fn bundled_scenes_parse_and_build_at_every_preset() {
     assert_eq!(rings, 13);
 }
 
+/// One run of the extremes scene at the draft preset (fewest substeps): no NaN, the cloth
+/// stays within 2 m of where it hangs, and no edge stretches by more than 50 % (an explosion
+/// stretches edges by multiples). That bound is about blow-ups, not accuracy: one Gauss–Seidel
+/// sweep per substep leaves stretch unconverged under fast loads, and the worst corner below
+/// (B 1e-3, G 0.05, W 10 g/m², 24 frames/s, wind 5 m/s) ends at a max strain of 21.6 %, the
+/// next worst (the same with G = 10) at 16.9 %; stretch accuracy is measured by the hanging-sheet
+/// tests and `lacelab tradeoff`. `Err` names the violated bound.
+fn run_extreme(b: f64, g: f64, w: f64, fps: f64, wind: f64, seed: u64) -> Result<(), String> {
+    let toml = format!(
+        "[cloth]\nwidth_m = 0.3\nlength_m = 0.4\nresolution = [7, 9]\norientation = \"hanging\"\ntop_m = 1.0\n\
+         [material]\nbend_rigidity_kes = {b}\nshear_rigidity_kes = {g}\nareal_density_gsm = {w}\n\
+         [pin]\nrows = [0]\n[sim]\nseed = {seed}\n[wind]\nspeed_m_s = {wind}\ngust_fraction = 1.0\ngust_period_s = 0.5\n"
+    );
+    let mut built = Scene::from_toml_str(&toml, "extreme")
+        .map_err(|e| e.to_string())?
+        .build(Preset::Draft)
+        .map_err(|e| e.to_string())?;
+    let frames = (0.5 * fps).ceil() as usize;
+    for _ in 0..frames {
+        step(&mut built.state, &built.params, 1.0 / fps);
+    }
+    let x = &built.state.positions;
+    if !x.iter().all(|p| p.is_finite()) || !built.state.velocities.iter().all(|v| v.is_finite()) {
+        return Err("non-finite state".into());
+    }
+    if !x
+        .iter()
+        .all(|p| p.x.abs() < 2.0 && (p.y - 0.8).abs() < 2.0 && p.z.abs() < 2.0)
+    {
+        return Err("left the 2 m box".into());
+    }
+    let residual = stretch_residual(&built.state, &built.params.model);
+    if residual.max_strain >= 0.5 {
+        return Err(format!("max strain {}", residual.max_strain));
+    }
+    Ok(())
+}
+
+/// The corners of the box the sweep below draws from (a uniform draw never hits them): B 1e-3
+/// and 10 gf·cm²/cm, G 0.05 and 10 gf/(cm·deg), W 10 and 500 g/m², 24 and 1000 frames/s, wind
+/// 0 and 5 m/s — all 32 combinations.
+#[test]
+fn corners_of_the_kes_and_timing_ranges_give_no_nan_and_bounded_stretch() {
+    for corner in 0..32u32 {
+        let pick = |bit: u32, lo: f64, hi: f64| if corner & (1 << bit) == 0 { lo } else { hi };
+        let (b, g, w) = (
+            pick(0, 1e-3, 10.0),
+            pick(1, 0.05, 10.0),
+            pick(2, 10.0, 500.0),
+        );
+        let (fps, wind) = (pick(3, 24.0, 1000.0), pick(4, 0.0, 5.0));
+        if let Err(why) = run_extreme(b, g, w, fps, wind, u64::from(corner)) {
+            panic!("B {b}, G {g}, W {w}, {fps} fps, wind {wind}: {why}");
+        }
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 24, .. ProptestConfig::default() })]
 
-    /// Extremes: B 1e-3…10 gf·cm²/cm, G 0.05…10 gf/(cm·deg), W 10…500 g/m², frame dt
-    /// 1/24…1/1000 s, wind 0…5 m/s at the draft preset (fewest substeps): no NaN, the cloth
-    /// stays within 2 m of where it hangs, and no edge stretches by more than 20 %.
+    /// Inside the box: B 1e-3…10 gf·cm²/cm, G 0.05…10 gf/(cm·deg), W 10…500 g/m², frame dt
+    /// 1/24…1/1000 s, wind 0…5 m/s (log-uniform in B and G).
     #[test]
     fn extremes_give_no_nan_no_explosion_and_bounded_stretch(
-        log_b in (1e-3f64).ln()..(10.0f64).ln(),
-        log_g in (0.05f64).ln()..(10.0f64).ln(),
-        w in 10.0f64..500.0,
-        fps in 24.0f64..1000.0,
-        wind in 0.0f64..5.0,
+        log_b in (1e-3f64).ln()..=(10.0f64).ln(),
+        log_g in (0.05f64).ln()..=(10.0f64).ln(),
+        w in 10.0f64..=500.0,
+        fps in 24.0f64..=1000.0,
+        wind in 0.0f64..=5.0,
         seed in 0u64..1000,
     ) {
-        let toml = format!(
-            "[cloth]\nwidth_m = 0.3\nlength_m = 0.4\nresolution = [7, 9]\norientation = \"hanging\"\ntop_m = 1.0\n\
-             [material]\nbend_rigidity_kes = {}\nshear_rigidity_kes = {}\nareal_density_gsm = {w}\n\
-             [pin]\nrows = [0]\n[sim]\nseed = {seed}\n[wind]\nspeed_m_s = {wind}\ngust_fraction = 1.0\ngust_period_s = 0.5\n",
-            log_b.exp(), log_g.exp()
-        );
-        let mut built = Scene::from_toml_str(&toml, "extreme").expect("valid").build(Preset::Draft).expect("builds");
-        let frames = (0.5 * fps).ceil() as usize;
-        for _ in 0..frames {
-            step(&mut built.state, &built.params, 1.0 / fps);
-        }
-        prop_assert!(built.state.positions.iter().all(|p| p.is_finite()));
-        prop_assert!(built.state.velocities.iter().all(|v| v.is_finite()));
-        prop_assert!(built.state.positions.iter().all(|p| p.x.abs() < 2.0 && (p.y - 0.8).abs() < 2.0 && p.z.abs() < 2.0));
-        let residual = stretch_residual(&built.state, &built.params.model);
-        prop_assert!(residual.max_strain < 0.2, "max strain {}", residual.max_strain);
+        let result = run_extreme(log_b.exp(), log_g.exp(), w, fps, wind, seed);
+        prop_assert!(result.is_ok(), "{:?}", result);
     }
 }

@@ -1,4 +1,5 @@
-//! Validation against exact mechanics (DESIGN.md "Cloth: reference facts for validation").
+//! Validation against exact mechanics (values and sources: docs/reference-values.md, "Cloth
+//! mechanics").
 //! Tolerances are stated per test; figures per preset come from `examples/report.rs`.
 
 use lacelab_cloth::Preset;
@@ -15,13 +16,27 @@ fn exact_angle(l_over_c: f64) -> f64 {
         .1
 }
 
+/// The reference preset's cantilever at l/c = 1.5, 2, 3: (l/c, chord angle, vertices along),
+/// computed once for the two tests that need it.
+fn reference_cantilevers() -> &'static [(f64, f64, usize)] {
+    static RUNS: std::sync::OnceLock<Vec<(f64, f64, usize)>> = std::sync::OnceLock::new();
+    RUNS.get_or_init(|| {
+        [1.5, 2.0, 3.0]
+            .into_iter()
+            .map(|l_over_c| {
+                let (angle, n_along) = cantilever_chord_angle_deg(l_over_c, Preset::Reference);
+                (l_over_c, angle, n_along)
+            })
+            .collect()
+    })
+}
+
 /// Reference preset: chord angle within 1° of the exact elastica for l/c = 1.5, 2, 3. The
 /// preset chooses edges of 0.2·c (10–17 vertices along), which keeps the test fast; the
 /// calibration example shows the error halving at 0.1·c (0.15–0.19°).
 #[test]
 fn cantilever_matches_exact_elastica_within_one_degree_at_reference() {
-    for l_over_c in [1.5, 2.0, 3.0] {
-        let (angle, n_along) = cantilever_chord_angle_deg(l_over_c, Preset::Reference);
+    for &(l_over_c, angle, n_along) in reference_cantilevers() {
         let exact = exact_angle(l_over_c);
         assert!(
             (angle - exact).abs() < 1.0,
@@ -30,14 +45,24 @@ fn cantilever_matches_exact_elastica_within_one_degree_at_reference() {
     }
 }
 
-/// Coarser presets are measured, not hidden: standard within 3°, draft within 15° at l/c = 2.
+/// Coarser presets are measured, not hidden: at each of l/c = 1.5, 2, 3 the cantilever error
+/// grows from reference to standard to draft (edges of 0.2·c, 0.5·c and 1·c), and stays within
+/// 3° at standard and 15° at draft.
 #[test]
 fn cantilever_error_grows_as_presets_coarsen() {
-    let exact = exact_angle(2.0);
-    let (standard, _) = cantilever_chord_angle_deg(2.0, Preset::Standard);
-    let (draft, _) = cantilever_chord_angle_deg(2.0, Preset::Draft);
-    assert!((standard - exact).abs() < 3.0, "standard {standard:.3}°");
-    assert!((draft - exact).abs() < 15.0, "draft {draft:.3}°");
+    for &(l_over_c, reference_angle, _) in reference_cantilevers() {
+        let exact = exact_angle(l_over_c);
+        let error = |preset| (cantilever_chord_angle_deg(l_over_c, preset).0 - exact).abs();
+        let reference = (reference_angle - exact).abs();
+        let (standard, draft) = (error(Preset::Standard), error(Preset::Draft));
+        assert!(
+            reference < standard && standard < draft,
+            "l/c = {l_over_c}: |error| reference {reference:.3}°, standard {standard:.3}°, \
+             draft {draft:.3}°"
+        );
+        assert!(standard < 3.0, "l/c = {l_over_c}: standard {standard:.3}°");
+        assert!(draft < 15.0, "l/c = {l_over_c}: draft {draft:.3}°");
+    }
 }
 
 /// Hanging sheet with a soft tensile stiffness (Y = 20 N/m, so the elastic stretch of 6.1 mm
