@@ -37,7 +37,7 @@ fn write_responses(path: &Path) {
 }
 
 #[test]
-fn analyze_writes_the_design_md_json_and_the_report_files() {
+fn analyze_writes_the_documented_json_and_the_report_files() {
     let dir = tempfile::tempdir().expect("tempdir");
     let csv = dir.path().join("responses.csv");
     write_responses(&csv);

@@ -28,7 +28,7 @@ pub enum MethodSource {
     Inferred,
 }
 
-/// The analysis of a responses file; serialises to DESIGN.md's analysis JSON (plus keys).
+/// The analysis of a responses file; serialises to the analysis JSON of docs/formats.md.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Analysis {
     /// The Scheffé method used.

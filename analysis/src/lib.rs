@@ -3,9 +3,9 @@
 //! [`Responses`] (read from the responses CSV by [`read_responses_csv`]) go into [`analyse`],
 //! which returns an [`Analysis`]: one [`WordPairAnalysis`] per word pair with Scheffé scale
 //! values, the ANOVA table and yardsticks from the [`studentized_range`]. The analysis
-//! serialises to the JSON interface of DESIGN.md.
+//! serialises to the JSON interface of docs/formats.md.
 //!
-//! Sign convention (DESIGN.md): a rating r > 0 of the ordered pair (first, second) means the
+//! Sign convention (docs/formats.md): a rating r > 0 of the ordered pair (first, second) means the
 //! first-presented stimulus shows more of the word pair's positive pole; so a stimulus that wins
 //! its comparisons gets a positive scale value.
 //!

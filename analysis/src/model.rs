@@ -480,7 +480,7 @@ pub fn read_model_json(path: &Path) -> Result<OpticMotionModel, AnalysisError> {
     })
 }
 
-/// Reads per-word-pair scale values back from an analysis JSON (the DESIGN.md interface):
+/// Reads per-word-pair scale values back from an analysis JSON (the interface in docs/formats.md):
 /// `(word_pair, stimulus → value or null)`.
 pub fn read_scale_values_json(path: &Path) -> Result<ScaleValues, AnalysisError> {
     let file = path.display().to_string();

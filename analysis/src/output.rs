@@ -30,7 +30,7 @@ fn register_font() {
     });
 }
 
-/// Writes the analysis JSON (DESIGN.md "Interfaces"), pretty-printed.
+/// Writes the analysis JSON (docs/formats.md), pretty-printed.
 pub fn write_analysis_json(analysis: &Analysis, path: &Path) -> Result<(), AnalysisError> {
     let text = serde_json::to_string_pretty(analysis).expect("an analysis always serialises");
     std::fs::write(path, text + "\n").map_err(|e| AnalysisError::io(path, e))

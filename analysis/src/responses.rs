@@ -1,4 +1,4 @@
-//! The responses CSV (DESIGN.md "Data formats"): one row per judgement, header required,
+//! The responses CSV (docs/formats.md): one row per judgement, header required,
 //! `participant,trial,first,second,word_pair,rating` + optional `session,response_ms,timestamp`.
 //!
 //! Sign convention: a rating r > 0 of the ordered pair (first, second) means the *first*

@@ -1,4 +1,5 @@
-//! Scheffé's paired comparison in its four variants (DESIGN.md "Scheffé paired comparison").
+//! Scheffé's paired comparison in its four variants (formulas and sources:
+//! docs/reference-values.md).
 //!
 //! Per word pair: scale values α̂_i (Σα̂ = 0), the ANOVA table, yardsticks Y(0.05) and Y(0.01)
 //! from the studentized range, the pairs whose difference exceeds them, and simultaneous
@@ -136,7 +137,7 @@ pub struct Difference {
     pub significant: PerLevel<Option<bool>>,
 }
 
-/// The analysis of one word pair; the JSON shape of DESIGN.md "Interfaces" plus added keys.
+/// The analysis of one word pair; the JSON shape of docs/formats.md.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct WordPairAnalysis {
     /// The word pair id.
@@ -145,7 +146,8 @@ pub struct WordPairAnalysis {
     pub stimuli: Vec<String>,
     /// α̂ per stimulus; `None` (null) for a stimulus never shown in this word pair.
     pub scale_values: BTreeMap<String, Option<f64>>,
-    /// The ANOVA table, in the order of the terms in DESIGN.md, ending with error and total.
+    /// The ANOVA table, in the order of the terms in docs/reference-values.md, ending with error
+    /// and total.
     pub anova: Vec<AnovaRow>,
     /// Yardsticks Y(0.05), Y(0.01): a difference of scale values larger than Y is significant.
     /// On the least-squares path with unequal pair precision this is the largest pairwise value

@@ -482,7 +482,7 @@ mod tests {
 
     #[test]
     fn matches_published_check_values() {
-        // DESIGN.md's check values (4 decimals).
+        // Published check values (4 decimals; docs/reference-values.md).
         for (alpha, t, df, expected) in [
             (0.05, 3, 10.0, 3.8768),
             (0.05, 5, 20.0, 4.2319),

@@ -9,7 +9,7 @@ use lacelab_btdf::read_klems_xml;
 pub struct Args {
     /// Klems BSDF XML file (.xml or .xml.gz).
     pub file: PathBuf,
-    /// Print the DESIGN.md JSON summary instead of text.
+    /// Print the JSON summary (layout in docs/formats.md) instead of text.
     #[arg(long)]
     pub json: bool,
 }

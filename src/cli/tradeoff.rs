@@ -38,7 +38,8 @@ use serde::Serialize;
 /// The bundled curtain scene, embedded so the binary does not depend on the source tree.
 const CURTAIN_TOML: &str = include_str!("../../experiments/lace-curtain/scenes/curtain.toml");
 
-/// Cantilever overhang in bending lengths and its exact elastica chord angle (DESIGN.md).
+/// Cantilever overhang in bending lengths and its exact elastica chord angle
+/// (docs/reference-values.md).
 const CANTILEVER_L_OVER_C: f64 = 2.0;
 const CANTILEVER_EXACT_DEG: f64 = 41.487;
 
@@ -328,8 +329,8 @@ fn fit_section(quick: bool) -> anyhow::Result<FitSection> {
     })
 }
 
-/// The identifiable quantities of the baseline fit (DESIGN.md: I_D, the products a_d and a_s,
-/// and the two asymmetry parameters) against the truth.
+/// The identifiable quantities of the baseline fit (docs/reference-values.md: I_D, the products
+/// a_d and a_s, and the two asymmetry parameters) against the truth.
 fn param_errors(fit: &BtdfFit, truth: &WovenModel) -> anyhow::Result<Vec<ParamError>> {
     let t = truth.params;
     let by_name = |n: &str| {

@@ -1,6 +1,6 @@
 //! Fitting the woven BTDF to goniometric samples with [`crate::lm`].
 //!
-//! # What is fitted (identifiability, DESIGN.md)
+//! # What is fitted (identifiability, docs/reference-values.md)
 //!
 //! In eq. (3) k_d, k_s, τ and ρ enter only through a_d = k_d·e^{−τ}·ρ and a_s = k_s·e^{−τ}·ρ, so
 //! τ and ρ are **held fixed** ([`FitOptions::fixed_tau`], [`FitOptions::fixed_rho`]; defaults 0

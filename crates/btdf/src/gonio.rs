@@ -1,4 +1,4 @@
-//! Goniometric measurements: one BTDF/BRDF sample per row, in the DESIGN.md CSV format
+//! Goniometric measurements: one BTDF/BRDF sample per row, in the CSV format of docs/formats.md
 //! `theta_i_deg,phi_i_deg,theta_o_deg,phi_o_deg,value` (+ optional `channel`, `kind`).
 //!
 //! Angles follow the crate's direction convention (see the crate doc): `theta_i` from the normal
@@ -111,7 +111,7 @@ pub fn read_gonio_csv(path: &Path) -> Result<Vec<GonioSample>, DataError> {
 
 /// Parse goniometric CSV from any reader; `file` names the source in errors.
 ///
-/// Column order is free and extra columns are ignored; the five DESIGN.md columns are
+/// Column order is free and extra columns are ignored; the five columns of docs/formats.md are
 /// required, `channel` and `kind` optional. Rejects empty input, non-numbers, NaN/inf,
 /// polar angles outside [0, 90]°, azimuths outside [−360, 360]° and unknown kinds.
 pub fn parse_gonio_csv(reader: impl Read, file: &Path) -> Result<Vec<GonioSample>, DataError> {

@@ -92,7 +92,7 @@ impl KlemsBasis {
     pub const HALF: &'static str = "LBNL/Klems Half";
     pub const QUARTER: &'static str = "LBNL/Klems Quarter";
 
-    /// The 145-patch full basis (DESIGN.md).
+    /// The 145-patch full basis (docs/reference-values.md).
     pub fn full() -> Self {
         Self {
             name: Self::FULL.into(),
@@ -386,7 +386,7 @@ pub struct KlemsBsdf {
     pub matrices: Vec<KlemsMatrix>,
 }
 
-/// The `bsdf-info` summary; its JSON shape is fixed by DESIGN.md.
+/// The `bsdf-info` summary; its JSON shape is in docs/formats.md (extend, never rename).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct KlemsSummary {
     pub basis: String,
@@ -1094,7 +1094,7 @@ mod tests {
     }
 
     #[test]
-    fn summary_has_the_design_json_shape() {
+    fn summary_has_the_documented_json_shape() {
         let bsdf = sample_bsdf(&KlemsBasis::full());
         let json = serde_json::to_value(bsdf.summary()).expect("serialise");
         assert_eq!(json["basis"], "LBNL/Klems Full");

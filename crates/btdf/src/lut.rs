@@ -15,10 +15,10 @@
 //!
 //! - Row j (y axis) is θi = 90°·j/(N−1): linear in the incidence angle, j = 0 normal incidence.
 //! - Column k (x axis) is t = k/(N−1) ∈ [0, 1] with the warp s = w·sinh(t·A), A = asinh(1/w),
-//!   where s = sin(θ/2) = |wi + wo|/2 (DESIGN.md "LUTs": HG's natural variable, its
-//!   denominator is (1−g)² + 4g·s²) and w = `lobe_width` = (1−g)/(2√g) of the narrowest forward
-//!   lobe of the fabric (1 if none): the lobe's core gets as many columns as its tail, and ln f
-//!   of an HG lobe, −3 ln cosh(tA) + const, is smooth in t.
+//!   where s = sin(θ/2) = |wi + wo|/2 (docs/reference-values.md, "LUT variables": HG's natural
+//!   variable, its denominator is (1−g)² + 4g·s²) and w = `lobe_width` = (1−g)/(2√g) of the
+//!   narrowest forward lobe of the fabric (1 if none): the lobe's core gets as many columns as
+//!   its tail, and ln f of an HG lobe, −3 ln cosh(tA) + const, is smooth in t.
 //! - Lookup: θi = acos|wi.z|, s = |wi + wo|/2, t = asinh(s/w)/A; bilinear in (t, θi) on ln f,
 //!   then exp. Non-transmission pairs are 0 (the BTDF has no reflection part).
 //!

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 ///
 /// **Identifiability.** k_d, k_s, τ and ρ enter the baseline model only through the products
 /// [`WovenBtdfParams::a_d`] = k_d·e^{−τ}·ρ and [`WovenBtdfParams::a_s`] = k_s·e^{−τ}·ρ: no data
-/// can separate them (DESIGN.md, "Identifiability"). The gradient of
+/// can separate them (docs/reference-values.md, "Woven BTDF identifiability"). The gradient of
 /// [`WovenBtdfParams::eval_with_gradient`] shows it: its k_d, k_s, τ, ρ columns are linearly
 /// dependent. Fit the products (e.g. with [`WovenBtdfParams::from_products`], τ = 0, ρ = 1) or
 /// fix τ and ρ from yarn measurements. Only the [`crate::PathLength::Secant`] extension, where

@@ -13,7 +13,7 @@
 //! # Noise
 //!
 //! Multiplicative Gaussian: y = f·(1 + σ·ε), ε ~ N(0, 1) from a ChaCha8 stream seeded with
-//! `seed`; σ = `relative_noise` (0.02 by default, as in DESIGN.md). Values are clamped at 0 (only
+//! `seed`; σ = `relative_noise` (0.02 by default). Values are clamped at 0 (only
 //! reachable for σ ≳ 0.3). Same model, options and seed ⇒ bitwise the same samples.
 
 use rand::SeedableRng;

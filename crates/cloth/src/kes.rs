@@ -56,7 +56,7 @@ mod tests {
 
     #[test]
     fn shear_factor_matches_design_value() {
-        // DESIGN.md: 1 gf/(cm·deg) = 56.188 N/m per radian.
+        // docs/reference-values.md: 1 gf/(cm·deg) = 56.188 N/m per radian.
         assert!((SHEAR_KES_TO_N_M_RAD - 56.188).abs() < 5e-4);
     }
 }

@@ -24,7 +24,7 @@ pub struct Material {
     /// Areal density, kg/m².
     pub areal_density_kg_m2: f64,
     /// Tensile stiffness per unit width, N/m. Default 1e4 N/m: a lace curtain then stretches
-    /// about 0.1 mm under its own weight (DESIGN.md), i.e. near-inextensible.
+    /// about 0.1 mm under its own weight (docs/reference-values.md), i.e. near-inextensible.
     pub tensile_n_m: f64,
 }
 

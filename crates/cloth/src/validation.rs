@@ -1,4 +1,4 @@
-//! Measurements against exact mechanics (DESIGN.md "Cloth: reference facts"): the cantilever
+//! Measurements against exact mechanics (docs/reference-values.md, "Cloth"): the cantilever
 //! elastica, the hanging sheet's stretch and the hanging chain's swing. The tests assert them;
 //! `examples/calibrate.rs` prints them per preset.
 

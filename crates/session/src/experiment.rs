@@ -16,7 +16,8 @@ use crate::source::{DirSource, Source, from_toml, invalid_at, invalid_field};
 /// The file name of an experiment inside its folder.
 pub const EXPERIMENT_FILE: &str = "experiment.toml";
 
-/// Which of Scheffé's paired-comparison methods the experiment follows (DESIGN.md table).
+/// Which of Scheffé's paired-comparison methods the experiment follows (the table of designs is
+/// in docs/reference-values.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {

@@ -7,7 +7,7 @@
 //! fsync per trial, lock file, exact resume). [`simulate_observers`] produces the same CSV from
 //! simulated observers with known latent impressions.
 //!
-//! Rating sign (DESIGN.md): a rating r > 0 for the trial (first, second) on word pair w means
+//! Rating sign (docs/formats.md): a rating r > 0 for the trial (first, second) on word pair w means
 //! the *first-presented* stimulus shows more of w's positive pole.
 
 pub mod bundled;

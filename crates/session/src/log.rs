@@ -2,7 +2,7 @@
 //!
 //! Per participant, in the data folder:
 //!
-//! - `<id>.csv` — the responses, append-only, DESIGN.md format with all optional columns
+//! - `<id>.csv` — the responses, append-only, docs/formats.md format with all optional columns
 //!   (`participant,trial,first,second,word_pair,rating,session,response_ms,timestamp`), one row
 //!   per word pair, the rows of one trial written by one `write` and fsynced before
 //!   [`ResponseLog::append`] returns — so a trial is acknowledged only once it is on disk.
