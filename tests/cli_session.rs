@@ -142,6 +142,15 @@ fn a_short_answers_file_stops_and_a_longer_one_resumes() {
     assert_complete(&tmp.path().join("data/P003.csv"));
 }
 
+/// How many trials, from the first, are on disk with all their word pairs.
+fn complete_trials(rows: &[Vec<String>]) -> usize {
+    (1..)
+        .take_while(|trial: &usize| {
+            rows.iter().filter(|r| r[1] == trial.to_string()).count() == N_WORDS
+        })
+        .count()
+}
+
 /// One run of `lacelab session` for `id`, killed with SIGKILL at a chosen moment: `after_acks`
 /// acknowledgements and then `then` later (`after_acks` = 0: `then` after the start). Returns
 /// the trials it acknowledged and whether the kill landed before the run exited on its own.
@@ -226,12 +235,17 @@ fn killed_sessions_resume_without_losing_or_repeating_a_trial() {
                 per_trial.mul_f64(draw(1000) as f64 / 1000.0),
             )
         };
-        let (acks, killed) = killed_run(tmp.path(), &id, after_acks, then);
-        acked.extend(&acks);
-        // Every acknowledged trial of this participant is on disk with all its word pairs, once.
         // (A kill during the first start-up may come before the log exists.)
         let csv = tmp.path().join(format!("data/{id}.csv"));
-        let on_disk = if csv.exists() { rows(&csv) } else { Vec::new() };
+        let on_disk = |csv: &Path| if csv.exists() { rows(csv) } else { Vec::new() };
+        let done_before = complete_trials(&on_disk(&csv));
+        let (acks, killed) = killed_run(tmp.path(), &id, after_acks, then);
+        // The run went on where the disk left off: no trial asked twice, none skipped.
+        let expected: Vec<usize> = (done_before + 1..=done_before + acks.len()).collect();
+        assert_eq!(acks, expected, "{id}: acknowledged trials of this run");
+        acked.extend(&acks);
+        // Every acknowledged trial of this participant is on disk with all its word pairs, once.
+        let on_disk = on_disk(&csv);
         for &trial in &acked {
             let n = on_disk.iter().filter(|r| r[1] == trial.to_string()).count();
             assert_eq!(
