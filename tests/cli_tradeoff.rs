@@ -118,18 +118,19 @@ fn quick_tradeoff_writes_the_report_and_errors_shrink_with_quality() {
             .find(|r| r["preset"] == p)
             .expect("preset row")
     };
-    // The coarser presets against the reference at the 20 tracked material points: a finite
-    // positive distance, max ≥ rms, below 0.1 m (points mismatched between the presets' grids
-    // would be tens of centimetres apart), no per-vertex figure across different grids, and the
-    // standard preset closer to the reference than the draft one (each preset really ran at
-    // its own resolution).
+    // The coarser presets against the reference at the 20 tracked material points: a positive
+    // distance, max ≥ rms, rms below 0.1 m and max below 0.2 m (the lattice points are 0.27 m
+    // apart across the 1.2 m rod span and 0.5 m down the 2 m drop, so points mismatched between
+    // the presets' grids would show; measured at 0.5 s: draft 35 / 91 mm, standard 27 / 64 mm),
+    // no per-vertex figure across different grids, and the standard preset closer to the
+    // reference than the draft one (each preset really ran at its own resolution).
     let tracked = |p: &str| {
         let (rms, max) = (
             num(by(p), "tracked_rms_vs_reference_m"),
             num(by(p), "tracked_max_vs_reference_m"),
         );
         assert!(
-            rms > 0.0 && rms <= max && max < 0.1,
+            rms > 0.0 && rms <= max && rms < 0.1 && max < 0.2,
             "{p}: rms {rms} m, max {max} m"
         );
         assert!(
