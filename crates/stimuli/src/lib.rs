@@ -55,7 +55,8 @@ fn io_err(file: &Path) -> impl FnOnce(std::io::Error) -> BakeError + '_ {
 /// How to bake.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BakeSettings {
-    /// Cloth quality preset.
+    /// Cloth quality preset (by name in files).
+    #[serde(with = "preset_name")]
     pub cloth_preset: Preset,
     /// Length of the loop, s (the experiment's `presentation.loop_s` unless overridden).
     pub loop_s: f64,
@@ -558,6 +559,21 @@ pub fn bake(
         baked,
         fallback,
     })
+}
+
+/// The cloth preset as its name ("draft", "standard", "reference").
+mod preset_name {
+    use lacelab_cloth::Preset;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(p: &Preset, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(p.name())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Preset, D::Error> {
+        let name = String::deserialize(d)?;
+        name.parse().map_err(serde::de::Error::custom)
+    }
 }
 
 fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), BakeError> {
