@@ -47,6 +47,11 @@ pub struct Analysis {
     /// (see [`crate::fit_impression_models`]); omitted from the JSON when empty.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub regressions: Vec<crate::regression::Regression>,
+    /// The model choice behind each regression, when the predictors were chosen (see
+    /// [`crate::choose_impression_models`]): aliasing, VIF, every subset ranked by AICc with
+    /// its leave-one-out error, the runner-up; omitted from the JSON when empty.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub model_choice: Vec<crate::selection::ModelChoice>,
     /// Bootstrap intervals of the scale values per word pair, when requested (see
     /// [`crate::bootstrap_scale_values`]); omitted from the JSON when empty.
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -184,6 +189,7 @@ pub fn analyse(
         source: responses.source.clone(),
         notes,
         regressions: Vec::new(),
+        model_choice: Vec::new(),
         bootstrap: Vec::new(),
     })
 }

@@ -17,9 +17,11 @@ mod error;
 mod extras;
 mod model;
 mod output;
+mod power;
 mod regression;
 mod responses;
 mod scheffe;
+mod selection;
 mod sequential;
 mod simulate;
 pub mod studentized_range;
@@ -31,15 +33,17 @@ pub use extras::{
     power_by_simulation,
 };
 pub use model::{
-    FeatureTable, FittedOutput, ImpressionModel, InputRange, ModelSpec, OPTICAL_FEATURES,
-    OpticMotionModel, PredictedValue, Prediction, ScaleValues, fit_impression_models,
-    fit_impression_models_from_values, fit_motion_model, parse_feature_table, read_feature_table,
+    DEFAULT_IMPRESSION_PREDICTORS, FeatureTable, FittedOutput, ImpressionModel, InputRange,
+    MOTION_FEATURES, ModelSpec, OPTICAL_FEATURES, OpticMotionModel, PredictedImpression,
+    PredictedValue, Prediction, ScaleValues, SelectionSummary, choose_impression_models,
+    choose_impression_models_from_values, fit_impression_models, fit_impression_models_from_values, fit_motion_model, parse_feature_table, read_feature_table,
     read_model_json, read_scale_values_json, synthetic_fabric_catalog_csv, write_model_json,
 };
 pub use output::{
     report_markdown, write_analysis_json, write_outputs, write_plots, write_regression_plot,
     write_report_markdown,
 };
+pub use power::{FactorPower, PowerOptions, PowerStudy, factor_power};
 pub use regression::{Coefficient, INTERCEPT, Regression, fit_linear};
 pub use responses::{
     DuplicatePolicy, Judgement, ReadOptions, Responses, Scale, parse_responses_csv,
@@ -47,5 +51,9 @@ pub use responses::{
 };
 pub use scheffe::{
     AnovaRow, Difference, Method, PerLevel, SolvePath, WordPairAnalysis, infer_method,
+};
+pub use selection::{
+    ALIAS_TOLERANCE, Alias, AliasReport, AliasTerm, CandidateModel, ModelChoice, PredictorVif,
+    alias_report, select_model,
 };
 pub use simulate::{SimulationSpec, simulate};

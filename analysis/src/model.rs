@@ -15,12 +15,26 @@ use serde::{Deserialize, Serialize};
 use crate::analysis::Analysis;
 use crate::error::AnalysisError;
 use crate::regression::{INTERCEPT, Regression, fit_linear};
+use crate::selection::{Alias, CandidateModel, ModelChoice, select_model};
 
 /// The optical features of `lacelab_btdf::OpticalSummary`, in its field order.
 pub const OPTICAL_FEATURES: [&str; 4] = [
     "specular_reflectance",
     "diffuse_reflectance",
     "directional_transmittance",
+    "diffuse_transmittance",
+];
+
+/// The motion features of a stimulus, as named in feature tables and the model JSON: KES bend
+/// B (gf·cm²/cm) and shear G (gf/(cm·deg)).
+pub const MOTION_FEATURES: [&str; 2] = ["bend_gf_cm2_per_cm", "shear_gf_per_cm_deg"];
+
+/// The impression predictors used when none are named: the paper's — bend, shear, specular
+/// reflectance and diffuse transmittance.
+pub const DEFAULT_IMPRESSION_PREDICTORS: [&str; 4] = [
+    "bend_gf_cm2_per_cm",
+    "shear_gf_per_cm_deg",
+    "specular_reflectance",
     "diffuse_transmittance",
 ];
 
@@ -274,6 +288,89 @@ pub struct ImpressionModel {
     pub n: usize,
     /// Attribute ranges.
     pub inputs: Vec<InputRange>,
+    /// Standardised β (coefficient · sd(attribute)/sd(scale value)) per attribute.
+    #[serde(default)]
+    pub standardized_betas: BTreeMap<String, f64>,
+    /// How the attributes were chosen; absent when they were given as a fixed list.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub selection: Option<SelectionSummary>,
+}
+
+/// The evidence behind an impression model's attributes (see [`crate::select_model`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SelectionSummary {
+    /// Always `AICc` (the ranking criterion).
+    pub criterion: String,
+    /// The candidate attributes.
+    pub candidates: Vec<String>,
+    /// The candidates the design can tell apart.
+    pub identifiable: Vec<String>,
+    /// The others, each with its exact relation to the identifiable ones: a coefficient of an
+    /// identifiable attribute also stands for the attributes aliased with it.
+    pub aliased: Vec<Alias>,
+    /// AICc of the chosen model.
+    pub aicc: Option<f64>,
+    /// Its Akaike weight among all subsets fitted.
+    pub akaike_weight: Option<f64>,
+    /// Its leave-one-out RMSE, in scale-value units.
+    pub loo_rmse: Option<f64>,
+    /// The second-best model by AICc.
+    pub runner_up: Option<CandidateModel>,
+    /// The attributes of the model with the smallest leave-one-out error.
+    pub loo_best: Option<Vec<String>>,
+}
+
+impl ImpressionModel {
+    fn from_regression(fit: &Regression, inputs: Vec<InputRange>) -> Self {
+        Self {
+            word_pair: fit.response.clone(),
+            intercept: fit.coefficients[0].estimate,
+            coefficients: fit
+                .coefficients
+                .iter()
+                .skip(1)
+                .map(|c| (c.name.clone(), c.estimate))
+                .collect(),
+            r_squared: fit.r_squared,
+            adj_r_squared: fit.adj_r_squared,
+            residual_sd: fit.residual_sd,
+            n: fit.n,
+            inputs,
+            standardized_betas: fit
+                .coefficients
+                .iter()
+                .skip(1)
+                .filter_map(|c| c.standardized_beta.map(|b| (c.name.clone(), b)))
+                .collect(),
+            selection: None,
+        }
+    }
+
+    /// The predicted scale value at named attribute values, with a warning per attribute
+    /// outside the range the model was fitted on. Errors when an attribute is missing.
+    pub fn predict(
+        &self,
+        features: &BTreeMap<String, f64>,
+    ) -> Result<(f64, Vec<String>), AnalysisError> {
+        let mut value = self.intercept;
+        let mut warnings = Vec::new();
+        for (name, coefficient) in &self.coefficients {
+            let x = *features.get(name).ok_or_else(|| AnalysisError::Invalid {
+                name: name.clone(),
+                message: format!("the impression model of {} needs `{name}`", self.word_pair),
+            })?;
+            value += coefficient * x;
+            if let Some(range) = self.inputs.iter().find(|r| &r.name == name)
+                && !(range.min..=range.max).contains(&x)
+            {
+                warnings.push(format!(
+                    "{}: {name} = {x} lies outside the fitted range [{}, {}]: extrapolating",
+                    self.word_pair, range.min, range.max
+                ));
+            }
+        }
+        Ok((value, warnings))
+    }
 }
 
 /// The exported model file.
@@ -385,17 +482,7 @@ pub fn fit_impression_models_from_values(
     let mut models = Vec::new();
     let mut regressions = Vec::new();
     for (word_pair, scale_values) in values {
-        let mut rows = Vec::new();
-        let mut y = Vec::new();
-        let mut labels = Vec::new();
-        for (stimulus, value) in scale_values {
-            if let (Some(v), Some(row)) = (value, attributes.ids.iter().position(|i| i == stimulus))
-            {
-                rows.push(row);
-                y.push(*v);
-                labels.push(stimulus.clone());
-            }
-        }
+        let (rows, y, labels) = rows_with_values(scale_values, attributes);
         let columns: Vec<Vec<f64>> = inputs
             .iter()
             .map(|n| {
@@ -404,24 +491,96 @@ pub fn fit_impression_models_from_values(
             })
             .collect();
         let fit = fit_linear(word_pair, &y, inputs, &columns, &labels)?;
-        models.push(ImpressionModel {
-            word_pair: word_pair.clone(),
-            intercept: fit.coefficients[0].estimate,
-            coefficients: fit
-                .coefficients
-                .iter()
-                .skip(1)
-                .map(|c| (c.name.clone(), c.estimate))
-                .collect(),
-            r_squared: fit.r_squared,
-            adj_r_squared: fit.adj_r_squared,
-            residual_sd: fit.residual_sd,
-            n: fit.n,
-            inputs: ranges(attributes, inputs, Some(&rows)),
-        });
+        models.push(ImpressionModel::from_regression(
+            &fit,
+            ranges(attributes, inputs, Some(&rows)),
+        ));
         regressions.push(fit);
     }
     Ok((models, regressions))
+}
+
+/// Rows of `attributes` with a scale value: (rows, values, stimulus ids).
+pub(crate) fn rows_with_values(
+    scale_values: &BTreeMap<String, Option<f64>>,
+    attributes: &FeatureTable,
+) -> (Vec<usize>, Vec<f64>, Vec<String>) {
+    let mut rows = Vec::new();
+    let mut y = Vec::new();
+    let mut labels = Vec::new();
+    for (stimulus, value) in scale_values {
+        if let (Some(v), Some(row)) = (value, attributes.ids.iter().position(|i| i == stimulus)) {
+            rows.push(row);
+            y.push(*v);
+            labels.push(stimulus.clone());
+        }
+    }
+    (rows, y, labels)
+}
+
+/// Chooses, per word pair, the attributes among `candidates` that its scale values depend on
+/// ([`crate::select_model`]: aliasing report, all subsets up to the size n allows ranked by
+/// AICc, leave-one-out error beside it, `max_predictors` an optional further limit). Returns
+/// the chosen models (for the model JSON) and the full choices (for the report).
+pub fn choose_impression_models(
+    analysis: &Analysis,
+    attributes: &FeatureTable,
+    candidates: &[String],
+    max_predictors: Option<usize>,
+) -> Result<(Vec<ImpressionModel>, Vec<ModelChoice>), AnalysisError> {
+    let values: ScaleValues = analysis
+        .scales
+        .iter()
+        .map(|w| (w.word_pair.clone(), w.scale_values.clone()))
+        .collect();
+    choose_impression_models_from_values(&values, attributes, candidates, max_predictors)
+}
+
+/// [`choose_impression_models`] on scale values read back from an analysis JSON.
+pub fn choose_impression_models_from_values(
+    values: &ScaleValues,
+    attributes: &FeatureTable,
+    candidates: &[String],
+    max_predictors: Option<usize>,
+) -> Result<(Vec<ImpressionModel>, Vec<ModelChoice>), AnalysisError> {
+    for name in candidates {
+        require(attributes, name)?;
+    }
+    let mut models = Vec::new();
+    let mut choices = Vec::new();
+    for (word_pair, scale_values) in values {
+        let (rows, y, labels) = rows_with_values(scale_values, attributes);
+        let columns: Vec<Vec<f64>> = candidates
+            .iter()
+            .map(|n| {
+                let c = attributes.column(n).expect("checked above");
+                rows.iter().map(|&r| c[r]).collect()
+            })
+            .collect();
+        let choice = select_model(word_pair, &y, candidates, &columns, &labels, max_predictors)?;
+        let chosen: Vec<String> = choice
+            .chosen_predictors()
+            .into_iter()
+            .map(str::to_owned)
+            .collect();
+        let mut model =
+            ImpressionModel::from_regression(&choice.chosen, ranges(attributes, &chosen, Some(&rows)));
+        let best = &choice.ranking[0];
+        model.selection = Some(SelectionSummary {
+            criterion: "AICc".into(),
+            candidates: candidates.to_vec(),
+            identifiable: choice.aliasing.identifiable.clone(),
+            aliased: choice.aliasing.aliased.clone(),
+            aicc: best.aicc,
+            akaike_weight: best.akaike_weight,
+            loo_rmse: best.loo_rmse,
+            runner_up: choice.runner_up.clone(),
+            loo_best: choice.loo_best.clone(),
+        });
+        models.push(model);
+        choices.push(choice);
+    }
+    Ok((models, choices))
 }
 
 /// One predicted output.
@@ -437,23 +596,47 @@ pub struct PredictedValue {
     pub residual_sd: Option<f64>,
 }
 
-/// Predictions of every motion output with the out-of-range warnings.
+/// One predicted impression.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PredictedImpression {
+    /// The word pair.
+    pub word_pair: String,
+    /// Predicted scale value.
+    pub value: f64,
+    /// Residual SD of the impression model, in scale-value units.
+    pub residual_sd: Option<f64>,
+    /// Attributes that were not given and were taken from the motion outputs predicted here.
+    pub from_motion_model: Vec<String>,
+}
+
+/// Predictions of every motion output (and impression) with the out-of-range warnings.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Prediction {
     /// One per output.
     pub outputs: Vec<PredictedValue>,
+    /// One per impression model, from the given features plus, where a motion attribute is not
+    /// given, the motion output predicted for it.
+    pub impressions: Vec<PredictedImpression>,
     /// Inputs outside the fitted ranges.
     pub warnings: Vec<String>,
 }
 
 impl OpticMotionModel {
-    /// Predicts the motion outputs from named features.
+    /// Predicts the motion outputs from named features, then the impressions from the features
+    /// and, for a motion attribute the features do not give (its output's table column, e.g.
+    /// `bend_gf_cm2_per_cm`), the motion output predicted for it.
     pub fn predict(&self, features: &BTreeMap<String, f64>) -> Result<Prediction, AnalysisError> {
         let mut outputs = Vec::new();
         let mut warnings = Vec::new();
+        let mut with_motion = features.clone();
+        let mut from_model = Vec::new();
         for o in &self.outputs {
             let (value, w) = o.predict(features)?;
             warnings.extend(w);
+            if !features.contains_key(&o.column) {
+                with_motion.insert(o.column.clone(), value);
+                from_model.push(o.column.clone());
+            }
             outputs.push(PredictedValue {
                 name: o.name.clone(),
                 value,
@@ -461,7 +644,26 @@ impl OpticMotionModel {
                 residual_sd: o.residual_sd,
             });
         }
-        Ok(Prediction { outputs, warnings })
+        let mut impressions = Vec::new();
+        for m in &self.impressions {
+            let (value, w) = m.predict(&with_motion)?;
+            warnings.extend(w);
+            impressions.push(PredictedImpression {
+                word_pair: m.word_pair.clone(),
+                value,
+                residual_sd: m.residual_sd,
+                from_motion_model: from_model
+                    .iter()
+                    .filter(|c| m.coefficients.contains_key(*c))
+                    .cloned()
+                    .collect(),
+            });
+        }
+        Ok(Prediction {
+            outputs,
+            impressions,
+            warnings,
+        })
     }
 }
 

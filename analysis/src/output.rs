@@ -13,6 +13,7 @@ use crate::analysis::Analysis;
 use crate::error::AnalysisError;
 use crate::regression::Regression;
 use crate::scheffe::WordPairAnalysis;
+use crate::selection::ModelChoice;
 
 const FONT: &str = "sans-serif";
 
@@ -175,6 +176,9 @@ pub fn report_markdown(analysis: &Analysis) -> String {
             }
         }
     }
+    if let Some(first) = analysis.model_choice.first() {
+        model_choice_markdown(&mut s, analysis, first);
+    }
     for r in &analysis.regressions {
         let _ = writeln!(
             s,
@@ -216,6 +220,97 @@ pub fn report_markdown(analysis: &Analysis) -> String {
         }
     }
     s
+}
+
+fn set_text(names: &[String]) -> String {
+    if names.is_empty() {
+        "(intercept only)".to_owned()
+    } else {
+        names.join(", ")
+    }
+}
+
+/// The model-choice section: what the design can estimate (once; it is the same design for
+/// every word pair unless stimuli are missing), then per word pair the chosen model, its
+/// runner-up and the five best subsets.
+fn model_choice_markdown(s: &mut String, analysis: &Analysis, first: &ModelChoice) {
+    let a = &first.aliasing;
+    let _ = writeln!(s, "\n## Model choice (AICc over all subsets, leave-one-out beside it)\n");
+    let _ = writeln!(
+        s,
+        "Candidates: {}. Identifiable: {}. Subsets of up to {} predictors, n = {}.\n",
+        set_text(&a.candidates),
+        set_text(&a.identifiable),
+        first.max_predictors,
+        first.n
+    );
+    for alias in &a.aliased {
+        let _ = writeln!(
+            s,
+            "- **aliased**: `{}` — its effect cannot be told apart from {}.",
+            alias.relation(),
+            if alias.combination.is_empty() {
+                "the intercept (it is constant)".to_owned()
+            } else {
+                alias
+                    .combination
+                    .iter()
+                    .map(|t| format!("`{}`", t.name))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }
+        );
+    }
+    let vif: Vec<String> = a
+        .vif
+        .iter()
+        .map(|v| format!("{} {:.2}", v.name, v.vif))
+        .collect();
+    let _ = writeln!(s, "- VIF of the identifiable predictors: {}.", vif.join(", "));
+    let _ = writeln!(
+        s,
+        "\n| word pair | chosen | R² | std. β | weight | runner-up (ΔAICc) | LOO best |\n|---|---|---:|---|---:|---|---|"
+    );
+    for c in &analysis.model_choice {
+        let chosen: Vec<String> = c.chosen_predictors().iter().map(|p| (*p).to_owned()).collect();
+        let betas: Vec<String> = c.chosen.coefficients[1..]
+            .iter()
+            .map(|k| format!("{} {}", k.name, opt(k.standardized_beta, 2)))
+            .collect();
+        let runner = c.runner_up.as_ref().map_or("–".to_owned(), |r| {
+            format!("{} ({})", set_text(&r.predictors), opt(r.delta_aicc, 2))
+        });
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            c.response,
+            set_text(&chosen),
+            opt(c.chosen.r_squared, 3),
+            if betas.is_empty() { "–".to_owned() } else { betas.join("; ") },
+            opt(c.ranking[0].akaike_weight, 2),
+            runner,
+            c.loo_best.as_deref().map_or("–".to_owned(), set_text)
+        );
+    }
+    for c in &analysis.model_choice {
+        let _ = writeln!(
+            s,
+            "\n### {}: best subsets\n\n| predictors | R² | AICc | ΔAICc | weight | LOO RMSE |\n|---|---:|---:|---:|---:|---:|",
+            c.response
+        );
+        for m in c.ranking.iter().take(5) {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {} |",
+                set_text(&m.predictors),
+                opt(m.r_squared, 3),
+                opt(m.aicc, 2),
+                opt(m.delta_aicc, 2),
+                opt(m.akaike_weight, 3),
+                opt(m.loo_rmse, 4)
+            );
+        }
+    }
 }
 
 /// Writes the Markdown report.

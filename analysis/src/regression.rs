@@ -85,7 +85,7 @@ impl Regression {
 /// Least-squares solution of X β ≈ y with the columns of X scaled to unit norm first (so the
 /// rank test and R are about the geometry, not the units), refined once. Returns β and
 /// (XᵀX)⁻¹ in the original units.
-fn solve_qr(
+pub(crate) fn solve_qr(
     x: &DMatrix<f64>,
     y: &DVector<f64>,
     what: &str,
@@ -134,14 +134,14 @@ fn solve_qr(
     Ok((beta, cov))
 }
 
-fn mean_sd(v: &[f64]) -> (f64, f64) {
+pub(crate) fn mean_sd(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     let mean = v.iter().sum::<f64>() / n;
     let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
     (mean, var.sqrt())
 }
 
-fn design(columns: &[&[f64]], n: usize) -> DMatrix<f64> {
+pub(crate) fn design(columns: &[&[f64]], n: usize) -> DMatrix<f64> {
     let mut x = DMatrix::<f64>::zeros(n, columns.len() + 1);
     for i in 0..n {
         x[(i, 0)] = 1.0;
@@ -152,7 +152,7 @@ fn design(columns: &[&[f64]], n: usize) -> DMatrix<f64> {
     x
 }
 
-fn r_squared_of(columns: &[&[f64]], y: &[f64], what: &str) -> Result<Option<f64>, AnalysisError> {
+pub(crate) fn r_squared_of(columns: &[&[f64]], y: &[f64], what: &str) -> Result<Option<f64>, AnalysisError> {
     let n = y.len();
     let x = design(columns, n);
     let yv = DVector::from_column_slice(y);

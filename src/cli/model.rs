@@ -6,9 +6,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use lacelab_analysis::{
-    AnalysisOptions, ModelSpec, OPTICAL_FEATURES, ReadOptions, analyse,
-    fit_impression_models_from_values, fit_motion_model, read_feature_table, read_model_json,
-    read_scale_values_json, write_model_json, write_regression_plot,
+    AnalysisOptions, DEFAULT_IMPRESSION_PREDICTORS, ModelSpec, OPTICAL_FEATURES, ReadOptions,
+    analyse, choose_impression_models_from_values, fit_motion_model, read_feature_table,
+    read_model_json, read_scale_values_json, write_model_json, write_regression_plot,
+};
+
+use super::analyze::{
+    candidate_predictors, experiment_attribute_names, print_model_choice, stimulus_attributes,
 };
 use lacelab_btdf::{BrdfParams, WovenBtdfParams, optical_summary};
 
@@ -39,12 +43,21 @@ pub struct ExportArgs {
     /// impression models (needs --experiment or --stimulus-attributes for the attributes).
     #[arg(long)]
     pub impressions: Option<PathBuf>,
-    /// Experiment folder (stimulus bend/shear for the impression models).
+    /// Experiment folder: each stimulus's bend, shear and optical summary for the impression
+    /// models (a `"model"` bend or shear is predicted by the motion model fitted here).
     #[arg(long)]
     pub experiment: Option<PathBuf>,
     /// CSV of stimulus attributes (`stimulus,<attr>,…`) for the impression models.
     #[arg(long)]
     pub stimulus_attributes: Option<PathBuf>,
+    /// Candidate attributes of the impression models (comma-separated; `all`: every one);
+    /// default as `lacelab analyze`: the paper's four with --experiment, every column with
+    /// --stimulus-attributes. Each word pair keeps the subset with the best AICc.
+    #[arg(long, value_delimiter = ',')]
+    pub predictors: Vec<String>,
+    /// Largest number of attributes in an impression model (default: n − 4).
+    #[arg(long)]
+    pub max_predictors: Option<usize>,
     /// Output model JSON.
     #[arg(short = 'o', long = "out")]
     pub out: PathBuf,
@@ -91,15 +104,46 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
                     .map(|w| (w.word_pair, w.scale_values))
                     .collect()
             };
-        let attributes = match (&args.stimulus_attributes, &args.experiment) {
-            (Some(path), _) => read_feature_table(path)?,
-            (None, Some(dir)) => stimulus_kes_table(dir)?,
+        let (attributes, candidates, notes) = match (&args.stimulus_attributes, &args.experiment)
+        {
+            (Some(path), _) => {
+                let table = read_feature_table(path)?;
+                let candidates =
+                    candidate_predictors(&args.predictors, &table.names, &table.names)?;
+                (table, candidates, Vec::new())
+            }
+            (None, Some(dir)) => {
+                let experiment = lacelab_session::Experiment::load_dir(dir)
+                    .with_context(|| format!("reading experiment {}", dir.display()))?;
+                let default: Vec<String> = DEFAULT_IMPRESSION_PREDICTORS
+                    .iter()
+                    .map(|s| (*s).to_owned())
+                    .collect();
+                let candidates = candidate_predictors(
+                    &args.predictors,
+                    &experiment_attribute_names(),
+                    &default,
+                )?;
+                let attributes =
+                    stimulus_attributes(&experiment, &dir.display().to_string(), Some(&model));
+                let (table, mut notes) = attributes.table(&candidates);
+                notes.splice(0..0, attributes.notes);
+                (table, candidates, notes)
+            }
             (None, None) => bail!("--impressions needs --experiment or --stimulus-attributes"),
         };
-        let (impressions, fits) =
-            fit_impression_models_from_values(&values, &attributes, &attributes.names)?;
+        for note in &notes {
+            println!("note: {note}");
+        }
+        let (impressions, choices) = choose_impression_models_from_values(
+            &values,
+            &attributes,
+            &candidates,
+            args.max_predictors,
+        )?;
+        print_model_choice(&choices);
         model.impressions = impressions;
-        regressions.extend(fits);
+        regressions.extend(choices.into_iter().map(|c| c.chosen));
     }
     write_model_json(&model, &args.out)?;
     for o in &model.outputs {
@@ -134,28 +178,6 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
-}
-
-fn stimulus_kes_table(dir: &Path) -> anyhow::Result<lacelab_analysis::FeatureTable> {
-    let experiment = lacelab_session::Experiment::load_dir(dir)
-        .with_context(|| format!("reading experiment {}", dir.display()))?;
-    let ids: Vec<String> = experiment.stimuli().iter().map(|s| s.id.clone()).collect();
-    let (mut bend, mut shear) = (Vec::new(), Vec::new());
-    for (i, id) in ids.iter().enumerate() {
-        match experiment.stimulus_kes(i) {
-            (Some(b), Some(g)) => {
-                bend.push(b);
-                shear.push(g);
-            }
-            _ => bail!("stimulus `{id}` takes its bend/shear from the model itself"),
-        }
-    }
-    Ok(lacelab_analysis::FeatureTable {
-        source: dir.display().to_string(),
-        ids,
-        names: vec!["bend_gf_cm2_per_cm".into(), "shear_gf_per_cm_deg".into()],
-        columns: vec![bend, shear],
-    })
 }
 
 /// Named optical features of a fabric file.
@@ -193,7 +215,18 @@ fn fabric_features(path: &Path) -> anyhow::Result<BTreeMap<String, f64>> {
             .map(|b| b.clone().try_into())
             .transpose()
             .with_context(|| format!("{}: [optics.brdf]", path.display()))?;
-        return Ok(from_params(btdf, brdf));
+        let mut features = from_params(btdf, brdf);
+        // A fabric's own mechanics, by the experiment's rule: bend = the warp/weft mean.
+        if let Some(kes) = value.get("kes") {
+            let get = |k: &str| kes.get(k).and_then(|v| v.as_float());
+            if let (Some(warp), Some(weft)) = (get("bend_warp"), get("bend_weft")) {
+                features.insert("bend_gf_cm2_per_cm".to_owned(), 0.5 * (warp + weft));
+            }
+            if let Some(shear) = get("shear") {
+                features.insert("shear_gf_per_cm_deg".to_owned(), shear);
+            }
+        }
+        return Ok(features);
     }
     let value: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
@@ -234,6 +267,17 @@ fn predict(args: PredictArgs) -> anyhow::Result<()> {
             .residual_sd
             .map_or(String::new(), |sd| format!(" ± {sd:.4} (residual SD)"));
         println!("{} = {:.5} {}{band}", o.name, o.value, o.unit);
+    }
+    for m in &prediction.impressions {
+        let band = m
+            .residual_sd
+            .map_or(String::new(), |sd| format!(" ± {sd:.3} (residual SD)"));
+        let from = if m.from_motion_model.is_empty() {
+            String::new()
+        } else {
+            format!(" ({} predicted above)", m.from_motion_model.join(", "))
+        };
+        println!("impression {} = {:+.3}{band}{from}", m.word_pair, m.value);
     }
     Ok(())
 }

@@ -5,7 +5,12 @@ use std::io::Write as _;
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use lacelab_session::{ObserverConfig, simulate_observers, write_responses_csv};
+use lacelab_analysis::{
+    AnalysisOptions, PowerOptions, ReadOptions, Scale, factor_power, parse_responses_csv,
+};
+use lacelab_session::{
+    FEATURES, ObserverConfig, SpecularReading, simulate_observers, write_responses_csv,
+};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -17,6 +22,41 @@ pub struct Args {
 pub enum Command {
     /// Simulate observers on an experiment and write their responses CSV and the truth JSON.
     Simulate(SimulateArgs),
+    /// Power by simulation: how many observers detect each factor of the impression regression
+    /// (t-test of its coefficient in the main-effects model, α = 0.05) with power 0.8.
+    Power(PowerArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct PowerArgs {
+    /// Experiment folder; default: the bundled lace-curtain experiment.
+    pub experiment: Option<PathBuf>,
+    /// Numbers of observers to try (comma-separated, ascending).
+    #[arg(long, value_delimiter = ',', default_value = "2,4,6,8,10,14,20,30,40")]
+    pub observers: Vec<usize>,
+    /// Simulated experiments per number of observers.
+    #[arg(long, default_value_t = 100)]
+    pub replications: usize,
+    /// Seed of replication 0 (replication r uses seed + r, the same for every number of
+    /// observers, so the curves share their random numbers).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Which reading of the paper sets the sign of specular reflectance in the flexibility and
+    /// weight impressions: text or caption.
+    #[arg(long, default_value = "text")]
+    pub specular_reading: SpecularReading,
+    /// Candidate predictors (default: the five features the observers respond to).
+    #[arg(long, value_delimiter = ',')]
+    pub predictors: Vec<String>,
+    /// Significance level of each test.
+    #[arg(long, default_value_t = 0.05)]
+    pub alpha: f64,
+    /// Power wanted.
+    #[arg(long, default_value_t = 0.8)]
+    pub target: f64,
+    /// Write the study as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -35,17 +75,24 @@ pub struct SimulateArgs {
     /// Truth JSON to write; default: beside the CSV, `<stem>.truth.json`.
     #[arg(long, value_name = "FILE")]
     pub truth: Option<PathBuf>,
+    /// Which reading of the paper sets the sign of specular reflectance in the flexibility and
+    /// weight impressions: text (the bundled fabrics follow it) or caption (Fig. 8).
+    #[arg(long, default_value = "text")]
+    pub specular_reading: SpecularReading,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Command::Simulate(args) => simulate(args),
+        Command::Power(args) => power(args),
     }
 }
 
 fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
     let experiment = super::session::load_experiment(args.experiment.as_deref())?;
-    let sim = simulate_observers(&experiment, &ObserverConfig::new(args.n, args.seed))?;
+    let mut config = ObserverConfig::new(args.n, args.seed);
+    config.specular_reading = args.specular_reading;
+    let sim = simulate_observers(&experiment, &config)?;
     let truth_path = args
         .truth
         .unwrap_or_else(|| args.output.with_extension("truth.json"));
@@ -74,5 +121,127 @@ fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
         args.output.display(),
         truth_path.display()
     );
+    Ok(())
+}
+
+/// The analysis name of each observer feature (the observers use ln B and ln G; with two levels
+/// per stimulus set, as in both bundled designs, they are affine in B and G).
+const ANALYSIS_NAMES: [&str; 5] = [
+    "bend_gf_cm2_per_cm",
+    "shear_gf_per_cm_deg",
+    "specular_reflectance",
+    "directional_transmittance",
+    "diffuse_transmittance",
+];
+
+fn power(args: PowerArgs) -> anyhow::Result<()> {
+    let experiment = super::session::load_experiment(args.experiment.as_deref())?;
+    let source = args
+        .experiment
+        .as_deref()
+        .map_or("bundled lace-curtain".to_owned(), |p| p.display().to_string());
+    let attributes = super::analyze::stimulus_attributes(&experiment, &source, None);
+    let default: Vec<String> = ANALYSIS_NAMES.iter().map(|s| (*s).to_owned()).collect();
+    let candidates = super::analyze::candidate_predictors(
+        &args.predictors,
+        &super::analyze::experiment_attribute_names(),
+        &default,
+    )?;
+    let (table, notes) = attributes.table(&candidates);
+    for note in attributes.notes.iter().chain(&notes) {
+        println!("note: {note}");
+    }
+    let mut config = ObserverConfig::new(1, args.seed);
+    config.specular_reading = args.specular_reading;
+    let truth = simulate_observers(&experiment, &config)?.truth;
+    let read = ReadOptions {
+        scale: Some(Scale {
+            half_width: experiment.scale().max(),
+        }),
+        ..ReadOptions::default()
+    };
+    let options = AnalysisOptions {
+        method: Some(experiment.method().name().parse()?),
+        stimuli: Some(experiment.stimuli().iter().map(|s| s.id.clone()).collect()),
+        force_least_squares: false,
+    };
+    let settings = PowerOptions {
+        participants: args.observers.clone(),
+        n_replications: args.replications,
+        alpha: args.alpha,
+        target: args.target,
+    };
+    let mut last = 0;
+    let study = factor_power(&table, &candidates, &settings, &options, |n, r| {
+        if n != last {
+            eprintln!("simulating {} experiments of {n} observers", args.replications);
+            last = n;
+        }
+        let mut c = config;
+        c.n_observers = n;
+        c.seed = args.seed.wrapping_add(r as u64);
+        let sim = simulate_observers(&experiment, &c).map_err(|e| {
+            lacelab_analysis::AnalysisError::Invalid {
+                name: "simulated observers".into(),
+                message: e.to_string(),
+            }
+        })?;
+        let mut csv = Vec::new();
+        write_responses_csv(&sim.rows, &mut csv).expect("writing to memory cannot fail");
+        parse_responses_csv(csv.as_slice(), "simulated observers", &read)
+    })?;
+    println!(
+        "{}: {} replications per number of observers, {} observers' specular reading; t-test of each coefficient in the regression on {} (α = {}), power wanted {}",
+        experiment.id(),
+        args.replications,
+        args.specular_reading.name(),
+        study.aliasing.identifiable.join(", "),
+        study.alpha,
+        study.target
+    );
+    for a in &study.aliasing.aliased {
+        println!("  aliased: {}", a.relation());
+    }
+    let grid: Vec<String> = args.observers.iter().map(|n| format!("{n:>5}")).collect();
+    println!(
+        "{:<20} {:<27} {:>7} {} needed",
+        "word pair",
+        "predictor",
+        "truth β",
+        grid.join("")
+    );
+    for f in &study.factors {
+        let coefficient = |name: &str| {
+            let k = ANALYSIS_NAMES.iter().position(|n| *n == name)?;
+            let w = truth.word_pairs.iter().find(|w| w.id == f.word_pair)?;
+            debug_assert_eq!(FEATURES.len(), ANALYSIS_NAMES.len());
+            Some(w.coefficients[k])
+        };
+        let beta = coefficient(&f.predictor).map_or("–".to_owned(), |b| format!("{b:+.2}"));
+        let aliased: f64 = f.aliases.iter().filter_map(|a| coefficient(a)).map(f64::abs).sum();
+        let beta = if aliased > 0.0 {
+            format!("{beta}*")
+        } else {
+            beta
+        };
+        let curve: Vec<String> = f.power.iter().map(|(_, p)| format!("{p:>5.2}")).collect();
+        println!(
+            "{:<20} {:<27} {:>7} {} {}",
+            f.word_pair,
+            f.predictor,
+            beta,
+            curve.join(""),
+            f.needed.map_or(format!("> {}", args.observers.last().unwrap_or(&0)), |n| n.to_string())
+        );
+    }
+    if !study.aliasing.aliased.is_empty() {
+        println!("* the truth also gives a predictor aliased with this one a non-zero β");
+    }
+    if let Some(path) = &args.json {
+        let mut json = serde_json::to_string_pretty(&study)?;
+        json.push('\n');
+        std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
+        println!("wrote {}", path.display());
+    }
     Ok(())
 }

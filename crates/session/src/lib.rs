@@ -32,6 +32,6 @@ pub use log::{
     SessionMetadata, SessionRun, write_responses_csv,
 };
 pub use observers::{
-    FEATURES, ObserverConfig, ObserverTruth, Simulation, StimulusTruth, Truth, WordPairTruth,
-    coefficients_for, design_balance, simulate_observers,
+    FEATURES, ObserverConfig, ObserverTruth, Simulation, SpecularReading, StimulusTruth, Truth,
+    WordPairTruth, coefficients_for, coefficients_for_reading, design_balance, simulate_observers,
 };

@@ -7,8 +7,9 @@
 //!   transmittance), each standardised over the experiment's stimuli (z_i, population SD; a
 //!   constant feature gives 0);
 //! - true scale value μ_wi = β_w·z_i, centred over i (β_w from the table in
-//!   [`coefficients_for`], keyed by the positive pole, or drawn N(0, 0.4²) for a word the table
-//!   does not know);
+//!   [`coefficients_for_reading`], keyed by the positive pole, or drawn N(0, 0.4²) for a word
+//!   the table does not know; [`SpecularReading`] sets the sign of specular reflectance in the
+//!   flexibility and weight impressions);
 //! - the observer's latent value v_wil = μ_wi + a_wil, a ~ N(0, individual_sd²);
 //! - a judgement of (first i, second j): d = s_l·(v_wil − v_wjl + δ_w + δ_wl) + ε, with an order
 //!   bias δ_w ~ N(0, order_bias_sd²) (positive favours the first-presented stimulus), an
@@ -41,6 +42,44 @@ pub const FEATURES: [&str; 5] = [
     "diffuse_transmittance",
 ];
 
+/// Which of the paper's two readings sets the sign of specular reflectance in the flexibility
+/// (pliable–stiff) and weight (heavy–light) impressions. The paper's text says specular
+/// reflectance and directional transmittance fall with weft thickness, so the pliable, light
+/// (thin) fabrics are the glossier ones; its Fig. 8 caption gives the stiff, heavy (thick weft)
+/// fabric the high specular reflectance. The two readings give the specular coefficient of
+/// these two impressions opposite signs; everything else is the same.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpecularReading {
+    /// The text (the bundled fabrics follow it): pliable rises, heavy falls with specular
+    /// reflectance.
+    #[default]
+    Text,
+    /// The Fig. 8 caption: stiff and heavy rise with specular reflectance.
+    Caption,
+}
+
+impl SpecularReading {
+    /// `text` or `caption`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SpecularReading::Text => "text",
+            SpecularReading::Caption => "caption",
+        }
+    }
+}
+
+impl std::str::FromStr for SpecularReading {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "text" => Ok(SpecularReading::Text),
+            "caption" => Ok(SpecularReading::Caption),
+            _ => Err(format!("`{s}`: expected text or caption")),
+        }
+    }
+}
+
 /// Settings of the simulated observers. The spreads are in latent units, where one scale step
 /// is 1 (the thresholds sit at ±½, ±1½, …).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -57,11 +96,14 @@ pub struct ObserverConfig {
     pub individual_order_sd: f64,
     /// SD of ln(scale-usage factor).
     pub scale_usage_sd: f64,
+    /// The sign of specular reflectance in the flexibility and weight impressions.
+    pub specular_reading: SpecularReading,
 }
 
 impl ObserverConfig {
     /// `n_observers` observers with the default spreads (individual 0.25, noise 0.4, order bias
-    /// 0.15, individual order bias 0.1, scale usage 0.15): noisy enough that ratings vary,
+    /// 0.15, individual order bias 0.1, scale usage 0.15) and the text's specular reading:
+    /// noisy enough that ratings vary,
     /// quiet enough that ten observers recover the order of the scale values.
     pub fn new(n_observers: usize, seed: u64) -> ObserverConfig {
         ObserverConfig {
@@ -72,6 +114,7 @@ impl ObserverConfig {
             order_bias_sd: 0.15,
             individual_order_sd: 0.1,
             scale_usage_sd: 0.15,
+            specular_reading: SpecularReading::Text,
         }
     }
 }
@@ -144,7 +187,31 @@ pub struct ObserverTruth {
 /// chosen to express the paper's findings: pliability and weight follow bend first, then
 /// specular reflection and directional transmission; the appearance words follow the optics.
 /// For the negative pole of a known word the signs flip. `None` for words not in the table.
+/// This is the text's reading ([`SpecularReading::Text`]); see [`coefficients_for_reading`].
 pub fn coefficients_for(positive: &str, negative: &str) -> Option<[f64; 5]> {
+    coefficients_for_reading(positive, negative, SpecularReading::Text)
+}
+
+/// [`coefficients_for`] under a reading of the paper: [`SpecularReading::Caption`] flips the
+/// specular-reflectance coefficient of the flexibility (pliable) and weight (heavy) words.
+pub fn coefficients_for_reading(
+    positive: &str,
+    negative: &str,
+    reading: SpecularReading,
+) -> Option<[f64; 5]> {
+    let mut c = text_coefficients(positive, negative)?;
+    let motion_word = |w: &str| {
+        ["pliable", "stiff", "heavy", "light"]
+            .iter()
+            .any(|m| m.eq_ignore_ascii_case(w))
+    };
+    if reading == SpecularReading::Caption && (motion_word(positive) || motion_word(negative)) {
+        c[2] = -c[2];
+    }
+    Some(c)
+}
+
+fn text_coefficients(positive: &str, negative: &str) -> Option<[f64; 5]> {
     const TABLE: [(&str, [f64; 5]); 10] = [
         ("pliable", [-0.9, -0.35, 0.25, 0.2, 0.0]),
         ("heavy", [0.6, 0.2, -0.3, -0.45, 0.0]),
@@ -231,7 +298,8 @@ pub fn simulate_observers(
                 "lacelab-observers-wordpair-v1",
                 wp.id.as_bytes(),
             );
-            let known = coefficients_for(&wp.positive, &wp.negative);
+            let known =
+                coefficients_for_reading(&wp.positive, &wp.negative, config.specular_reading);
             let drawn: [f64; 5] = std::array::from_fn(|_| 0.4 * normal(&mut rng));
             let coefficients = known.unwrap_or(drawn);
             let order_bias = config.order_bias_sd * normal(&mut rng);
@@ -610,6 +678,33 @@ mod tests {
             simulate_observers(&bundled::lace_curtain(), &ObserverConfig::new(0, 1)),
             Err(SimulateError::NoObservers)
         ));
+    }
+
+    #[test]
+    fn caption_reading_flips_only_the_specular_sign_of_flexibility_and_weight() {
+        let e = bundled::lace_curtain();
+        let text = simulate_observers(&e, &ObserverConfig::new(1, 5)).expect("simulate");
+        let mut config = ObserverConfig::new(1, 5);
+        config.specular_reading = SpecularReading::Caption;
+        let caption = simulate_observers(&e, &config).expect("simulate");
+        let specular = FEATURES
+            .iter()
+            .position(|f| *f == "specular_reflectance")
+            .expect("a feature");
+        for (t, c) in text.truth.word_pairs.iter().zip(&caption.truth.word_pairs) {
+            let flipped = ["pliable_stiff", "heavy_light"].contains(&t.id.as_str());
+            for (k, (a, b)) in t.coefficients.iter().zip(&c.coefficients).enumerate() {
+                let expected = if flipped && k == specular { -a } else { *a };
+                assert_eq!(*b, expected, "{} feature {k}", t.id);
+            }
+            assert!(!flipped || t.coefficients[specular] != 0.0, "{}", t.id);
+        }
+        assert_eq!(
+            coefficients_for_reading("stiff", "pliable", SpecularReading::Caption).map(|c| c[2]),
+            Some(0.25)
+        );
+        assert_eq!("caption".parse(), Ok(SpecularReading::Caption));
+        assert!("figure".parse::<SpecularReading>().is_err());
     }
 
     #[test]
