@@ -36,8 +36,9 @@ pub use model::{
     DEFAULT_IMPRESSION_PREDICTORS, FeatureTable, FittedOutput, ImpressionModel, InputRange,
     MOTION_FEATURES, ModelSpec, OPTICAL_FEATURES, OpticMotionModel, PredictedImpression,
     PredictedValue, Prediction, ScaleValues, SelectionSummary, choose_impression_models,
-    choose_impression_models_from_values, fit_impression_models, fit_impression_models_from_values, fit_motion_model, parse_feature_table, read_feature_table,
-    read_model_json, read_scale_values_json, synthetic_fabric_catalog_csv, write_model_json,
+    choose_impression_models_from_values, fit_impression_models, fit_impression_models_from_values,
+    fit_motion_model, parse_feature_table, read_feature_table, read_model_json,
+    read_scale_values_json, synthetic_fabric_catalog_csv, write_model_json,
 };
 pub use output::{
     report_markdown, write_analysis_json, write_outputs, write_plots, write_regression_plot,

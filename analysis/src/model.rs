@@ -563,8 +563,10 @@ pub fn choose_impression_models_from_values(
             .into_iter()
             .map(str::to_owned)
             .collect();
-        let mut model =
-            ImpressionModel::from_regression(&choice.chosen, ranges(attributes, &chosen, Some(&rows)));
+        let mut model = ImpressionModel::from_regression(
+            &choice.chosen,
+            ranges(attributes, &chosen, Some(&rows)),
+        );
         let best = &choice.ranking[0];
         model.selection = Some(SelectionSummary {
             criterion: "AICc".into(),

@@ -235,7 +235,10 @@ fn set_text(names: &[String]) -> String {
 /// runner-up and the five best subsets.
 fn model_choice_markdown(s: &mut String, analysis: &Analysis, first: &ModelChoice) {
     let a = &first.aliasing;
-    let _ = writeln!(s, "\n## Model choice (AICc over all subsets, leave-one-out beside it)\n");
+    let _ = writeln!(
+        s,
+        "\n## Model choice (AICc over all subsets, leave-one-out beside it)\n"
+    );
     let _ = writeln!(
         s,
         "Candidates: {}. Identifiable: {}. Subsets of up to {} predictors, n = {}.\n",
@@ -266,13 +269,21 @@ fn model_choice_markdown(s: &mut String, analysis: &Analysis, first: &ModelChoic
         .iter()
         .map(|v| format!("{} {:.2}", v.name, v.vif))
         .collect();
-    let _ = writeln!(s, "- VIF of the identifiable predictors: {}.", vif.join(", "));
+    let _ = writeln!(
+        s,
+        "- VIF of the identifiable predictors: {}.",
+        vif.join(", ")
+    );
     let _ = writeln!(
         s,
         "\n| word pair | chosen | R² | std. β | weight | runner-up (ΔAICc) | LOO best |\n|---|---|---:|---|---:|---|---|"
     );
     for c in &analysis.model_choice {
-        let chosen: Vec<String> = c.chosen_predictors().iter().map(|p| (*p).to_owned()).collect();
+        let chosen: Vec<String> = c
+            .chosen_predictors()
+            .iter()
+            .map(|p| (*p).to_owned())
+            .collect();
         let betas: Vec<String> = c.chosen.coefficients[1..]
             .iter()
             .map(|k| format!("{} {}", k.name, opt(k.standardized_beta, 2)))
@@ -286,7 +297,11 @@ fn model_choice_markdown(s: &mut String, analysis: &Analysis, first: &ModelChoic
             c.response,
             set_text(&chosen),
             opt(c.chosen.r_squared, 3),
-            if betas.is_empty() { "–".to_owned() } else { betas.join("; ") },
+            if betas.is_empty() {
+                "–".to_owned()
+            } else {
+                betas.join("; ")
+            },
             opt(c.ranking[0].akaike_weight, 2),
             runner,
             c.loo_best.as_deref().map_or("–".to_owned(), set_text)

@@ -76,7 +76,9 @@ pub fn factor_power(
         return Err(invalid("needs participants to try and ≥ 1 replication"));
     }
     if !(power.alpha > 0.0 && power.alpha < 1.0 && power.target > 0.0 && power.target <= 1.0) {
-        return Err(invalid("α must lie in (0, 1) and the target power in (0, 1]"));
+        return Err(invalid(
+            "α must lie in (0, 1) and the target power in (0, 1]",
+        ));
     }
     let mut columns = Vec::new();
     for name in candidates {

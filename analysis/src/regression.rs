@@ -152,7 +152,11 @@ pub(crate) fn design(columns: &[&[f64]], n: usize) -> DMatrix<f64> {
     x
 }
 
-pub(crate) fn r_squared_of(columns: &[&[f64]], y: &[f64], what: &str) -> Result<Option<f64>, AnalysisError> {
+pub(crate) fn r_squared_of(
+    columns: &[&[f64]],
+    y: &[f64],
+    what: &str,
+) -> Result<Option<f64>, AnalysisError> {
     let n = y.len();
     let x = design(columns, n);
     let yv = DVector::from_column_slice(y);

@@ -164,7 +164,10 @@ pub fn alias_report(names: &[String], columns: &[Vec<f64>]) -> Result<AliasRepor
         // The relation: least squares of the column on [1, kept], which is exact here.
         let refs: Vec<&[f64]> = kept.iter().map(|&j| columns[j].as_slice()).collect();
         let (beta, _) = if constant {
-            (DVector::from_element(1, mean), nalgebra::DMatrix::zeros(1, 1))
+            (
+                DVector::from_element(1, mean),
+                nalgebra::DMatrix::zeros(1, 1),
+            )
         } else {
             solve_qr(&design(&refs, n), &x, what)?
         };

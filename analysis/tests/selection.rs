@@ -96,7 +96,11 @@ fn vif_equals_one_over_one_minus_r_squared_on_a_constructed_design() {
 fn a_nearly_but_not_exactly_collinear_predictor_is_kept_with_its_vif() {
     let x1: Vec<f64> = (0..10).map(f64::from).collect();
     let wiggle = [1.0, -1.0, 0.0, 1.0, -1.0, 0.0, 1.0, -1.0, 0.0, 0.0];
-    let x2: Vec<f64> = x1.iter().zip(wiggle).map(|(a, w)| 2.0 * a + 1e-4 * w).collect();
+    let x2: Vec<f64> = x1
+        .iter()
+        .zip(wiggle)
+        .map(|(a, w)| 2.0 * a + 1e-4 * w)
+        .collect();
     let report = alias_report(&names(&["x1", "x2"]), &[x1, x2]).expect("report");
     assert_eq!(report.identifiable.len(), 2);
     assert!(report.vif[0].vif > 1e6, "{:?}", report.vif);
@@ -139,7 +143,10 @@ fn aicc_and_loo_match_independent_computations_for_every_subset() {
         let fit = fit_linear("y", &y, &m.predictors, &cols, &labels(y.len())).expect("fit");
         let aicc = reference_aicc(&fit.residuals, m.predictors.len());
         let got = m.aicc.expect("defined");
-        assert!((got - aicc).abs() < 1e-9 * aicc.abs(), "{m:?}: {got} vs {aicc}");
+        assert!(
+            (got - aicc).abs() < 1e-9 * aicc.abs(),
+            "{m:?}: {got} vs {aicc}"
+        );
         // Leave-one-out by explicit refits.
         let mut press = 0.0;
         for i in 0..y.len() {
@@ -163,11 +170,7 @@ fn aicc_and_loo_match_independent_computations_for_every_subset() {
         let got = m.loo_rmse.expect("defined");
         assert!((got - loo).abs() < 1e-9 * loo, "{m:?}: {got} vs {loo}");
     }
-    let weights: f64 = choice
-        .ranking
-        .iter()
-        .filter_map(|m| m.akaike_weight)
-        .sum();
+    let weights: f64 = choice.ranking.iter().filter_map(|m| m.akaike_weight).sum();
     assert!((weights - 1.0).abs() < 1e-12);
     assert_eq!(choice.ranking[0].delta_aicc, Some(0.0));
     for w in choice.ranking.windows(2) {
@@ -199,7 +202,12 @@ fn collinear_candidates_are_reported_and_the_choice_runs_on_the_identifiable_set
     let a = &choice.aliasing.aliased[0];
     assert_eq!(a.relation(), "x1_again = -2.000000 +3.000000·x1");
     assert_eq!(choice.ranking.len(), 4);
-    assert!(choice.notes.iter().any(|n| n.contains("x1_again is aliased with x1")));
+    assert!(
+        choice
+            .notes
+            .iter()
+            .any(|n| n.contains("x1_again is aliased with x1"))
+    );
     assert!(!choice.chosen_predictors().contains(&"x1_again"));
 }
 
@@ -213,11 +221,23 @@ fn subsets_stop_where_aicc_is_defined_and_bad_input_is_refused() {
     let choice = select_model("y", &y6, &n, &c6, &labels(6), None).expect("choice");
     assert_eq!(choice.max_predictors, 2); // n − 4
     assert!(choice.ranking.iter().all(|m| m.predictors.len() <= 2));
-    assert!(choice.notes.iter().any(|n| n.contains("subsets limited to 2")));
+    assert!(
+        choice
+            .notes
+            .iter()
+            .any(|n| n.contains("subsets limited to 2"))
+    );
     let limited = select_model("y", &y, &n, &c, &labels(12), Some(1)).expect("choice");
     assert_eq!(limited.ranking.len(), 4);
-    let err = select_model("y", &y[..3], &n, &[c[0][..3].to_vec(), c[1][..3].to_vec(), c[2][..3].to_vec()], &labels(3), None)
-        .expect_err("n = 3");
+    let err = select_model(
+        "y",
+        &y[..3],
+        &n,
+        &[c[0][..3].to_vec(), c[1][..3].to_vec(), c[2][..3].to_vec()],
+        &labels(3),
+        None,
+    )
+    .expect_err("n = 3");
     assert!(err.to_string().contains("at least 4"), "{err}");
     let mut bad = c.clone();
     bad[1][4] = f64::NAN;

@@ -115,10 +115,8 @@ pub(crate) fn stimulus_attributes(
         let mut values = BTreeMap::new();
         match experiment.fabric(&stimulus.fabric) {
             Some(fabric) => {
-                let s = lacelab_btdf::optical_summary(
-                    &fabric.optics.btdf,
-                    Some(&fabric.optics.brdf),
-                );
+                let s =
+                    lacelab_btdf::optical_summary(&fabric.optics.btdf, Some(&fabric.optics.brdf));
                 let optics = [
                     s.specular_reflectance,
                     s.diffuse_reflectance,
@@ -320,7 +318,10 @@ pub(crate) fn print_model_choice(choices: &[ModelChoice]) {
                 format!("{} β {beta} p {p}{also}", k.name)
             })
             .collect();
-        let r2 = c.chosen.r_squared.map_or("null".to_owned(), |v| format!("{v:.3}"));
+        let r2 = c
+            .chosen
+            .r_squared
+            .map_or("null".to_owned(), |v| format!("{v:.3}"));
         let weight = c.ranking[0]
             .akaike_weight
             .map_or("null".to_owned(), |v| format!("{v:.2}"));
@@ -328,7 +329,8 @@ pub(crate) fn print_model_choice(choices: &[ModelChoice]) {
             format!(
                 "{} (ΔAICc {})",
                 set(&r.predictors),
-                r.delta_aicc.map_or("null".to_owned(), |d| format!("{d:.2}"))
+                r.delta_aicc
+                    .map_or("null".to_owned(), |d| format!("{d:.2}"))
             )
         });
         let loo = c.loo_best.as_deref().map_or("undefined".to_owned(), set);
@@ -413,9 +415,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 analysis.regressions = choices.iter().map(|c| c.chosen.clone()).collect();
                 analysis.model_choice = choices;
             }
-            Err(e) => analysis
-                .notes
-                .push(format!("no impression models: {e}")),
+            Err(e) => analysis.notes.push(format!("no impression models: {e}")),
         }
     }
 
@@ -457,10 +457,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     print_model_choice(&analysis.model_choice);
-    for note in analysis.model_choice.iter().flat_map(|c| &c.notes) {
+    for c in &analysis.model_choice {
         // Aliasing notes are the same for every word pair and printed above.
-        if !note.contains("aliased with") && !note.contains("is constant over") {
-            println!("  note: {note}");
+        for note in c.notes.iter().filter(|n| {
+            !c.aliasing
+                .aliased
+                .iter()
+                .any(|a| n.starts_with(&format!("{} is ", a.name)))
+        }) {
+            println!("  note ({}): {note}", c.response);
         }
     }
     if let Some(path) = &args.json {

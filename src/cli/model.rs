@@ -104,8 +104,7 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
                     .map(|w| (w.word_pair, w.scale_values))
                     .collect()
             };
-        let (attributes, candidates, notes) = match (&args.stimulus_attributes, &args.experiment)
-        {
+        let (attributes, candidates, notes) = match (&args.stimulus_attributes, &args.experiment) {
             (Some(path), _) => {
                 let table = read_feature_table(path)?;
                 let candidates =

@@ -139,7 +139,9 @@ fn power(args: PowerArgs) -> anyhow::Result<()> {
     let source = args
         .experiment
         .as_deref()
-        .map_or("bundled lace-curtain".to_owned(), |p| p.display().to_string());
+        .map_or("bundled lace-curtain".to_owned(), |p| {
+            p.display().to_string()
+        });
     let attributes = super::analyze::stimulus_attributes(&experiment, &source, None);
     let default: Vec<String> = ANALYSIS_NAMES.iter().map(|s| (*s).to_owned()).collect();
     let candidates = super::analyze::candidate_predictors(
@@ -174,7 +176,10 @@ fn power(args: PowerArgs) -> anyhow::Result<()> {
     let mut last = 0;
     let study = factor_power(&table, &candidates, &settings, &options, |n, r| {
         if n != last {
-            eprintln!("simulating {} experiments of {n} observers", args.replications);
+            eprintln!(
+                "simulating {} experiments of {n} observers",
+                args.replications
+            );
             last = n;
         }
         let mut c = config;
@@ -218,7 +223,12 @@ fn power(args: PowerArgs) -> anyhow::Result<()> {
             Some(w.coefficients[k])
         };
         let beta = coefficient(&f.predictor).map_or("–".to_owned(), |b| format!("{b:+.2}"));
-        let aliased: f64 = f.aliases.iter().filter_map(|a| coefficient(a)).map(f64::abs).sum();
+        let aliased: f64 = f
+            .aliases
+            .iter()
+            .filter_map(|a| coefficient(a))
+            .map(f64::abs)
+            .sum();
         let beta = if aliased > 0.0 {
             format!("{beta}*")
         } else {
@@ -231,7 +241,9 @@ fn power(args: PowerArgs) -> anyhow::Result<()> {
             f.predictor,
             beta,
             curve.join(""),
-            f.needed.map_or(format!("> {}", args.observers.last().unwrap_or(&0)), |n| n.to_string())
+            f.needed
+                .map_or(format!("> {}", args.observers.last().unwrap_or(&0)), |n| n
+                    .to_string())
         );
     }
     if !study.aliasing.aliased.is_empty() {
