@@ -222,18 +222,23 @@ fn power(args: PowerArgs) -> anyhow::Result<()> {
             debug_assert_eq!(FEATURES.len(), ANALYSIS_NAMES.len());
             Some(w.coefficients[k])
         };
-        let beta = coefficient(&f.predictor).map_or("–".to_owned(), |b| format!("{b:+.2}"));
-        let aliased: f64 = f
-            .aliases
-            .iter()
-            .filter_map(|a| coefficient(a))
-            .map(f64::abs)
-            .sum();
-        let beta = if aliased > 0.0 {
-            format!("{beta}*")
-        } else {
-            beta
-        };
+        // A predictor that stands for features aliased with it: the truth's β of the group. A
+        // feature affine in this one alone has z = ±z of this one (the observers standardise
+        // each feature), so its β adds with the sign of the relation.
+        let mut beta = coefficient(&f.predictor);
+        let mut group = false;
+        for a in study.aliasing.aliased.iter() {
+            if let [term] = a.combination.as_slice()
+                && term.name == f.predictor
+                && let (Some(b), Some(own)) = (coefficient(&a.name), beta.as_mut())
+            {
+                *own += b * term.coefficient.signum();
+                group = true;
+            }
+        }
+        let beta = beta.map_or("–".to_owned(), |b| {
+            format!("{b:+.2}{}", if group { "*" } else { "" })
+        });
         let curve: Vec<String> = f.power.iter().map(|(_, p)| format!("{p:>5.2}")).collect();
         println!(
             "{:<20} {:<27} {:>7} {} {}",
@@ -247,7 +252,9 @@ fn power(args: PowerArgs) -> anyhow::Result<()> {
         );
     }
     if !study.aliasing.aliased.is_empty() {
-        println!("* the truth also gives a predictor aliased with this one a non-zero β");
+        println!(
+            "* the truth's β of the group: this predictor's own plus ± that of each feature aliased with it"
+        );
     }
     if let Some(path) = &args.json {
         let mut json = serde_json::to_string_pretty(&study)?;
