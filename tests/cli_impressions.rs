@@ -231,8 +231,9 @@ fn a_model_mechanics_stimulus_is_named_and_left_out_or_predicted_never_zero() {
             .expect("labels")
             .contains(&Value::from("S3"))
     );
-    // With the optic→motion model the stimulus gets its predicted bend (the catalogue's optics
-    // range does not hold the pliable-light look's diffuse transmittance: extrapolation noted).
+    // With the optic→motion model the stimulus gets its predicted bend; the catalogue's
+    // specular reflectance stops below the pliable-light look's, so the note says it
+    // extrapolates.
     let model = dir.path().join("model.json");
     run(lacelab()
         .args(["model", "export", "--fabrics"])
@@ -250,6 +251,12 @@ fn a_model_mechanics_stimulus_is_named_and_left_out_or_predicted_never_zero() {
         .arg(&json));
     assert!(
         !stdout.contains("left out of the impression models"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains(
+            "stimulus S3: bend_gf_cm2_per_cm from the optic→motion model: bend: input specular_reflectance"
+        ) && stdout.contains("outside the fitted range"),
         "{stdout}"
     );
     let analysis: Value =
