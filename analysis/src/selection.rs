@@ -17,6 +17,10 @@
 //! - LOO RMSE = √(PRESS/n), PRESS = Σ (e_i/(1 − h_ii))² with h the hat matrix: exactly the
 //!   error of refitting without observation i and predicting it, without n refits; undefined
 //!   when some h_ii = 1 (an observation that alone fixes a coefficient).
+//!
+//! The chosen model's t-tests ignore that the model was chosen on the same data, so its p
+//! values are optimistic; read them as descriptive. (The power study in `power.rs` tests the
+//! full main-effects model, which involves no choice.)
 
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};

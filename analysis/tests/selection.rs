@@ -255,3 +255,74 @@ fn an_exact_fit_has_no_aicc_and_is_said_so() {
     assert_eq!(choice.ranking[1].aicc, None);
     assert!(choice.notes.iter().any(|n| n.contains("fit exactly")));
 }
+
+#[test]
+fn factor_power_is_high_for_a_real_effect_and_near_alpha_for_a_null_one() {
+    use lacelab_analysis::{
+        AnalysisOptions, FeatureTable, Method, PowerOptions, Scale, SimulationSpec, factor_power,
+        simulate,
+    };
+    // Eight stimuli; x1 drives the truth, x2 is orthogonal to it and inert, x3 = 2·x1 − 1.
+    let x1: Vec<f64> = (0..8)
+        .map(|i| if i % 2 == 0 { -1.0 } else { 1.0 })
+        .collect();
+    let x2: Vec<f64> = (0..8)
+        .map(|i| if (i / 2) % 2 == 0 { -1.0 } else { 1.0 })
+        .collect();
+    let x3: Vec<f64> = x1.iter().map(|v| 2.0 * v - 1.0).collect();
+    let table = FeatureTable {
+        source: "constructed".into(),
+        ids: (0..8).map(|i| format!("S{i:02}")).collect(),
+        names: names(&["x1", "x2", "x3"]),
+        columns: vec![x1.clone(), x2, x3],
+    };
+    let spec = SimulationSpec {
+        method: Method::Ura,
+        true_values: x1.iter().map(|v| 0.15 * v).collect(),
+        n_replications: 1,
+        n_word_pairs: 1,
+        noise_sd: 1.0,
+        order_effect: 0.0,
+        scale: Scale { half_width: 2 },
+        seed: 0,
+    };
+    let settings = PowerOptions {
+        participants: vec![1, 8],
+        n_replications: 60,
+        alpha: 0.05,
+        target: 0.8,
+    };
+    let options = AnalysisOptions {
+        method: Some(Method::Ura),
+        ..AnalysisOptions::default()
+    };
+    let study = factor_power(
+        &table,
+        &names(&["x1", "x2", "x3"]),
+        &settings,
+        &options,
+        |n, r| {
+            simulate(&SimulationSpec {
+                n_replications: n,
+                seed: 1000 * n as u64 + r as u64,
+                ..spec.clone()
+            })
+        },
+    )
+    .expect("study");
+    assert_eq!(study.aliasing.identifiable, names(&["x1", "x2"]));
+    let f1 = &study.factors[0];
+    assert_eq!(
+        (f1.predictor.as_str(), f1.aliases.clone()),
+        ("x1", names(&["x3"]))
+    );
+    assert!(f1.power[1].1 >= 0.95, "{f1:?}");
+    assert!(f1.power[0].1 < f1.power[1].1, "{f1:?}");
+    assert_eq!(f1.needed, Some(8));
+    let f2 = &study.factors[1];
+    // 60 draws at α = 0.05: P(more than 9 rejections) < 0.3 %.
+    for (_, p) in &f2.power {
+        assert!(*p <= 9.0 / 60.0, "{f2:?}");
+    }
+    assert_eq!(f2.needed, None);
+}

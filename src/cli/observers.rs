@@ -124,15 +124,15 @@ fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The analysis name of each observer feature (the observers use ln B and ln G; with two levels
-/// per stimulus set, as in both bundled designs, they are affine in B and G).
-const ANALYSIS_NAMES: [&str; 5] = [
-    "bend_gf_cm2_per_cm",
-    "shear_gf_per_cm_deg",
-    "specular_reflectance",
-    "directional_transmittance",
-    "diffuse_transmittance",
-];
+/// The analysis name of an observer feature: the observers respond to ln B and ln G, which in
+/// both bundled designs (two levels each) are affine in the B and G the analysis uses.
+fn analysis_name(feature: &str) -> &str {
+    match feature {
+        "log_bend" => "bend_gf_cm2_per_cm",
+        "log_shear" => "shear_gf_per_cm_deg",
+        other => other,
+    }
+}
 
 fn power(args: PowerArgs) -> anyhow::Result<()> {
     let experiment = super::session::load_experiment(args.experiment.as_deref())?;
@@ -143,7 +143,10 @@ fn power(args: PowerArgs) -> anyhow::Result<()> {
             p.display().to_string()
         });
     let attributes = super::analyze::stimulus_attributes(&experiment, &source, None);
-    let default: Vec<String> = ANALYSIS_NAMES.iter().map(|s| (*s).to_owned()).collect();
+    let default: Vec<String> = FEATURES
+        .iter()
+        .map(|f| analysis_name(f).to_owned())
+        .collect();
     let candidates = super::analyze::candidate_predictors(
         &args.predictors,
         &super::analyze::experiment_attribute_names(),
@@ -217,9 +220,11 @@ fn power(args: PowerArgs) -> anyhow::Result<()> {
     );
     for f in &study.factors {
         let coefficient = |name: &str| {
-            let k = ANALYSIS_NAMES.iter().position(|n| *n == name)?;
+            let k = truth
+                .features
+                .iter()
+                .position(|f| analysis_name(f) == name)?;
             let w = truth.word_pairs.iter().find(|w| w.id == f.word_pair)?;
-            debug_assert_eq!(FEATURES.len(), ANALYSIS_NAMES.len());
             Some(w.coefficients[k])
         };
         // A predictor that stands for features aliased with it: the truth's β of the group. A
