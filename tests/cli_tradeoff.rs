@@ -147,4 +147,19 @@ fn quick_tradeoff_writes_the_report_and_errors_shrink_with_quality() {
     assert_eq!(analysis.len(), 2);
     let diff = num(&analysis[0], "max_scale_value_difference");
     assert!(diff < 1e-9, "closed form vs least squares differ by {diff}");
+
+    // The renderer: more accurate-path samples come closer to the reference, and with an
+    // adapter (required on CI) the realtime rows are there and within a stated distance.
+    let render = &json["render"];
+    let acc = render["accurate"].as_array().expect("accurate rows");
+    assert_eq!(acc.len(), 2);
+    let err = |row: &Value| num(&row["difference"], "mean_relative_linear");
+    assert!(err(&acc[1]) < err(&acc[0]), "2×2 spp ({}) not closer than 1×1 ({})", err(&acc[1]), err(&acc[0]));
+    let rt = render["realtime"].as_array().expect("realtime rows");
+    if lacelab_render::require_adapter() || !rt.is_empty() {
+        assert_eq!(rt.len(), 2, "{render}");
+        for row in rt {
+            assert!(err(row) < 0.2, "realtime LUT {} is {} from the reference", row["lut_size"], err(row));
+        }
+    }
 }

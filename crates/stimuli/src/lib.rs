@@ -617,11 +617,14 @@ pub struct RenderTradeoff {
     /// The reference: accurate path at this many samples per axis and lobe samples.
     pub reference_samples: (u32, u32),
     pub reference_s: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub adapter: Option<String>,
     pub accurate: Vec<AccurateRow>,
     pub realtime: Vec<RealtimeRow>,
     /// Seconds per 1280×720 frame: realtime (when an adapter exists) and accurate at 1×1.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub hd_realtime_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub hd_accurate_s: Option<f64>,
     /// Error map of the default realtime setting against the reference (8-bit RGBA).
     #[serde(skip)]
