@@ -13,7 +13,10 @@ fn lacelab(args: &[&str]) -> Output {
 }
 
 fn repo(rel: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel).display().to_string()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(rel)
+        .display()
+        .to_string()
 }
 
 fn simulate(dir: &Path) -> String {
@@ -28,7 +31,11 @@ fn simulate(dir: &Path) -> String {
         "-o",
         &anim,
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     anim
 }
 
@@ -55,12 +62,21 @@ fn render_writes_frames_and_a_manifest_on_the_accurate_path() {
         "-o",
         &out_dir,
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let dir = Path::new(&out_dir);
     assert!(dir.join("frame-0001.png").is_file() && dir.join("frame-0002.png").is_file());
-    assert!(!dir.join("frame-0000.png").exists(), "--frames 1..3 rendered frame 0");
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).expect("manifest")).expect("json");
+    assert!(
+        !dir.join("frame-0000.png").exists(),
+        "--frames 1..3 rendered frame 0"
+    );
+    let manifest: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("manifest.json")).expect("manifest"),
+    )
+    .expect("json");
     assert_eq!(manifest["path"], "accurate");
     assert_eq!(manifest["adapter"], "cpu");
     assert_eq!(manifest["frames"].as_array().map(Vec::len), Some(2));
@@ -83,7 +99,9 @@ fn render_refuses_bad_input_with_the_file_named() {
     let middle = repo("experiments/lace-curtain/fabrics/middle.toml");
     let out_dir = tmp.path().join("out").display().to_string();
     let run = |anim: &str, fabric: &str, out: &str| {
-        let o = lacelab(&["render", anim, "--fabric", fabric, "--path", "accurate", "--size", "8x6", "-o", out]);
+        let o = lacelab(&[
+            "render", anim, "--fabric", fabric, "--path", "accurate", "--size", "8x6", "-o", out,
+        ]);
         assert!(!o.status.success(), "succeeded on bad input");
         String::from_utf8_lossy(&o.stderr).into_owned()
     };
@@ -102,7 +120,10 @@ fn render_refuses_bad_input_with_the_file_named() {
     let wrong = tmp.path().join("wrong-grid.anim");
     std::fs::write(&wrong, &bytes).expect("write");
     let err = run(&wrong.display().to_string(), &middle, &out_dir);
-    assert!(err.contains("wrong-grid.anim") && err.contains("grid"), "{err}");
+    assert!(
+        err.contains("wrong-grid.anim") && err.contains("grid"),
+        "{err}"
+    );
     // A fabric file with a bad value.
     let bad_fabric = tmp.path().join("bad.toml");
     let text = std::fs::read_to_string(&middle).expect("fabric");
@@ -112,6 +133,10 @@ fn render_refuses_bad_input_with_the_file_named() {
     // An output folder that cannot be created (a file is in the way).
     let blocker = tmp.path().join("blocker");
     std::fs::write(&blocker, b"x").expect("write");
-    let err = run(&anim, &middle, &blocker.join("frames").display().to_string());
+    let err = run(
+        &anim,
+        &middle,
+        &blocker.join("frames").display().to_string(),
+    );
     assert!(err.contains("blocker"), "{err}");
 }

@@ -154,12 +154,22 @@ fn quick_tradeoff_writes_the_report_and_errors_shrink_with_quality() {
     let acc = render["accurate"].as_array().expect("accurate rows");
     assert_eq!(acc.len(), 2);
     let err = |row: &Value| num(&row["difference"], "mean_relative_linear");
-    assert!(err(&acc[1]) < err(&acc[0]), "2×2 spp ({}) not closer than 1×1 ({})", err(&acc[1]), err(&acc[0]));
+    assert!(
+        err(&acc[1]) < err(&acc[0]),
+        "2×2 spp ({}) not closer than 1×1 ({})",
+        err(&acc[1]),
+        err(&acc[0])
+    );
     let rt = render["realtime"].as_array().expect("realtime rows");
     if lacelab_render::require_adapter() || !rt.is_empty() {
         assert_eq!(rt.len(), 2, "{render}");
         for row in rt {
-            assert!(err(row) < 0.2, "realtime LUT {} is {} from the reference", row["lut_size"], err(row));
+            assert!(
+                err(row) < 0.2,
+                "realtime LUT {} is {} from the reference",
+                row["lut_size"],
+                err(row)
+            );
         }
     }
 }

@@ -174,7 +174,7 @@ impl Tracer<'_> {
                 let pdf = self.mix[0] * hg_d.eval(wo_l, w)
                     + self.mix[1] * hg_s.eval(wo_l, w)
                     + self.mix[2] * (-w.z) / PI;
-                if !(pdf > 0.0) {
+                if pdf.is_nan() || pdf <= 0.0 {
                     continue;
                 }
                 let f = look.yarn_btdf(w, wo_l);

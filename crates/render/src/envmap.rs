@@ -352,7 +352,7 @@ mod tests {
             let width = lobe_width(&l.btdf).min(0.5);
             for mu in [1.0, 0.8, 0.5, 0.2] {
                 let q = transmitted_fraction(mu, width, |wi, wo| l.btdf.eval(wi, wo));
-                let wi = DVec3::new(-(1.0 - mu * mu as f64).sqrt(), 0.0, -mu);
+                let wi = DVec3::new(-(1.0 - mu * mu).sqrt(), 0.0, -mu);
                 let exact = l.btdf.hemispherical_transmittance(wi);
                 assert!(
                     (q / exact - 1.0).abs() < 2e-3,

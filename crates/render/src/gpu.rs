@@ -213,7 +213,7 @@ fn cube_texture(ctx: &GpuContext, map: &CubeMap, label: &str) -> wgpu::TextureVi
 fn mip_chain(size: usize, base: &[u8]) -> Vec<Vec<u8>> {
     let mut levels = vec![base.to_vec()];
     let mut s = size;
-    while s > 1 && s % 2 == 0 {
+    while s > 1 && s.is_multiple_of(2) {
         let prev = levels.last().map(Vec::as_slice).unwrap_or(&[]);
         let h = s / 2;
         let mut next = Vec::with_capacity(h * h);

@@ -108,8 +108,8 @@ impl SkyMap {
         let mut texels = Vec::with_capacity(width * height);
         for p in rgb.pixels() {
             let mut c = [0f32; 3];
-            for k in 0..3 {
-                let v = f64::from(p.0[k]);
+            for (ck, &pk) in c.iter_mut().zip(&p.0) {
+                let v = f64::from(pk);
                 let lin = if is_hdr {
                     v
                 } else {
@@ -118,7 +118,7 @@ impl SkyMap {
                 if !lin.is_finite() || lin < 0.0 {
                     return Err(bad(format!("texel value {v} is not a finite radiance ≥ 0")));
                 }
-                c[k] = (lin * scale) as f32;
+                *ck = (lin * scale) as f32;
             }
             texels.push(c);
         }

@@ -210,7 +210,7 @@ mod tests {
                     "{motif:?} {h}: {}",
                     p.openness()
                 );
-                assert!(p.coverage.iter().any(|&c| c == 255) || h > 0.9);
+                assert!(p.coverage.contains(&255) || h > 0.9);
             }
         }
     }

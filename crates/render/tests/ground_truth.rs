@@ -158,8 +158,9 @@ fn accurate_frames_do_not_depend_on_the_thread_count() {
     assert_eq!(a, b);
 }
 
-/// The GPU context, or `None` with a message when the machine has no adapter and CI did not
+/// The GPU context, or `None` with a message (a skipped test says why) when the machine has no adapter and CI did not
 /// ask for one.
+#[allow(clippy::print_stderr)]
 fn gpu() -> Option<GpuContext> {
     match GpuContext::new() {
         Ok(Some(ctx)) => Some(ctx),
