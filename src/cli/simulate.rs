@@ -1,6 +1,8 @@
 //! `lacelab simulate SCENE.toml [--preset P] [-o ANIM] [--obj-last FILE]`: runs a cloth scene,
 //! writes the animation cache (positions + normals per frame) and/or the last frame as OBJ,
-//! and prints the stretch residual and timings.
+//! and prints the stretch residual and timings. With `[sim] mode = "static"` it solves for the
+//! static equilibrium instead and writes it as the last frame (after the starting placement),
+//! printing how settled it is.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -9,7 +11,8 @@ use std::time::Instant;
 
 use anyhow::Context;
 use lacelab_cloth::{
-    CacheHeader, CacheWriter, Preset, Scene, step, stretch_residual, vertex_normals, write_obj,
+    CacheHeader, CacheWriter, Preset, Scene, SimMode, StaticSettings, solve_static, step,
+    stretch_residual, vertex_normals, write_obj,
 };
 
 #[derive(Debug, clap::Args)]
@@ -42,12 +45,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "--duration-s must be ≥ 0"
     );
     let frame_dt_s = 1.0 / scene.frame_rate_hz;
-    let n_frames = (duration_s * scene.frame_rate_hz).round() as u64;
+    let n_frames = match scene.mode {
+        SimMode::Dynamic => (duration_s * scene.frame_rate_hz).round() as u64,
+        SimMode::Static => 1,
+    };
     let r = built.resolution;
     let model = &built.params.model;
     println!(
-        "{}: preset {preset}, {}×{} vertices ({} constraints), edge {:.1} mm, bending length c = {:.1} mm{}, {} substeps/s × {} iteration(s), {n_frames} frames at {} Hz",
+        "{}: {} mode, preset {preset}, {}×{} vertices ({} constraints), edge {:.1} mm, bending length c = {:.1} mm{}, {} substeps/s × {} iteration(s), {n_frames} frames at {} Hz",
         args.scene.display(),
+        scene.mode.name(),
         r.n_across,
         r.n_along,
         model.n_constraints(),
@@ -93,9 +100,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     let start = Instant::now();
     let mut step_s = 0.0;
+    let mut settled = None;
     for _ in 0..n_frames {
         let t = Instant::now();
-        step(&mut built.state, &built.params, frame_dt_s);
+        match scene.mode {
+            SimMode::Dynamic => step(&mut built.state, &built.params, frame_dt_s),
+            SimMode::Static => {
+                settled = Some(solve_static(
+                    &mut built.state,
+                    &built.params,
+                    &StaticSettings::default(),
+                ));
+                built.state.time_s += frame_dt_s;
+            }
+        }
         step_s += t.elapsed().as_secs_f64();
         if let Some(w) = cache.as_mut() {
             let normals = vertex_normals(&built.state.positions, &built.params.model.triangles);
@@ -137,6 +155,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         residual.rms_strain * 100.0,
         residual.mean_along_strain * 100.0
     );
+    if let Some(report) = settled {
+        println!(
+            "static equilibrium: {} after {} Newton iterations; largest residual force {:.3e} N = {:.2e} of the heaviest vertex's weight (stop at {:.3e} N); wind, air and damping do not act on it",
+            if report.converged {
+                "settled"
+            } else {
+                "NOT settled"
+            },
+            report.iterations,
+            report.max_residual_n,
+            report.relative_residual,
+            report.tolerance_n,
+        );
+        println!("timing: static solve {step_s:.2} s, {wall_s:.2} s wall in all");
+        anyhow::ensure!(
+            report.converged,
+            "the static solve did not settle (residual {:.3e} N > {:.3e} N)",
+            report.max_residual_n,
+            report.tolerance_n
+        );
+        return Ok(());
+    }
     let substeps = lacelab_cloth::n_substeps(&built.params, frame_dt_s) as f64 * n_frames as f64;
     println!(
         "timing: {duration_s:.2} s simulated in {wall_s:.2} s wall ({:.2}× real time; stepping {step_s:.2} s, {:.0} substeps/s)",

@@ -19,6 +19,7 @@ mod model;
 mod preset;
 mod scene;
 mod solver;
+mod statics;
 pub mod validation;
 mod wind;
 
@@ -35,8 +36,11 @@ pub use model::{
     BENDING_SCALE, ClothModel, ClothParams, Environment, Material, Plane, SolverSettings,
 };
 pub use preset::{Preset, PresetSettings, UnknownPreset};
-pub use scene::{BuiltScene, Orientation, ResolutionChoice, Rod, Scene, SceneError, WindSpec};
+pub use scene::{
+    BuiltScene, Orientation, ResolutionChoice, Rod, Scene, SceneError, SimMode, WindSpec,
+};
 pub use solver::{
     ClothState, Energy, StretchResidual, energy, n_substeps, step, stretch_residual, vertex_normals,
 };
+pub use statics::{StaticReport, StaticSettings, max_residual_force_n, solve_static};
 pub use wind::{Wind, WindowOpening};

@@ -97,6 +97,7 @@ struct RawRod {
 struct RawSim {
     duration_s: Option<Spanned<f64>>,
     preset: Option<Spanned<String>>,
+    mode: Option<Spanned<String>>,
     frame_rate_hz: Option<Spanned<f64>>,
     seed: Option<Spanned<i64>>,
     damping_per_s: Option<Spanned<f64>>,
@@ -161,6 +162,26 @@ pub struct Rod {
     pub fullness: f64,
 }
 
+/// What a run computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SimMode {
+    /// The motion over `duration_s`, frame by frame (XPBD small steps).
+    #[default]
+    Dynamic,
+    /// The static equilibrium under gravity (`solve_static`): wind, air and damping do not
+    /// act on it; the result is written as the last frame.
+    Static,
+}
+
+impl SimMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            SimMode::Dynamic => "dynamic",
+            SimMode::Static => "static",
+        }
+    }
+}
+
 /// A breeze, as given in the scene.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WindSpec {
@@ -187,6 +208,8 @@ pub struct Scene {
     pub rod: Option<Rod>,
     pub duration_s: f64,
     pub preset: Preset,
+    /// Dynamic motion (default) or the static equilibrium (`[sim] mode`).
+    pub mode: SimMode,
     pub frame_rate_hz: f64,
     pub seed: u64,
     pub damping_per_s: f64,
@@ -452,6 +475,7 @@ impl Scene {
         let default_sim = RawSim {
             duration_s: None,
             preset: None,
+            mode: None,
             frame_rate_hz: None,
             seed: None,
             damping_per_s: None,
@@ -469,6 +493,20 @@ impl Scene {
                     ctx.invalid(p.span(), "sim.preset", &e.to_string())
                 })?,
             None => Preset::Standard,
+        };
+        let mode = match &s.mode {
+            Some(m) => match m.get_ref().as_str() {
+                "dynamic" => SimMode::Dynamic,
+                "static" => SimMode::Static,
+                other => {
+                    return ctx.invalid(
+                        m.span(),
+                        "sim.mode",
+                        &format!("must be \"dynamic\" or \"static\", got \"{other}\""),
+                    );
+                }
+            },
+            None => SimMode::Dynamic,
         };
         let seed = match &s.seed {
             Some(v) if *v.get_ref() < 0 => return ctx.invalid(v.span(), "sim.seed", "must be ≥ 0"),
@@ -577,6 +615,7 @@ impl Scene {
             rod,
             duration_s: ctx.opt_range(&s.duration_s, "sim.duration_s", 0.0, 1e5, 5.0)?,
             preset,
+            mode,
             frame_rate_hz: ctx.opt_range(
                 &s.frame_rate_hz,
                 "sim.frame_rate_hz",

@@ -7,6 +7,7 @@ use glam::DVec3;
 use crate::preset::Preset;
 use crate::scene::{BuiltScene, Scene};
 use crate::solver::step;
+use crate::statics::{StaticReport, StaticSettings, solve_static};
 
 /// Exact inextensible-elastica cantilever: (l/c, chord angle below horizontal in degrees).
 pub const CANTILEVER_EXACT_DEG: [(f64, f64); 9] = [
@@ -71,6 +72,66 @@ pub fn cantilever_chord_angle_deg(l_over_c: f64, preset: Preset) -> (f64, usize)
     };
     let d = mid(grid.n_along - 1) - mid(1);
     ((-d.y).atan2(d.x).to_degrees(), grid.n_along)
+}
+
+/// The exact chord angle for a tabulated l/c, degrees.
+pub fn cantilever_exact_deg(l_over_c: f64) -> Option<f64> {
+    CANTILEVER_EXACT_DEG
+        .iter()
+        .find(|(lc, _)| *lc == l_over_c)
+        .map(|&(_, deg)| deg)
+}
+
+/// One static cantilever solve of the refinement study.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StaticCantilever {
+    /// Chord angle below horizontal from the clamp edge to the tip (mid-width), degrees.
+    pub chord_angle_deg: f64,
+    /// Edge length along the strip over the bending length c.
+    pub edge_per_c: f64,
+    pub n_across: usize,
+    pub n_along: usize,
+    pub report: StaticReport,
+}
+
+/// The cantilever of the refinement study: a strip of the lace-like fabric (B = 0.02
+/// gf·cm²/cm, W = 60 g/m², so c = 1.49 cm), `width_m` wide, clamped flat by its first two
+/// rows with an overhang of `l_over_c`·c, at edges of about `edge_per_c`·c in both directions
+/// (the overhang is a whole number of edges, so the edge used is reported), solved for its
+/// static equilibrium at the reference preset (`[sim] mode = "static"`). The elastica is per
+/// unit width, so the width changes the cost and not the exact answer.
+pub fn cantilever_static(l_over_c: f64, edge_per_c: f64, width_m: f64) -> StaticCantilever {
+    let (bend_kes, gsm) = (0.02, 60.0);
+    let c = (bend_kes * crate::kes::BEND_KES_TO_NM / (gsm * 1e-3 * 9.80665)).cbrt();
+    let overhang = l_over_c * c;
+    let segments = (l_over_c / edge_per_c).round().max(1.0);
+    let dv = overhang / segments;
+    let n_along = segments as usize + 2;
+    let n_across = ((width_m / dv).round() as usize + 1).max(2);
+    let toml = format!(
+        "[cloth]\nwidth_m = {width_m}\nlength_m = {}\nresolution = [{n_across}, {n_along}]\n\
+         orientation = \"horizontal\"\n[material]\nbend_rigidity_kes = {bend_kes}\n\
+         shear_rigidity_kes = 0.3\nareal_density_gsm = {gsm}\n[pin]\nrows = [0, 1]\n\
+         [sim]\nmode = \"static\"\npreset = \"reference\"\n[air]\ndrag_coefficient = 0.0\n",
+        overhang + dv
+    );
+    let mut built = build(&toml, Preset::Reference);
+    let report = solve_static(&mut built.state, &built.params, &StaticSettings::default());
+    let grid = &built.params.model.grid;
+    let mid = |row: usize| -> DVec3 {
+        (0..grid.n_across)
+            .map(|col| built.state.positions[grid.index(row, col)])
+            .sum::<DVec3>()
+            / grid.n_across as f64
+    };
+    let d = mid(grid.n_along - 1) - mid(1);
+    StaticCantilever {
+        chord_angle_deg: (-d.y).atan2(d.x).to_degrees(),
+        edge_per_c: dv / c,
+        n_across,
+        n_along,
+        report,
+    }
 }
 
 /// Hanging-sheet stretch: a 0.3 m wide, 0.5 m long sheet (100 g/m², soft tensile stiffness
