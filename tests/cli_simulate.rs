@@ -86,3 +86,46 @@ fn simulate_reports_scene_errors_with_file_and_line() {
     assert!(stderr.contains("bad.toml:4"), "{stderr}");
     assert!(stderr.contains("cloth.orientation"), "{stderr}");
 }
+
+#[test]
+fn static_mode_writes_the_equilibrium_as_the_last_frame_and_says_how_settled_it_is() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let anim = dir.path().join("strip.anim");
+    let out = lacelab()
+        .arg("simulate")
+        .arg(root().join("experiments/lace-curtain/scenes/cantilever-strip.toml"))
+        .arg("-o")
+        .arg(&anim)
+        .output()
+        .expect("runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("static mode"), "{stdout}");
+    assert!(stdout.contains("static equilibrium: settled"), "{stdout}");
+    assert!(stdout.contains("residual force"), "{stdout}");
+    let cache =
+        lacelab_cloth::read_cache(std::fs::File::open(&anim).expect("cache")).expect("reads");
+    // The flat start and the equilibrium; the tip has drooped.
+    assert_eq!(cache.frames.len(), 2);
+    let tip = |f: &lacelab_cloth::CacheFrame| f.positions.last().expect("vertices")[1];
+    assert!(tip(&cache.frames[1]) < tip(&cache.frames[0]) - 0.01);
+}
+
+#[test]
+fn a_run_over_the_work_budget_is_refused_before_it_starts_with_its_estimate() {
+    let out = lacelab()
+        .arg("simulate")
+        .arg(root().join("experiments/lace-curtain/scenes/curtain.toml"))
+        .args(["--preset", "reference", "--budget-s", "60"])
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("curtain.toml"), "{stderr}");
+    assert!(stderr.contains("would take about"), "{stderr}");
+    assert!(stderr.contains("over the budget of 60 s"), "{stderr}");
+}

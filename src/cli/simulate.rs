@@ -31,6 +31,9 @@ pub struct Args {
     /// Override the scene's duration, s.
     #[arg(long)]
     pub duration_s: Option<f64>,
+    /// Refuse to start a run whose estimated time (one core) exceeds this many seconds.
+    #[arg(long, default_value_t = 3600.0)]
+    pub budget_s: f64,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -49,10 +52,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         SimMode::Dynamic => (duration_s * scene.frame_rate_hz).round() as u64,
         SimMode::Static => 1,
     };
+    let estimate = built
+        .work_estimate(scene.mode, duration_s, frame_dt_s)
+        .check(args.budget_s)
+        .with_context(|| format!("{}", args.scene.display()))?;
     let r = built.resolution;
     let model = &built.params.model;
     println!(
-        "{}: {} mode, preset {preset}, {}×{} vertices ({} constraints), edge {:.1} mm, bending length c = {:.1} mm{}, {} substeps/s × {} iteration(s), {n_frames} frames at {} Hz",
+        "{}: {} mode, preset {preset}, {}×{} vertices ({} constraints), edge {:.1} mm, bending length c = {:.1} mm{}, {} substeps/s × {} iteration(s), {n_frames} frames at {} Hz, estimated {:.1} s on one core",
         args.scene.display(),
         scene.mode.name(),
         r.n_across,
@@ -70,6 +77,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         built.params.solver.substeps_per_s,
         built.params.solver.iterations,
         scene.frame_rate_hz,
+        estimate.estimated_s,
     );
 
     let mut cache = match &args.output {

@@ -145,6 +145,8 @@ struct ClothSection {
     cantilever_l_over_c: f64,
     cantilever_exact_deg: f64,
     cantilever: Vec<CantileverRow>,
+    /// The static solver (`[sim] mode = "static"`) on the same overhang, by edge/c.
+    static_cantilever: Vec<lacelab_cloth::validation::StaticCantilever>,
     curtain_duration_s: f64,
     curtain_frame_dt_s: f64,
     curtain: Vec<CurtainRow>,
@@ -373,6 +375,16 @@ fn cloth_section(quick: bool) -> anyhow::Result<ClothSection> {
         });
     }
 
+    let edges: &[f64] = if quick {
+        &[0.4, 0.2]
+    } else {
+        &[0.4, 0.2, 0.1, 0.05]
+    };
+    let static_cantilever = edges
+        .iter()
+        .map(|&e| lacelab_cloth::validation::cantilever_static(CANTILEVER_L_OVER_C, e, 0.02))
+        .collect();
+
     let scene = Scene::from_toml_str(CURTAIN_TOML, "experiments/lace-curtain/scenes/curtain.toml")
         .context("the bundled curtain scene")?;
     let duration_s = if quick { 0.5 } else { 3.0 };
@@ -453,6 +465,7 @@ fn cloth_section(quick: bool) -> anyhow::Result<ClothSection> {
         cantilever_l_over_c: CANTILEVER_L_OVER_C,
         cantilever_exact_deg: CANTILEVER_EXACT_DEG,
         cantilever,
+        static_cantilever,
         curtain_duration_s: frames as f64 * frame_dt_s,
         curtain_frame_dt_s: frame_dt_s,
         curtain,
@@ -745,6 +758,21 @@ fn markdown(r: &Report) -> String {
             row.chord_angle_deg,
             row.error_deg,
             row.wall_s * 1e3
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nStatic solver (`mode = \"static\"`, 2 cm strip):\n\n| edge/c | grid | error ° | Newton iterations |\n|---:|---|---:|---:|"
+    );
+    for row in &c.static_cantilever {
+        let _ = writeln!(
+            s,
+            "| {:.3} | {}×{} | {:+.3} | {} |",
+            row.edge_per_c,
+            row.n_across,
+            row.n_along,
+            row.chord_angle_deg - CANTILEVER_EXACT_DEG,
+            row.report.iterations
         );
     }
     let _ = writeln!(

@@ -40,6 +40,7 @@ fn sheet_64() -> (ClothParams, ClothState) {
     let solver = SolverSettings {
         substeps_per_s: 600.0,
         iterations: 1,
+        stretch_sweeps: 0,
     };
     (
         ClothParams {

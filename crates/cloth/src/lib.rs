@@ -37,7 +37,8 @@ pub use model::{
 };
 pub use preset::{Preset, PresetSettings, UnknownPreset};
 pub use scene::{
-    BuiltScene, Orientation, ResolutionChoice, Rod, Scene, SceneError, SimMode, WindSpec,
+    BuiltScene, Orientation, OverBudget, ResolutionChoice, Rod, Scene, SceneError, SimMode,
+    WindSpec, WorkEstimate,
 };
 pub use solver::{
     ClothState, Energy, StretchResidual, energy, n_substeps, step, stretch_residual, vertex_normals,

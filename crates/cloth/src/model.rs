@@ -336,6 +336,11 @@ pub struct SolverSettings {
     pub substeps_per_s: f64,
     /// Constraint iterations per substep.
     pub iterations: u32,
+    /// Extra Gauss–Seidel sweeps over the stretch constraints alone after the iterations of
+    /// each substep (their multipliers carry on from the full sweeps). Stretch is the stiffest
+    /// and the slowest to converge part of a hanging cloth under load; a stretch-only sweep
+    /// costs about a third of a full one.
+    pub stretch_sweeps: u32,
 }
 
 /// Everything `step` reads: the model, the environment and the solver settings.

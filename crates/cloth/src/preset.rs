@@ -25,6 +25,8 @@ pub struct PresetSettings {
     pub max_substeps_per_s: f64,
     pub bend_h_omega: f64,
     pub iterations: u32,
+    /// Extra stretch-only sweeps per substep (see `SolverSettings::stretch_sweeps`).
+    pub stretch_sweeps: u32,
     pub edge_per_bending_length: f64,
     pub max_vertices: usize,
 }
@@ -39,6 +41,7 @@ impl Preset {
                 max_substeps_per_s: 2_000.0,
                 bend_h_omega: 1.0,
                 iterations: 1,
+                stretch_sweeps: 0,
                 edge_per_bending_length: 1.0,
                 max_vertices: 2_500,
             },
@@ -47,6 +50,7 @@ impl Preset {
                 max_substeps_per_s: 5_000.0,
                 bend_h_omega: 0.5,
                 iterations: 1,
+                stretch_sweeps: 0,
                 edge_per_bending_length: 0.5,
                 max_vertices: 6_000,
             },
@@ -55,6 +59,7 @@ impl Preset {
                 max_substeps_per_s: 100_000.0,
                 bend_h_omega: 0.1,
                 iterations: 1,
+                stretch_sweeps: 0,
                 edge_per_bending_length: 0.2,
                 max_vertices: 40_000,
             },

@@ -103,6 +103,7 @@ struct RawSim {
     damping_per_s: Option<Spanned<f64>>,
     substeps_per_s: Option<Spanned<f64>>,
     iterations: Option<Spanned<i64>>,
+    stretch_sweeps: Option<Spanned<i64>>,
     gravity_m_s2: Option<Spanned<f64>>,
     tethers: Option<bool>,
 }
@@ -215,6 +216,8 @@ pub struct Scene {
     pub damping_per_s: f64,
     pub substeps_per_s: Option<f64>,
     pub iterations: Option<u32>,
+    /// Extra stretch-only sweeps per substep (`None`: the preset's).
+    pub stretch_sweeps: Option<u32>,
     pub gravity_m_s2: f64,
     /// Long-range attachments to the pins (default on; see `ClothModel::with_tethers`).
     pub tethers: bool,
@@ -249,6 +252,102 @@ pub struct BuiltScene {
     pub state: ClothState,
     pub resolution: ResolutionChoice,
     pub preset: Preset,
+}
+
+/// What a run will cost, estimated before it starts from the grid, the substeps and the
+/// solver's measured unit costs (one core, release build).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorkEstimate {
+    pub mode: SimMode,
+    /// Dynamic: vertices × substeps × iterations over the run; static: multiply-adds of the
+    /// banded factorisations over the expected Newton iterations.
+    pub units: f64,
+    /// Estimated wall time on one core, s.
+    pub estimated_s: f64,
+}
+
+/// A run whose estimated cost exceeds the budget it was given.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error(
+    "this run would take about {:.0} s ({}, estimated before starting) — over the budget of {budget_s:.0} s; coarsen the grid (a cheaper preset or a smaller `cloth.resolution`), shorten `sim.duration_s`, or raise the budget",
+    estimate.estimated_s,
+    describe_units(estimate)
+)]
+pub struct OverBudget {
+    pub estimate: WorkEstimate,
+    pub budget_s: f64,
+}
+
+fn describe_units(e: &WorkEstimate) -> String {
+    match e.mode {
+        SimMode::Dynamic => format!(
+            "{:.2e} vertex-substep-iterations at {:.0} ns each",
+            e.units,
+            WorkEstimate::DYNAMIC_S_PER_UNIT * 1e9
+        ),
+        SimMode::Static => format!(
+            "{:.2e} multiply-adds of banded factorisation at {:.1} ns each",
+            e.units,
+            WorkEstimate::STATIC_S_PER_UNIT * 1e9
+        ),
+    }
+}
+
+impl WorkEstimate {
+    /// Seconds per vertex, substep and iteration of the XPBD stepping on one core (measured:
+    /// 114 ns on the 64×64 bench, 122 ns on the bundled curtain at the standard preset).
+    pub const DYNAMIC_S_PER_UNIT: f64 = 120e-9;
+    /// Seconds per multiply-add of the banded Cholesky factorisation, assembly included
+    /// (measured: 2.0 ns of user CPU time over the whole static refinement study).
+    pub const STATIC_S_PER_UNIT: f64 = 2.0e-9;
+    /// Newton iterations a static solve is expected to take (measured 15–39 on the
+    /// refinement study).
+    pub const STATIC_EXPECTED_ITERATIONS: f64 = 30.0;
+
+    /// Ok when the estimate is within `budget_s`.
+    pub fn check(self, budget_s: f64) -> Result<WorkEstimate, OverBudget> {
+        if self.estimated_s > budget_s {
+            Err(OverBudget {
+                estimate: self,
+                budget_s,
+            })
+        } else {
+            Ok(self)
+        }
+    }
+}
+
+impl BuiltScene {
+    /// The cost of running this scene in `mode` for `duration_s` (dynamic) at frames of
+    /// `frame_dt_s`, before any of it is done.
+    pub fn work_estimate(&self, mode: SimMode, duration_s: f64, frame_dt_s: f64) -> WorkEstimate {
+        let n_vertices = self.params.model.inv_mass.len() as f64;
+        match mode {
+            SimMode::Dynamic => {
+                let frames = (duration_s / frame_dt_s).round().max(0.0);
+                let substeps = crate::solver::n_substeps(&self.params, frame_dt_s) as f64;
+                let units =
+                    n_vertices * substeps * frames * f64::from(self.params.solver.iterations);
+                WorkEstimate {
+                    mode,
+                    units,
+                    estimated_s: units * WorkEstimate::DYNAMIC_S_PER_UNIT,
+                }
+            }
+            SimMode::Static => {
+                let grid = &self.params.model.grid;
+                // The factorised band: two rows (or columns) of vertices, three unknowns each.
+                let b = 3.0 * (2 * grid.n_across.min(grid.n_along)) as f64 + 2.0;
+                let units =
+                    WorkEstimate::STATIC_EXPECTED_ITERATIONS * 3.0 * n_vertices * b * b / 2.0;
+                WorkEstimate {
+                    mode,
+                    units,
+                    estimated_s: units * WorkEstimate::STATIC_S_PER_UNIT,
+                }
+            }
+        }
+    }
 }
 
 struct Ctx<'a> {
@@ -481,6 +580,7 @@ impl Scene {
             damping_per_s: None,
             substeps_per_s: None,
             iterations: None,
+            stretch_sweeps: None,
             gravity_m_s2: None,
             tethers: None,
         };
@@ -516,6 +616,13 @@ impl Scene {
         let iterations = match &s.iterations {
             Some(v) if !(1..=1000).contains(v.get_ref()) => {
                 return ctx.invalid(v.span(), "sim.iterations", "must be 1…1000");
+            }
+            Some(v) => Some(*v.get_ref() as u32),
+            None => None,
+        };
+        let stretch_sweeps = match &s.stretch_sweeps {
+            Some(v) if !(0..=100).contains(v.get_ref()) => {
+                return ctx.invalid(v.span(), "sim.stretch_sweeps", "must be 0…100");
             }
             Some(v) => Some(*v.get_ref() as u32),
             None => None,
@@ -631,6 +738,7 @@ impl Scene {
                 .map(|v| ctx.range(v, "sim.substeps_per_s", 10.0, 1e7))
                 .transpose()?,
             iterations,
+            stretch_sweeps,
             gravity_m_s2: ctx.opt_range(
                 &s.gravity_m_s2,
                 "sim.gravity_m_s2",
@@ -813,6 +921,7 @@ impl Scene {
         let solver = SolverSettings {
             substeps_per_s,
             iterations: self.iterations.unwrap_or(settings.iterations),
+            stretch_sweeps: self.stretch_sweeps.unwrap_or(settings.stretch_sweeps),
         };
         let state = ClothState::at_rest(positions, &model);
         Ok(BuiltScene {

@@ -5,7 +5,7 @@
 //! drag through the triangle normals (applied implicitly, so it cannot overshoot however light
 //! the fabric); (2) positions are predicted, x* = x + h·v; (3) the stretch, shear and bending
 //! constraints are projected with compliance α̃ = α/h² and their multipliers λ reset each
-//! substep; (4) collisions with the planes are resolved with Coulomb friction; (5) v = Δx/h.
+//! substep, then (optionally) extra sweeps over the stretch constraints alone; (4) collisions with the planes are resolved with Coulomb friction; (5) v = Δx/h.
 //! Everything runs on one thread in a fixed order, so the same input gives bitwise the same
 //! frames on every machine with IEEE f64.
 
@@ -139,6 +139,15 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
         );
     }
 
+    for _ in 0..params.solver.stretch_sweeps {
+        project_distance_slots(
+            &mut state.positions,
+            &state.schedule.distance,
+            &state.schedule.stretch_slots,
+            &mut state.lambda_distance,
+        );
+    }
+
     for t in &model.tethers {
         let (i, a) = (t.vertex as usize, t.anchor as usize);
         let d = state.positions[i] - state.positions[a];
@@ -195,6 +204,8 @@ struct PackedBend {
 struct Schedule {
     distance: Vec<PackedDistance>,
     bend: Vec<PackedBend>,
+    /// The positions in `distance` of the stretch (not shear) constraints, ascending.
+    stretch_slots: Vec<u32>,
     /// Per level, the end of its distance constraints and of its bending stencils.
     level_ends: Vec<(u32, u32)>,
     /// Scratch for the build: per vertex, 1 + the level of the last constraint on it.
@@ -203,6 +214,8 @@ struct Schedule {
     bend_level: Vec<u32>,
     unsorted_distance: Vec<PackedDistance>,
     unsorted_bend: Vec<PackedBend>,
+    /// How many of `unsorted_distance` are stretch constraints (they come first).
+    n_stretch: usize,
     /// What the schedule was built from, so a step with the same model and substep reuses it.
     built_from: Option<ScheduleSource>,
 }
@@ -256,12 +269,16 @@ impl Schedule {
         self.bend_level.clear();
         self.unsorted_distance.clear();
         self.unsorted_bend.clear();
-        for c in model.stretch.iter().chain(&model.shear) {
+        self.n_stretch = 0;
+        for (k, c) in model.stretch.iter().chain(&model.shear).enumerate() {
             let (i, j) = (c.i as usize, c.j as usize);
             let w = inv_mass[i] + inv_mass[j];
             // Both ends pinned: the sweep skips it, so it orders nothing.
             if w == 0.0 {
                 continue;
+            }
+            if k < model.stretch.len() {
+                self.n_stretch += 1;
             }
             let level = self.next_level[i].max(self.next_level[j]);
             self.next_level[i] = level + 1;
@@ -336,11 +353,21 @@ impl Schedule {
         self.distance.clear();
         self.distance
             .resize(self.unsorted_distance.len(), placeholder_distance);
-        for (c, &l) in self.unsorted_distance.iter().zip(&self.distance_level) {
+        self.stretch_slots.clear();
+        for (k, (c, &l)) in self
+            .unsorted_distance
+            .iter()
+            .zip(&self.distance_level)
+            .enumerate()
+        {
             let slot = &mut distance_start[l as usize];
             self.distance[*slot as usize] = *c;
+            if k < self.n_stretch {
+                self.stretch_slots.push(*slot);
+            }
             *slot += 1;
         }
+        self.stretch_slots.sort_unstable();
         let placeholder_bend = PackedBend {
             vertices: [0; 3],
             alpha: 0.0,
@@ -403,6 +430,31 @@ fn project_distances<const FIRST: bool>(
             *lambda + dlambda
         };
         let correction = d * (dlambda * inv_len);
+        x[i] += correction * c.w_i;
+        x[j] -= correction * c.w_j;
+    }
+}
+
+/// One more Gauss–Seidel pass over the distance constraints at `slots` (in that order),
+/// continuing their multipliers.
+fn project_distance_slots(
+    x: &mut [DVec3],
+    constraints: &[PackedDistance],
+    slots: &[u32],
+    lambda: &mut [f64],
+) {
+    for &k in slots {
+        let k = k as usize;
+        let c = &constraints[k];
+        let (i, j) = (c.i as usize, c.j as usize);
+        let d = x[i] - x[j];
+        let len = d.length();
+        if len < 1e-12 {
+            continue;
+        }
+        let dlambda = (-(len - c.rest_m) - c.alpha * lambda[k]) * c.inv_denom;
+        lambda[k] += dlambda;
+        let correction = d * (dlambda / len);
         x[i] += correction * c.w_i;
         x[j] -= correction * c.w_j;
     }

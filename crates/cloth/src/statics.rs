@@ -43,7 +43,7 @@ impl Default for StaticSettings {
 }
 
 /// How settled a static solve left the cloth.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct StaticReport {
     /// The residual reached `tolerance_n`.
     pub converged: bool,
@@ -685,6 +685,7 @@ mod tests {
             solver: SolverSettings {
                 substeps_per_s: 600.0,
                 iterations: 1,
+                stretch_sweeps: 0,
             },
         };
         (params, x)

@@ -83,7 +83,7 @@ pub fn cantilever_exact_deg(l_over_c: f64) -> Option<f64> {
 }
 
 /// One static cantilever solve of the refinement study.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct StaticCantilever {
     /// Chord angle below horizontal from the clamp edge to the tip (mid-width), degrees.
     pub chord_angle_deg: f64,

@@ -1,0 +1,50 @@
+//! The work budget: a run is costed before it starts and refused, with its estimate, when the
+//! estimate exceeds the budget.
+
+use lacelab_cloth::{OverBudget, Preset, Scene, SimMode};
+
+fn sheet(resolution: &str) -> Scene {
+    let toml = format!(
+        "[cloth]\nwidth_m = 1.0\nlength_m = 1.0\n{resolution}\norientation = \"hanging\"\n\
+         [material]\nbend_rigidity_kes = 0.02\nshear_rigidity_kes = 0.3\nareal_density_gsm = 60.0\n\
+         [pin]\nrows = [0]\n[sim]\nduration_s = 10.0\npreset = \"reference\"\ntethers = false\n"
+    );
+    Scene::from_toml_str(&toml, "sheet.toml").expect("valid")
+}
+
+#[test]
+fn a_grid_too_fine_for_the_budget_is_refused_with_its_estimate_before_it_runs() {
+    let fine = sheet("resolution = [400, 400]")
+        .build(Preset::Reference)
+        .expect("builds");
+    let estimate = fine.work_estimate(SimMode::Dynamic, 10.0, 1.0 / 30.0);
+    // 160 000 vertices at the reference preset's capped substep rate: days, not minutes.
+    assert!(estimate.estimated_s > 3600.0, "{estimate:?}");
+    match estimate.check(3600.0) {
+        Err(err @ OverBudget { .. }) => {
+            let text = err.to_string();
+            assert!(text.contains("would take about"), "{text}");
+            assert!(
+                text.contains(&format!("{:.0} s", estimate.estimated_s)),
+                "{text}"
+            );
+        }
+        Ok(e) => panic!("accepted {e:?}"),
+    }
+    // Static mode of the same grid is costed by its factorisations and refused as well.
+    let statics = fine.work_estimate(SimMode::Static, 10.0, 1.0 / 30.0);
+    assert!(statics.check(60.0).is_err(), "{statics:?}");
+}
+
+#[test]
+fn the_estimate_follows_the_work_and_a_small_run_is_accepted() {
+    let small = sheet("resolution = [9, 9]")
+        .build(Preset::Draft)
+        .expect("builds");
+    let one = small.work_estimate(SimMode::Dynamic, 1.0, 1.0 / 30.0);
+    let two = small.work_estimate(SimMode::Dynamic, 2.0, 1.0 / 30.0);
+    assert!((two.units / one.units - 2.0).abs() < 1e-12);
+    let substeps = lacelab_cloth::n_substeps(&small.params, 1.0 / 30.0) as f64;
+    assert_eq!(one.units, 81.0 * substeps * 30.0);
+    assert!(one.check(1.0).is_ok());
+}
