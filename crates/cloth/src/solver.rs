@@ -5,7 +5,8 @@
 //! drag through the triangle normals (applied implicitly, so it cannot overshoot however light
 //! the fabric); (2) positions are predicted, x* = x + h·v; (3) the stretch, shear and bending
 //! constraints are projected with compliance α̃ = α/h² and their multipliers λ reset each
-//! substep, then (optionally) extra sweeps over the stretch constraints alone; (4) collisions with the planes are resolved with Coulomb friction; (5) v = Δx/h.
+//! substep, then (optionally) extra sweeps over the stretch constraints alone; (4) collisions
+//! with the planes are resolved with Coulomb friction; (5) v = Δx/h.
 //! Everything runs on one thread in a fixed order, so the same input gives bitwise the same
 //! frames on every machine with IEEE f64.
 

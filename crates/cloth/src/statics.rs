@@ -4,15 +4,16 @@
 //!
 //! The potential E(x) = Σ ½k(|xᵢ − xⱼ| − l)² (stretch, shear) + Σ ½k|x₀ − 2x₁ + x₂|²
 //! (bending) − Σ mᵢ g·xᵢ + Σ ½k_c·max(0, depth)² (colliders, frictionless) is minimised by
-//! damped Newton: (H + μM)Δ = −∇E with H the exact Hessian whose distance blocks are projected
-//! to be positive semi-definite (the transverse term k(1 − l/|d|) is cut at 0 for a compressed
-//! spring), a backtracking line search on E, and μ (1/s², a pseudo-time step τ = 1/√μ) shrunk
-//! after each full step and grown after each cut one, so far from equilibrium a step is an
-//! implicit-Euler step of a heavily damped motion and near it a plain Newton step. The linear
-//! system is solved by a banded Cholesky factorisation in the vertex order (rows or columns of
-//! the grid, whichever gives the narrower band). Unlike the XPBD stepping, the answer does not
+//! damped Newton: (H + μM)Δ = −∇E with H the exact Hessian (a failed factorisation, i.e. an
+//! indefinite H + μM, retries with a larger μ), a backtracking line search on the change of E
+//! summed term by term, and μ (1/s², a pseudo-time step τ = 1/√μ) shrunk after each full step
+//! and grown after each cut one, so far from equilibrium a step is an implicit-Euler step of a
+//! heavily damped motion and near it a plain Newton step. The stretch and shear stiffness are
+//! raised to the model's in stages by factors of 10 (see `MIN_IN_PLANE_SCALE`). The linear system
+//! is solved by a banded Cholesky factorisation in the vertex order (rows or columns of the
+//! grid, whichever gives the narrower band). Unlike the XPBD stepping, the answer does not
 //! depend on any substep: it is the minimiser of the discrete energy, so refining the grid
-//! converges to the continuum.
+//! converges to the continuum (second order, measured on the cantilever elastica).
 //!
 //! Wind, air drag, viscous damping, tethers and friction do not act on an equilibrium at rest
 //! and are ignored.
