@@ -19,30 +19,40 @@
 //!
 //! # Residuals
 //!
-//! Relative by default: r = (f(wi, wo) − y)/max(|y|, 10⁻³·max|y|), matching the multiplicative
-//! noise of goniophotometers (and of [`crate::synth`]) and giving the dim diffuse samples a say
-//! next to a peak two orders of magnitude brighter. `Weighting::Absolute` uses r = f − y.
+//! Relative by default, matching the multiplicative noise of goniophotometers (and of
+//! [`crate::synth`]) and giving the dim diffuse samples a say next to a peak two orders of
+//! magnitude brighter. `Weighting::Relative` divides by the data, r = (f − y)/max(|y|, 10⁻³·max|y|);
+//! the default `Weighting::RelativeToFit` searches with those weights and then re-solves twice
+//! with the weights 1/max(f̂, 10⁻³·max f̂) of the fitted values f̂ (iteratively reweighted least
+//! squares). Dividing by the noisy data favours samples whose noise came out low and biases
+//! the amplitudes by about −2σ² (for σ = 2 %: −0.08 %, comparable to the standard error of a_s
+//! on 2400 samples); the fitted values carry no noise. `Weighting::Absolute` uses r = f − y.
 //!
-//! # Multi-start
+//! # Global search, then LM
 //!
-//! Six starts on a grid g_diff ∈ {−0.2, 0.3} × g_spec ∈ {0.6, 0.85, 0.95}; at each, the
-//! amplitudes (I_D, k_d, k_s) come from a linear least-squares solve with the g's held (the model
-//! is linear in them), floored at a small positive value. The starts are ranked by their RSS and
-//! LM runs from the best [`FitOptions::n_full_starts`]. With more than
-//! [`FitOptions::subset_above`] samples, the starts run on a 40-point [`crate::select_subset`]
-//! and the winner is then polished on all samples (the full-data RSS is what is reported). The
-//! best converged run wins (the best of all when none converged — then the report says so).
+//! The model is linear in the amplitudes (I_D, k_d, k_s) for fixed lobe asymmetries, so the fit
+//! first maps the *projected* RSS — the RSS with the best non-negative amplitudes — over a
+//! dense grid of (g_diff, g_spec) ∈ [−0.95, 0.999]² ([`crate::scan`], variable projection; for
+//! the extensions at a few values of the gap aspect and τ as well). This uses every sample,
+//! whatever the layout (goniometer grid, Klems patches), and needs no start. LM then runs on all
+//! parameters from the [`FitOptions::n_full_starts`] best local minima of that map; the best
+//! converged run wins (the best of all when none converged — then the report says so). The
+//! paper's 40-point subset is an option of the caller (`lacelab fit --points 40`), not part of
+//! the search.
 //!
 //! The two lobes are interchangeable (swapping (k_d, g_diff) with (k_s, g_spec) gives the same
 //! BTDF), so after the fit they are labelled such that g_spec ≥ g_diff: the directional lobe is
 //! the narrower forward one.
 
-use glam::DVec3;
 use serde::Serialize;
 
 use crate::gonio::{GonioSample, SampleKind};
+use crate::hg::one_minus_cos;
 use crate::lm::{self, Bound, LeastSquares, LmOptions, LmReport, Termination, Uncertainty};
+use crate::observe::{Observation, Probe};
 use crate::params::WovenBtdfParams;
+use crate::scan;
+use crate::woven::is_transmission;
 use crate::woven::{GapModel, PathLength, WovenModel};
 
 /// Which model to fit (see the module doc for the free parameters).
@@ -98,7 +108,10 @@ impl FitModel {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Weighting {
+    /// Relative to the fitted values (iteratively reweighted, see the module doc).
     #[default]
+    RelativeToFit,
+    /// Relative to the measured values.
     Relative,
     Absolute,
 }
@@ -114,10 +127,10 @@ pub struct FitOptions {
     pub weighting: Weighting,
     /// Solver tolerances and budget (bounds are set by the fit).
     pub lm: LmOptions,
-    /// LM runs from this many of the best-ranked starts (of 6).
+    /// LM runs from this many of the best basins the global scan finds.
     pub n_full_starts: usize,
-    /// Above this many samples the multi-start runs on a 40-point subset first.
-    pub subset_above: usize,
+    /// Grid values of g per axis in the global scan ([`crate::scan::g_grid`]). Default 48.
+    pub scan_size: usize,
 }
 
 impl Default for FitOptions {
@@ -126,7 +139,7 @@ impl Default for FitOptions {
             model: FitModel::Baseline,
             fixed_tau: 0.0,
             fixed_rho: 1.0,
-            weighting: Weighting::Relative,
+            weighting: Weighting::RelativeToFit,
             lm: LmOptions {
                 ftol: 1e-10,
                 xtol: 1e-10,
@@ -134,8 +147,8 @@ impl Default for FitOptions {
                 max_evaluations: 400,
                 ..LmOptions::default()
             },
-            n_full_starts: 2,
-            subset_above: 200,
+            n_full_starts: 3,
+            scan_size: 48,
         }
     }
 }
@@ -148,13 +161,30 @@ pub struct FittedValue {
     pub standard_error: Option<f64>,
 }
 
-/// One start of the multi-start, for the record.
+/// One LM run from a basin of the global scan, for the record.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StartOutcome {
+    /// The start (free parameters, fit order).
     pub start: Vec<f64>,
+    /// Projected RSS of the scan at the start.
+    pub scan_rss: f64,
+    /// RSS at the end of the run.
     pub rss: f64,
     pub termination: Termination,
     pub n_evaluations: usize,
+}
+
+/// The global scan, for the record.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScanSummary {
+    /// Grid values per g axis.
+    pub grid_size: usize,
+    /// Extension parameter values scanned (aspect, τ), one scan each.
+    pub n_extension_values: usize,
+    /// Local minima of the projected RSS found on the grid (all extension values together).
+    pub n_basins: usize,
+    /// The lowest projected RSS on the grid.
+    pub best_rss: f64,
 }
 
 /// The result of [`fit_btdf`].
@@ -179,6 +209,7 @@ pub struct BtdfFit {
     /// Bayesian information criterion m·ln(RSS/m) + p·ln m of the weighted residuals: lower is
     /// better; compares models fitted to the same samples.
     pub bic: f64,
+    pub scan: ScanSummary,
     pub starts: Vec<StartOutcome>,
 }
 
@@ -197,7 +228,9 @@ impl BtdfFit {
 pub enum FitError {
     #[error("no transmission samples to fit ({n_total} samples given)")]
     NoTransmissionSamples { n_total: usize },
-    #[error("{n_points} transmission samples cannot determine {n_params} parameters")]
+    #[error("no reflection samples to fit ({n_total} samples given)")]
+    NoReflectionSamples { n_total: usize },
+    #[error("{n_points} samples cannot determine {n_params} parameters")]
     TooFewPoints { n_points: usize, n_params: usize },
     #[error("fixed {field} = {value} is invalid (must be finite and ≥ 0{extra})")]
     BadFixed {
@@ -205,11 +238,48 @@ pub enum FitError {
         value: f64,
         extra: &'static str,
     },
+    #[error("sample {index} has the value {value}: {reason}")]
+    BadValue {
+        index: usize,
+        value: f64,
+        reason: &'static str,
+    },
+    #[error("every one of the {n_points} values is zero: there is nothing to fit")]
+    AllZero { n_points: usize },
     #[error("every start was rejected by the model (first: {first:?})")]
     AllStartsInvalid { first: Vec<f64> },
 }
 
-const G_BOUND: f64 = 0.9995;
+/// The values of observations to be fitted: finite, not negative, not all zero.
+pub(crate) fn check_values(values: impl Iterator<Item = f64>) -> Result<usize, FitError> {
+    let mut n = 0;
+    let mut any_nonzero = false;
+    for (index, value) in values.enumerate() {
+        if !value.is_finite() {
+            return Err(FitError::BadValue {
+                index,
+                value,
+                reason: "not a finite number",
+            });
+        }
+        if value < 0.0 {
+            return Err(FitError::BadValue {
+                index,
+                value,
+                reason: "negative (a BSDF is ≥ 0)",
+            });
+        }
+        any_nonzero |= value > 0.0;
+        n += 1;
+    }
+    if n > 0 && !any_nonzero {
+        return Err(FitError::AllZero { n_points: n });
+    }
+    Ok(n)
+}
+
+/// Bounds of the lobe asymmetries in the LM polish.
+pub const G_BOUND: f64 = 0.9995;
 
 /// The BTDF fit as a [`LeastSquares`] problem over the free parameters of a [`FitModel`]
 /// (weighted residuals as in the module doc). [`fit_btdf`] builds and solves it; it is public so
@@ -218,15 +288,37 @@ const G_BOUND: f64 = 0.9995;
 pub struct BtdfProblem {
     template: WovenModel,
     free: Vec<usize>,
-    dirs: Vec<(DVec3, DVec3)>,
+    probes: Vec<Probe>,
+    /// Observation k averages `probes[obs_start[k]..obs_start[k + 1]]`.
+    obs_start: Vec<usize>,
     y: Vec<f64>,
     weight: Vec<f64>,
+    theta_i_deg: Vec<f64>,
 }
 
 impl BtdfProblem {
-    /// The fit problem of `options.model` on the transmission samples of `samples`, with the
-    /// template (fixed τ, ρ; extension starting values) [`fit_btdf`] uses.
+    /// The fit problem of `options.model` on the transmission samples of `samples` (point
+    /// samples), with the template (fixed τ, ρ; extension starting values) [`fit_btdf`] uses.
     pub fn new(samples: &[GonioSample], options: &FitOptions) -> Result<Self, FitError> {
+        let obs: Vec<Observation> = samples
+            .iter()
+            .filter(|s| s.kind == SampleKind::Transmission)
+            .map(Observation::point)
+            .collect();
+        if obs.is_empty() {
+            return Err(FitError::NoTransmissionSamples {
+                n_total: samples.len(),
+            });
+        }
+        Self::from_observations(&obs, options)
+    }
+
+    /// The fit problem on the transmission observations of `observations` (any observation
+    /// model: point samples, apertures, Klems patch averages).
+    pub fn from_observations(
+        observations: &[Observation],
+        options: &FitOptions,
+    ) -> Result<Self, FitError> {
         for (field, value) in [("tau", options.fixed_tau), ("rho", options.fixed_rho)] {
             if !(value.is_finite() && value >= 0.0) || (field == "rho" && value == 0.0) {
                 return Err(FitError::BadFixed {
@@ -236,15 +328,16 @@ impl BtdfProblem {
                 });
             }
         }
-        let data: Vec<&GonioSample> = samples
+        let data: Vec<&Observation> = observations
             .iter()
             .filter(|s| s.kind == SampleKind::Transmission)
             .collect();
         if data.is_empty() {
             return Err(FitError::NoTransmissionSamples {
-                n_total: samples.len(),
+                n_total: observations.len(),
             });
         }
+        check_values(data.iter().map(|o| o.value))?;
         let free = options.model.free();
         if data.len() <= free.len() {
             return Err(FitError::TooFewPoints {
@@ -252,11 +345,16 @@ impl BtdfProblem {
                 n_params: free.len(),
             });
         }
-        let dirs: Vec<(DVec3, DVec3)> = data.iter().map(|s| (s.wi(), s.wo())).collect();
+        let mut probes = Vec::new();
+        let mut obs_start = vec![0];
+        for o in &data {
+            probes.extend(o.probes.iter().copied());
+            obs_start.push(probes.len());
+        }
         let y: Vec<f64> = data.iter().map(|s| s.value).collect();
         let ymax = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let weight: Vec<f64> = match options.weighting {
-            Weighting::Relative => {
+            Weighting::Relative | Weighting::RelativeToFit => {
                 let floor = (1e-3 * ymax).max(f64::MIN_POSITIVE);
                 y.iter().map(|v| 1.0 / v.abs().max(floor)).collect()
             }
@@ -290,9 +388,11 @@ impl BtdfProblem {
         Ok(Self {
             template,
             free,
-            dirs,
+            probes,
+            obs_start,
             y,
             weight,
+            theta_i_deg: data.iter().map(|o| o.theta_i_deg).collect(),
         })
     }
 
@@ -331,15 +431,100 @@ impl BtdfProblem {
         bounds_for(&self.free)
     }
 
-    /// The same problem restricted to the samples at `indices`.
-    fn restricted(&self, indices: &[usize]) -> Self {
+    /// Number of observations.
+    pub fn n_observations(&self) -> usize {
+        self.y.len()
+    }
+
+    /// Measured values, in observation order.
+    pub fn values(&self) -> &[f64] {
+        &self.y
+    }
+
+    /// Nominal incidence polar angles (degrees), in observation order.
+    pub fn incidence_deg(&self) -> &[f64] {
+        &self.theta_i_deg
+    }
+
+    /// What `model` predicts for observation `k` (the probe average).
+    pub fn predict(&self, model: &WovenModel, k: usize) -> f64 {
+        self.probes[self.obs_start[k]..self.obs_start[k + 1]]
+            .iter()
+            .map(|p| p.weight * model.eval(p.wi, p.wo))
+            .sum()
+    }
+
+    /// The same problem with relative weights 1/max(f_k, 10⁻³·max f) from `model`'s
+    /// predictions f_k instead of the data.
+    fn weighted_by_model(&self, model: &WovenModel) -> Self {
+        let f: Vec<f64> = (0..self.y.len()).map(|k| self.predict(model, k)).collect();
+        let fmax = f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let floor = (1e-3 * fmax).max(f64::MIN_POSITIVE);
         Self {
-            template: self.template,
-            free: self.free.clone(),
-            dirs: indices.iter().map(|&i| self.dirs[i]).collect(),
-            y: indices.iter().map(|&i| self.y[i]).collect(),
-            weight: indices.iter().map(|&i| self.weight[i]).collect(),
+            weight: f.iter().map(|v| 1.0 / v.abs().max(floor)).collect(),
+            ..self.clone()
         }
+    }
+
+    /// Local minima of the projected RSS (variable projection, see [`crate::scan`]) over the
+    /// g grid and the extension values, best first, as free-parameter start vectors with their
+    /// projected RSS; and how many extension values were scanned.
+    fn global_basins(&self, scan_size: usize) -> (Vec<(Vec<f64>, f64)>, usize) {
+        let grid = scan::g_grid(scan_size);
+        let aspects: &[f64] = if matches!(self.template.gap, GapModel::Occluded { .. }) {
+            &[0.0, 0.15, 0.4]
+        } else {
+            &[0.0]
+        };
+        let taus: Vec<f64> = if self.template.path_length == PathLength::Secant {
+            vec![0.0, 0.4, 1.2]
+        } else {
+            vec![self.template.params.tau]
+        };
+        let wy: Vec<f64> = self
+            .y
+            .iter()
+            .zip(&self.weight)
+            .map(|(y, w)| y * w)
+            .collect();
+        let mut out: Vec<(Vec<f64>, f64)> = Vec::new();
+        let mut n_ext = 0;
+        for &aspect in aspects {
+            for &tau in &taus {
+                n_ext += 1;
+                let mut m = self.template;
+                m.params.tau = tau;
+                if let GapModel::Occluded { .. } = m.gap {
+                    m.gap = GapModel::Occluded { aspect };
+                }
+                let rho = m.params.rho;
+                let mut sp = Vec::with_capacity(self.probes.len());
+                for k in 0..self.y.len() {
+                    for p in &self.probes[self.obs_start[k]..self.obs_start[k + 1]] {
+                        if !is_transmission(p.wi, p.wo) {
+                            continue;
+                        }
+                        let mu = p.wi.z.abs();
+                        sp.push(scan::ScanProbe {
+                            obs: k,
+                            weight: p.weight * self.weight[k],
+                            one_minus_cos: one_minus_cos(p.wi, p.wo),
+                            gap: m.gap_factor(mu).0,
+                            attenuation: rho * (-tau * m.path_factor(mu)).exp(),
+                        });
+                    }
+                }
+                for b in scan::scan(&sp, &wy, &grid) {
+                    let mut mb = m;
+                    mb.params.g_diff = b.g_diff;
+                    mb.params.g_spec = b.g_spec;
+                    [mb.params.gap_transmittance, mb.params.k_d, mb.params.k_s] = b.amplitudes;
+                    out.push((self.free_vector(&mb), b.rss));
+                }
+            }
+        }
+        out.sort_by(|a, b| a.1.total_cmp(&b.1));
+        (out, n_ext)
     }
 }
 
@@ -355,19 +540,26 @@ impl LeastSquares for BtdfProblem {
             return None;
         }
         let model = self.model_at(x);
-        for (k, (wi, wo)) in self.dirs.iter().enumerate() {
-            r[k] = self.weight[k] * (model.eval(*wi, *wo) - self.y[k]);
+        for (k, rk) in r.iter_mut().enumerate() {
+            *rk = self.weight[k] * (self.predict(&model, k) - self.y[k]);
         }
         Some(())
     }
     fn jacobian(&self, x: &[f64], jac: &mut [f64]) -> Option<()> {
         let model = self.model_at(x);
         let n = self.free.len();
+        let np = model.n_params();
         let mut grad = [0.0; 8];
-        for (k, (wi, wo)) in self.dirs.iter().enumerate() {
-            model.eval_with_gradient(*wi, *wo, &mut grad[..model.n_params()]);
+        for k in 0..self.y.len() {
+            let mut acc = [0.0; 8];
+            for p in &self.probes[self.obs_start[k]..self.obs_start[k + 1]] {
+                model.eval_with_gradient(p.wi, p.wo, &mut grad[..np]);
+                for (a, g) in acc.iter_mut().zip(&grad[..np]) {
+                    *a += p.weight * g;
+                }
+            }
             for (j, &i) in self.free.iter().enumerate() {
-                jac[k * n + j] = self.weight[k] * grad[i];
+                jac[k * n + j] = self.weight[k] * acc[i];
             }
         }
         Some(())
@@ -382,39 +574,6 @@ fn bounds_for(free: &[usize]) -> Vec<Bound> {
             _ => Bound::at_least(0.0),
         })
         .collect()
-}
-
-/// Solve the small linear least-squares problem for the amplitudes (I_D, k_d, k_s) with the
-/// nonlinear parameters of `model` held; each is floored at `floor`.
-fn linear_amplitudes(problem: &BtdfProblem, model: &WovenModel, floor: f64) -> [f64; 3] {
-    let mut ata = [[0.0f64; 3]; 3];
-    let mut atb = [0.0f64; 3];
-    let mut grad = [0.0; 8];
-    for (k, (wi, wo)) in problem.dirs.iter().enumerate() {
-        model.eval_with_gradient(*wi, *wo, &mut grad[..model.n_params()]);
-        // ∂f/∂(I_D, k_d, k_s) are the basis functions (f is linear in them).
-        let row = [grad[0], grad[1], grad[2]].map(|g| g * problem.weight[k]);
-        let yk = problem.y[k] * problem.weight[k];
-        for a in 0..3 {
-            atb[a] += row[a] * yk;
-            for b in 0..3 {
-                ata[a][b] += row[a] * row[b];
-            }
-        }
-    }
-    // Tiny ridge so a degenerate basis (g_diff = 0 makes the diffuse lobe a constant, like
-    // I_D) still solves.
-    let tr = (ata[0][0] + ata[1][1] + ata[2][2]).max(f64::MIN_POSITIVE);
-    for (a, row) in ata.iter_mut().enumerate() {
-        row[a] += 1e-9 * tr;
-    }
-    let m = nalgebra::Matrix3::from_fn(|i, j| ata[i][j]);
-    let v = nalgebra::Vector3::from(atb);
-    let sol = m
-        .cholesky()
-        .map(|c| c.solve(&v))
-        .unwrap_or_else(|| nalgebra::Vector3::repeat(floor));
-    [sol[0], sol[1], sol[2]].map(|a| if a.is_finite() { a.max(floor) } else { floor })
 }
 
 /// Swap (k_d, g_diff) with (k_s, g_spec) in the report when g_diff > g_spec (the BTDF is
@@ -447,11 +606,25 @@ fn relabel_lobes(report: &mut LmReport, free: &[usize]) {
     }
 }
 
-/// Fit the woven BTDF to the transmission samples of `samples`.
+/// Fit the woven BTDF to the transmission samples of `samples` (point samples).
 pub fn fit_btdf(samples: &[GonioSample], options: &FitOptions) -> Result<BtdfFit, FitError> {
     let problem = BtdfProblem::new(samples, options)?;
+    fit_problem(&problem, options)
+}
+
+/// Fit the woven BTDF to the transmission observations of `observations` (any observation
+/// model, e.g. [`crate::KlemsMatrix::to_observations`]).
+pub fn fit_btdf_observations(
+    observations: &[Observation],
+    options: &FitOptions,
+) -> Result<BtdfFit, FitError> {
+    let problem = BtdfProblem::from_observations(observations, options)?;
+    fit_problem(&problem, options)
+}
+
+fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, FitError> {
     let free = problem.free.clone();
-    let (dirs, y) = (&problem.dirs, &problem.y);
+    let y = &problem.y;
     let lm_options = LmOptions {
         bounds: Some(bounds_for(&free)),
         ..options.lm.clone()
@@ -462,50 +635,23 @@ pub fn fit_btdf(samples: &[GonioSample], options: &FitOptions) -> Result<BtdfFit
         ..lm_options.clone()
     };
     let mean_y = y.iter().map(|v| v.abs()).sum::<f64>() / y.len() as f64;
-    let floor = 1e-3 * mean_y.max(f64::MIN_POSITIVE);
+    // Amplitudes the scan put exactly on 0 start just inside (LM under MINUIT bounds could not
+    // leave 0 otherwise); the floor is far below any amplitude that matters.
+    let floor = 1e-6 * mean_y.max(f64::MIN_POSITIVE);
+    let amp_positions: Vec<usize> = free
+        .iter()
+        .enumerate()
+        .filter(|(_, i)| matches!(i, 0..=2))
+        .map(|(j, _)| j)
+        .collect();
 
-    // Stage 1 runs on a subset when the data are large.
-    let stage1 = if y.len() > options.subset_above {
-        let data: Vec<GonioSample> = samples
-            .iter()
-            .filter(|s| s.kind == SampleKind::Transmission)
-            .cloned()
-            .collect();
-        let idx = crate::subset::select_subset(&data, 40);
-        if idx.len() > free.len() {
-            problem.restricted(&idx)
-        } else {
-            problem.clone()
-        }
-    } else {
-        problem.clone()
+    let (basins, n_ext) = problem.global_basins(options.scan_size);
+    let scan_summary = ScanSummary {
+        grid_size: options.scan_size.max(2),
+        n_extension_values: n_ext,
+        n_basins: basins.len(),
+        best_rss: basins.first().map_or(f64::INFINITY, |b| b.1),
     };
-    let sub_y = &stage1.y;
-    let used_subset = sub_y.len() < y.len();
-
-    // Rank the grid starts by their RSS after the linear amplitude solve.
-    let mut ranked: Vec<(f64, Vec<f64>)> = Vec::new();
-    let mut r_buf = vec![0.0; sub_y.len()];
-    for g_diff in [-0.2, 0.3] {
-        for g_spec in [0.6, 0.85, 0.95] {
-            let mut m = problem.template;
-            m.params.g_diff = g_diff;
-            m.params.g_spec = g_spec;
-            let [i_d, k_d, k_s] = linear_amplitudes(&stage1, &m, floor);
-            m.params.gap_transmittance = i_d;
-            m.params.k_d = k_d;
-            m.params.k_s = k_s;
-            let full = m.param_vector();
-            let x0: Vec<f64> = free.iter().map(|&i| full[i]).collect();
-            let rss0 = match stage1.residuals(&x0, &mut r_buf) {
-                Some(()) => r_buf.iter().map(|v| v * v).sum(),
-                None => f64::INFINITY,
-            };
-            ranked.push((rss0, x0));
-        }
-    }
-    ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
-
     let better = |rep: &LmReport, b: &Option<LmReport>| match b {
         None => true,
         Some(b) => match (rep.converged(), b.converged()) {
@@ -516,10 +662,15 @@ pub fn fit_btdf(samples: &[GonioSample], options: &FitOptions) -> Result<BtdfFit
     };
     let mut starts = Vec::new();
     let mut best: Option<LmReport> = None;
-    for (_, x0) in ranked.iter().take(options.n_full_starts.max(1)) {
-        let rep = lm::minimize(&stage1, x0, &start_options);
+    for (x0, scan_rss) in basins.iter().take(options.n_full_starts.max(1)) {
+        let mut x0 = x0.clone();
+        for &j in &amp_positions {
+            x0[j] = x0[j].max(floor);
+        }
+        let rep = lm::minimize(problem, &x0, &start_options);
         starts.push(StartOutcome {
-            start: x0.clone(),
+            start: x0,
+            scan_rss: *scan_rss,
             rss: rep.rss,
             termination: rep.termination,
             n_evaluations: rep.n_evaluations,
@@ -528,23 +679,32 @@ pub fn fit_btdf(samples: &[GonioSample], options: &FitOptions) -> Result<BtdfFit
             best = Some(rep);
         }
     }
-    let mut report = best.expect("at least one start ran");
+    let Some(mut report) = best else {
+        return Err(FitError::AllStartsInvalid { first: Vec::new() });
+    };
     if report.termination == Termination::InvalidStart {
         return Err(FitError::AllStartsInvalid {
             first: starts[0].start.clone(),
         });
     }
-    if used_subset {
-        // Polish on all samples from the subset optimum.
-        report = lm::minimize(&problem, &report.params, &lm_options);
-        if report.termination == Termination::InvalidStart {
-            return Err(FitError::AllStartsInvalid {
-                first: starts[0].start.clone(),
-            });
+    // Relative weighting against the fitted model rather than the noisy data (see the module
+    // doc): two reweighted passes from the optimum.
+    let mut reweighted = None;
+    if options.weighting == Weighting::RelativeToFit && report.converged() {
+        for _ in 0..2 {
+            let p = reweighted.as_ref().unwrap_or(problem);
+            let next = p.weighted_by_model(&p.model_at(&report.params));
+            let rep = lm::minimize(&next, &report.params, &start_options);
+            if rep.termination == Termination::InvalidStart {
+                break;
+            }
+            report = rep;
+            reweighted = Some(next);
         }
     }
-    if !used_subset && options.lm.uncertainty {
-        report.uncertainty = lm::uncertainty_at(&problem, &report.params, Some(&bounds_for(&free)));
+    let problem = reweighted.as_ref().unwrap_or(problem);
+    if options.lm.uncertainty {
+        report.uncertainty = lm::uncertainty_at(problem, &report.params, Some(&bounds_for(&free)));
     }
     relabel_lobes(&mut report, &free);
     let model = problem.model_at(&report.params);
@@ -590,8 +750,8 @@ pub fn fit_btdf(samples: &[GonioSample], options: &FitOptions) -> Result<BtdfFit
     let a_s = product("a_s", 2);
     let m = y.len() as f64;
     let (mut sq_abs, mut sq_rel, mut n_rel) = (0.0, 0.0, 0usize);
-    for ((wi, wo), &yk) in dirs.iter().zip(y) {
-        let d = model.eval(*wi, *wo) - yk;
+    for (k, &yk) in y.iter().enumerate() {
+        let d = problem.predict(&model, k) - yk;
         sq_abs += d * d;
         if yk > 0.0 {
             sq_rel += (d / yk).powi(2);
@@ -616,6 +776,7 @@ pub fn fit_btdf(samples: &[GonioSample], options: &FitOptions) -> Result<BtdfFit
         bic,
         weighting: options.weighting,
         report,
+        scan: scan_summary,
         starts,
     })
 }
@@ -625,7 +786,9 @@ mod tests {
     use super::*;
     use crate::klems::{KlemsBasis, KlemsDirection, KlemsMatrix};
     use crate::subset::select_subset;
-    use crate::synth::{SynthOptions, lace_like_truth, shade_like_truth, synth_measurement};
+    use crate::synth::{
+        SynthOptions, lace_like_truth, shade_like_truth, synth_grid, synth_measurement,
+    };
 
     fn fit(samples: &[GonioSample], model: FitModel) -> BtdfFit {
         fit_btdf(
@@ -659,6 +822,194 @@ mod tests {
                 se(v)
             );
         }
+    }
+
+    /// Truths off the scan grid: a broad backward diffuse lobe, a near-delta peak, no gap light.
+    fn hard_truths() -> [(&'static str, WovenModel); 3] {
+        let m = |i_d, a_d, a_s, g_d, g_s| {
+            WovenModel::baseline(WovenBtdfParams::from_products(i_d, a_d, a_s, g_d, g_s))
+        };
+        [
+            ("backward diffuse lobe", m(0.012, 0.25, 0.40, -0.09, 0.87)),
+            ("near-delta peak", m(0.03, 0.30, 0.20, 0.41, 0.998)),
+            ("no gap light", m(0.0, 0.35, 0.45, 0.23, 0.93)),
+        ]
+    }
+
+    fn fit_data_weighted(samples: &[GonioSample]) -> BtdfFit {
+        fit_btdf(
+            samples,
+            &FitOptions {
+                weighting: Weighting::Relative,
+                ..FitOptions::default()
+            },
+        )
+        .expect("fit runs")
+    }
+
+    /// Noisy (2 %) samples of `truth` at the patch centres of a Klems basis.
+    fn klems_samples(truth: &WovenModel, basis: &KlemsBasis, seed: u64) -> Vec<GonioSample> {
+        let m = KlemsMatrix::from_fn(
+            "Visible",
+            KlemsDirection::TransmissionFront,
+            basis,
+            |wi, wo| truth.eval(wi, wo),
+        );
+        crate::synth::with_relative_noise(m.to_gonio_samples(), 0.02, seed)
+    }
+
+    /// Brute force, written independently of the fit: a finer grid of (g_diff, g_spec) (both
+    /// orders), basis columns from `WovenModel::eval`, amplitudes by projected coordinate
+    /// descent, RSS from the residual vector. The lowest weighted RSS on the grid.
+    fn brute_force_rss(samples: &[GonioSample], n: usize) -> f64 {
+        let y: Vec<f64> = samples.iter().map(|s| s.value).collect();
+        let ymax = y.iter().fold(0.0f64, |a, &b| a.max(b));
+        let w: Vec<f64> = y.iter().map(|v| 1.0 / v.max(1e-3 * ymax)).collect();
+        let grid: Vec<f64> = (0..n)
+            .map(|i| -0.95 + (0.9995 + 0.95) * (i as f64 / (n - 1) as f64).powf(0.35))
+            .collect();
+        let col = |m: WovenModel| -> Vec<f64> {
+            samples
+                .iter()
+                .zip(&w)
+                .map(|(s, wk)| wk * m.eval(s.wi(), s.wo()))
+                .collect()
+        };
+        let lobe = |g: f64| {
+            col(WovenModel::baseline(WovenBtdfParams::from_products(
+                0.0, 1.0, 0.0, g, 0.0,
+            )))
+        };
+        let gap = col(WovenModel::baseline(WovenBtdfParams::from_products(
+            1.0, 0.0, 0.0, 0.0, 0.0,
+        )));
+        let cols: Vec<Vec<f64>> = grid.iter().map(|&g| lobe(g)).collect();
+        let wy: Vec<f64> = y.iter().zip(&w).map(|(a, b)| a * b).collect();
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let mut best = f64::INFINITY;
+        for a in 0..n {
+            for b in 0..n {
+                let basis = [&gap, &cols[a], &cols[b]];
+                let mut g = [[0.0; 3]; 3];
+                let mut r = [0.0; 3];
+                for i in 0..3 {
+                    r[i] = dot(basis[i], &wy);
+                    for j in 0..3 {
+                        g[i][j] = dot(basis[i], basis[j]);
+                    }
+                }
+                let mut c = [0.0f64; 3];
+                for _ in 0..300 {
+                    for j in 0..3 {
+                        let s: f64 = (0..3).filter(|&k| k != j).map(|k| g[j][k] * c[k]).sum();
+                        c[j] = ((r[j] - s) / g[j][j]).max(0.0);
+                    }
+                }
+                let rss: f64 = (0..wy.len())
+                    .map(|k| {
+                        (c[0] * gap[k] + c[1] * cols[a][k] + c[2] * cols[b][k] - wy[k]).powi(2)
+                    })
+                    .sum();
+                best = best.min(rss);
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn hard_truths_on_the_goniometer_grid_are_recovered_and_beat_brute_force() {
+        for (name, truth) in hard_truths() {
+            let data = synth_measurement(
+                &truth,
+                &SynthOptions {
+                    seed: 7,
+                    ..SynthOptions::default()
+                },
+            );
+            let f = fit(&data, FitModel::Baseline);
+            assert!(f.converged(), "{name}: {:?}", f.report.termination);
+            assert_within_3se(&f, &truth);
+            // The search objective (weights from the data) against brute force on it.
+            let f = fit_data_weighted(&data);
+            let brute = brute_force_rss(&data, 90);
+            assert!(
+                f.report.rss <= brute * (1.0 + 1e-9),
+                "{name}: fit RSS {} vs brute force {brute}",
+                f.report.rss
+            );
+        }
+    }
+
+    #[test]
+    fn hard_truths_on_a_klems_grid_are_recovered_and_beat_brute_force() {
+        let basis = KlemsBasis::half();
+        for (name, truth) in hard_truths() {
+            let data = klems_samples(&truth, &basis, 3);
+            let f = fit(&data, FitModel::Baseline);
+            assert!(f.converged(), "{name}: {:?}", f.report.termination);
+            assert_within_3se(&f, &truth);
+            let f = fit_data_weighted(&data);
+            let brute = brute_force_rss(&data, 70);
+            assert!(
+                f.report.rss <= brute * (1.0 + 1e-9),
+                "{name}: fit RSS {} vs brute force {brute}",
+                f.report.rss
+            );
+        }
+    }
+
+    #[test]
+    fn reported_standard_errors_cover_the_truth_95_percent_of_the_time() {
+        // 120-point fits of an off-grid truth over many noise seeds: the ±1.96 SE interval of
+        // each of I_D, a_d, a_s, g_diff, g_spec should contain the truth about 95 % of the time.
+        // (At 40 points the I_D/a_d pair is covered only ~90 % of the time: with so few diffuse
+        // samples the estimates of that correlated pair are visibly non-normal.)
+        let truth =
+            WovenModel::baseline(WovenBtdfParams::from_products(0.03, 0.28, 0.5, 0.17, 0.91));
+        let grid = synth_grid(&truth, &SynthOptions::default());
+        let idx = select_subset(&grid, 120);
+        let n_seeds = 200;
+        let mut hits = [0usize; 5];
+        for seed in 0..n_seeds {
+            let noisy = crate::synth::with_relative_noise(grid.clone(), 0.02, 1000 + seed);
+            let subset: Vec<GonioSample> = idx.iter().map(|&i| noisy[i].clone()).collect();
+            let f = fit(&subset, FitModel::Baseline);
+            let t = truth.params;
+            let by_name = |n: &str| {
+                f.fitted
+                    .iter()
+                    .find(|v| v.name == n)
+                    .expect("fitted")
+                    .clone()
+            };
+            let vals = [
+                (by_name("gap_transmittance"), t.gap_transmittance),
+                (f.a_d.clone(), t.a_d()),
+                (f.a_s.clone(), t.a_s()),
+                (by_name("g_diff"), t.g_diff),
+                (by_name("g_spec"), t.g_spec),
+            ];
+            for (h, (v, want)) in hits.iter_mut().zip(vals) {
+                let se = v.standard_error.expect("covariance estimated");
+                if (v.value - want).abs() <= 1.96 * se {
+                    *h += 1;
+                }
+            }
+        }
+        let rates: Vec<f64> = hits.iter().map(|&h| h as f64 / n_seeds as f64).collect();
+        let pooled = hits.iter().sum::<usize>() as f64 / (5 * n_seeds) as f64;
+        // Binomial sd of one rate at 200 draws is 1.5 %; of the pooled rate about 0.7 %
+        // (the five are correlated, so less than √5 better).
+        for r in &rates {
+            assert!(
+                (0.90..=0.99).contains(r),
+                "coverage per parameter {rates:?}"
+            );
+        }
+        assert!(
+            (0.925..=0.975).contains(&pooled),
+            "pooled coverage {pooled} ({rates:?})"
+        );
     }
 
     #[test]

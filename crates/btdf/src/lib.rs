@@ -49,13 +49,15 @@ mod gonio;
 mod klems;
 pub mod lm;
 pub mod mgh;
+mod observe;
+pub mod scan;
 mod subset;
 mod synth;
 
 pub use error::DataError;
 pub use fit::{
-    BtdfFit, BtdfProblem, FitError, FitModel, FitOptions, FittedValue, StartOutcome, Weighting,
-    fit_btdf,
+    BtdfFit, BtdfProblem, FitError, FitModel, FitOptions, FittedValue, G_BOUND, ScanSummary,
+    StartOutcome, Weighting, fit_btdf, fit_btdf_observations,
 };
 pub use gonio::{
     GonioSample, SampleKind, parse_gonio_csv, read_gonio_csv, write_gonio_csv, write_gonio_csv_to,
@@ -65,5 +67,9 @@ pub use klems::{
     KlemsPatch, KlemsRing, KlemsSummary, parse_klems_xml, read_klems_xml, write_klems_xml,
 };
 pub use lm::{LmReport, Termination, Uncertainty};
+pub use observe::{Observation, Probe};
 pub use subset::{angle_from_straight_through_deg, select_subset};
-pub use synth::{SynthOptions, lace_like_truth, shade_like_truth, synth_grid, synth_measurement};
+pub use synth::{
+    SynthOptions, lace_like_truth, shade_like_truth, synth_grid, synth_measurement,
+    with_relative_noise,
+};

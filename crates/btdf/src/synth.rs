@@ -77,11 +77,24 @@ pub fn synth_grid(model: &WovenModel, options: &SynthOptions) -> Vec<GonioSample
 
 /// A synthetic measurement of `model`: the grid values with seeded multiplicative noise.
 pub fn synth_measurement(model: &WovenModel, options: &SynthOptions) -> Vec<GonioSample> {
-    let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
-    let mut samples = synth_grid(model, options);
+    with_relative_noise(
+        synth_grid(model, options),
+        options.relative_noise,
+        options.seed,
+    )
+}
+
+/// `samples` with the module's multiplicative noise (σ = `relative_noise`, stream `seed`), in
+/// sample order: any layout (e.g. Klems patch samples) gets the same noise model.
+pub fn with_relative_noise(
+    mut samples: Vec<GonioSample>,
+    relative_noise: f64,
+    seed: u64,
+) -> Vec<GonioSample> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     for s in &mut samples {
         let eps: f64 = StandardNormal.sample(&mut rng);
-        s.value = (s.value * (1.0 + options.relative_noise * eps)).max(0.0);
+        s.value = (s.value * (1.0 + relative_noise * eps)).max(0.0);
     }
     samples
 }
