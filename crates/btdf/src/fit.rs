@@ -52,6 +52,7 @@ use crate::lm::{self, Bound, LeastSquares, LmOptions, LmReport, Termination, Unc
 use crate::observe::{Observation, Probe};
 use crate::params::WovenBtdfParams;
 use crate::scan;
+use crate::trust::{BoundWarning, IncidenceResiduals, bound_warnings, residuals_by_incidence};
 use crate::woven::is_transmission;
 use crate::woven::{GapModel, PathLength, WovenModel};
 
@@ -209,6 +210,10 @@ pub struct BtdfFit {
     /// Bayesian information criterion m·ln(RSS/m) + p·ln m of the weighted residuals: lower is
     /// better; compares models fitted to the same samples.
     pub bic: f64,
+    /// Residual summary per nominal incidence.
+    pub per_incidence: Vec<IncidenceResiduals>,
+    /// Free parameters that ended on a bound.
+    pub at_bounds: Vec<BoundWarning>,
     pub scan: ScanSummary,
     pub starts: Vec<StartOutcome>,
 }
@@ -760,7 +765,13 @@ fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, F
     }
     let p = free.len() as f64;
     let bic = m * (report.rss.max(f64::MIN_POSITIVE) / m).ln() + p * m.ln();
+    let predicted: Vec<f64> = (0..y.len()).map(|k| problem.predict(&model, k)).collect();
+    let per_incidence = residuals_by_incidence(&problem.theta_i_deg, y, &predicted);
+    let free_names: Vec<&'static str> = fitted.iter().map(|v| v.name).collect();
+    let at_bounds = bound_warnings(&free_names, &report.params, &bounds_for(&free));
     Ok(BtdfFit {
+        per_incidence,
+        at_bounds,
         fit_model: options.model,
         model,
         fitted,
@@ -887,8 +898,9 @@ mod tests {
         let wy: Vec<f64> = y.iter().zip(&w).map(|(a, b)| a * b).collect();
         let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
         let mut best = f64::INFINITY;
+        // The two lobes are interchangeable: a ≤ b covers every model.
         for a in 0..n {
-            for b in 0..n {
+            for b in a..n {
                 let basis = [&gap, &cols[a], &cols[b]];
                 let mut g = [[0.0; 3]; 3];
                 let mut r = [0.0; 3];
@@ -901,6 +913,9 @@ mod tests {
                 let mut c = [0.0f64; 3];
                 for _ in 0..300 {
                     for j in 0..3 {
+                        if g[j][j] <= 0.0 {
+                            continue;
+                        }
                         let s: f64 = (0..3).filter(|&k| k != j).map(|k| g[j][k] * c[k]).sum();
                         c[j] = ((r[j] - s) / g[j][j]).max(0.0);
                     }

@@ -43,6 +43,7 @@ pub use summary::optical_summary;
 pub use woven::{GapModel, PathLength, Side, WovenModel, direction_from_angles, is_transmission};
 
 // Measured data, Klems import, Levenberg–Marquardt and fitting (issue 2, data/fit part).
+mod brdf_fit;
 mod error;
 mod fit;
 mod gonio;
@@ -53,7 +54,11 @@ mod observe;
 pub mod scan;
 mod subset;
 mod synth;
+mod trust;
 
+pub use brdf_fit::{
+    BrdfFit, BrdfFitOptions, BrdfProblem, ROUGHNESS_MIN, fit_brdf, fit_brdf_observations,
+};
 pub use error::DataError;
 pub use fit::{
     BtdfFit, BtdfProblem, FitError, FitModel, FitOptions, FittedValue, G_BOUND, ScanSummary,
@@ -72,4 +77,8 @@ pub use subset::{angle_from_straight_through_deg, select_subset};
 pub use synth::{
     SynthOptions, lace_like_truth, shade_like_truth, synth_grid, synth_measurement,
     with_relative_noise,
+};
+pub use trust::{
+    BoundWarning, IncidenceResiduals, bound_warnings, hemispherical_by_quadrature,
+    residuals_by_incidence,
 };
