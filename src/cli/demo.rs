@@ -214,6 +214,8 @@ fn optics_stage(fabric: &Fabric, dir: &Path) -> anyhow::Result<PathBuf> {
         rho: 1.0,
         wavelength: None,
         no_plot: false,
+        side: fit::SideArg::Transmission,
+        klems_observation: fit::KlemsObservation::Patch,
     })?;
     lut::run(lut::Args {
         fabric: fitted.clone(),

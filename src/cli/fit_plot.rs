@@ -1,10 +1,10 @@
-//! The Fig. 3-style plot of `lacelab fit`: BTDF in the plane of incidence against the signed
-//! outgoing angle (positive on the straight-through side), measured points and fitted curves for
-//! up to four incidence angles, log scale.
+//! The Fig. 3-style plots of `lacelab fit`: BTDF (or BRDF) in the plane of incidence against the
+//! signed outgoing angle (positive on the straight-through or mirror side), measured points and
+//! fitted curves for up to four incidence angles, log scale.
 
 use std::path::Path;
 
-use lacelab_btdf::{BtdfFit, GonioSample, SampleKind, Side, direction_from_angles};
+use lacelab_btdf::{GonioSample, SampleKind};
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
@@ -27,8 +27,8 @@ fn register_fonts() {
 
 /// Signed in-plane outgoing angle: +θo on the straight-through side (φo = φi + 180°), −θo on
 /// the incidence side (φo = φi); `None` off the plane.
-fn in_plane_angle(s: &GonioSample) -> Option<f64> {
-    if s.kind != SampleKind::Transmission {
+fn in_plane_angle(s: &GonioSample, kind: SampleKind) -> Option<f64> {
+    if s.kind != kind {
         return None;
     }
     if s.theta_o_deg == 0.0 {
@@ -48,12 +48,14 @@ pub fn plot_fit(
     path: &Path,
     all: &[GonioSample],
     fitted: &[GonioSample],
-    fit: &BtdfFit,
+    kind: SampleKind,
+    model: &dyn Fn(&GonioSample) -> f64,
+    caption: &str,
 ) -> anyhow::Result<()> {
     register_fonts();
     // Incidences that have in-plane data: (θi, φi) with the most in-plane samples per θi.
     let mut incidences: Vec<(f64, f64)> = Vec::new();
-    for s in all.iter().filter(|s| in_plane_angle(s).is_some()) {
+    for s in all.iter().filter(|s| in_plane_angle(s, kind).is_some()) {
         if !incidences.iter().any(|&(t, _)| t == s.theta_i_deg) {
             incidences.push((s.theta_i_deg, s.phi_i_deg));
         }
@@ -72,19 +74,21 @@ pub fn plot_fit(
     let mut series = Vec::new();
     let (mut ymin, mut ymax) = (f64::INFINITY, 0.0f64);
     for &(ti, pi) in &picked {
-        let wi = direction_from_angles(ti, pi, Side::Front);
         let curve: Vec<(f64, f64)> = (-890..=890)
             .map(|k| {
                 let a = k as f64 * 0.1;
                 let phi = if a >= 0.0 { pi + 180.0 } else { pi };
-                let wo = direction_from_angles(a.abs(), phi, Side::Back);
-                (a, fit.model.eval(wi, wo))
+                let probe = GonioSample {
+                    kind,
+                    ..GonioSample::transmission(ti, pi, a.abs(), phi, 0.0)
+                };
+                (a, model(&probe))
             })
             .collect();
         let points: Vec<(f64, f64, bool)> = all
             .iter()
             .filter(|s| s.theta_i_deg == ti && s.phi_i_deg == pi)
-            .filter_map(|s| in_plane_angle(s).map(|a| (a, s.value, is_fitted(s))))
+            .filter_map(|s| in_plane_angle(s, kind).map(|a| (a, s.value, is_fitted(s))))
             .filter(|p| p.1 > 0.0)
             .collect();
         for &(_, v) in &curve {
@@ -107,11 +111,6 @@ pub fn plot_fit(
 
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE)?;
-    let caption = format!(
-        "Measured (dots; filled = fitted) vs fitted BTDF, {} model, rel. RMSE {:.3}",
-        fit.fit_model.as_str(),
-        fit.rmse_rel
-    );
     let mut chart = ChartBuilder::on(&root)
         .caption(caption, ("sans-serif", 22))
         .margin(15)
@@ -120,8 +119,18 @@ pub fn plot_fit(
         .build_cartesian_2d(-90f64..90f64, (ylo..yhi).log_scale())?;
     chart
         .configure_mesh()
-        .x_desc("outgoing angle in the plane of incidence θo (deg; + = straight-through side)")
-        .y_desc("BTDF (1/sr)")
+        .x_desc(match kind {
+            SampleKind::Transmission => {
+                "outgoing angle in the plane of incidence θo (deg; + = straight-through side)"
+            }
+            SampleKind::Reflection => {
+                "outgoing angle in the plane of incidence θo (deg; + = mirror side)"
+            }
+        })
+        .y_desc(match kind {
+            SampleKind::Transmission => "BTDF (1/sr)",
+            SampleKind::Reflection => "BRDF (1/sr)",
+        })
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .y_label_formatter(&|v| format!("{v:.2e}"))

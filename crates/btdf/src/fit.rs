@@ -148,7 +148,7 @@ impl Default for FitOptions {
                 max_evaluations: 400,
                 ..LmOptions::default()
             },
-            n_full_starts: 3,
+            n_full_starts: 2,
             scan_size: 48,
         }
     }
@@ -667,7 +667,20 @@ fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, F
     };
     let mut starts = Vec::new();
     let mut best: Option<LmReport> = None;
-    for (x0, scan_rss) in basins.iter().take(options.n_full_starts.max(1)) {
+    // Only basins that could hold the optimum: within a factor 2 of the best scan RSS (the grid
+    // is dense enough that a basin's grid value is close to its minimum).
+    let best_scan = scan_summary.best_rss;
+    let yy: f64 = y
+        .iter()
+        .zip(&problem.weight)
+        .map(|(v, w)| (v * w).powi(2))
+        .sum();
+    let worth = |rss: f64| rss <= 2.0 * best_scan + 1e-12 * yy;
+    for (x0, scan_rss) in basins
+        .iter()
+        .filter(|b| worth(b.1))
+        .take(options.n_full_starts.max(1))
+    {
         let mut x0 = x0.clone();
         for &j in &amp_positions {
             x0[j] = x0[j].max(floor);

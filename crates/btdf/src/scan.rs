@@ -70,45 +70,63 @@ pub(crate) struct Basin {
 /// given the Gram matrix `gram`, `rhs` = Aᵀy and `yy` = yᵀy. Returns (c, RSS). Amplitudes whose
 /// column is identically zero (G_jj = 0) stay 0.
 pub(crate) fn nnls3(gram: &[[f64; 3]; 3], rhs: &[f64; 3], yy: f64) -> ([f64; 3], f64) {
+    // The unconstrained optimum, when it is feasible, is the answer (the common case).
+    if let Some(c) = solve_subset(gram, rhs, 7)
+        && c.iter().all(|&v| v >= 0.0)
+    {
+        let explained: f64 = c.iter().zip(rhs).map(|(a, b)| a * b).sum();
+        return (c, (yy - explained).max(0.0));
+    }
     let mut best = ([0.0; 3], yy);
-    for mask in 1u8..8 {
-        let idx: Vec<usize> = (0..3).filter(|j| mask & (1 << j) != 0).collect();
-        let Some(c) = solve_subset(gram, rhs, &idx) else {
+    for mask in 1u8..7 {
+        let Some(c) = solve_subset(gram, rhs, mask) else {
             continue;
         };
-        if c.iter().any(|&v| !(v >= 0.0)) {
+        // Written so that a NaN also fails.
+        if !c.iter().all(|&v| v >= 0.0) {
             continue;
         }
-        let mut full = [0.0; 3];
-        let mut explained = 0.0;
-        for (&j, &v) in idx.iter().zip(&c) {
-            full[j] = v;
-            explained += v * rhs[j];
-        }
+        let explained: f64 = c.iter().zip(rhs).map(|(a, b)| a * b).sum();
         // At an unconstrained optimum on the subset, RSS = yy − cᵀr (clamped: rounding).
         let rss = (yy - explained).max(0.0);
         if rss < best.1 {
-            best = (full, rss);
+            best = (c, rss);
         }
     }
     best
 }
 
-/// Solve G_SS c = r_S for the subset `idx`; None when it is (numerically) singular.
-fn solve_subset(g: &[[f64; 3]; 3], r: &[f64; 3], idx: &[usize]) -> Option<Vec<f64>> {
+/// Solve G_SS c_S = r_S for the subset of amplitudes in the bit `mask` (others 0); None when
+/// it is (numerically) singular.
+fn solve_subset(g: &[[f64; 3]; 3], r: &[f64; 3], mask: u8) -> Option<[f64; 3]> {
     // Relative pivot threshold: collinear columns (e.g. a lobe at g = 0 beside the gap
     // column, or two lobes at the same g) make the subset singular; skip it.
     const REL: f64 = 1e-12;
-    match *idx {
-        [a] => (g[a][a] > 0.0).then(|| vec![r[a] / g[a][a]]),
-        [a, b] => {
+    let mut idx = [0usize; 3];
+    let mut k = 0;
+    for j in 0..3 {
+        if mask & (1 << j) != 0 {
+            idx[k] = j;
+            k += 1;
+        }
+    }
+    let mut c = [0.0; 3];
+    match k {
+        1 => {
+            let a = idx[0];
+            if !(g[a][a] > 0.0) {
+                return None;
+            }
+            c[a] = r[a] / g[a][a];
+        }
+        2 => {
+            let (a, b) = (idx[0], idx[1]);
             let det = g[a][a] * g[b][b] - g[a][b] * g[b][a];
-            (det > REL * g[a][a] * g[b][b]).then(|| {
-                vec![
-                    (r[a] * g[b][b] - g[a][b] * r[b]) / det,
-                    (g[a][a] * r[b] - g[b][a] * r[a]) / det,
-                ]
-            })
+            if !(det > REL * g[a][a] * g[b][b]) {
+                return None;
+            }
+            c[a] = (r[a] * g[b][b] - g[a][b] * r[b]) / det;
+            c[b] = (g[a][a] * r[b] - g[b][a] * r[a]) / det;
         }
         _ => {
             // Cholesky of the 3×3 with a relative pivot test.
@@ -131,13 +149,31 @@ fn solve_subset(g: &[[f64; 3]; 3], r: &[f64; 3], idx: &[usize]) -> Option<Vec<f6
             for i in 0..3 {
                 z[i] = (r[i] - (0..i).map(|k| l[i][k] * z[k]).sum::<f64>()) / l[i][i];
             }
-            let mut c = [0.0; 3];
             for i in (0..3).rev() {
                 c[i] = (z[i] - (i + 1..3).map(|k| l[k][i] * c[k]).sum::<f64>()) / l[i][i];
             }
-            Some(c.to_vec())
         }
     }
+    Some(c)
+}
+
+/// Inner product with four partial sums (lets the compiler use vector registers; the order of
+/// additions is fixed, so results do not depend on the machine).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// Scan the projected RSS over `grid` × `grid` (g_diff ≤ g_spec) for `m` observations with
@@ -151,7 +187,6 @@ pub(crate) fn scan(probes: &[ScanProbe], wy: &[f64], grid: &[f64]) -> Vec<Basin>
     for p in probes {
         gap_col[p.obs] += p.weight * p.gap;
     }
-    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
     let g00 = dot(&gap_col, &gap_col);
     let r0 = dot(&gap_col, wy);
     let yy = dot(wy, wy);
@@ -202,7 +237,12 @@ pub(crate) fn scan(probes: &[ScanProbe], wy: &[f64], grid: &[f64]) -> Vec<Basin>
                     if na > nb {
                         continue;
                     }
-                    if rss[na * n + nb] < here {
+                    // A plateau (e.g. a lobe with zero amplitude, whose g does not matter)
+                    // counts once: a tie with a neighbour earlier in scan order is not a new
+                    // minimum.
+                    let other = rss[na * n + nb];
+                    let earlier = (na, nb) < (a, b);
+                    if other < here || (earlier && other == here) {
                         is_min = false;
                         break 'nb;
                     }
