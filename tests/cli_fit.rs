@@ -4,8 +4,8 @@ use std::path::Path;
 use std::process::Command;
 
 use lacelab_btdf::{
-    KlemsBasis, KlemsBsdf, KlemsDirection, KlemsLayout, KlemsMatrix, lace_like_truth,
-    write_klems_xml,
+    BrdfParams, KlemsBasis, KlemsBsdf, KlemsDirection, KlemsLayout, KlemsMatrix,
+    MicrofacetDistribution, WovenBtdfParams, lace_like_truth, write_klems_xml,
 };
 
 fn lacelab(args: &[&str], dir: &Path) -> (bool, String, String) {
@@ -161,8 +161,17 @@ fn fit_reads_a_klems_transmission_matrix() {
         write_klems_xml(&bsdf, KlemsLayout::Rows, " "),
     )
     .expect("write xml");
+    // Patch-centre values are fitted exactly by the centre observation model…
     let (ok, out, err) = lacelab(
-        &["fit", "q.xml", "--points", "all", "--no-plot"],
+        &[
+            "fit",
+            "q.xml",
+            "--points",
+            "all",
+            "--no-plot",
+            "--klems-observation",
+            "centre",
+        ],
         dir.path(),
     );
     assert!(ok, "fit failed: {err}\n{out}");
@@ -170,6 +179,181 @@ fn fit_reads_a_klems_transmission_matrix() {
     assert_eq!(doc["fit"]["n_points"], 41 * 41);
     let g_spec = doc["btdf"]["g_spec"].as_f64().expect("g_spec");
     assert!((g_spec - truth.params.g_spec).abs() < 1e-6, "{g_spec}");
+
+    // …and patch averages of the truth by the default (patch) observation model.
+    let centre = &bsdf.matrices[0];
+    let obs = centre.to_observations(2, 3);
+    let mut averaged = centre.clone();
+    let n_in = centre.n_in();
+    for (k, o) in obs.iter().enumerate() {
+        let (i, out_patch) = (k / centre.n_out(), k % centre.n_out());
+        averaged.values[out_patch * n_in + i] = o
+            .probes
+            .iter()
+            .map(|p| p.weight * truth.eval(p.wi, p.wo))
+            .sum();
+    }
+    let bsdf = KlemsBsdf {
+        basis: basis.clone(),
+        matrices: vec![averaged],
+    };
+    std::fs::write(
+        dir.path().join("p.xml"),
+        write_klems_xml(&bsdf, KlemsLayout::Columns, ","),
+    )
+    .expect("write xml");
+    let (ok, out, err) = lacelab(
+        &["fit", "p.xml", "--points", "all", "--no-plot"],
+        dir.path(),
+    );
+    assert!(ok, "fit failed: {err}\n{out}");
+    let doc = read_json(&dir.path().join("p.fit.json"));
+    let g_spec = doc["btdf"]["g_spec"].as_f64().expect("g_spec");
+    assert!((g_spec - truth.params.g_spec).abs() < 1e-5, "{g_spec}");
+    assert!(
+        doc["fit"]["rmse_rel"].as_f64().expect("rmse") < 1e-5,
+        "{doc}"
+    );
+}
+
+#[test]
+fn fit_both_sides_writes_a_fabric_that_lut_reads() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let truth = lace_like_truth();
+    let brdf = BrdfParams {
+        diffuse_reflectance: 0.3,
+        specular_rate: 0.15,
+        roughness: 0.25,
+        distribution: MicrofacetDistribution::Ggx,
+    };
+    let basis = KlemsBasis::quarter();
+    let bsdf = KlemsBsdf {
+        basis: basis.clone(),
+        matrices: vec![
+            KlemsMatrix::from_fn(
+                "Visible",
+                KlemsDirection::TransmissionFront,
+                &basis,
+                |a, b| truth.eval(a, b),
+            ),
+            KlemsMatrix::from_fn(
+                "Visible",
+                KlemsDirection::ReflectionFront,
+                &basis,
+                |a, b| brdf.eval(a, b),
+            ),
+        ],
+    };
+    std::fs::write(
+        dir.path().join("b.xml"),
+        write_klems_xml(&bsdf, KlemsLayout::Columns, " "),
+    )
+    .expect("write xml");
+    let (ok, out, err) = lacelab(
+        &[
+            "fit",
+            "b.xml",
+            "--side",
+            "both",
+            "--points",
+            "all",
+            "--klems-observation",
+            "centre",
+            "-o",
+            "fabric.json",
+        ],
+        dir.path(),
+    );
+    assert!(ok, "fit failed: {err}\n{out}");
+    let doc = read_json(&dir.path().join("fabric.json"));
+    let fitted: BrdfParams = serde_json::from_value(doc["brdf"].clone()).expect("brdf record");
+    assert!((fitted.roughness - 0.25).abs() < 1e-6, "{fitted:?}");
+    assert!((fitted.specular_rate - 0.15).abs() < 1e-6, "{fitted:?}");
+    let _: WovenBtdfParams = serde_json::from_value(doc["btdf"].clone()).expect("btdf record");
+    assert!(doc["brdf_fit"]["hemispherical_reflectance"]["measured"].is_f64());
+    assert!(dir.path().join("fabric.brdf.png").exists());
+    let (ok, out, err) = lacelab(
+        &["lut", "fabric.json", "--size", "32", "-o", "l.png"],
+        dir.path(),
+    );
+    assert!(ok, "lut failed on the fabric JSON: {err}\n{out}");
+
+    // A file without the requested block names the file and the block.
+    let (ok, _, err) = lacelab(&["fit", "m.xml", "--side", "reflection"], dir.path());
+    assert!(!ok);
+    let t_only = KlemsBsdf {
+        basis: basis.clone(),
+        matrices: vec![bsdf.matrices[0].clone()],
+    };
+    std::fs::write(
+        dir.path().join("t.xml"),
+        write_klems_xml(&t_only, KlemsLayout::Columns, " "),
+    )
+    .expect("write xml");
+    let (ok, _, err2) = lacelab(&["fit", "t.xml", "--side", "reflection"], dir.path());
+    assert!(!ok, "{err}");
+    assert!(
+        err2.contains("t.xml") && err2.contains("Reflection Front"),
+        "{err2}"
+    );
+}
+
+#[test]
+fn fit_rejects_negative_nan_and_all_zero_values_naming_where() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let head = "theta_i_deg,phi_i_deg,theta_o_deg,phi_o_deg,value\n";
+    let mut ok_rows = String::new();
+    for k in 0..10 {
+        ok_rows.push_str(&format!("0,0,{},180,0.5\n", 5 * k));
+    }
+    std::fs::write(
+        dir.path().join("neg.csv"),
+        format!("{head}{ok_rows}0,0,60,180,-0.2\n"),
+    )
+    .expect("write");
+    let (ok, _, err) = lacelab(&["fit", "neg.csv"], dir.path());
+    assert!(!ok);
+    assert!(
+        err.contains("neg.csv") && err.contains("line 12") && err.contains("negative"),
+        "{err}"
+    );
+    let zeros: String = (0..10).map(|k| format!("0,0,{},180,0\n", 5 * k)).collect();
+    std::fs::write(dir.path().join("zero.csv"), format!("{head}{zeros}")).expect("write");
+    let (ok, _, err) = lacelab(&["fit", "zero.csv"], dir.path());
+    assert!(!ok);
+    assert!(
+        err.contains("zero.csv") && err.contains("all 10 values are zero"),
+        "{err}"
+    );
+
+    // Klems: a negative value names the block and the patch pair (a NaN is already refused by
+    // the reader, with file, line and field).
+    let basis = KlemsBasis::quarter();
+    let mut m = KlemsMatrix::from_fn(
+        "Visible",
+        KlemsDirection::TransmissionFront,
+        &basis,
+        |a, b| lace_like_truth().eval(a, b),
+    );
+    m.values[3 * 41 + 5] = -0.01;
+    let bsdf = KlemsBsdf {
+        basis,
+        matrices: vec![m],
+    };
+    std::fs::write(
+        dir.path().join("neg.xml"),
+        write_klems_xml(&bsdf, KlemsLayout::Columns, " "),
+    )
+    .expect("write xml");
+    let (ok, _, err) = lacelab(&["fit", "neg.xml"], dir.path());
+    assert!(!ok);
+    assert!(
+        err.contains("neg.xml")
+            && err.contains("negative")
+            && err.contains("Transmission Front")
+            && err.contains("outgoing patch 4 × incident patch 6"),
+        "{err}"
+    );
 }
 
 #[test]
