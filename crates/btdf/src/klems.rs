@@ -426,10 +426,10 @@ impl KlemsMatrix {
         let w = 1.0 / (n_i * n_i * n_o * n_o) as f64;
         let mut out = Vec::with_capacity(pin.len() * pout.len());
         for (i, a) in pin.iter().enumerate() {
-            for o in 0..pout.len() {
+            for (o, outs) in out_dirs.iter().enumerate() {
                 let mut probes = Vec::with_capacity(n_i * n_i * n_o * n_o);
                 for &wi in &in_dirs[i] {
-                    for &wo in &out_dirs[o] {
+                    for &wo in outs {
                         probes.push(Probe { wi, wo, weight: w });
                     }
                 }

@@ -63,7 +63,7 @@ impl Observation {
     /// A half-angle of 0 is [`Observation::point`].
     pub fn with_aperture(s: &GonioSample, half_angle_deg: f64, n_rings: usize) -> Self {
         let mut o = Self::point(s);
-        if !(half_angle_deg > 0.0) || n_rings == 0 {
+        if half_angle_deg.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) || n_rings == 0 {
             return o;
         }
         let wo = s.wo();

@@ -114,7 +114,7 @@ fn solve_subset(g: &[[f64; 3]; 3], r: &[f64; 3], mask: u8) -> Option<[f64; 3]> {
     match k {
         1 => {
             let a = idx[0];
-            if !(g[a][a] > 0.0) {
+            if g[a][a].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
                 return None;
             }
             c[a] = r[a] / g[a][a];
@@ -122,7 +122,7 @@ fn solve_subset(g: &[[f64; 3]; 3], r: &[f64; 3], mask: u8) -> Option<[f64; 3]> {
         2 => {
             let (a, b) = (idx[0], idx[1]);
             let det = g[a][a] * g[b][b] - g[a][b] * g[b][a];
-            if !(det > REL * g[a][a] * g[b][b]) {
+            if det.partial_cmp(&(REL * g[a][a] * g[b][b])) != Some(std::cmp::Ordering::Greater) {
                 return None;
             }
             c[a] = (r[a] * g[b][b] - g[a][b] * r[b]) / det;
@@ -136,7 +136,7 @@ fn solve_subset(g: &[[f64; 3]; 3], r: &[f64; 3], mask: u8) -> Option<[f64; 3]> {
                     let s: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
                     if i == j {
                         let d = g[i][i] - s;
-                        if !(d > REL * g[i][i]) {
+                        if d.partial_cmp(&(REL * g[i][i])) != Some(std::cmp::Ordering::Greater) {
                             return None;
                         }
                         l[i][i] = d.sqrt();
