@@ -1,4 +1,7 @@
 //! Fit benchmarks: the 40-point and 2400-point BTDF fits (targets: median < 0.5 ms and < 20 ms),
+//! the global search on 2400 OGM-3 and 21 025 Klems Full samples of a backward-lobe truth
+//! (`scripts/scipy_global.py` runs scipy's bounded least squares from a grid of starts on the
+//! same files, `global_*.csv`),
 //! the same problems from one fixed naive start (the scipy comparison in
 //! `scripts/scipy_fit.py` runs exactly these), and our LM vs the levenberg-marquardt crate on
 //! Moré–Garbow–Hillstrom problems.
@@ -15,8 +18,9 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use lacelab_btdf::lm::{self, LeastSquares, LmOptions};
 use lacelab_btdf::mgh::{Mgh, MghProblem};
 use lacelab_btdf::{
-    BtdfProblem, FitOptions, GonioSample, SynthOptions, fit_btdf, lace_like_truth, select_subset,
-    synth_measurement, write_gonio_csv,
+    BtdfProblem, FitOptions, GonioSample, KlemsBasis, KlemsDirection, KlemsMatrix, SynthOptions,
+    Weighting, WovenBtdfParams, WovenModel, fit_btdf, lace_like_truth, select_subset,
+    synth_measurement, with_relative_noise, write_gonio_csv,
 };
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
@@ -159,6 +163,52 @@ fn bench_btdf(c: &mut Criterion) {
     g.finish();
 }
 
+/// The backward-diffuse-lobe truth of the fit tests on the two layouts, 2 % noise.
+fn global_datasets() -> [(&'static str, Vec<GonioSample>); 2] {
+    let truth = WovenModel::baseline(WovenBtdfParams::from_products(
+        0.012, 0.25, 0.40, -0.09, 0.87,
+    ));
+    let ogm = synth_measurement(
+        &truth,
+        &SynthOptions {
+            seed: 7,
+            ..SynthOptions::default()
+        },
+    );
+    let klems = KlemsMatrix::from_fn(
+        "Visible",
+        KlemsDirection::TransmissionFront,
+        &KlemsBasis::full(),
+        |wi, wo| truth.eval(wi, wo),
+    );
+    let klems = with_relative_noise(klems.to_gonio_samples(), 0.02, 3);
+    [("ogm3_2400", ogm), ("klems_full_21025", klems)]
+}
+
+fn bench_global(c: &mut Criterion) {
+    let dir = out_dir();
+    // Data weights (the objective scipy minimises too).
+    let options = FitOptions {
+        weighting: Weighting::Relative,
+        ..FitOptions::default()
+    };
+    let sets = global_datasets();
+    for (name, data) in &sets {
+        write_gonio_csv(&dir.join(format!("global_{name}.csv")), data).expect("write csv");
+        let f = fit_btdf(data, &options).expect("fit");
+        println!(
+            "global {name}: RSS {:.9e} {:?}, x = {:?} ({} basins)",
+            f.report.rss, f.report.termination, f.report.params, f.scan.n_basins
+        );
+    }
+    let mut g = c.benchmark_group("btdf_global");
+    g.sample_size(10);
+    for (name, data) in &sets {
+        g.bench_function(*name, |b| b.iter(|| fit_btdf(black_box(data), &options)));
+    }
+    g.finish();
+}
+
 fn bench_mgh(c: &mut Criterion) {
     let mut g = c.benchmark_group("mgh");
     g.sample_size(30);
@@ -181,5 +231,5 @@ fn bench_mgh(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_btdf, bench_mgh);
+criterion_group!(benches, bench_btdf, bench_global, bench_mgh);
 criterion_main!(benches);
