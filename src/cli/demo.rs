@@ -216,6 +216,7 @@ fn optics_stage(fabric: &Fabric, dir: &Path) -> anyhow::Result<PathBuf> {
         no_plot: false,
         side: fit::SideArg::Transmission,
         klems_observation: fit::KlemsObservation::Patch,
+        aperture_deg: 0.0,
     })?;
     lut::run(lut::Args {
         fabric: fitted.clone(),

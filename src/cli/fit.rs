@@ -61,6 +61,10 @@ pub struct Args {
     /// (`centre`, faster; wrong for lobes narrower than a patch).
     #[arg(long, value_enum, default_value_t = KlemsObservation::Patch)]
     pub klems_observation: KlemsObservation,
+    /// Goniometric CSV: half-angle of the detector aperture in degrees; each sample is then
+    /// compared with the model averaged over that cone (0 = point samples).
+    #[arg(long, default_value_t = 0.0)]
+    pub aperture_deg: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -217,7 +221,15 @@ fn klems_side(
     })
 }
 
-fn csv_side(path: &Path, all: &[GonioSample], kind: SampleKind) -> anyhow::Result<SideData> {
+fn csv_side(
+    path: &Path,
+    all: &[GonioSample],
+    kind: SampleKind,
+    aperture_deg: f64,
+) -> anyhow::Result<SideData> {
+    if !(aperture_deg.is_finite() && (0.0..45.0).contains(&aperture_deg)) {
+        bail!("--aperture-deg must be in [0, 45) degrees, got {aperture_deg}");
+    }
     let rows: Vec<(usize, &GonioSample)> = all
         .iter()
         .enumerate()
@@ -251,12 +263,23 @@ fn csv_side(path: &Path, all: &[GonioSample], kind: SampleKind) -> anyhow::Resul
         .fold(f64::INFINITY, f64::min);
     let hemispherical = hemispherical_by_quadrature(&samples, theta0).map(|h| (theta0, h));
     Ok(SideData {
-        observations: samples.iter().map(Observation::point).collect(),
-        source: format!(
-            "goniometric CSV, {} {} samples",
-            samples.len(),
-            kind.as_str()
-        ),
+        observations: samples
+            .iter()
+            .map(|s| Observation::with_aperture(s, aperture_deg, 3))
+            .collect(),
+        source: if aperture_deg > 0.0 {
+            format!(
+                "goniometric CSV, {} {} samples, detector aperture ±{aperture_deg}°",
+                samples.len(),
+                kind.as_str()
+            )
+        } else {
+            format!(
+                "goniometric CSV, {} {} samples",
+                samples.len(),
+                kind.as_str()
+            )
+        },
         samples,
         hemispherical,
         klems_lambdas: None,
@@ -270,10 +293,17 @@ fn read_sides(args: &Args) -> anyhow::Result<(Option<SideData>, Option<SideData>
     if !is_klems(&args.data)? {
         let all = read_gonio_csv(&args.data)?;
         let t = want_t
-            .then(|| csv_side(&args.data, &all, SampleKind::Transmission))
+            .then(|| {
+                csv_side(
+                    &args.data,
+                    &all,
+                    SampleKind::Transmission,
+                    args.aperture_deg,
+                )
+            })
             .transpose()?;
         let r = want_r
-            .then(|| csv_side(&args.data, &all, SampleKind::Reflection))
+            .then(|| csv_side(&args.data, &all, SampleKind::Reflection, args.aperture_deg))
             .transpose()?;
         return Ok((t, r));
     }
