@@ -43,19 +43,26 @@ pub use summary::optical_summary;
 pub use woven::{GapModel, PathLength, Side, WovenModel, direction_from_angles, is_transmission};
 
 // Measured data, Klems import, Levenberg–Marquardt and fitting (issue 2, data/fit part).
+mod brdf_fit;
 mod error;
 mod fit;
 mod gonio;
 mod klems;
 pub mod lm;
 pub mod mgh;
+mod observe;
+pub mod scan;
 mod subset;
 mod synth;
+mod trust;
 
+pub use brdf_fit::{
+    BrdfFit, BrdfFitOptions, BrdfProblem, ROUGHNESS_MIN, fit_brdf, fit_brdf_observations,
+};
 pub use error::DataError;
 pub use fit::{
-    BtdfFit, BtdfProblem, FitError, FitModel, FitOptions, FittedValue, StartOutcome, Weighting,
-    fit_btdf,
+    BtdfFit, BtdfProblem, FitError, FitModel, FitOptions, FittedValue, G_BOUND, ScanSummary,
+    StartOutcome, Weighting, fit_btdf, fit_btdf_observations,
 };
 pub use gonio::{
     GonioSample, SampleKind, parse_gonio_csv, read_gonio_csv, write_gonio_csv, write_gonio_csv_to,
@@ -65,5 +72,13 @@ pub use klems::{
     KlemsPatch, KlemsRing, KlemsSummary, parse_klems_xml, read_klems_xml, write_klems_xml,
 };
 pub use lm::{LmReport, Termination, Uncertainty};
+pub use observe::{Observation, Probe};
 pub use subset::{angle_from_straight_through_deg, select_subset};
-pub use synth::{SynthOptions, lace_like_truth, shade_like_truth, synth_grid, synth_measurement};
+pub use synth::{
+    SynthOptions, lace_like_truth, shade_like_truth, synth_grid, synth_measurement,
+    with_relative_noise,
+};
+pub use trust::{
+    BoundWarning, IncidenceResiduals, bound_warnings, hemispherical_by_quadrature,
+    residuals_by_incidence,
+};
