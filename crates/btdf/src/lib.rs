@@ -25,7 +25,7 @@
 //! Straight-through transmission and mirror reflection are both at `theta_o = theta_i`,
 //! `phi_o = phi_i + 180°`.
 
-// Models, LUT and summary (issue 2, models part).
+// Models, LUT and summary.
 mod brdf;
 mod hg;
 mod lut;
@@ -42,7 +42,7 @@ pub use params::{BrdfParams, MicrofacetDistribution, OpticalSummary, ParamError,
 pub use summary::optical_summary;
 pub use woven::{GapModel, PathLength, Side, WovenModel, direction_from_angles, is_transmission};
 
-// Measured data, Klems import, Levenberg–Marquardt and fitting (issue 2, data/fit part).
+// Measured data, Klems import, Levenberg–Marquardt and fitting.
 mod brdf_fit;
 mod error;
 mod fit;
