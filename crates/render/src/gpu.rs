@@ -106,6 +106,40 @@ struct Params {
     brdf: [f32; 4],
     pattern: [f32; 4],
     tables: [[f32; 4]; TABLE_SIZE],
+    lobe_dirs: [[f32; 4]; LOBE_DIRS],
+}
+
+/// Fixed lobe directions for the back side, in a local frame with the lobe axis on +z:
+/// 32 from HG(g_diff), 16 from HG(g_spec), 16 uniform over the hemisphere (the shader weights
+/// every direction by its cosine, so these give the cosine-weighted mean; see `fs_curtain`).
+const LOBE_DIRS: usize = 64;
+
+fn lobe_directions(look: &crate::look::FabricLook) -> [[f32; 4]; LOBE_DIRS] {
+    let hammersley = |i: u32, n: u32| {
+        [
+            (f64::from(i) + 0.5) / f64::from(n),
+            f64::from(i.reverse_bits()) / 4_294_967_296.0,
+        ]
+    };
+    let mut out = [[0f32; 4]; LOBE_DIRS];
+    let mut put = |k: usize, w: DVec3| out[k] = [w.x as f32, w.y as f32, w.z as f32, 0.0];
+    for (lobe, n, offset) in [
+        (look.diffuse_lobe(), 32u32, 0usize),
+        (look.directional_lobe(), 16, 32),
+    ] {
+        for i in 0..n {
+            let w = lobe.sample(hammersley(i, n)).map_or(DVec3::Z, |s| s.wo);
+            put(offset + i as usize, w);
+        }
+    }
+    for i in 0..16u32 {
+        let u = hammersley(i, 16);
+        let z = u[0];
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        let phi = 2.0 * std::f64::consts::PI * u[1];
+        put(48 + i as usize, DVec3::new(r * phi.cos(), r * phi.sin(), z));
+    }
+    out
 }
 
 #[repr(C)]
@@ -347,6 +381,7 @@ impl RealtimeRenderer {
             ],
             pattern: [look.pattern().tile_m as f32, 0.0, 0.0, 0.0],
             tables: table_rows,
+            lobe_dirs: lobe_directions(look),
         };
         let uniforms = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),

@@ -35,6 +35,8 @@ struct Params {
     // Per |cosθo| (64 entries): diffuse-lobe, directional-lobe, residual-gap transmitted
     // fraction, specular albedo.
     tables: array<vec4<f32>, 64>,
+    // Fixed lobe directions around +z: 0..32 HG(g_diff), 32..48 HG(g_spec), 48..64 cosine.
+    lobe_dirs: array<vec4<f32>, 64>,
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
@@ -262,6 +264,34 @@ fn back_direction(p: vec3<f32>, d: vec3<f32>) -> vec3<f32> {
     return d;
 }
 
+// Mean radiance behind the fabric over the fixed directions [first, first + count) of a lobe
+// around `axis`, each weighted by |cos| to the normal and kept only on the far side (the
+// transmission side), traced through the room from p itself. This resolves the window's
+// edges per fragment; a cube map captured at one point cannot, 12 cm in front of the wall.
+fn back_lobe_mean(p: vec3<f32>, n: vec3<f32>, axis: vec3<f32>, first: u32, count: u32, fallback: vec3<f32>) -> vec3<f32> {
+    var t = vec3<f32>(1.0, 0.0, 0.0);
+    if abs(axis.x) > 0.9 {
+        t = vec3<f32>(0.0, 1.0, 0.0);
+    }
+    let b = normalize(cross(axis, t));
+    let a = cross(b, axis);
+    var sum = vec3<f32>(0.0);
+    var weight = 0.0;
+    for (var i = first; i < first + count; i = i + 1u) {
+        let l = P.lobe_dirs[i].xyz;
+        let w = a * l.x + b * l.y + axis * l.z;
+        let c = -dot(w, n);
+        if c > 0.0 {
+            sum = sum + radiance(p, w, false) * c;
+            weight = weight + c;
+        }
+    }
+    if weight <= 0.0 {
+        return fallback;
+    }
+    return sum / weight;
+}
+
 fn cube(which: u32, d: vec3<f32>) -> vec3<f32> {
     switch which {
         case 0u: { return textureSampleLevel(cube_diffuse, clamp_sampler, d, 0.0).rgb; }
@@ -286,9 +316,16 @@ fn fs_curtain(in: VOut) -> @location(0) vec4<f32> {
     let tab = table(mu_o);
 
     let axis = -wo;
-    let transmitted = tab.x * cube(0u, back_direction(p, axis))
-        + tab.y * cube(1u, back_direction(p, axis))
-        + tab.z * cube(2u, back_direction(p, -n));
+    var transmitted = vec3<f32>(0.0);
+    if P.room.z > 0.5 {
+        // A room: trace the lobes behind the fabric from this point.
+        transmitted = tab.x * back_lobe_mean(p, n, axis, 0u, 32u, cube(0u, back_direction(p, axis)))
+            + tab.y * back_lobe_mean(p, n, axis, 32u, 16u, cube(1u, back_direction(p, axis)))
+            + tab.z * back_lobe_mean(p, n, -n, 48u, 16u, cube(2u, back_direction(p, -n)));
+    } else {
+        // A distant surround: the prefiltered maps are exact up to their resolution.
+        transmitted = tab.x * cube(0u, axis) + tab.y * cube(1u, axis) + tab.z * cube(2u, -n);
+    }
     let r = reflect(-wo, n);
     let reflected = P.brdf.x * cube(2u, n) + tab.w * cube(3u, r);
     var sun = vec3<f32>(0.0);
