@@ -20,8 +20,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use indicatif::{ProgressBar, ProgressStyle};
 use lacelab_cloth::{
-    BEND_KES_TO_NM, CacheHeader, CacheWriter, Preset, SHEAR_KES_TO_N_M_RAD, Scene, step,
-    stretch_residual, vertex_normals, write_obj,
+    CacheHeader, CacheWriter, Preset, Scene, step, stretch_residual, vertex_normals, write_obj,
 };
 use lacelab_session::{Experiment, Fabric, bundled};
 
@@ -281,33 +280,16 @@ fn motion_stage(
     let mut lines = Vec::new();
     for (i, (stimulus, scene_name)) in experiment.stimuli().iter().zip(&scene_names).enumerate() {
         bar.set_message(stimulus.id.clone());
-        let fabric = experiment
-            .fabric(&stimulus.fabric)
-            .with_context(|| format!("stimulus {} names no fabric", stimulus.id))?;
-        let (bend_kes, shear_kes) = experiment.stimulus_kes(i);
-        let bend_kes = bend_kes.with_context(|| {
-            format!(
-                "stimulus {}: bend from the optic→motion model is not supported by the demo",
-                stimulus.id
-            )
-        })?;
-        let shear_kes = shear_kes.with_context(|| {
-            format!(
-                "stimulus {}: shear from the optic→motion model is not supported by the demo",
-                stimulus.id
-            )
-        })?;
-        let kes = &fabric.kes;
-        let mean_bend = 0.5 * (kes.bend_warp + kes.bend_weft);
         let base = &scenes[scene_name];
         let frame_dt_s = 1.0 / base.frame_rate_hz;
         let n_frames = n_frames_of(base);
-        let mut scene = base.clone();
-        scene.material.bend_along_nm = bend_kes * kes.bend_warp / mean_bend * BEND_KES_TO_NM;
-        scene.material.bend_across_nm = bend_kes * kes.bend_weft / mean_bend * BEND_KES_TO_NM;
-        scene.material.shear_n_m = shear_kes * SHEAR_KES_TO_N_M_RAD;
-        scene.material.areal_density_kg_m2 = kes.areal_density_kg_m2();
-        scene.seed = stimulus.seed;
+        let scene = lacelab_stimuli::stimulus_scene(experiment, i, base)?;
+        let (Some(bend_kes), Some(shear_kes)) = experiment.stimulus_kes(i) else {
+            anyhow::bail!(
+                "stimulus {}: bend or shear from the optic→motion model is not supported by the demo",
+                stimulus.id
+            );
+        };
         let mut built = scene.build(settings.cloth_preset)?;
         let model = &built.params.model;
         let r = built.resolution;

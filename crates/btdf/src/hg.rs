@@ -258,7 +258,7 @@ fn clipped_cosine_azimuth_mean(a: f64, b: f64) -> f64 {
 
 /// Two unit vectors completing `n` (unit) to a right-handed orthonormal basis (Duff et al. 2017,
 /// branch on the sign of n.z so it is continuous except at n.z = 0).
-pub(crate) fn orthonormal_basis(n: DVec3) -> (DVec3, DVec3) {
+pub fn orthonormal_basis(n: DVec3) -> (DVec3, DVec3) {
     let sign = 1.0_f64.copysign(n.z);
     let a = -1.0 / (sign + n.z);
     let b = n.x * n.y * a;

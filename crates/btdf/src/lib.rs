@@ -34,7 +34,7 @@ mod quad;
 mod summary;
 mod woven;
 
-pub use hg::{G_MAX, HenyeyGreenstein, Sample};
+pub use hg::{G_MAX, HenyeyGreenstein, Sample, orthonormal_basis};
 pub use lut::{
     BtdfLut, DirectionSet, LutAccuracy, LutError, MAX_LUT_SIZE, lobe_width, measure_lut_error,
 };

@@ -14,6 +14,7 @@
 use std::f64::consts::PI;
 
 use glam::DVec3;
+pub(crate) use lacelab_btdf::orthonormal_basis;
 use rayon::prelude::*;
 
 use crate::mesh::{Bvh, CurtainMesh};
@@ -66,16 +67,6 @@ impl Rng {
     fn uniform(&mut self) -> f64 {
         (self.next() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
-}
-
-pub(crate) fn orthonormal_basis(n: DVec3) -> (DVec3, DVec3) {
-    let sign = 1.0_f64.copysign(n.z);
-    let a = -1.0 / (sign + n.z);
-    let b = n.x * n.y * a;
-    (
-        DVec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
-        DVec3::new(b, sign + n.y * n.y * a, -n.y),
-    )
 }
 
 struct Tracer<'a> {

@@ -216,25 +216,44 @@ fn f32_to_half(v: f32) -> u16 {
     sign | (((e + 15) as u16) << 10) | m as u16
 }
 
-fn cube_texture(ctx: &GpuContext, map: &CubeMap, label: &str) -> wgpu::TextureView {
-    let data: Vec<u16> = map.texels.iter().flat_map(|t| t.map(f32_to_half)).collect();
-    let texture = ctx.device.create_texture_with_data(
+/// A sampled texture filled from `data` (layer-major, then mip-major): `layers` 6 for a cube.
+fn upload_texture(
+    ctx: &GpuContext,
+    label: &str,
+    (width, height, layers): (u32, u32, u32),
+    mips: u32,
+    format: wgpu::TextureFormat,
+    data: &[u8],
+) -> wgpu::Texture {
+    ctx.device.create_texture_with_data(
         &ctx.queue,
         &wgpu::TextureDescriptor {
             label: Some(label),
             size: wgpu::Extent3d {
-                width: map.size as u32,
-                height: map.size as u32,
-                depth_or_array_layers: 6,
+                width,
+                height,
+                depth_or_array_layers: layers,
             },
-            mip_level_count: 1,
+            mip_level_count: mips,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Rgba16Float,
+            format,
             usage: wgpu::TextureUsages::TEXTURE_BINDING,
             view_formats: &[],
         },
         wgpu::util::TextureDataOrder::LayerMajor,
+        data,
+    )
+}
+
+fn cube_texture(ctx: &GpuContext, map: &CubeMap, label: &str) -> wgpu::TextureView {
+    let data: Vec<u16> = map.texels.iter().flat_map(|t| t.map(f32_to_half)).collect();
+    let texture = upload_texture(
+        ctx,
+        label,
+        (map.size as u32, map.size as u32, 6),
+        1,
+        wgpu::TextureFormat::Rgba16Float,
         bytemuck::cast_slice(&data),
     );
     texture.create_view(&wgpu::TextureViewDescriptor {
@@ -396,64 +415,31 @@ impl RealtimeRenderer {
             .iter()
             .flat_map(|t| [t[0], t[1], t[2], 1.0].map(f32_to_half))
             .collect();
-        let sky_texture = device.create_texture_with_data(
-            &ctx.queue,
-            &wgpu::TextureDescriptor {
-                label: Some("sky"),
-                size: wgpu::Extent3d {
-                    width: sky.width as u32,
-                    height: sky.height as u32,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::Rgba16Float,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            },
-            wgpu::util::TextureDataOrder::LayerMajor,
+        let sky_texture = upload_texture(
+            ctx,
+            "sky",
+            (sky.width as u32, sky.height as u32, 1),
+            1,
+            wgpu::TextureFormat::Rgba16Float,
             bytemuck::cast_slice(&sky_data),
         );
-        let lut_texture = device.create_texture_with_data(
-            &ctx.queue,
-            &wgpu::TextureDescriptor {
-                label: Some("btdf lut"),
-                size: wgpu::Extent3d {
-                    width: lut.width as u32,
-                    height: lut.height as u32,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::R32Float,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            },
-            wgpu::util::TextureDataOrder::LayerMajor,
+        let lut_texture = upload_texture(
+            ctx,
+            "btdf lut",
+            (lut.width as u32, lut.height as u32, 1),
+            1,
+            wgpu::TextureFormat::R32Float,
             bytemuck::cast_slice(&lut.log_values),
         );
         let lut_bytes = lut.log_values.len() * 4;
         let pattern = look.pattern();
         let mips = mip_chain(pattern.size, &pattern.coverage);
-        let pattern_texture = device.create_texture_with_data(
-            &ctx.queue,
-            &wgpu::TextureDescriptor {
-                label: Some("lace pattern"),
-                size: wgpu::Extent3d {
-                    width: pattern.size as u32,
-                    height: pattern.size as u32,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: mips.len() as u32,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::R8Unorm,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            },
-            wgpu::util::TextureDataOrder::LayerMajor,
+        let pattern_texture = upload_texture(
+            ctx,
+            "lace pattern",
+            (pattern.size as u32, pattern.size as u32, 1),
+            mips.len() as u32,
+            wgpu::TextureFormat::R8Unorm,
             &mips.concat(),
         );
         let cubes = [
