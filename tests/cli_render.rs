@@ -139,4 +139,57 @@ fn render_refuses_bad_input_with_the_file_named() {
         &blocker.join("frames").display().to_string(),
     );
     assert!(err.contains("blocker"), "{err}");
+    // A light that is neither a preset nor a readable image, and a corrupt pattern image.
+    let bad_image = tmp.path().join("sky.hdr");
+    std::fs::write(&bad_image, b"#?RADIANCE\ngarbage").expect("write");
+    let o = lacelab(&[
+        "render",
+        &anim,
+        "--fabric",
+        &middle,
+        "--path",
+        "accurate",
+        "--size",
+        "8x6",
+        "--light",
+        &bad_image.display().to_string(),
+        "-o",
+        &out_dir,
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("sky.hdr"), "{err}");
+    let o = lacelab(&[
+        "render",
+        &anim,
+        "--fabric",
+        &middle,
+        "--path",
+        "accurate",
+        "--size",
+        "8x6",
+        "--light",
+        "no-such-preset",
+        "-o",
+        &out_dir,
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("window-noon"), "{err}");
+    let bad_pattern = tmp.path().join("lace.png");
+    std::fs::write(&bad_pattern, b"\x89PNG not really").expect("write");
+    let o = lacelab(&[
+        "render",
+        &anim,
+        "--fabric",
+        &middle,
+        "--path",
+        "accurate",
+        "--size",
+        "8x6",
+        "--pattern",
+        &bad_pattern.display().to_string(),
+        "-o",
+        &out_dir,
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("lace.png"), "{err}");
 }
