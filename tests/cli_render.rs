@@ -98,13 +98,17 @@ fn render_refuses_bad_input_with_the_file_named() {
     let anim = simulate(tmp.path());
     let middle = repo("experiments/lace-curtain/fabrics/middle.toml");
     let out_dir = tmp.path().join("out").display().to_string();
-    let run = |anim: &str, fabric: &str, out: &str| {
-        let o = lacelab(&[
+    // Renders with `extra` flags and returns stderr, which a failure must have.
+    let run_with = |anim: &str, fabric: &str, out: &str, extra: &[&str]| {
+        let mut args = vec![
             "render", anim, "--fabric", fabric, "--path", "accurate", "--size", "8x6", "-o", out,
-        ]);
-        assert!(!o.status.success(), "succeeded on bad input");
+        ];
+        args.extend_from_slice(extra);
+        let o = lacelab(&args);
+        assert!(!o.status.success(), "succeeded on bad input {extra:?}");
         String::from_utf8_lossy(&o.stderr).into_owned()
     };
+    let run = |anim: &str, fabric: &str, out: &str| run_with(anim, fabric, out, &[]);
     // Missing cache.
     let missing = tmp.path().join("none.anim").display().to_string();
     assert!(run(&missing, &middle, &out_dir).contains("none.anim"));
@@ -142,54 +146,14 @@ fn render_refuses_bad_input_with_the_file_named() {
     // A light that is neither a preset nor a readable image, and a corrupt pattern image.
     let bad_image = tmp.path().join("sky.hdr");
     std::fs::write(&bad_image, b"#?RADIANCE\ngarbage").expect("write");
-    let o = lacelab(&[
-        "render",
-        &anim,
-        "--fabric",
-        &middle,
-        "--path",
-        "accurate",
-        "--size",
-        "8x6",
-        "--light",
-        &bad_image.display().to_string(),
-        "-o",
-        &out_dir,
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("sky.hdr"), "{err}");
-    let o = lacelab(&[
-        "render",
-        &anim,
-        "--fabric",
-        &middle,
-        "--path",
-        "accurate",
-        "--size",
-        "8x6",
-        "--light",
-        "no-such-preset",
-        "-o",
-        &out_dir,
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("window-noon"), "{err}");
+    let bad_image = bad_image.display().to_string();
+    let err = run_with(&anim, &middle, &out_dir, &["--light", &bad_image]);
+    assert!(err.contains("sky.hdr"), "{err}");
+    let err = run_with(&anim, &middle, &out_dir, &["--light", "no-such-preset"]);
+    assert!(err.contains("window-noon"), "{err}");
     let bad_pattern = tmp.path().join("lace.png");
     std::fs::write(&bad_pattern, b"\x89PNG not really").expect("write");
-    let o = lacelab(&[
-        "render",
-        &anim,
-        "--fabric",
-        &middle,
-        "--path",
-        "accurate",
-        "--size",
-        "8x6",
-        "--pattern",
-        &bad_pattern.display().to_string(),
-        "-o",
-        &out_dir,
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("lace.png"), "{err}");
+    let bad_pattern = bad_pattern.display().to_string();
+    let err = run_with(&anim, &middle, &out_dir, &["--pattern", &bad_pattern]);
+    assert!(err.contains("lace.png"), "{err}");
 }

@@ -158,7 +158,6 @@ fn v4(v: DVec3, w: f64) -> [f32; 4] {
 pub struct RealtimeRenderer {
     width: u32,
     height: u32,
-    msaa: u32,
     camera_position: DVec3,
     background: wgpu::RenderPipeline,
     curtain: wgpu::RenderPipeline,
@@ -683,7 +682,6 @@ impl RealtimeRenderer {
         Ok(Self {
             width: setup.width,
             height: setup.height,
-            msaa: settings.msaa,
             camera_position: cam.position,
             background,
             curtain,
@@ -861,7 +859,6 @@ impl RealtimeRenderer {
             }
         }
         self.readback.unmap();
-        let _ = self.msaa;
         Ok(image)
     }
 }
