@@ -280,11 +280,21 @@ fn killed_sessions_resume_without_losing_or_repeating_a_trial() {
 }
 
 #[test]
-fn without_answers_the_error_says_the_window_is_not_built() {
+fn without_answers_and_without_a_display_the_error_says_what_to_do() {
     let tmp = tempfile::tempdir().expect("tmp");
-    let out = lacelab(tmp.path(), &["session", "--participant", "P005"]);
+    let out = Command::new(env!("CARGO_BIN_EXE_lacelab"))
+        .current_dir(tmp.path())
+        .args(["session", "--participant", "P005"])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .expect("run lacelab");
     assert!(!out.status.success());
-    assert!(stderr(&out).contains("--answers"), "{}", stderr(&out));
+    let err = stderr(&out);
+    assert!(
+        err.contains("no display") && err.contains("--answers"),
+        "{err}"
+    );
     assert!(!tmp.path().join("data").exists(), "nothing written");
 }
 

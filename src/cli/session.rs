@@ -1,6 +1,7 @@
-//! `lacelab session`: run a rating session. Headless with `--answers FILE` (line k holds trial
-//! k's ratings, one per word pair in the experiment file's order); the window app is a later
-//! issue. Logging, resume and repair are the session crate's `ResponseLog`.
+//! `lacelab session`: run a rating session. Without `--answers` it opens the rating window
+//! (crates/app); headless with `--answers FILE` (line k holds trial k's ratings, one per word
+//! pair in the experiment file's order). Logging, resume and repair are the session crate's
+//! `ResponseLog` either way.
 
 use std::path::{Path, PathBuf};
 
@@ -12,9 +13,10 @@ pub struct Args {
     /// Experiment folder (experiment.toml + fabrics/); default: the bundled lace-curtain one.
     pub experiment: Option<PathBuf>,
     /// Anonymous participant id, e.g. P07 (letters, digits, - and _; methods other than Ura
-    /// use its trailing number to deal out pairs and counterbalance sides).
+    /// use its trailing number to deal out pairs and counterbalance sides). Needed with
+    /// --answers; the window asks for it (and pre-fills it from here).
     #[arg(long)]
-    pub participant: String,
+    pub participant: Option<String>,
     /// Run headless: line k of FILE holds trial k's ratings (integers on the scale, separated
     /// by spaces or commas), one per word pair in the experiment file's order.
     #[arg(long, value_name = "FILE")]
@@ -28,6 +30,83 @@ pub struct Args {
     /// Optional gender to store in the metadata.
     #[arg(long)]
     pub gender: Option<String>,
+    /// Baked stimulus set the window shows (default: baked/ in the experiment folder). Baked
+    /// first (with a progress bar) when missing or out of date.
+    #[arg(long, value_name = "DIR")]
+    pub stimuli: Option<PathBuf>,
+    /// Bake missing stimuli at the quick settings (small frames, draft cloth) instead of the
+    /// standard ones.
+    #[arg(long)]
+    pub quick_bake: bool,
+    /// Show the practice pair looping and record nothing (to check the stimuli and the
+    /// display before a session).
+    #[arg(long)]
+    pub preview: bool,
+    /// Save a PNG screenshot of the window here once the animations have played a while, then
+    /// close (with --preview: for documentation and display checks).
+    #[arg(long, value_name = "PNG")]
+    pub screenshot: Option<PathBuf>,
+    /// Write frame-time statistics (JSON: mean, median, p95, max ms; peak memory) here when
+    /// the window closes.
+    #[arg(long, value_name = "JSON")]
+    pub frame_stats: Option<PathBuf>,
+    /// Start full screen (F11 toggles).
+    #[arg(long)]
+    pub fullscreen: bool,
+    /// Close the window by itself after this many seconds (with --preview and --frame-stats:
+    /// a display measurement).
+    #[arg(long, value_name = "SECONDS")]
+    pub close_after: Option<f64>,
+}
+
+/// The window: the experiment folder (the bundled experiment is written to
+/// `DATA/lace-curtain/` so that its scenes can be baked), errors shown in the window.
+fn run_window(args: Args) -> anyhow::Result<()> {
+    if cfg!(target_os = "linux")
+        && std::env::var_os("DISPLAY").is_none()
+        && std::env::var_os("WAYLAND_DISPLAY").is_none()
+    {
+        anyhow::bail!(
+            "no display to open the rating window on (DISPLAY and WAYLAND_DISPLAY are unset): \
+             run it on the lab machine's desktop or under xvfb-run, or headless with \
+             --answers FILE"
+        );
+    }
+    let (experiment_dir, experiment) = match &args.experiment {
+        Some(dir) => (
+            dir.clone(),
+            Experiment::load_dir(dir).map_err(|e| format!("{e:#}")),
+        ),
+        None => {
+            let dir = args.data.join("lace-curtain");
+            let loaded = bundled::write_to(&dir)
+                .map_err(|e| format!("writing the bundled experiment to {}: {e}", dir.display()))
+                .and_then(|()| Experiment::load_dir(&dir).map_err(|e| format!("{e:#}")));
+            (dir, loaded)
+        }
+    };
+    let stimuli_dir = args
+        .stimuli
+        .clone()
+        .unwrap_or_else(|| experiment_dir.join("baked"));
+    let config = lacelab_app::AppConfig {
+        experiment,
+        experiment_dir,
+        stimuli_dir,
+        bake: if args.quick_bake {
+            lacelab_app::BakeQuality::Quick
+        } else {
+            lacelab_app::BakeQuality::Standard
+        },
+        data_dir: args.data,
+        participant: args.participant,
+        preview: args.preview,
+        screenshot: args.screenshot,
+        frame_stats: args.frame_stats,
+        close_after_s: args.close_after,
+        fullscreen: args.fullscreen,
+    };
+    lacelab_app::run(config)
 }
 
 /// The experiment in `dir`, or the bundled default.
@@ -41,13 +120,14 @@ pub fn load_experiment(dir: Option<&Path>) -> anyhow::Result<Experiment> {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let Some(answers_path) = args.answers.as_deref() else {
-        anyhow::bail!(
-            "the rating window is not built yet (a later issue); run headless with \
-             --answers FILE (line k = trial k's ratings, one per word pair)"
-        );
+        return run_window(args);
     };
     let experiment = load_experiment(args.experiment.as_deref())?;
-    let participant = ParticipantId::new(&args.participant)?;
+    let participant_arg = args
+        .participant
+        .as_deref()
+        .context("--answers needs --participant ID (the window asks for it instead)")?;
+    let participant = ParticipantId::new(participant_arg)?;
     let schedule = Schedule::new(&experiment, &participant)?;
     let answers = read_answers(answers_path, &experiment, schedule.len())?;
 

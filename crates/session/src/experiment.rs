@@ -160,6 +160,10 @@ pub struct Experiment {
     title: String,
     instructions: String,
     consent: String,
+    /// Font file for the texts (path as written: relative to the experiment folder or absolute).
+    /// Left out of the serialized form when absent, so experiments without it keep their hash.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    font: Option<String>,
     method: Method,
     pairs_per_judge: u32,
     seed: u64,
@@ -192,6 +196,11 @@ impl Experiment {
     }
     pub fn consent(&self) -> &str {
         &self.consent
+    }
+    /// `[text] font`: a font file for the participant-facing texts (scripts the default fonts
+    /// lack, e.g. Japanese), as written — relative to the experiment folder or absolute.
+    pub fn font(&self) -> Option<&str> {
+        self.font.as_deref()
     }
     pub fn method(&self) -> Method {
         self.method
@@ -304,6 +313,9 @@ struct RawExperiment {
 struct RawText {
     instructions: Spanned<String>,
     consent: Spanned<String>,
+    /// A TTF/OTF/TTC file for the texts, relative to the experiment folder (or absolute).
+    #[serde(default)]
+    font: Option<Spanned<String>>,
 }
 
 #[derive(Deserialize)]
@@ -437,6 +449,17 @@ pub(crate) fn load(source: &dyn Source) -> Result<Experiment, ExperimentError> {
                 "must not be empty",
             ));
         }
+    }
+    if let Some(font) = &raw.text.font
+        && font.get_ref().trim().is_empty()
+    {
+        return Err(invalid_field(
+            f,
+            t,
+            font.span().start,
+            "text.font",
+            "must name a font file (or be left out)",
+        ));
     }
 
     // Stimuli.
@@ -632,6 +655,7 @@ pub(crate) fn load(source: &dyn Source) -> Result<Experiment, ExperimentError> {
         title: raw.title,
         instructions: raw.text.instructions.into_inner(),
         consent: raw.text.consent.into_inner(),
+        font: raw.text.font.map(Spanned::into_inner),
         method,
         pairs_per_judge,
         seed: raw.seed,

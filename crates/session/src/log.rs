@@ -20,6 +20,7 @@
 //! changed. A torn last line, or the rows of a last trial that was never completed, were never
 //! acknowledged: they are moved to `<id>.torn` and the trial is asked again.
 
+use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
@@ -132,6 +133,10 @@ pub struct SessionRun {
     pub first_trial: usize,
     /// What a repair at the start of this sitting did, in words.
     pub repair: Option<String>,
+    /// The stimuli this sitting showed: stimulus id → the content key of its baked frames
+    /// (the bake manifest's), so every judgement traces to the exact pixels.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub stimuli: BTreeMap<String, String>,
 }
 
 /// The files of one participant's log.
@@ -313,6 +318,7 @@ impl ResponseLog {
             ended_at: None,
             first_trial: next + 1,
             repair: repair.as_ref().map(ToString::to_string),
+            stimuli: BTreeMap::new(),
         });
         write_metadata(&paths.metadata, &metadata)?;
 
@@ -443,6 +449,20 @@ impl ResponseLog {
         }
         self.next += 1;
         Ok(index)
+    }
+
+    /// Record which stimuli this sitting shows (stimulus id → content key of the baked frames),
+    /// written to the metadata at once.
+    pub fn record_stimuli(&mut self, keys: BTreeMap<String, String>) -> Result<(), LogError> {
+        if let Some(run) = self.metadata.sessions.last_mut() {
+            run.stimuli = keys;
+        }
+        write_metadata(&self.paths.metadata, &self.metadata)
+    }
+
+    /// The metadata as last written.
+    pub fn metadata(&self) -> &SessionMetadata {
+        &self.metadata
     }
 
     /// End the sitting: record its end time (and completion) in the metadata, free the lock.

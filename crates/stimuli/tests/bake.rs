@@ -97,7 +97,11 @@ fn bake_writes_every_stimulus_and_reuses_unchanged_ones() {
     assert_eq!(again.reused.len(), experiment.stimuli().len());
     assert!(again.baked.is_empty());
 
-    // One fabric changed: only its stimuli are redone.
+    // A complete, current set passes the check (whatever settings it was baked with).
+    let checked = lacelab_stimuli::check_baked(&experiment, &dir, &out).expect("complete set");
+    assert_eq!(checked.stimuli.len(), experiment.stimuli().len());
+
+    // One fabric changed: the check names a stale stimulus; only its stimuli are redone.
     let fabric = dir.join("fabrics/stiff-heavy.toml");
     let text = std::fs::read_to_string(&fabric).expect("fabric");
     std::fs::write(&fabric, text.replace("openness = 0.15", "openness = 0.16")).expect("write");
@@ -111,6 +115,53 @@ fn bake_writes_every_stimulus_and_reuses_unchanged_ones() {
         .collect();
     assert_eq!(third.baked, redone);
     assert_eq!(third.reused.len(), changed.stimuli().len() - redone.len());
+}
+
+#[test]
+fn check_baked_names_what_is_missing_or_stale() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let dir = bundled_copy(tmp.path());
+    let experiment = Experiment::load_dir(&dir).expect("experiment");
+    let out = tmp.path().join("baked");
+    let missing = lacelab_stimuli::check_baked(&experiment, &dir, &out).expect_err("nothing baked");
+    assert!(
+        missing.contains("manifest.json") && missing.contains("not baked"),
+        "{missing}"
+    );
+    bake(
+        &experiment,
+        &dir,
+        &out,
+        &tiny(&experiment),
+        None,
+        &mut |_| {},
+    )
+    .expect("bake");
+    lacelab_stimuli::check_baked(&experiment, &dir, &out).expect("complete");
+
+    // A frame removed: incomplete, naming the stimulus.
+    std::fs::remove_file(out.join("S3/frame-0001.png")).expect("remove");
+    let incomplete = lacelab_stimuli::check_baked(&experiment, &dir, &out).expect_err("incomplete");
+    assert!(
+        incomplete.contains("S3") && incomplete.contains("incomplete"),
+        "{incomplete}"
+    );
+    bake(
+        &experiment,
+        &dir,
+        &out,
+        &tiny(&experiment),
+        None,
+        &mut |_| {},
+    )
+    .expect("rebake");
+
+    // The scene edited: every stimulus that uses it is out of date.
+    let scene = dir.join("scenes/curtain.toml");
+    let text = std::fs::read_to_string(&scene).expect("scene");
+    std::fs::write(&scene, format!("{text}\n# edited\n")).expect("write");
+    let stale = lacelab_stimuli::check_baked(&experiment, &dir, &out).expect_err("stale");
+    assert!(stale.contains("out of date"), "{stale}");
 }
 
 #[test]

@@ -1,0 +1,131 @@
+//! The rating window as a participant's machine runs it: `lacelab session --preview` opens a
+//! real window under Xvfb (eframe's wgpu renderer on the software adapter), plays the practice
+//! pair, saves a screenshot and closes. The screenshot must not be blank and must show two
+//! curtain views side by side. Needs `xvfb-run` (Debian xvfb + xauth, installed by .ci/run);
+//! without it the test says it was skipped, unless LACELAB_REQUIRE_ADAPTER=1 (CI) makes that a
+//! failure.
+
+use std::path::Path;
+use std::process::Command;
+
+fn lacelab() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_lacelab"))
+}
+
+fn have_xvfb() -> bool {
+    Command::new("xvfb-run")
+        .arg("--help")
+        .output()
+        .is_ok_and(|o| o.status.success() || !o.stdout.is_empty() || !o.stderr.is_empty())
+}
+
+/// Column runs where many pixels are colourful (max − min channel > 24): the curtain frames.
+/// egui's own widgets are grey or a single accent colour in small areas.
+fn colourful_column_runs(image: &image::RgbaImage) -> Vec<(u32, u32)> {
+    let (w, h) = image.dimensions();
+    let colourful_in_column = |x: u32| {
+        (0..h)
+            .filter(|&y| {
+                let p = image.get_pixel(x, y).0;
+                let hi = p[0].max(p[1]).max(p[2]);
+                let lo = p[0].min(p[1]).min(p[2]);
+                hi - lo > 24
+            })
+            .count()
+    };
+    let mut runs = Vec::new();
+    let mut start = None;
+    for x in 0..w {
+        let on = colourful_in_column(x) > 40;
+        match (on, start) {
+            (true, None) => start = Some(x),
+            (false, Some(s)) => {
+                runs.push((s, x));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        runs.push((s, w));
+    }
+    runs.into_iter().filter(|(a, b)| b - a >= 40).collect()
+}
+
+#[test]
+fn the_real_window_shows_two_curtain_views_under_xvfb() {
+    if !have_xvfb() {
+        assert!(
+            std::env::var("LACELAB_REQUIRE_ADAPTER").as_deref() != Ok("1"),
+            "xvfb-run is missing although .ci/run installs xvfb"
+        );
+        eprintln!("skipped: xvfb-run is not installed (Debian packages xvfb, xauth)");
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let exp = dir.path().join("experiment");
+    let data = dir.path().join("data");
+    lacelab_session::bundled::write_to(&exp).expect("bundled");
+    // Small, short stimuli so the bake takes seconds.
+    let bake = lacelab()
+        .args(["bake"])
+        .arg(&exp)
+        .args(["--quick", "--size", "128x96", "--loop-s", "1.6"])
+        .output()
+        .expect("bake");
+    assert!(
+        bake.status.success(),
+        "{}",
+        String::from_utf8_lossy(&bake.stderr)
+    );
+    let shot = dir.path().join("window.png");
+    let stats = dir.path().join("frames.json");
+    let out = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 1400x1000x24"])
+        .arg(env!("CARGO_BIN_EXE_lacelab"))
+        .arg("session")
+        .arg(&exp)
+        .arg("--data")
+        .arg(&data)
+        .arg("--preview")
+        .arg("--screenshot")
+        .arg(&shot)
+        .arg("--frame-stats")
+        .arg(&stats)
+        .env("XDG_RUNTIME_DIR", dir.path())
+        .output()
+        .expect("xvfb-run");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "window failed: {stderr}");
+    assert!(shot.is_file(), "no screenshot; stderr: {stderr}");
+    if let Ok(keep) = std::env::var("LACELAB_KEEP_SCREENSHOT") {
+        let _ = std::fs::copy(&shot, Path::new(&keep));
+    }
+    let image = image::open(&shot).expect("png").to_rgba8();
+    // Not blank: the pixel values vary.
+    let lum: Vec<f64> = image
+        .pixels()
+        .map(|p| f64::from(p.0[0]) + f64::from(p.0[1]) + f64::from(p.0[2]))
+        .collect();
+    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
+    let var = lum.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / lum.len() as f64;
+    assert!(
+        var.sqrt() > 10.0,
+        "screenshot looks blank (σ = {:.1})",
+        var.sqrt()
+    );
+    let runs = colourful_column_runs(&image);
+    assert_eq!(
+        runs.len(),
+        2,
+        "expected two curtain views side by side, found column runs {runs:?}"
+    );
+    let (a, b) = (runs[0].1 - runs[0].0, runs[1].1 - runs[1].0);
+    assert!(a.abs_diff(b) <= 4, "views of different widths: {runs:?}");
+    // Frame statistics were written at close.
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).expect("stats")).expect("json");
+    assert!(stats["frames"].as_u64().is_some_and(|n| n > 0), "{stats}");
+    // Preview records nothing.
+    assert!(!data.join("P01.csv").exists());
+}
