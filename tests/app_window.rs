@@ -19,24 +19,23 @@ fn have_xvfb() -> bool {
         .is_ok_and(|o| o.status.success() || !o.stdout.is_empty() || !o.stderr.is_empty())
 }
 
-/// Column runs where many pixels are colourful (max − min channel > 24): the curtain frames.
-/// egui's own widgets are grey or a single accent colour in small areas.
-fn colourful_column_runs(image: &image::RgbaImage) -> Vec<(u32, u32)> {
+/// Column runs where many pixels are bright (mean channel > 90): the curtain frames (a lit wall,
+/// window and curtain). The window's dark theme is near black, and its text lines are thin, so
+/// no column of text reaches 40 bright pixels.
+fn bright_column_runs(image: &image::RgbaImage) -> Vec<(u32, u32)> {
     let (w, h) = image.dimensions();
-    let colourful_in_column = |x: u32| {
+    let bright_in_column = |x: u32| {
         (0..h)
             .filter(|&y| {
                 let p = image.get_pixel(x, y).0;
-                let hi = p[0].max(p[1]).max(p[2]);
-                let lo = p[0].min(p[1]).min(p[2]);
-                hi - lo > 24
+                (u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2])) / 3 > 90
             })
             .count()
     };
     let mut runs = Vec::new();
     let mut start = None;
     for x in 0..w {
-        let on = colourful_in_column(x) > 40;
+        let on = bright_in_column(x) > 40;
         match (on, start) {
             (true, None) => start = Some(x),
             (false, Some(s)) => {
@@ -70,7 +69,9 @@ fn the_real_window_shows_two_curtain_views_under_xvfb() {
     let bake = lacelab()
         .args(["bake"])
         .arg(&exp)
-        .args(["--quick", "--size", "128x96", "--loop-s", "1.6"])
+        .args([
+            "--quick", "--path", "accurate", "--size", "96x72", "--loop-s", "1.6",
+        ])
         .output()
         .expect("bake");
     assert!(
@@ -114,7 +115,7 @@ fn the_real_window_shows_two_curtain_views_under_xvfb() {
         "screenshot looks blank (σ = {:.1})",
         var.sqrt()
     );
-    let runs = colourful_column_runs(&image);
+    let runs = bright_column_runs(&image);
     assert_eq!(
         runs.len(),
         2,

@@ -546,3 +546,68 @@ fn japanese_texts_render_with_the_experiment_font() {
     );
     assert!(h.state().fatal().is_none());
 }
+
+#[test]
+fn the_trial_screen_renders_two_views_above_the_rating_rows() {
+    if lacelab_render::GpuContext::new().ok().flatten().is_none() {
+        assert!(
+            !lacelab_render::require_adapter(),
+            "no GPU adapter although one is required"
+        );
+        eprintln!("skipped: no GPU adapter (install Mesa's lavapipe)");
+        return;
+    }
+    let f = fixture(|t| {
+        t.replace(
+            "practice = [[\"S1\", \"S8\"], [\"S3\", \"S6\"]]",
+            "practice = []",
+        )
+    });
+    let app = RatingApp::new(f.config.clone(), || {});
+    let mut h = Harness::builder()
+        .with_size([1200.0, 900.0])
+        .wgpu()
+        .build_ui_state(|ui, app: &mut RatingApp| app.show(ui), app);
+    while h.state().is_preparing() {
+        std::thread::sleep(Duration::from_millis(10));
+        h.step();
+    }
+    h.run_steps(2);
+    set_up(&mut h, "P09");
+    h.get_by_label("Begin").click();
+    h.run_steps(2);
+    wait_loaded(&mut h);
+    answer_by_clicking(&mut h, &[1, 0, -1, 2, -2, 0, 0, 1, 1, -1]);
+    let image = h.render().expect("render");
+    if let Ok(path) = std::env::var("LACELAB_KEEP_TRIAL_SCREENSHOT") {
+        image.save(path).expect("save");
+    }
+    // Two bright views side by side in the upper part of the window.
+    let (w, _) = image.dimensions();
+    let bright = |x: u32| {
+        (0..300)
+            .filter(|&y| {
+                let p = image.get_pixel(x, y).0;
+                (u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2])) / 3 > 90
+            })
+            .count()
+    };
+    let mut runs = Vec::new();
+    let mut start = None;
+    for x in 0..w {
+        match (bright(x) > 30, start) {
+            (true, None) => start = Some(x),
+            (false, Some(s)) => {
+                runs.push((s, x));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    let runs: Vec<_> = runs.into_iter().filter(|(a, b)| b - a >= 40).collect();
+    assert_eq!(
+        runs.len(),
+        2,
+        "two views expected, bright column runs {runs:?}"
+    );
+}
