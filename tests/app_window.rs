@@ -52,6 +52,7 @@ fn bright_column_runs(image: &image::RgbaImage) -> Vec<(u32, u32)> {
 }
 
 #[test]
+#[allow(clippy::print_stderr)] // a skipped test says why
 fn the_real_window_shows_two_curtain_views_under_xvfb() {
     if !have_xvfb() {
         assert!(

@@ -518,6 +518,7 @@ fn copy_dir(from: &Path, to: &Path) {
 }
 
 #[test]
+#[allow(clippy::print_stderr)] // a skipped test says why
 fn japanese_texts_render_with_the_experiment_font() {
     const FONT: &str = "/usr/share/fonts/opentype/ipafont-gothic/ipag.ttf";
     if !Path::new(FONT).is_file() {
@@ -548,6 +549,7 @@ fn japanese_texts_render_with_the_experiment_font() {
 }
 
 #[test]
+#[allow(clippy::print_stderr)] // a skipped test says why
 fn the_trial_screen_renders_two_views_above_the_rating_rows() {
     if lacelab_render::GpuContext::new().ok().flatten().is_none() {
         assert!(
