@@ -41,6 +41,7 @@ fn sheet_64() -> (ClothParams, ClothState) {
         substeps_per_s: 600.0,
         iterations: 1,
         stretch_sweeps: 0,
+        threads: 0,
     };
     (
         ClothParams {

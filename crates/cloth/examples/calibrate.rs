@@ -49,6 +49,7 @@ fn cylinder_ratio_wl(n_across: usize, n_along: usize, width: f64, length: f64, a
             substeps_per_s: 1000.0,
             iterations: 1,
             stretch_sweeps: 0,
+            threads: 0,
         },
     };
     let e = energy(&state, &params).bend_j;

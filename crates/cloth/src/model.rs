@@ -341,6 +341,10 @@ pub struct SolverSettings {
     /// and the slowest to converge part of a hanging cloth under load; a stretch-only sweep
     /// costs about a third of a full one.
     pub stretch_sweeps: u32,
+    /// Threads that step the cloth: 0 = the current rayon pool (one per core unless the
+    /// program set it otherwise). The result is bitwise the same for any number: the sweep
+    /// runs over a fixed partition of the grid into bands of rows, not over the threads.
+    pub threads: u32,
 }
 
 /// Everything `step` reads: the model, the environment and the solver settings.

@@ -104,6 +104,7 @@ struct RawSim {
     substeps_per_s: Option<Spanned<f64>>,
     iterations: Option<Spanned<i64>>,
     stretch_sweeps: Option<Spanned<i64>>,
+    threads: Option<Spanned<i64>>,
     gravity_m_s2: Option<Spanned<f64>>,
     tethers: Option<bool>,
 }
@@ -218,6 +219,8 @@ pub struct Scene {
     pub iterations: Option<u32>,
     /// Extra stretch-only sweeps per substep (`None`: the preset's).
     pub stretch_sweeps: Option<u32>,
+    /// Threads that step the cloth (0, the default: one per core); results do not depend on it.
+    pub threads: u32,
     pub gravity_m_s2: f64,
     /// Long-range attachments to the pins (default on; see `ClothModel::with_tethers`).
     pub tethers: bool,
@@ -581,6 +584,7 @@ impl Scene {
             substeps_per_s: None,
             iterations: None,
             stretch_sweeps: None,
+            threads: None,
             gravity_m_s2: None,
             tethers: None,
         };
@@ -626,6 +630,13 @@ impl Scene {
             }
             Some(v) => Some(*v.get_ref() as u32),
             None => None,
+        };
+        let threads = match &s.threads {
+            Some(v) if !(0..=1024).contains(v.get_ref()) => {
+                return ctx.invalid(v.span(), "sim.threads", "must be 0…1024 (0: one per core)");
+            }
+            Some(v) => *v.get_ref() as u32,
+            None => 0,
         };
 
         let default_air = RawAir {
@@ -739,6 +750,7 @@ impl Scene {
                 .transpose()?,
             iterations,
             stretch_sweeps,
+            threads,
             gravity_m_s2: ctx.opt_range(
                 &s.gravity_m_s2,
                 "sim.gravity_m_s2",
@@ -922,6 +934,7 @@ impl Scene {
             substeps_per_s,
             iterations: self.iterations.unwrap_or(settings.iterations),
             stretch_sweeps: self.stretch_sweeps.unwrap_or(settings.stretch_sweeps),
+            threads: self.threads,
         };
         let state = ClothState::at_rest(positions, &model);
         Ok(BuiltScene {

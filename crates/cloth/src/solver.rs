@@ -10,10 +10,13 @@
 //! Everything runs on one thread in a fixed order, so the same input gives bitwise the same
 //! frames on every machine with IEEE f64.
 
+use std::sync::{Arc, Mutex, OnceLock};
+
 use glam::DVec3;
+use rayon::prelude::*;
 
 use crate::mesh::{BendConstraint, DistanceConstraint};
-use crate::model::{ClothModel, ClothParams};
+use crate::model::{ClothModel, ClothParams, Tether};
 
 /// The changing part of a simulation: plain data, stepped by [`step`].
 #[derive(Debug, Clone, PartialEq)]
@@ -40,6 +43,10 @@ pub struct ClothState {
     /// The wind averaged over each triangle's vertices for the current step (scratch; empty
     /// in still air).
     triangle_wind_m_s: Vec<DVec3>,
+    /// The air's momentum change per triangle, shared among its vertices (scratch).
+    triangle_share: Vec<DVec3>,
+    /// The positions in the sweep's vertex order (scratch).
+    sweep_positions: Vec<DVec3>,
 }
 
 impl ClothState {
@@ -56,6 +63,8 @@ impl ClothState {
             wind_m_s: vec![DVec3::ZERO; n],
             schedule: Schedule::default(),
             triangle_wind_m_s: Vec::new(),
+            triangle_share: Vec::new(),
+            sweep_positions: Vec::new(),
         }
     }
 }
@@ -72,7 +81,41 @@ pub fn n_substeps(params: &ClothParams, dt_s: f64) -> usize {
 }
 
 /// Advances `state` by `dt_s` seconds. A zero (or negative) `dt_s` leaves the state untouched.
+///
+/// Runs on `params.solver.threads` threads (0: the current rayon pool, by default one thread
+/// per core); the result is bitwise the same for every thread count.
 pub fn step(state: &mut ClothState, params: &ClothParams, dt_s: f64) {
+    match thread_pool(params.solver.threads) {
+        Some(pool) => pool.install(|| step_here(state, params, dt_s)),
+        None => step_here(state, params, dt_s),
+    }
+}
+
+/// A pool of `threads` threads, kept for reuse (`None` for 0: use the current pool, or when
+/// the system refuses new threads — the result is the same on any pool).
+fn thread_pool(threads: u32) -> Option<Arc<rayon::ThreadPool>> {
+    static POOLS: OnceLock<Mutex<Vec<(u32, Arc<rayon::ThreadPool>)>>> = OnceLock::new();
+    if threads == 0 {
+        return None;
+    }
+    let mut pools = POOLS
+        .get_or_init(|| Mutex::new(Vec::new()))
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    if let Some((_, pool)) = pools.iter().find(|(n, _)| *n == threads) {
+        return Some(Arc::clone(pool));
+    }
+    let pool = Arc::new(
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads as usize)
+            .build()
+            .ok()?,
+    );
+    pools.push((threads, Arc::clone(&pool)));
+    Some(pool)
+}
+
+fn step_here(state: &mut ClothState, params: &ClothParams, dt_s: f64) {
     let n_sub = n_substeps(params, dt_s);
     if n_sub == 0 {
         return;
@@ -85,20 +128,23 @@ pub fn step(state: &mut ClothState, params: &ClothParams, dt_s: f64) {
     state
         .lambda_bend
         .resize(state.schedule.bend.len(), DVec3::ZERO);
+    let parallel = state.parallel_vertices();
     if let Some(wind) = &params.environment.wind {
         let t_mid = state.time_s + 0.5 * dt_s;
-        for (w, x) in state.wind_m_s.iter_mut().zip(&state.positions) {
-            *w = wind.velocity(*x, t_mid);
-        }
+        let x = &state.positions;
+        for_chunks(parallel, &mut state.wind_m_s, |first, w| {
+            for (w, x) in w.iter_mut().zip(&x[first..]) {
+                *w = wind.velocity(*x, t_mid);
+            }
+        });
         let w = &state.wind_m_s;
-        state.triangle_wind_m_s.clear();
-        state.triangle_wind_m_s.extend(
-            params
-                .model
-                .triangles
-                .iter()
-                .map(|&[a, b, c]| (w[a as usize] + w[b as usize] + w[c as usize]) * (1.0 / 3.0)),
-        );
+        let triangles = &params.model.triangles;
+        state.triangle_wind_m_s.resize(triangles.len(), DVec3::ZERO);
+        for_chunks(parallel, &mut state.triangle_wind_m_s, |first, tw| {
+            for (tw, &[a, b, c]) in tw.iter_mut().zip(&triangles[first..]) {
+                *tw = (w[a as usize] + w[b as usize] + w[c as usize]) * (1.0 / 3.0);
+            }
+        });
     } else {
         state.triangle_wind_m_s.clear();
     }
@@ -108,23 +154,49 @@ pub fn step(state: &mut ClothState, params: &ClothParams, dt_s: f64) {
     }
 }
 
+impl ClothState {
+    /// Whether the per-vertex loops go to the current pool's threads.
+    fn parallel_vertices(&self) -> bool {
+        self.positions.len() >= 2 * VERTEX_CHUNK
+            && self.schedule.parallel
+            && rayon::current_num_threads() > 1
+    }
+}
+
 fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
     let model = &params.model;
     let env = &params.environment;
-    apply_air(state, params, h);
+    let parallel = state.parallel_vertices();
+    apply_air(state, params, h, parallel);
     let damping = (-env.damping_per_s * h).exp();
     let g = env.gravity_m_s2 * h;
     state.previous.copy_from_slice(&state.positions);
-    for i in 0..state.positions.len() {
-        if model.inv_mass[i] == 0.0 {
-            state.velocities[i] = DVec3::ZERO;
-            continue;
-        }
-        let v = (state.velocities[i] + g) * damping;
-        state.velocities[i] = v;
-        state.positions[i] += v * h;
-    }
+    let inv_mass = &model.inv_mass;
+    for_chunks2(
+        parallel,
+        &mut state.positions,
+        &mut state.velocities,
+        |first, x, v| {
+            for (k, (x, v)) in x.iter_mut().zip(v.iter_mut()).enumerate() {
+                if inv_mass[first + k] == 0.0 {
+                    *v = DVec3::ZERO;
+                    continue;
+                }
+                *v = (*v + g) * damping;
+                *x += *v * h;
+            }
+        },
+    );
 
+    // The sweeps work on the positions in the schedule's column order.
+    let order = &state.schedule.order;
+    let x = &state.positions;
+    state.sweep_positions.resize(x.len(), DVec3::ZERO);
+    for_chunks(parallel, &mut state.sweep_positions, |first, xs| {
+        for (xs, &v) in xs.iter_mut().zip(&order[first..]) {
+            *xs = x[v as usize];
+        }
+    });
     // The multipliers start each substep at zero: the first sweep writes them without reading.
     for iteration in 0..params.solver.iterations {
         let sweep_fn = if iteration == 0 {
@@ -133,7 +205,7 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
             sweep::<false>
         };
         sweep_fn(
-            &mut state.positions,
+            &mut state.sweep_positions,
             &state.schedule,
             &mut state.lambda_distance,
             &mut state.lambda_bend,
@@ -141,32 +213,71 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
     }
 
     for _ in 0..params.solver.stretch_sweeps {
-        project_distance_slots(
-            &mut state.positions,
-            &state.schedule.distance,
-            &state.schedule.stretch_slots,
+        stretch_sweep(
+            &mut state.sweep_positions,
+            &state.schedule,
             &mut state.lambda_distance,
+            &mut state.lambda_bend,
         );
     }
 
-    for t in &model.tethers {
-        let (i, a) = (t.vertex as usize, t.anchor as usize);
-        let d = state.positions[i] - state.positions[a];
-        let len = d.length();
-        if len > t.max_m {
-            state.positions[i] -= d * ((len - t.max_m) / len);
+    let (slot_of, xs) = (&state.schedule.slot_of, &state.sweep_positions);
+    for_chunks(parallel, &mut state.positions, |first, x| {
+        for (x, &slot) in x.iter_mut().zip(&slot_of[first..]) {
+            *x = xs[slot as usize];
         }
-    }
-    resolve_collisions(state, params);
+    });
+
+    project_tethers(state, model, parallel);
+    resolve_collisions(state, params, parallel);
     let inv_h = 1.0 / h;
-    for i in 0..state.positions.len() {
-        if model.inv_mass[i] != 0.0 {
-            state.velocities[i] = (state.positions[i] - state.previous[i]) * inv_h;
+    let (x, previous) = (&state.positions, &state.previous);
+    for_chunks(parallel, &mut state.velocities, |first, v| {
+        for (k, v) in v.iter_mut().enumerate() {
+            let i = first + k;
+            if inv_mass[i] != 0.0 {
+                *v = (x[i] - previous[i]) * inv_h;
+            }
         }
-    }
+    });
 }
 
-/// A distance constraint with the constants of the current step folded in.
+/// Pulls every tethered vertex back to within its tether's length of its anchor. The anchors
+/// are pinned, so they are where they were at the start of the substep (`previous`), and
+/// each vertex's projection reads no other moving vertex: the parallel pass is the serial one.
+fn project_tethers(state: &mut ClothState, model: &ClothModel, parallel: bool) {
+    let tethers = &model.tethers;
+    if tethers.is_empty() {
+        return;
+    }
+    if !state.schedule.parallel_tethers {
+        for t in tethers {
+            let (i, a) = (t.vertex as usize, t.anchor as usize);
+            let d = state.positions[i] - state.positions[a];
+            let len = d.length();
+            if len > t.max_m {
+                state.positions[i] -= d * ((len - t.max_m) / len);
+            }
+        }
+        return;
+    }
+    let anchors = &state.previous;
+    for_chunks(parallel, &mut state.positions, |first, x| {
+        let lo = tethers.partition_point(|t| (t.vertex as usize) < first);
+        let hi = tethers.partition_point(|t| (t.vertex as usize) < first + x.len());
+        for t in &tethers[lo..hi] {
+            let p = &mut x[t.vertex as usize - first];
+            let d = *p - anchors[t.anchor as usize];
+            let len = d.length();
+            if len > t.max_m {
+                *p -= d * ((len - t.max_m) / len);
+            }
+        }
+    });
+}
+
+/// A distance constraint with the constants of the current step folded in. `i` and `j` count
+/// from the first vertex of the constraint's band.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct PackedDistance {
     i: u32,
@@ -180,7 +291,8 @@ struct PackedDistance {
     w_j: f64,
 }
 
-/// A bending stencil with the constants of the current step folded in.
+/// A bending stencil with the constants of the current step folded in (vertices counted from
+/// the first vertex of its band).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct PackedBend {
     vertices: [u32; 3],
@@ -194,31 +306,96 @@ struct PackedBend {
     w_d: f64,
 }
 
-/// One Gauss–Seidel sweep (stretch, shear, bending, each in model order) reordered into
-/// wavefronts: a constraint's level is one more than the highest level of the constraints
-/// before it in the sweep that share a vertex with it. Constraints of one level share no
-/// vertex, so the sweep by increasing level performs every vertex's updates in the original
-/// order and gives bitwise the same positions, while the processor can overlap the
-/// independent projections of a level instead of waiting on each row's chain of shared
-/// vertices (tested against the plain sweep below).
+/// Vertices (or triangles) per work item of the per-vertex loops. Those loops are independent
+/// per vertex, so how the items are spread over threads cannot change a result.
+const VERTEX_CHUNK: usize = 512;
+
+/// Below this many constraints a sweep runs its bands on the calling thread, in the same
+/// order (so with the same result): handing work to other threads costs a few microseconds
+/// per phase, more than a small grid's whole sweep.
+const PARALLEL_MIN_CONSTRAINTS: usize = 4096;
+
+/// One Gauss–Seidel sweep over a fixed partition of the grid into bands of whole columns.
+///
+/// Every stretch, shear and bending constraint spans at most `band_columns` + 1 consecutive
+/// columns and belongs to the band of its lowest column, so a band's constraints touch only
+/// its own columns and the first columns of the next band: two bands of the same parity never
+/// share a vertex. A sweep projects all even bands (in any order, or at once on several
+/// threads), then all odd bands; each band in the model's order (stretch, shear, bending, row
+/// after row from the top), so the result is that of one sequential sweep in band order and
+/// does not depend on how many threads ran it (tested for 1, 2 and 4 threads). Bands of
+/// columns, not rows, keep the top-to-bottom order of a hanging cloth within a sweep: a pull
+/// from the pinned top travels down a whole band in one sweep (bands of rows, tried first,
+/// pass it on only two bands per sweep, and the bundled curtain's worst gust strain went from
+/// 7.5 % to 12 %). The band width depends on the grid alone, never on the threads.
+///
+/// The sweeps run on the positions gathered column after column (`order`), so a band's
+/// vertices are one contiguous slice; the constraints hold indices into it, counted from the
+/// band's first slot.
+///
+/// Within a band the constraints are sorted into wavefronts: a constraint's level is one more
+/// than the highest level of the band's constraints before it that share a vertex with it.
+/// Constraints of one level share no vertex, so the sweep by increasing level performs every
+/// vertex's updates in the band's order, bitwise (tested against the plain sweep below), while
+/// the processor overlaps the independent projections of a level.
 #[derive(Debug, Clone, Default, PartialEq)]
 struct Schedule {
+    /// All bands' distance constraints, band after band (band-local vertex indices).
     distance: Vec<PackedDistance>,
+    /// All bands' bending stencils, band after band.
     bend: Vec<PackedBend>,
-    /// The positions in `distance` of the stretch (not shear) constraints, ascending.
+    /// Per band, the positions (from the band's first distance constraint) of its stretch
+    /// constraints, ascending; band after band.
     stretch_slots: Vec<u32>,
-    /// Per level, the end of its distance constraints and of its bending stencils.
-    level_ends: Vec<(u32, u32)>,
-    /// Scratch for the build: per vertex, 1 + the level of the last constraint on it.
-    next_level: Vec<u32>,
-    distance_level: Vec<u32>,
-    bend_level: Vec<u32>,
-    unsorted_distance: Vec<PackedDistance>,
-    unsorted_bend: Vec<PackedBend>,
-    /// How many of `unsorted_distance` are stretch constraints (they come first).
-    n_stretch: usize,
+    bands: Vec<Band>,
+    /// Columns per band.
+    band_columns: usize,
+    /// The sweep's vertex order: `order[slot]` is the vertex at `slot`, column after column;
+    /// `slot_of` is its inverse. The sweeps run on the positions gathered into this order.
+    order: Vec<u32>,
+    slot_of: Vec<u32>,
+    /// Whether the sweeps and per-vertex loops are big enough to hand to other threads.
+    parallel: bool,
+    /// Triangles of each vertex (ascending), as a compressed list: those of vertex v are
+    /// `vertex_triangles[vertex_triangle_ends[v − 1] .. vertex_triangle_ends[v]]`.
+    vertex_triangle_ends: Vec<u32>,
+    vertex_triangles: Vec<u32>,
+    /// Whether the tethers can be projected in parallel: sorted by vertex, at most one per
+    /// vertex, every anchor pinned (it does not move during the pass).
+    parallel_tethers: bool,
     /// What the schedule was built from, so a step with the same model and substep reuses it.
     built_from: Option<ScheduleSource>,
+}
+
+/// A band of columns: its slices of the schedule's arrays end where the next band's begin.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct Band {
+    /// Its first slot in the sweep order (the top of its first column): the band-local vertex
+    /// indices count from here.
+    first_vertex: u32,
+    /// End (exclusive, in the schedule's arrays) of its distance constraints, bending
+    /// stencils and stretch slots.
+    distance_end: u32,
+    bend_end: u32,
+    stretch_end: u32,
+    /// Per level, the end of its distance constraints and of its bending stencils (in the
+    /// schedule's arrays).
+    level_ends: Vec<(u32, u32)>,
+}
+
+/// One band's share of a sweep: its window of the sweep-ordered positions (from its first slot
+/// up to the first slot of the next band of its parity) and its slices of the constraints and
+/// multipliers.
+struct BandWork<'a> {
+    x: &'a mut [DVec3],
+    band: &'a Band,
+    distance_start: usize,
+    bend_start: usize,
+    distance: &'a [PackedDistance],
+    bend: &'a [PackedBend],
+    stretch_slots: &'a [u32],
+    lambda_distance: &'a mut [f64],
+    lambda_bend: &'a mut [DVec3],
 }
 
 /// The inputs of a [`Schedule`].
@@ -226,18 +403,24 @@ struct Schedule {
 struct ScheduleSource {
     inv_h2: f64,
     inv_mass: Vec<f64>,
+    n_across: usize,
     stretch: Vec<DistanceConstraint>,
     shear: Vec<DistanceConstraint>,
     bend: Vec<BendConstraint>,
+    triangles: Vec<[u32; 3]>,
+    tethers: Vec<Tether>,
 }
 
 impl ScheduleSource {
     fn matches(&self, model: &ClothModel, inv_h2: f64) -> bool {
         self.inv_h2 == inv_h2
+            && self.n_across == model.grid.n_across
             && self.inv_mass == model.inv_mass
             && self.stretch == model.stretch
             && self.shear == model.shear
             && self.bend == model.bend
+            && self.triangles == model.triangles
+            && self.tethers == model.tethers
     }
 }
 
@@ -256,152 +439,315 @@ impl Schedule {
         self.built_from = Some(ScheduleSource {
             inv_h2,
             inv_mass: model.inv_mass.clone(),
+            n_across: model.grid.n_across,
             stretch: model.stretch.clone(),
             shear: model.shear.clone(),
             bend: model.bend.clone(),
+            triangles: model.triangles.clone(),
+            tethers: model.tethers.clone(),
         });
     }
 
     fn build(&mut self, model: &ClothModel, inv_h2: f64) {
         let inv_mass = &model.inv_mass;
-        self.next_level.clear();
-        self.next_level.resize(inv_mass.len(), 0);
-        self.distance_level.clear();
-        self.bend_level.clear();
-        self.unsorted_distance.clear();
-        self.unsorted_bend.clear();
-        self.n_stretch = 0;
+        let n_vertices = inv_mass.len();
+        let n_across = model.grid.n_across.max(1);
+        let column = |v: u32| v as usize % n_across;
+        // The sweep's own vertex order is column after column (top to bottom within each), so
+        // that a band of whole columns is one contiguous run of it.
+        self.order.clear();
+        self.order.extend(0..n_vertices as u32);
+        self.order.sort_by_key(|&v| (column(v), v));
+        self.slot_of.clear();
+        self.slot_of.resize(n_vertices, 0);
+        for (slot, &v) in self.order.iter().enumerate() {
+            self.slot_of[v as usize] = slot as u32;
+        }
+        let mut column_start = vec![0u32; n_across + 1];
+        for v in 0..n_vertices as u32 {
+            column_start[column(v) + 1] += 1;
+        }
+        for c in 0..n_across {
+            column_start[c + 1] += column_start[c];
+        }
+        // The widest span of columns of any constraint sets the least band width (2 for the
+        // grid's stencils); wide grids get wider bands, at most 16 of them (8 per phase), so a
+        // band's work stays large against the hand-over and narrow bands do not cut the sweep's
+        // sideways propagation more than needed.
+        let span = |vs: &[u32]| {
+            let (lo, hi) = vs.iter().fold((usize::MAX, 0), |(lo, hi), &v| {
+                (lo.min(column(v)), hi.max(column(v)))
+            });
+            (lo, hi - lo)
+        };
+        let band_columns = model
+            .stretch
+            .iter()
+            .chain(&model.shear)
+            .map(|c| span(&[c.i, c.j]).1)
+            .chain(model.bend.iter().map(|c| span(&c.vertices).1))
+            .fold(n_across.div_ceil(16).max(2), usize::max);
+        self.band_columns = band_columns;
+        let n_bands = n_across.div_ceil(band_columns).max(1);
+        let band_of = |vs: &[u32]| span(vs).0 / band_columns;
+        let slot_of_vertex = std::mem::take(&mut self.slot_of);
+        let slot_of = |v: u32| slot_of_vertex[v as usize];
+
+        // Each band's constraints in the model's order; stretch ones flagged.
+        let mut band_distance: Vec<Vec<(DistanceConstraint, bool)>> = vec![Vec::new(); n_bands];
+        let mut band_bend: Vec<Vec<BendConstraint>> = vec![Vec::new(); n_bands];
         for (k, c) in model.stretch.iter().chain(&model.shear).enumerate() {
-            let (i, j) = (c.i as usize, c.j as usize);
-            let w = inv_mass[i] + inv_mass[j];
-            // Both ends pinned: the sweep skips it, so it orders nothing.
-            if w == 0.0 {
+            // Both ends pinned: the sweep would not move anything.
+            if inv_mass[c.i as usize] + inv_mass[c.j as usize] == 0.0 {
                 continue;
             }
-            if k < model.stretch.len() {
-                self.n_stretch += 1;
-            }
-            let level = self.next_level[i].max(self.next_level[j]);
-            self.next_level[i] = level + 1;
-            self.next_level[j] = level + 1;
-            self.distance_level.push(level);
-            let alpha = c.compliance * inv_h2;
-            self.unsorted_distance.push(PackedDistance {
-                i: c.i,
-                j: c.j,
-                rest_m: c.rest_m,
-                alpha,
-                inv_denom: 1.0 / (w + alpha),
-                w_i: inv_mass[i],
-                w_j: inv_mass[j],
-            });
+            band_distance[band_of(&[c.i, c.j])].push((*c, k < model.stretch.len()));
         }
         for c in &model.bend {
-            let [a, b, d] = c.vertices.map(|k| k as usize);
-            let (wa, wb, wd) = (inv_mass[a], inv_mass[b], inv_mass[d]);
-            // Gradient weights (1, −2, 1): Σ wᵢKᵢ² = w₀ + 4w₁ + w₂.
-            let denom_w = wa + 4.0 * wb + wd;
-            if denom_w == 0.0 {
+            let [a, b, d] = c.vertices.map(|k| inv_mass[k as usize]);
+            if a + 4.0 * b + d == 0.0 {
                 continue;
             }
-            let level = self.next_level[a]
-                .max(self.next_level[b])
-                .max(self.next_level[d]);
-            for k in [a, b, d] {
-                self.next_level[k] = level + 1;
+            band_bend[band_of(&c.vertices)].push(*c);
+        }
+
+        self.distance.clear();
+        self.bend.clear();
+        self.stretch_slots.clear();
+        self.bands.clear();
+        let mut next_level = vec![0u32; n_vertices];
+        let mut distance_level = Vec::new();
+        let mut bend_level = Vec::new();
+        for (k, (distances, bends)) in band_distance.iter().zip(&band_bend).enumerate() {
+            let first = column_start[(k * band_columns).min(n_across)];
+            distance_level.clear();
+            bend_level.clear();
+            for (c, _) in distances {
+                let (i, j) = (c.i as usize, c.j as usize);
+                let level = next_level[i].max(next_level[j]);
+                next_level[i] = level + 1;
+                next_level[j] = level + 1;
+                distance_level.push(level);
             }
-            self.bend_level.push(level);
-            let alpha = c.compliance * inv_h2;
-            self.unsorted_bend.push(PackedBend {
-                vertices: c.vertices,
-                alpha,
-                inv_denom: 1.0 / (denom_w + alpha),
-                w_a: wa,
-                w_b2: 2.0 * wb,
-                w_d: wd,
-            });
-        }
-        let n_levels = self.next_level.iter().copied().max().unwrap_or(0) as usize;
-        // Counting sort by level, stable within a level.
-        let mut distance_start = vec![0u32; n_levels + 1];
-        let mut bend_start = vec![0u32; n_levels + 1];
-        for &l in &self.distance_level {
-            distance_start[l as usize + 1] += 1;
-        }
-        for &l in &self.bend_level {
-            bend_start[l as usize + 1] += 1;
-        }
-        for l in 0..n_levels {
-            distance_start[l + 1] += distance_start[l];
-            bend_start[l + 1] += bend_start[l];
-        }
-        self.level_ends.clear();
-        self.level_ends.extend(
-            distance_start[1..]
+            for c in bends {
+                let [a, b, d] = c.vertices.map(|v| v as usize);
+                let level = next_level[a].max(next_level[b]).max(next_level[d]);
+                for v in [a, b, d] {
+                    next_level[v] = level + 1;
+                }
+                bend_level.push(level);
+            }
+            // The levels of the next band start afresh.
+            for (c, _) in distances {
+                next_level[c.i as usize] = 0;
+                next_level[c.j as usize] = 0;
+            }
+            for c in bends {
+                for v in c.vertices {
+                    next_level[v as usize] = 0;
+                }
+            }
+            let n_levels = distance_level
+                .iter()
+                .chain(&bend_level)
+                .map(|&l| l as usize + 1)
+                .max()
+                .unwrap_or(0);
+            // Counting sort by level, stable within a level.
+            let (d_base, b_base) = (self.distance.len(), self.bend.len());
+            let mut distance_start = vec![0usize; n_levels + 1];
+            let mut bend_start = vec![0usize; n_levels + 1];
+            for &l in &distance_level {
+                distance_start[l as usize + 1] += 1;
+            }
+            for &l in &bend_level {
+                bend_start[l as usize + 1] += 1;
+            }
+            for l in 0..n_levels {
+                distance_start[l + 1] += distance_start[l];
+                bend_start[l + 1] += bend_start[l];
+            }
+            let level_ends = distance_start[1..]
                 .iter()
                 .zip(&bend_start[1..])
-                .map(|(&d, &b)| (d, b)),
-        );
-        let placeholder_distance = PackedDistance {
-            i: 0,
-            j: 0,
-            rest_m: 0.0,
-            alpha: 0.0,
-            inv_denom: 0.0,
-            w_i: 0.0,
-            w_j: 0.0,
-        };
-        self.distance.clear();
-        self.distance
-            .resize(self.unsorted_distance.len(), placeholder_distance);
-        self.stretch_slots.clear();
-        for (k, (c, &l)) in self
-            .unsorted_distance
-            .iter()
-            .zip(&self.distance_level)
-            .enumerate()
-        {
-            let slot = &mut distance_start[l as usize];
-            self.distance[*slot as usize] = *c;
-            if k < self.n_stretch {
-                self.stretch_slots.push(*slot);
+                .map(|(&d, &b)| ((d_base + d) as u32, (b_base + b) as u32))
+                .collect();
+            let mut packed_distance = vec![None; distances.len()];
+            let mut band_stretch = Vec::new();
+            for ((c, is_stretch), &l) in distances.iter().zip(&distance_level) {
+                let slot = &mut distance_start[l as usize];
+                let (i, j) = (c.i as usize, c.j as usize);
+                let alpha = c.compliance * inv_h2;
+                packed_distance[*slot] = Some(PackedDistance {
+                    i: slot_of(c.i) - first,
+                    j: slot_of(c.j) - first,
+                    rest_m: c.rest_m,
+                    alpha,
+                    inv_denom: 1.0 / (inv_mass[i] + inv_mass[j] + alpha),
+                    w_i: inv_mass[i],
+                    w_j: inv_mass[j],
+                });
+                if *is_stretch {
+                    band_stretch.push(*slot as u32);
+                }
+                *slot += 1;
             }
-            *slot += 1;
+            band_stretch.sort_unstable();
+            self.stretch_slots.extend(band_stretch);
+            self.distance.extend(packed_distance.into_iter().flatten());
+            let mut packed_bend = vec![None; bends.len()];
+            for (c, &l) in bends.iter().zip(&bend_level) {
+                let slot = &mut bend_start[l as usize];
+                let [wa, wb, wd] = c.vertices.map(|v| inv_mass[v as usize]);
+                let alpha = c.compliance * inv_h2;
+                // Gradient weights (1, −2, 1): Σ wᵢKᵢ² = w₀ + 4w₁ + w₂.
+                packed_bend[*slot] = Some(PackedBend {
+                    vertices: c.vertices.map(|v| slot_of(v) - first),
+                    alpha,
+                    inv_denom: 1.0 / (wa + 4.0 * wb + wd + alpha),
+                    w_a: wa,
+                    w_b2: 2.0 * wb,
+                    w_d: wd,
+                });
+                *slot += 1;
+            }
+            self.bend.extend(packed_bend.into_iter().flatten());
+            self.bands.push(Band {
+                first_vertex: first,
+                distance_end: self.distance.len() as u32,
+                bend_end: self.bend.len() as u32,
+                stretch_end: self.stretch_slots.len() as u32,
+                level_ends,
+            });
         }
-        self.stretch_slots.sort_unstable();
-        let placeholder_bend = PackedBend {
-            vertices: [0; 3],
-            alpha: 0.0,
-            inv_denom: 0.0,
-            w_a: 0.0,
-            w_b2: 0.0,
-            w_d: 0.0,
-        };
-        self.bend.clear();
-        self.bend.resize(self.unsorted_bend.len(), placeholder_bend);
-        for (c, &l) in self.unsorted_bend.iter().zip(&self.bend_level) {
-            let slot = &mut bend_start[l as usize];
-            self.bend[*slot as usize] = *c;
-            *slot += 1;
+        self.slot_of = slot_of_vertex;
+        self.parallel =
+            self.distance.len() + self.bend.len() >= PARALLEL_MIN_CONSTRAINTS && n_bands >= 4;
+
+        let mut counts = vec![0u32; n_vertices];
+        for t in &model.triangles {
+            for &v in t {
+                counts[v as usize] += 1;
+            }
+        }
+        self.vertex_triangle_ends.clear();
+        let mut end = 0;
+        for c in &counts {
+            end += c;
+            self.vertex_triangle_ends.push(end);
+        }
+        self.vertex_triangles.clear();
+        self.vertex_triangles.resize(end as usize, 0);
+        let mut fill: Vec<u32> = std::iter::once(0)
+            .chain(self.vertex_triangle_ends.iter().copied())
+            .take(n_vertices)
+            .collect();
+        for (k, t) in model.triangles.iter().enumerate() {
+            for &v in t {
+                self.vertex_triangles[fill[v as usize] as usize] = k as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        self.parallel_tethers = model.tethers.windows(2).all(|w| w[0].vertex < w[1].vertex)
+            && model
+                .tethers
+                .iter()
+                .all(|t| inv_mass[t.anchor as usize] == 0.0);
+    }
+
+    /// The start of band `k`'s slices of the distance constraints, bending stencils and
+    /// stretch slots.
+    fn band_starts(&self, k: usize) -> (usize, usize, usize) {
+        match k.checked_sub(1).map(|p| &self.bands[p]) {
+            Some(b) => (
+                b.distance_end as usize,
+                b.bend_end as usize,
+                b.stretch_end as usize,
+            ),
+            None => (0, 0, 0),
+        }
+    }
+
+    /// Runs `work` on every band: the even bands (at once, on the current rayon pool's
+    /// threads, when the schedule is big enough), then the odd bands.
+    fn for_each_band<F>(&self, x: &mut [DVec3], ld: &mut [f64], lb: &mut [DVec3], work: F)
+    where
+        F: Fn(BandWork<'_>) + Sync,
+    {
+        let n = x.len();
+        let parallel = self.parallel && rayon::current_num_threads() > 1;
+        for parity in 0..2 {
+            let mut jobs = Vec::with_capacity(self.bands.len() / 2 + 1);
+            let (mut x_rest, mut x_at) = (&mut *x, 0);
+            let (mut ld_rest, mut ld_at) = (&mut *ld, 0);
+            let (mut lb_rest, mut lb_at) = (&mut *lb, 0);
+            for k in (parity..self.bands.len()).step_by(2) {
+                let band = &self.bands[k];
+                let (d0, b0, s0) = self.band_starts(k);
+                let first = band.first_vertex as usize;
+                let window_end = self.bands.get(k + 2).map_or(n, |b| b.first_vertex as usize);
+                let (window, rest) =
+                    std::mem::take(&mut x_rest)[first - x_at..].split_at_mut(window_end - first);
+                (x_rest, x_at) = (rest, window_end);
+                let d1 = band.distance_end as usize;
+                let (lambda_distance, rest) =
+                    std::mem::take(&mut ld_rest)[d0 - ld_at..].split_at_mut(d1 - d0);
+                (ld_rest, ld_at) = (rest, d1);
+                let b1 = band.bend_end as usize;
+                let (lambda_bend, rest) =
+                    std::mem::take(&mut lb_rest)[b0 - lb_at..].split_at_mut(b1 - b0);
+                (lb_rest, lb_at) = (rest, b1);
+                jobs.push(BandWork {
+                    x: window,
+                    band,
+                    distance_start: d0,
+                    bend_start: b0,
+                    distance: &self.distance[d0..d1],
+                    bend: &self.bend[b0..b1],
+                    stretch_slots: &self.stretch_slots[s0..band.stretch_end as usize],
+                    lambda_distance,
+                    lambda_bend,
+                });
+            }
+            if parallel {
+                jobs.into_par_iter().for_each(&work);
+            } else {
+                jobs.into_iter().for_each(&work);
+            }
         }
     }
 }
 
-/// One Gauss–Seidel sweep over all constraints in wavefront order; `FIRST`: the multipliers
-/// are zero (not read).
+/// One Gauss–Seidel sweep over all constraints, band by band in wavefront order; `FIRST`: the
+/// multipliers are zero (not read).
 fn sweep<const FIRST: bool>(
     x: &mut [DVec3],
     schedule: &Schedule,
     lambda_distance: &mut [f64],
     lambda_bend: &mut [DVec3],
 ) {
-    let (mut d0, mut b0) = (0, 0);
-    for &(d1, b1) in &schedule.level_ends {
-        let (d1, b1) = (d1 as usize, b1 as usize);
-        project_distances::<FIRST>(x, &schedule.distance[d0..d1], &mut lambda_distance[d0..d1]);
-        project_bending::<FIRST>(x, &schedule.bend[b0..b1], &mut lambda_bend[b0..b1]);
-        (d0, b0) = (d1, b1);
-    }
+    schedule.for_each_band(x, lambda_distance, lambda_bend, |w| {
+        let (mut d0, mut b0) = (0, 0);
+        for &(d1, b1) in &w.band.level_ends {
+            let (d1, b1) = (d1 as usize - w.distance_start, b1 as usize - w.bend_start);
+            project_distances::<FIRST>(w.x, &w.distance[d0..d1], &mut w.lambda_distance[d0..d1]);
+            project_bending::<FIRST>(w.x, &w.bend[b0..b1], &mut w.lambda_bend[b0..b1]);
+            (d0, b0) = (d1, b1);
+        }
+    });
+}
+
+/// One more Gauss–Seidel pass over the stretch constraints alone, band by band, continuing
+/// their multipliers.
+fn stretch_sweep(
+    x: &mut [DVec3],
+    schedule: &Schedule,
+    lambda_distance: &mut [f64],
+    lambda_bend: &mut [DVec3],
+) {
+    schedule.for_each_band(x, lambda_distance, lambda_bend, |w| {
+        project_distance_slots(w.x, w.distance, w.stretch_slots, w.lambda_distance);
+    });
 }
 
 fn project_distances<const FIRST: bool>(
@@ -487,12 +833,46 @@ fn project_bending<const FIRST: bool>(
     }
 }
 
+/// Runs `f(first index, chunk)` over `a` in chunks of [`VERTEX_CHUNK`], on the current rayon
+/// pool when `parallel`. Only for loops whose items are independent.
+fn for_chunks<A: Send>(parallel: bool, a: &mut [A], f: impl Fn(usize, &mut [A]) + Sync) {
+    if parallel {
+        a.par_chunks_mut(VERTEX_CHUNK)
+            .enumerate()
+            .for_each(|(k, a)| f(k * VERTEX_CHUNK, a));
+    } else {
+        a.chunks_mut(VERTEX_CHUNK)
+            .enumerate()
+            .for_each(|(k, a)| f(k * VERTEX_CHUNK, a));
+    }
+}
+
+/// [`for_chunks`] over two slices of the same length at once.
+fn for_chunks2<A: Send, B: Send>(
+    parallel: bool,
+    a: &mut [A],
+    b: &mut [B],
+    f: impl Fn(usize, &mut [A], &mut [B]) + Sync,
+) {
+    if parallel {
+        a.par_chunks_mut(VERTEX_CHUNK)
+            .zip(b.par_chunks_mut(VERTEX_CHUNK))
+            .enumerate()
+            .for_each(|(k, (a, b))| f(k * VERTEX_CHUNK, a, b));
+    } else {
+        a.chunks_mut(VERTEX_CHUNK)
+            .zip(b.chunks_mut(VERTEX_CHUNK))
+            .enumerate()
+            .for_each(|(k, (a, b))| f(k * VERTEX_CHUNK, a, b));
+    }
+}
+
 /// Air drag on each triangle along its normal, relative to the wind: the pressure
 /// ½·ρ·C_d·|v_n|·v_n relaxes the triangle's normal velocity towards the wind's at the rate
 /// β = ½·ρ·C_d·|v_n|/w (area cancels), applied implicitly as v_n·βh/(1+βh) so it is stable
 /// for any fabric weight and wind speed. Each vertex receives the momentum of a third of its
-/// triangles' change.
-fn apply_air(state: &mut ClothState, params: &ClothParams, h: f64) {
+/// triangles' change, summed over its triangles in ascending order.
+fn apply_air(state: &mut ClothState, params: &ClothParams, h: f64, parallel: bool) {
     let env = &params.environment;
     if env.drag_coefficient == 0.0 || env.air_density_kg_m3 == 0.0 {
         return;
@@ -504,62 +884,81 @@ fn apply_air(state: &mut ClothState, params: &ClothParams, h: f64) {
     let mass_per_twice_area = areal / 6.0;
     let x = &state.positions;
     let v = &state.velocities;
-    let mut impulse = std::mem::take(&mut state.previous);
-    impulse.fill(DVec3::ZERO);
-    for (k, t) in model.triangles.iter().enumerate() {
-        let [a, b, c] = t.map(|k| k as usize);
-        let cross = (x[b] - x[a]).cross(x[c] - x[a]);
-        let twice_area = cross.length();
-        if twice_area < 1e-18 {
-            continue;
+    let triangles = &model.triangles;
+    let wind = &state.triangle_wind_m_s;
+    state.triangle_share.resize(triangles.len(), DVec3::ZERO);
+    for_chunks(parallel, &mut state.triangle_share, |first, shares| {
+        for (k, share) in shares.iter_mut().enumerate() {
+            let t = first + k;
+            let [a, b, c] = triangles[t].map(|k| k as usize);
+            let cross = (x[b] - x[a]).cross(x[c] - x[a]);
+            let twice_area = cross.length();
+            if twice_area < 1e-18 {
+                *share = DVec3::ZERO;
+                continue;
+            }
+            let inv_twice_area = 1.0 / twice_area;
+            let velocity = (v[a] + v[b] + v[c]) * (1.0 / 3.0);
+            let air = wind.get(t).copied().unwrap_or(DVec3::ZERO);
+            let relative_n = (air - velocity).dot(cross) * inv_twice_area;
+            let beta_h = rate_h * relative_n.abs();
+            // dv = n·v_n·βh/(1+βh) and the share is dv·mass: n·(twice area) is the cross
+            // product.
+            *share = cross * (relative_n * (beta_h / (1.0 + beta_h)) * mass_per_twice_area);
         }
-        let inv_twice_area = 1.0 / twice_area;
-        let velocity = (v[a] + v[b] + v[c]) * (1.0 / 3.0);
-        let air = state
-            .triangle_wind_m_s
-            .get(k)
-            .copied()
-            .unwrap_or(DVec3::ZERO);
-        let relative_n = (air - velocity).dot(cross) * inv_twice_area;
-        let beta_h = rate_h * relative_n.abs();
-        // dv = n·v_n·βh/(1+βh) and the share is dv·mass: n·(twice area) is the cross product.
-        let share = cross * (relative_n * (beta_h / (1.0 + beta_h)) * mass_per_twice_area);
-        impulse[a] += share;
-        impulse[b] += share;
-        impulse[c] += share;
-    }
-    for (i, p) in impulse.iter().enumerate() {
-        if model.inv_mass[i] != 0.0 {
-            state.velocities[i] += *p * model.inv_mass[i];
+    });
+    let shares = &state.triangle_share;
+    let schedule = &state.schedule;
+    let inv_mass = &model.inv_mass;
+    for_chunks(parallel, &mut state.velocities, |first, v| {
+        for (k, v) in v.iter_mut().enumerate() {
+            let i = first + k;
+            if inv_mass[i] == 0.0 {
+                continue;
+            }
+            let start = match i {
+                0 => 0,
+                _ => schedule.vertex_triangle_ends[i - 1] as usize,
+            };
+            let end = schedule.vertex_triangle_ends[i] as usize;
+            let impulse = schedule.vertex_triangles[start..end]
+                .iter()
+                .fold(DVec3::ZERO, |p, &t| p + shares[t as usize]);
+            *v += impulse * inv_mass[i];
         }
-    }
-    state.previous = impulse;
+    });
 }
 
-fn resolve_collisions(state: &mut ClothState, params: &ClothParams) {
+fn resolve_collisions(state: &mut ClothState, params: &ClothParams, parallel: bool) {
     let env = &params.environment;
-    let model = &params.model;
-    for plane in &env.colliders {
-        for i in 0..state.positions.len() {
-            if model.inv_mass[i] == 0.0 {
+    if env.colliders.is_empty() {
+        return;
+    }
+    let inv_mass = &params.model.inv_mass;
+    let previous = &state.previous;
+    for_chunks(parallel, &mut state.positions, |first, x| {
+        for (k, x) in x.iter_mut().enumerate() {
+            let i = first + k;
+            if inv_mass[i] == 0.0 {
                 continue;
             }
-            let depth =
-                env.collision_thickness_m - (state.positions[i] - plane.point).dot(plane.normal);
-            if depth <= 0.0 {
-                continue;
-            }
-            state.positions[i] += plane.normal * depth;
-            // Coulomb friction on the substep's tangential displacement.
-            let moved = state.positions[i] - state.previous[i];
-            let tangential = moved - plane.normal * moved.dot(plane.normal);
-            let t_len = tangential.length();
-            if t_len > 0.0 {
-                let cut = (env.friction * depth / t_len).min(1.0);
-                state.positions[i] -= tangential * cut;
+            for plane in &env.colliders {
+                let depth = env.collision_thickness_m - (*x - plane.point).dot(plane.normal);
+                if depth <= 0.0 {
+                    continue;
+                }
+                *x += plane.normal * depth;
+                // Coulomb friction on the substep's tangential displacement.
+                let moved = *x - previous[i];
+                let tangential = moved - plane.normal * moved.dot(plane.normal);
+                let t_len = tangential.length();
+                if t_len > 0.0 {
+                    let cut = (env.friction * depth / t_len).min(1.0);
+                    *x -= tangential * cut;
+                }
             }
         }
-    }
+    });
 }
 
 /// Area-weighted vertex normals (unit; zero for a vertex of degenerate triangles only).
@@ -674,39 +1073,53 @@ mod tests {
     use crate::mesh::Grid;
     use crate::model::Material;
 
-    /// The plain Gauss–Seidel sweep in model order (stretch, shear, bending), with the same
+    /// The plain Gauss–Seidel sweep over bands of two columns: the even bands, then the odd ones,
+    /// each band's constraints in model order (stretch, shear, bending), with the same
     /// arithmetic per constraint as the scheduled one.
     fn plain_sweep(x: &mut [DVec3], model: &ClothModel, inv_h2: f64) {
         let w = &model.inv_mass;
-        for c in model.stretch.iter().chain(&model.shear) {
-            let (i, j) = (c.i as usize, c.j as usize);
-            let alpha = c.compliance * inv_h2;
-            let sum_w = w[i] + w[j];
-            if sum_w == 0.0 {
-                continue;
+        let n_across = model.grid.n_across as u32;
+        let band = |vs: &[u32]| vs.iter().map(|v| v % n_across).min().unwrap_or(0) / 2;
+        let n_bands = n_across.div_ceil(2);
+        for parity in 0..2 {
+            for k in (parity..n_bands).step_by(2) {
+                for c in model.stretch.iter().chain(&model.shear) {
+                    if band(&[c.i, c.j]) != k {
+                        continue;
+                    }
+                    let (i, j) = (c.i as usize, c.j as usize);
+                    let alpha = c.compliance * inv_h2;
+                    let sum_w = w[i] + w[j];
+                    if sum_w == 0.0 {
+                        continue;
+                    }
+                    let d = x[i] - x[j];
+                    let len = d.length();
+                    if len < 1e-12 {
+                        continue;
+                    }
+                    let dlambda = (-(len - c.rest_m)) * (1.0 / (sum_w + alpha));
+                    let correction = d * (dlambda * (1.0 / len));
+                    x[i] += correction * w[i];
+                    x[j] -= correction * w[j];
+                }
+                for c in &model.bend {
+                    if band(&c.vertices) != k {
+                        continue;
+                    }
+                    let [a, b, d] = c.vertices.map(|k| k as usize);
+                    let denom_w = w[a] + 4.0 * w[b] + w[d];
+                    if denom_w == 0.0 {
+                        continue;
+                    }
+                    let alpha = c.compliance * inv_h2;
+                    let v = x[a] - x[b] * 2.0 + x[d];
+                    let dlambda = (-v - DVec3::ZERO * alpha) * (1.0 / (denom_w + alpha));
+                    x[a] += dlambda * w[a];
+                    x[b] -= dlambda * (2.0 * w[b]);
+                    x[d] += dlambda * w[d];
+                }
             }
-            let d = x[i] - x[j];
-            let len = d.length();
-            if len < 1e-12 {
-                continue;
-            }
-            let dlambda = (-(len - c.rest_m)) * (1.0 / (sum_w + alpha));
-            let correction = d * (dlambda * (1.0 / len));
-            x[i] += correction * w[i];
-            x[j] -= correction * w[j];
-        }
-        for c in &model.bend {
-            let [a, b, d] = c.vertices.map(|k| k as usize);
-            let denom_w = w[a] + 4.0 * w[b] + w[d];
-            if denom_w == 0.0 {
-                continue;
-            }
-            let alpha = c.compliance * inv_h2;
-            let v = x[a] - x[b] * 2.0 + x[d];
-            let dlambda = (-v - DVec3::ZERO * alpha) * (1.0 / (denom_w + alpha));
-            x[a] += dlambda * w[a];
-            x[b] -= dlambda * (2.0 * w[b]);
-            x[d] += dlambda * w[d];
         }
     }
 
@@ -747,27 +1160,45 @@ mod tests {
         let mut schedule = Schedule::default();
         schedule.update(&model, inv_h2);
         // The reordering is real: more than one constraint per level on average.
-        assert!(schedule.level_ends.len() * 2 < schedule.distance.len() + schedule.bend.len());
-        // Within a level no vertex is touched twice (what makes the reordering exact).
-        let (mut d0, mut b0) = (0, 0);
-        for &(d1, b1) in &schedule.level_ends {
-            let (d1, b1) = (d1 as usize, b1 as usize);
-            let mut touched: Vec<u32> = schedule.distance[d0..d1]
-                .iter()
-                .flat_map(|c| [c.i, c.j])
-                .chain(schedule.bend[b0..b1].iter().flat_map(|c| c.vertices))
-                .collect();
-            let n = touched.len();
-            touched.sort_unstable();
-            touched.dedup();
-            assert_eq!(touched.len(), n);
-            (d0, b0) = (d1, b1);
+        let n_levels: usize = schedule.bands.iter().map(|b| b.level_ends.len()).sum();
+        assert!(n_levels * 2 < schedule.distance.len() + schedule.bend.len());
+        // Within a level no vertex is touched twice (what makes the reordering exact), and
+        // no two bands of one parity share a vertex (what makes the parallel sweep exact).
+        assert_eq!(schedule.band_columns, 2);
+        let mut owner = vec![usize::MAX; 2 * grid.n_vertices()];
+        for (k, band) in schedule.bands.iter().enumerate() {
+            let (mut d0, mut b0, _) = schedule.band_starts(k);
+            let first = band.first_vertex;
+            for &(d1, b1) in &band.level_ends {
+                let (d1, b1) = (d1 as usize, b1 as usize);
+                let mut touched: Vec<u32> = schedule.distance[d0..d1]
+                    .iter()
+                    .flat_map(|c| [c.i, c.j])
+                    .chain(schedule.bend[b0..b1].iter().flat_map(|c| c.vertices))
+                    .map(|v| v + first)
+                    .collect();
+                let n = touched.len();
+                touched.sort_unstable();
+                touched.dedup();
+                assert_eq!(touched.len(), n);
+                for v in touched {
+                    let slot = &mut owner[2 * v as usize + k % 2];
+                    assert!(
+                        *slot == usize::MAX || *slot == k,
+                        "vertex {v} in bands {slot} and {k}"
+                    );
+                    *slot = k;
+                }
+                (d0, b0) = (d1, b1);
+            }
         }
-        let mut x = x0.clone();
+        assert!(schedule.bands.len() >= 3);
+        let mut x: Vec<DVec3> = schedule.order.iter().map(|&v| x0[v as usize]).collect();
         let mut lambda_distance = vec![0.0; schedule.distance.len()];
         let mut lambda_bend = vec![DVec3::ZERO; schedule.bend.len()];
         sweep::<true>(&mut x, &schedule, &mut lambda_distance, &mut lambda_bend);
         assert_ne!(expected, x0);
+        let x: Vec<DVec3> = schedule.slot_of.iter().map(|&s| x[s as usize]).collect();
         for (a, b) in x.iter().zip(&expected) {
             for k in 0..3 {
                 assert_eq!(a[k].to_bits(), b[k].to_bits());

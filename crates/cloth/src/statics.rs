@@ -687,6 +687,7 @@ mod tests {
                 substeps_per_s: 600.0,
                 iterations: 1,
                 stretch_sweeps: 0,
+                threads: 0,
             },
         };
         (params, x)

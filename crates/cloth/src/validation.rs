@@ -267,3 +267,92 @@ pub fn chain_swing(mode: usize, n_along: usize, preset: Preset) -> ChainSwing {
         log_decrement,
     }
 }
+
+/// The stretch of a whole run: the worst relative edge strain of any frame and the mean over
+/// frames of the per-frame rms strain (`stretch_residual` after every frame).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct StrainOverRun {
+    pub frames: usize,
+    /// Largest |l − l₀|/l₀ of a stretch edge over all frames.
+    pub worst_strain: f64,
+    /// The frame (1-based) where it happened.
+    pub worst_frame: usize,
+    /// Mean over frames of the rms edge strain.
+    pub mean_rms_strain: f64,
+}
+
+/// Steps `state` through `frames` frames of `frame_dt_s`, tracking the stretch after each
+/// (for the gust study and `lacelab tradeoff`; the caller times it).
+pub fn run_tracking_strain(
+    state: &mut crate::solver::ClothState,
+    params: &crate::model::ClothParams,
+    frames: usize,
+    frame_dt_s: f64,
+) -> StrainOverRun {
+    let mut out = StrainOverRun {
+        frames,
+        worst_strain: 0.0,
+        worst_frame: 0,
+        mean_rms_strain: 0.0,
+    };
+    for frame in 1..=frames {
+        step(state, params, frame_dt_s);
+        let r = crate::solver::stretch_residual(state, &params.model);
+        out.mean_rms_strain += r.rms_strain;
+        if r.max_strain > out.worst_strain {
+            out.worst_strain = r.max_strain;
+            out.worst_frame = frame;
+        }
+    }
+    out.mean_rms_strain /= frames.max(1) as f64;
+    out
+}
+
+/// The solver knobs measured by `lacelab tradeoff` on a scene's own settings `base`: as the
+/// preset sets it on one thread and on all cores (the same frames), and with more work per
+/// substep (2 iterations, an extra stretch sweep) or more substeps (1.5×).
+pub fn solver_variants(
+    base: &crate::model::SolverSettings,
+) -> Vec<(&'static str, crate::model::SolverSettings)> {
+    use crate::model::SolverSettings;
+    vec![
+        (
+            "preset, 1 thread",
+            SolverSettings {
+                threads: 1,
+                ..*base
+            },
+        ),
+        (
+            "preset, all cores",
+            SolverSettings {
+                threads: 0,
+                ..*base
+            },
+        ),
+        (
+            "iterations = 2",
+            SolverSettings {
+                iterations: base.iterations * 2,
+                threads: 0,
+                ..*base
+            },
+        ),
+        (
+            "stretch_sweeps + 1",
+            SolverSettings {
+                stretch_sweeps: base.stretch_sweeps + 1,
+                threads: 0,
+                ..*base
+            },
+        ),
+        (
+            "substeps × 1.5",
+            SolverSettings {
+                substeps_per_s: (base.substeps_per_s * 1.5).round(),
+                threads: 0,
+                ..*base
+            },
+        ),
+    ]
+}
