@@ -1,6 +1,6 @@
 //! Step cost: a 64×64-vertex sheet (stretch 8064 + shear 7938 + bending 7936 ≈ 24k
-//! constraints), 1/60 s frames at 10 substeps × 1 iteration, one core. The goal is ≥ 2000
-//! substeps/s: criterion's time per frame t gives 10/t substeps/s.
+//! constraints), 1/60 s frames at 10 substeps × 1 iteration, on 1 and on 2 threads (the same
+//! frames). Criterion's time per frame t gives 10/t substeps/s.
 //! `cargo bench -p lacelab-cloth --bench step`
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -8,7 +8,7 @@ use lacelab_cloth::{
     ClothModel, ClothParams, ClothState, Environment, Grid, Material, SolverSettings, Wind, step,
 };
 
-fn sheet_64() -> (ClothParams, ClothState) {
+fn sheet_64(threads: u32) -> (ClothParams, ClothState) {
     let grid = Grid {
         n_across: 64,
         n_along: 64,
@@ -41,7 +41,7 @@ fn sheet_64() -> (ClothParams, ClothState) {
         substeps_per_s: 600.0,
         iterations: 1,
         stretch_sweeps: 0,
-        threads: 0,
+        threads,
     };
     (
         ClothParams {
@@ -54,15 +54,18 @@ fn sheet_64() -> (ClothParams, ClothState) {
 }
 
 fn bench_step(c: &mut Criterion) {
-    let (params, mut state) = sheet_64();
-    assert_eq!(lacelab_cloth::n_substeps(&params, 1.0 / 60.0), 10);
-    // Let the sheet start moving so the frames measured are typical.
-    for _ in 0..30 {
-        step(&mut state, &params, 1.0 / 60.0);
+    for threads in [1, 2] {
+        let (params, mut state) = sheet_64(threads);
+        assert_eq!(lacelab_cloth::n_substeps(&params, 1.0 / 60.0), 10);
+        // Let the sheet start moving so the frames measured are typical.
+        for _ in 0..30 {
+            step(&mut state, &params, 1.0 / 60.0);
+        }
+        c.bench_function(
+            &format!("sheet_64x64_frame_10_substeps_{threads}_thread"),
+            |b| b.iter(|| step(&mut state, &params, 1.0 / 60.0)),
+        );
     }
-    c.bench_function("sheet_64x64_frame_10_substeps", |b| {
-        b.iter(|| step(&mut state, &params, 1.0 / 60.0))
-    });
 }
 
 criterion_group!(benches, bench_step);

@@ -310,6 +310,9 @@ struct PackedBend {
 /// per vertex, so how the items are spread over threads cannot change a result.
 const VERTEX_CHUNK: usize = 512;
 
+/// The most bands of columns a sweep is split into.
+const MAX_BANDS: usize = 16;
+
 /// Below this many constraints a sweep runs its bands on the calling thread, in the same
 /// order (so with the same result): handing work to other threads costs a few microseconds
 /// per phase, more than a small grid's whole sweep.
@@ -348,7 +351,7 @@ struct Schedule {
     /// constraints, ascending; band after band.
     stretch_slots: Vec<u32>,
     bands: Vec<Band>,
-    /// Columns per band.
+    /// Columns per band (the narrowest band's; the others have one more or the same).
     band_columns: usize,
     /// The sweep's vertex order: `order[slot]` is the vertex at `slot`, column after column;
     /// `slot_of` is its inverse. The sweeps run on the positions gathered into this order.
@@ -471,25 +474,31 @@ impl Schedule {
             column_start[c + 1] += column_start[c];
         }
         // The widest span of columns of any constraint sets the least band width (2 for the
-        // grid's stencils); wide grids get wider bands, at most 16 of them (8 per phase), so a
-        // band's work stays large against the hand-over and narrow bands do not cut the sweep's
-        // sideways propagation more than needed.
+        // grid's stencils). Up to 16 bands of as equal widths as the columns allow: 8 per
+        // phase share out evenly on 2, 4 or 8 threads, and a band's work stays large against
+        // the hand-over.
         let span = |vs: &[u32]| {
             let (lo, hi) = vs.iter().fold((usize::MAX, 0), |(lo, hi), &v| {
                 (lo.min(column(v)), hi.max(column(v)))
             });
             (lo, hi - lo)
         };
-        let band_columns = model
+        let least_width = model
             .stretch
             .iter()
             .chain(&model.shear)
             .map(|c| span(&[c.i, c.j]).1)
             .chain(model.bend.iter().map(|c| span(&c.vertices).1))
-            .fold(n_across.div_ceil(16).max(2), usize::max);
-        self.band_columns = band_columns;
-        let n_bands = n_across.div_ceil(band_columns).max(1);
-        let band_of = |vs: &[u32]| span(vs).0 / band_columns;
+            .fold(2, usize::max);
+        let n_bands = (n_across / least_width).clamp(1, MAX_BANDS);
+        // Band k holds the columns [k·n/n_bands, (k+1)·n/n_bands).
+        let band_first_column = |k: usize| k * n_across / n_bands;
+        self.band_columns = n_across / n_bands;
+        let mut band_of_column = vec![0; n_across];
+        for k in 0..n_bands {
+            band_of_column[band_first_column(k)..band_first_column(k + 1)].fill(k);
+        }
+        let band_of = |vs: &[u32]| band_of_column[span(vs).0];
         let slot_of_vertex = std::mem::take(&mut self.slot_of);
         let slot_of = |v: u32| slot_of_vertex[v as usize];
 
@@ -519,7 +528,7 @@ impl Schedule {
         let mut distance_level = Vec::new();
         let mut bend_level = Vec::new();
         for (k, (distances, bends)) in band_distance.iter().zip(&band_bend).enumerate() {
-            let first = column_start[(k * band_columns).min(n_across)];
+            let first = column_start[band_first_column(k)];
             distance_level.clear();
             bend_level.clear();
             for (c, _) in distances {
@@ -1073,14 +1082,21 @@ mod tests {
     use crate::mesh::Grid;
     use crate::model::Material;
 
-    /// The plain Gauss–Seidel sweep over bands of two columns: the even bands, then the odd ones,
+    /// The plain Gauss–Seidel sweep over bands of columns: the even bands, then the odd ones,
     /// each band's constraints in model order (stretch, shear, bending), with the same
     /// arithmetic per constraint as the scheduled one.
     fn plain_sweep(x: &mut [DVec3], model: &ClothModel, inv_h2: f64) {
         let w = &model.inv_mass;
         let n_across = model.grid.n_across as u32;
-        let band = |vs: &[u32]| vs.iter().map(|v| v % n_across).min().unwrap_or(0) / 2;
-        let n_bands = n_across.div_ceil(2);
+        // Bands of as equal widths as possible, at least 2 columns, at most 16 bands.
+        let n_bands = (n_across / 2).min(16);
+        let band = |vs: &[u32]| {
+            let c = vs.iter().map(|v| v % n_across).min().unwrap_or(0);
+            (0..n_bands)
+                .rev()
+                .find(|&k| k * n_across / n_bands <= c)
+                .unwrap_or(0)
+        };
         for parity in 0..2 {
             for k in (parity..n_bands).step_by(2) {
                 for c in model.stretch.iter().chain(&model.shear) {
