@@ -80,6 +80,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         estimate.estimated_s,
     );
 
+    if let (SimMode::Dynamic, Some(h_omega)) = (scene.mode, built.unresolved_bending(frame_dt_s))
+    {
+        eprintln!(
+            "warning: {}: {} substeps/s do not resolve the stiffest bending (h·ω = {h_omega:.2}, \
+             the preset aims at {}): the dynamic solver lets this grid sag, less accurately \
+             than a coarser grid. For the equilibrium use [sim] mode = \"static\"; for motion a \
+             coarser grid.",
+            args.scene.display(),
+            built.params.solver.substeps_per_s,
+            preset.settings().bend_h_omega
+        );
+    }
+
     let mut cache = match &args.output {
         Some(path) => {
             let file =

@@ -153,6 +153,20 @@ struct ClothSection {
     curtain_frame_dt_s: f64,
     curtain: Vec<CurtainRow>,
     comparison: &'static str,
+    /// The solver's knobs (threads, iterations, stretch sweeps, substeps) on the curtain at the
+    /// standard preset, worst strain over every frame.
+    knobs: Vec<KnobRow>,
+}
+
+#[derive(Debug, Serialize)]
+struct KnobRow {
+    knob: &'static str,
+    threads: u32,
+    iterations: u32,
+    stretch_sweeps: u32,
+    substeps_per_s: f64,
+    wall_s: f64,
+    strain: lacelab_cloth::validation::StrainOverRun,
 }
 
 #[derive(Debug, Serialize)]
@@ -466,7 +480,27 @@ fn cloth_section(quick: bool) -> anyhow::Result<ClothSection> {
             }
         })
         .collect();
+    let standard = scene.build(Preset::Standard)?;
+    let mut knobs = Vec::new();
+    for (knob, solver) in lacelab_cloth::validation::solver_variants(&standard.params.solver) {
+        let (mut state, mut params) = (standard.state.clone(), standard.params.clone());
+        params.solver = solver;
+        let start = Instant::now();
+        let strain =
+            lacelab_cloth::validation::run_tracking_strain(&mut state, &params, frames, frame_dt_s);
+        let s = params.solver;
+        knobs.push(KnobRow {
+            knob,
+            threads: s.threads,
+            iterations: s.iterations,
+            stretch_sweeps: s.stretch_sweeps,
+            substeps_per_s: s.substeps_per_s,
+            wall_s: start.elapsed().as_secs_f64(),
+            strain,
+        });
+    }
     Ok(ClothSection {
+        knobs,
         cantilever_l_over_c: CANTILEVER_L_OVER_C,
         cantilever_exact_deg: CANTILEVER_EXACT_DEG,
         cantilever,
@@ -898,6 +932,27 @@ fn markdown(r: &Report) -> String {
             row.tracked_rms_vs_reference_m * 1e3,
             row.tracked_max_vs_reference_m * 1e3,
             opt(row.vertex_rms_vs_reference_m.map(|m| m * 1e3), 2)
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nSolver knobs, standard preset, same run (threads 0 = one per core; the frames do not \
+         depend on the threads):\n\n| knob | threads | iterations | stretch sweeps | substeps/s | \
+         wall s | worst strain (frame) | mean rms strain |\n|---|---:|---:|---:|---:|---:|---:|---:|"
+    );
+    for k in &c.knobs {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.0} | {:.2} | {} ({}) | {} |",
+            k.knob,
+            k.threads,
+            k.iterations,
+            k.stretch_sweeps,
+            k.substeps_per_s,
+            k.wall_s,
+            pct(k.strain.worst_strain),
+            k.strain.worst_frame,
+            pct(k.strain.mean_rms_strain)
         );
     }
     let _ = writeln!(

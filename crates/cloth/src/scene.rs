@@ -321,6 +321,25 @@ impl WorkEstimate {
 }
 
 impl BuiltScene {
+    /// h·ω of the stiffest bending stencil at the substep a frame of `frame_dt_s` gets. One
+    /// Gauss–Seidel sweep per substep resolves the bending only where this is small; the
+    /// presets aim at `bend_h_omega` (0.1 at the reference) up to their substep cap.
+    pub fn bending_h_omega(&self, frame_dt_s: f64) -> f64 {
+        let n = crate::solver::n_substeps(&self.params, frame_dt_s).max(1) as f64;
+        self.params.model.max_bending_omega() * frame_dt_s / n
+    }
+
+    /// `Some(h·ω)` where the substep is coarser than the preset's aim for the bending (the
+    /// substep cap binds, or `substeps_per_s` was set lower). Measured on the cantilever at the
+    /// reference preset (aim 0.1): 21 vertices along (resolved) +1.54° after 10 s, 31 (h·ω ≈
+    /// 0.2, capped) +1.71°, 61 (h·ω ≈ 0.8) +3.8° and still +3.7° after 40 s — a dynamic run
+    /// there is less accurate than on a coarser grid, so `lacelab simulate` warns and points
+    /// at the static mode.
+    pub fn unresolved_bending(&self, frame_dt_s: f64) -> Option<f64> {
+        let h_omega = self.bending_h_omega(frame_dt_s);
+        (h_omega > self.preset.settings().bend_h_omega * 1.01).then_some(h_omega)
+    }
+
     /// The cost of running this scene in `mode` for `duration_s` (dynamic) at frames of
     /// `frame_dt_s`, before any of it is done.
     pub fn work_estimate(&self, mode: SimMode, duration_s: f64, frame_dt_s: f64) -> WorkEstimate {
