@@ -80,8 +80,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         estimate.estimated_s,
     );
 
-    if let (SimMode::Dynamic, Some(h_omega)) = (scene.mode, built.unresolved_bending(frame_dt_s))
-    {
+    if let (SimMode::Dynamic, Some(h_omega)) = (scene.mode, built.unresolved_bending(frame_dt_s)) {
         eprintln!(
             "warning: {}: {} substeps/s do not resolve the stiffest bending (h·ω = {h_omega:.2}, \
              the preset aims at {}): the dynamic solver lets this grid sag, less accurately \

@@ -4,7 +4,8 @@
 //! A [`Scene`] (parsed from TOML) builds into [`ClothParams`] — the static [`ClothModel`]
 //! (grid, masses, stretch/shear/bending constraints), the [`Environment`] (gravity, air, wind,
 //! colliders) and [`SolverSettings`] — and a [`ClothState`] (positions, velocities, time: plain
-//! data). [`step`] advances the state. [`KesValues`] is the fabric's measured mechanics in KES
+//! data). [`step`] advances the state, on every core, with frames that do not depend on the
+//! number of threads. [`KesValues`] is the fabric's measured mechanics in KES
 //! units; the conversion to SI happens once, in `kes.rs`. The animation cache
 //! ([`CacheWriter`], [`read_cache`]) is what the renderer reads.
 //!

@@ -7,8 +7,10 @@
 //! constraints are projected with compliance α̃ = α/h² and their multipliers λ reset each
 //! substep, then (optionally) extra sweeps over the stretch constraints alone; (4) collisions
 //! with the planes are resolved with Coulomb friction; (5) v = Δx/h.
-//! Everything runs on one thread in a fixed order, so the same input gives bitwise the same
-//! frames on every machine with IEEE f64.
+//! The sweeps run over a fixed partition of the grid into bands of columns (see `Schedule`),
+//! the other loops per vertex in fixed chunks, on the threads of the current rayon pool: the
+//! order of every floating-point operation depends on the grid alone, so the same input gives
+//! bitwise the same frames on any number of cores of any machine with IEEE f64.
 
 use std::sync::{Arc, Mutex, OnceLock};
 
@@ -91,10 +93,13 @@ pub fn step(state: &mut ClothState, params: &ClothParams, dt_s: f64) {
     }
 }
 
+/// The thread pools made so far, by thread count.
+type Pools = Mutex<Vec<(u32, Arc<rayon::ThreadPool>)>>;
+
 /// A pool of `threads` threads, kept for reuse (`None` for 0: use the current pool, or when
 /// the system refuses new threads — the result is the same on any pool).
 fn thread_pool(threads: u32) -> Option<Arc<rayon::ThreadPool>> {
-    static POOLS: OnceLock<Mutex<Vec<(u32, Arc<rayon::ThreadPool>)>>> = OnceLock::new();
+    static POOLS: OnceLock<Pools> = OnceLock::new();
     if threads == 0 {
         return None;
     }

@@ -108,21 +108,7 @@ pub fn solve_static(
     let n = 3 * n_vertices;
     let b = 3 * order.vertex_bandwidth + 2;
     let g = params.environment.gravity_m_s2;
-    let max_weight = (0..n_vertices)
-        .filter(|&i| !model.is_pinned(i))
-        .map(|i| model.mass_kg[i] * g.length())
-        .fold(0.0, f64::max);
-    // With no gravity there is no weight to compare with: use the heaviest vertex per m/s².
-    let force_scale = if max_weight > 0.0 {
-        max_weight
-    } else {
-        model
-            .mass_kg
-            .iter()
-            .copied()
-            .fold(0.0, f64::max)
-            .max(1e-300)
-    };
+    let force_scale = force_scale_n(params);
     let contact_k = CONTACT_STIFFNESS_PER_WEIGHT * force_scale;
     // The residual cannot go below the round-off of the stiffest spring's force: a length
     // known to a few ulps of the coordinates, times its stiffness.
@@ -265,16 +251,17 @@ pub fn solve_static(
     }
 }
 
-/// The residual force of `state` under `params` (gravity, springs, colliders): the largest
-/// |∇E| on a free vertex, N. Independent of the solver, for checking an equilibrium.
-pub fn max_residual_force_n(state: &ClothState, params: &ClothParams) -> f64 {
+/// The force the residuals and the contact stiffness are measured against: the heaviest free
+/// vertex's weight, N (with no gravity there is no weight: the heaviest vertex's mass per
+/// m/s²).
+fn force_scale_n(params: &ClothParams) -> f64 {
     let model = &params.model;
     let g = params.environment.gravity_m_s2.length();
     let max_weight = (0..model.mass_kg.len())
         .filter(|&i| !model.is_pinned(i))
         .map(|i| model.mass_kg[i] * g)
         .fold(0.0, f64::max);
-    let force_scale = if max_weight > 0.0 {
+    if max_weight > 0.0 {
         max_weight
     } else {
         model
@@ -283,7 +270,13 @@ pub fn max_residual_force_n(state: &ClothState, params: &ClothParams) -> f64 {
             .copied()
             .fold(0.0, f64::max)
             .max(1e-300)
-    };
+    }
+}
+
+/// The residual force of `state` under `params` (gravity, springs, colliders): the largest
+/// |∇E| on a free vertex, N. Independent of the solver, for checking an equilibrium.
+pub fn max_residual_force_n(state: &ClothState, params: &ClothParams) -> f64 {
+    let force_scale = force_scale_n(params);
     let mut gradient = vec![DVec3::ZERO; state.positions.len()];
     gradient_into(
         &state.positions,
