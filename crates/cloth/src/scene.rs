@@ -104,6 +104,7 @@ struct RawSim {
     substeps_per_s: Option<Spanned<f64>>,
     iterations: Option<Spanned<i64>>,
     stretch_sweeps: Option<Spanned<i64>>,
+    threads: Option<Spanned<i64>>,
     gravity_m_s2: Option<Spanned<f64>>,
     tethers: Option<bool>,
 }
@@ -218,6 +219,8 @@ pub struct Scene {
     pub iterations: Option<u32>,
     /// Extra stretch-only sweeps per substep (`None`: the preset's).
     pub stretch_sweeps: Option<u32>,
+    /// Threads that step the cloth (0, the default: one per core); results do not depend on it.
+    pub threads: u32,
     pub gravity_m_s2: f64,
     /// Long-range attachments to the pins (default on; see `ClothModel::with_tethers`).
     pub tethers: bool,
@@ -318,6 +321,25 @@ impl WorkEstimate {
 }
 
 impl BuiltScene {
+    /// h·ω of the stiffest bending stencil at the substep a frame of `frame_dt_s` gets. One
+    /// Gauss–Seidel sweep per substep resolves the bending only where this is small; the
+    /// presets aim at `bend_h_omega` (0.1 at the reference) up to their substep cap.
+    pub fn bending_h_omega(&self, frame_dt_s: f64) -> f64 {
+        let n = crate::solver::n_substeps(&self.params, frame_dt_s).max(1) as f64;
+        self.params.model.max_bending_omega() * frame_dt_s / n
+    }
+
+    /// `Some(h·ω)` where the substep is coarser than the preset's aim for the bending (the
+    /// substep cap binds, or `substeps_per_s` was set lower). Measured on the cantilever at the
+    /// reference preset (aim 0.1): 21 vertices along (resolved) +1.54° after 10 s, 31 (h·ω ≈
+    /// 0.2, capped) +1.71°, 61 (h·ω ≈ 0.8) +3.8° and still +3.7° after 40 s — a dynamic run
+    /// there is less accurate than on a coarser grid, so `lacelab simulate` warns and points
+    /// at the static mode.
+    pub fn unresolved_bending(&self, frame_dt_s: f64) -> Option<f64> {
+        let h_omega = self.bending_h_omega(frame_dt_s);
+        (h_omega > self.preset.settings().bend_h_omega * 1.01).then_some(h_omega)
+    }
+
     /// The cost of running this scene in `mode` for `duration_s` (dynamic) at frames of
     /// `frame_dt_s`, before any of it is done.
     pub fn work_estimate(&self, mode: SimMode, duration_s: f64, frame_dt_s: f64) -> WorkEstimate {
@@ -581,6 +603,7 @@ impl Scene {
             substeps_per_s: None,
             iterations: None,
             stretch_sweeps: None,
+            threads: None,
             gravity_m_s2: None,
             tethers: None,
         };
@@ -626,6 +649,13 @@ impl Scene {
             }
             Some(v) => Some(*v.get_ref() as u32),
             None => None,
+        };
+        let threads = match &s.threads {
+            Some(v) if !(0..=1024).contains(v.get_ref()) => {
+                return ctx.invalid(v.span(), "sim.threads", "must be 0…1024 (0: one per core)");
+            }
+            Some(v) => *v.get_ref() as u32,
+            None => 0,
         };
 
         let default_air = RawAir {
@@ -739,6 +769,7 @@ impl Scene {
                 .transpose()?,
             iterations,
             stretch_sweeps,
+            threads,
             gravity_m_s2: ctx.opt_range(
                 &s.gravity_m_s2,
                 "sim.gravity_m_s2",
@@ -922,6 +953,7 @@ impl Scene {
             substeps_per_s,
             iterations: self.iterations.unwrap_or(settings.iterations),
             stretch_sweeps: self.stretch_sweeps.unwrap_or(settings.stretch_sweeps),
+            threads: self.threads,
         };
         let state = ClothState::at_rest(positions, &model);
         Ok(BuiltScene {
