@@ -104,6 +104,42 @@ pub enum LogError {
     /// `append` was called after the last trial.
     #[error("all {n_trials} trials are already answered")]
     Complete { n_trials: usize },
+    /// Writing a trial failed (disk full, I/O error, fsync failed, read-only folder): the trial
+    /// is not acknowledged.
+    #[error(
+        "{}: trial {trial} was not recorded: {source}{}",
+        path.display(),
+        if *rolled_back {
+            "; nothing of it was kept — fix the cause (e.g. free disk space) and answer it again"
+        } else {
+            "; part of it may be on disk and could not be taken back — fix the cause and \
+             reopen the log, which keeps the trial only if all its rows reached the disk"
+        }
+    )]
+    NotRecorded {
+        path: PathBuf,
+        /// 1-based trial number.
+        trial: usize,
+        /// The file is back to its length before the write (so `append` can be retried).
+        rolled_back: bool,
+        #[source]
+        source: std::io::Error,
+    },
+    /// An earlier write failed and could not be taken back: nothing more is written.
+    #[error(
+        "{}: an earlier write failed and could not be taken back, so trial {trial} is not \
+         written; reopen the log to repair it",
+        path.display()
+    )]
+    NeedsReopen { path: PathBuf, trial: usize },
+    /// The lock file was deleted or replaced while this writer held it, so another writer may
+    /// be recording the same participant: nothing more is written.
+    #[error(
+        "{}: the lock file of participant `{participant}` was deleted or replaced while this \
+         session was recording, so another session may be writing the same log; nothing more \
+         is written — close the other session, then reopen"
+    , path.display())]
+    LockLost { path: PathBuf, participant: String },
 }
 
 /// What a log belongs to: experiment id and hash, schedule seed.

@@ -16,6 +16,7 @@ mod error;
 mod experiment;
 mod fabric;
 mod log;
+mod log_fs;
 mod observers;
 mod source;
 
@@ -31,6 +32,7 @@ pub use log::{
     LogPaths, OpenReport, ParticipantInfo, RESPONSES_HEADER, Repair, ResponseLog, ResponseRow,
     SessionMetadata, SessionRun, write_responses_csv,
 };
+pub use log_fs::{FaultyFs, FileIdentity, LogFile, LogFs, ReadOnly, StdFs, WriteFault};
 pub use observers::{
     FEATURES, ObserverConfig, ObserverTruth, Simulation, SpecularReading, StimulusTruth, Truth,
     WordPairTruth, coefficients_for, coefficients_for_reading, design_balance, simulate_observers,

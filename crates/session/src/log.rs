@@ -15,14 +15,21 @@
 //!   deleted (deleting a lock file lets two writers lock two different files).
 //! - `<id>.torn` — bytes cut from the end of the CSV by a repair, kept with a note.
 //!
+//! Every file operation goes through a [`LogFs`] ([`StdFs`] by default; tests put a
+//! fault-injecting [`FaultyFs`](crate::FaultyFs) there). A failed write of a trial is rolled back
+//! (the CSV is cut back to its length before the write and synced), so the trial can simply be
+//! answered again; when even the rollback fails the log refuses further writes and the next
+//! open repairs it. The CSV itself is `flock`ed too, so a second writer is refused even when the
+//! lock file was deleted by hand; a writer whose lock file was deleted or replaced stops writing.
+//!
 //! Opening an existing log checks the metadata (experiment hash, schedule seed, participant)
 //! and every complete CSV line against the schedule; a mismatch is refused and nothing is
 //! changed. A torn last line, or the rows of a last trial that was never completed, were never
 //! acknowledged: they are moved to `<id>.torn` and the trial is asked again.
 
-use std::fs::{File, OpenOptions};
-use std::io::{Read, Seek, SeekFrom, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use serde::{Deserialize, Serialize};
@@ -30,6 +37,7 @@ use serde::{Deserialize, Serialize};
 use crate::design::{ParticipantId, Schedule};
 use crate::error::{LogError, LogIdentity};
 use crate::experiment::Experiment;
+use crate::log_fs::{FileIdentity, LogFile, LogFs, StdFs};
 
 /// Header of every responses CSV lacelab writes.
 pub const RESPONSES_HEADER: &str =
@@ -206,17 +214,21 @@ pub struct OpenReport {
 /// An open, locked response log of one participant.
 #[derive(Debug)]
 pub struct ResponseLog {
+    fs: Arc<dyn LogFs>,
     paths: LogPaths,
-    csv: File,
-    lock: File,
+    csv: Box<dyn LogFile>,
+    lock: Box<dyn LogFile>,
+    /// Identity of the locked lock file: if the path names another file (or none), the lock
+    /// was deleted or replaced by hand and this writer no longer excludes others.
+    lock_identity: Option<FileIdentity>,
     schedule: Schedule,
     stimulus_ids: Vec<String>,
     word_pair_ids: Vec<String>,
     scale_max: i32,
     next: usize,
     metadata: SessionMetadata,
-    /// A failed write may have left part of a trial on disk: refuse to write more (the next
-    /// open repairs it).
+    /// A failed write could not be rolled back and may have left part of a trial on disk:
+    /// refuse to write more (the next open repairs it).
     poisoned: bool,
 }
 
@@ -235,10 +247,30 @@ impl ResponseLog {
         schedule: &Schedule,
         info: &ParticipantInfo,
     ) -> Result<(ResponseLog, OpenReport), LogError> {
-        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+        ResponseLog::open_with(Arc::new(StdFs), dir, experiment, schedule, info)
+    }
+
+    /// [`ResponseLog::open`] over the file layer `fs`.
+    pub fn open_with(
+        fs: Arc<dyn LogFs>,
+        dir: &Path,
+        experiment: &Experiment,
+        schedule: &Schedule,
+        info: &ParticipantInfo,
+    ) -> Result<(ResponseLog, OpenReport), LogError> {
+        fs.create_dir_all(dir).map_err(io_err(dir))?;
         let participant = schedule.participant();
         let paths = LogPaths::new(dir, participant);
-        let (lock, took_over_lock_from) = acquire_lock(&paths.lock, participant)?;
+        let (lock, took_over_lock_from) = acquire_lock(&*fs, &paths.lock, participant)?;
+        // Until the log is open, a refusal clears the pid again (it was never a writer).
+        let mut lock = PidGuard(Some(lock));
+        let lock_identity = lock.file().identity().map_err(io_err(&paths.lock))?;
+        // The CSV is locked as well: if the lock file was deleted by hand while another writer
+        // holds the CSV, this open is still refused.
+        let existing_csv = match fs.len(&paths.csv).map_err(io_err(&paths.csv))? {
+            Some(_) => Some(lock_csv(&*fs, &paths, participant)?),
+            None => None,
+        };
 
         let expected = SessionMetadata {
             format: METADATA_FORMAT.to_owned(),
@@ -254,8 +286,8 @@ impl ResponseLog {
             sessions: Vec::new(),
             completed_at: None,
         };
-        let csv_exists = paths.csv.exists();
-        let mut metadata = match read_metadata(&paths.metadata)? {
+        let csv_exists = existing_csv.is_some();
+        let mut metadata = match read_metadata(&*fs, &paths.metadata)? {
             Some(found) => {
                 check_metadata(&paths.metadata, &found, &expected)?;
                 let mut found = found;
@@ -269,10 +301,7 @@ impl ResponseLog {
                 found
             }
             None if csv_exists
-                && std::fs::metadata(&paths.csv)
-                    .map_err(io_err(&paths.csv))?
-                    .len()
-                    > 0 =>
+                && fs.len(&paths.csv).map_err(io_err(&paths.csv))?.unwrap_or(0) > 0 =>
             {
                 return Err(LogError::MissingMetadata {
                     csv: paths.csv.clone(),
@@ -301,7 +330,7 @@ impl ResponseLog {
         // Scan (and if needed repair) the CSV before the metadata is touched, so a refusal
         // changes nothing.
         let (next, repair, header_ok) = if csv_exists {
-            scan_and_repair(&paths, &shape)?
+            scan_and_repair(&*fs, &paths, &shape)?
         } else {
             (0, None, false)
         };
@@ -309,23 +338,22 @@ impl ResponseLog {
         let session = metadata.sessions.len() as u32 + 1;
         metadata.sessions.push(SessionRun {
             session,
-            started_at: now_rfc3339(),
+            started_at: now_rfc3339(fs.now()),
             ended_at: None,
             first_trial: next + 1,
             repair: repair.as_ref().map(ToString::to_string),
         });
-        write_metadata(&paths.metadata, &metadata)?;
+        write_metadata(&*fs, &paths.metadata, &metadata)?;
 
-        let mut csv = OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&paths.csv)
-            .map_err(io_err(&paths.csv))?;
+        let mut csv = match existing_csv {
+            Some(csv) => csv,
+            None => lock_csv(&*fs, &paths, participant)?,
+        };
         if !header_ok {
             csv.write_all(format!("{RESPONSES_HEADER}\n").as_bytes())
                 .and_then(|()| csv.sync_all())
                 .map_err(io_err(&paths.csv))?;
-            sync_dir(dir)?;
+            sync_dir(&*fs, dir)?;
         }
 
         let report = OpenReport {
@@ -337,9 +365,11 @@ impl ResponseLog {
             existed,
         };
         let log = ResponseLog {
+            fs,
             paths,
             csv,
-            lock,
+            lock: lock.disarm(),
+            lock_identity,
             schedule: schedule.clone(),
             stimulus_ids,
             word_pair_ids,
@@ -383,9 +413,9 @@ impl ResponseLog {
         }
         let trial_number = index + 1;
         if self.poisoned {
-            return Err(LogError::BadRatings {
+            return Err(LogError::NeedsReopen {
+                path: self.paths.csv.clone(),
                 trial: trial_number,
-                message: "an earlier write failed; reopen the log to repair it".to_owned(),
             });
         }
         if ratings.len() != self.word_pair_ids.len() {
@@ -412,8 +442,9 @@ impl ResponseLog {
                 ),
             });
         }
+        self.check_lock()?;
         let trial = self.schedule.trials()[index];
-        let timestamp = now_rfc3339();
+        let timestamp = now_rfc3339(self.fs.now());
         let mut buffer = String::new();
         for (word_pair, &rating) in self.word_pair_ids.iter().zip(ratings) {
             ResponseRow {
@@ -430,14 +461,24 @@ impl ResponseLog {
             .write_line(&mut buffer);
         }
         // One write for the whole trial, then fsync: only then is the trial acknowledged.
+        let before = self.csv.size().map_err(io_err(&self.paths.csv))?;
         if let Err(source) = self
             .csv
             .write_all(buffer.as_bytes())
             .and_then(|()| self.csv.sync_data())
         {
-            self.poisoned = true;
-            return Err(LogError::Io {
+            // Not acknowledged: take back whatever part of the trial reached the file, so the
+            // log stays a whole number of trials and the trial can be answered again.
+            let rolled_back = self
+                .csv
+                .set_len(before)
+                .and_then(|()| self.csv.sync_data())
+                .is_ok();
+            self.poisoned = !rolled_back;
+            return Err(LogError::NotRecorded {
                 path: self.paths.csv.clone(),
+                trial: trial_number,
+                rolled_back,
                 source,
             });
         }
@@ -445,16 +486,34 @@ impl ResponseLog {
         Ok(index)
     }
 
+    /// Refuse to write when the lock file this writer holds was deleted or replaced.
+    fn check_lock(&self) -> Result<(), LogError> {
+        let Some(held) = self.lock_identity else {
+            return Ok(());
+        };
+        let now = self
+            .fs
+            .identity(&self.paths.lock)
+            .map_err(io_err(&self.paths.lock))?;
+        if now == Some(held) {
+            return Ok(());
+        }
+        Err(LogError::LockLost {
+            path: self.paths.lock.clone(),
+            participant: self.schedule.participant().to_string(),
+        })
+    }
+
     /// End the sitting: record its end time (and completion) in the metadata, free the lock.
     pub fn finish(mut self) -> Result<(), LogError> {
-        let now = now_rfc3339();
+        let now = now_rfc3339(self.fs.now());
         if let Some(run) = self.metadata.sessions.last_mut() {
             run.ended_at = Some(now.clone());
         }
         if self.is_complete() && self.metadata.completed_at.is_none() {
             self.metadata.completed_at = Some(now);
         }
-        write_metadata(&self.paths.metadata, &self.metadata)
+        write_metadata(&*self.fs, &self.paths.metadata, &self.metadata)
         // Dropping `self` clears the pid and releases the lock.
     }
 }
@@ -463,27 +522,47 @@ impl Drop for ResponseLog {
     fn drop(&mut self) {
         // A clean close leaves an empty lock file: a pid found there later means the writer was
         // killed. Failing to clear it only makes a later open report a takeover.
-        let _ = self.lock.set_len(0).and_then(|()| self.lock.sync_data());
+        if self.check_lock().is_ok() {
+            let _ = self.lock.set_len(0).and_then(|()| self.lock.sync_data());
+        }
     }
 }
 
-fn acquire_lock(path: &Path, participant: &ParticipantId) -> Result<(File, Option<u32>), LogError> {
-    let mut file = OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .read(true)
-        .write(true)
-        .open(path)
-        .map_err(io_err(path))?;
-    let mut previous = String::new();
+/// Clears the pid from the lock file when dropped armed.
+struct PidGuard(Option<Box<dyn LogFile>>);
+
+impl PidGuard {
+    fn file(&mut self) -> &mut dyn LogFile {
+        self.0.as_deref_mut().expect("armed until disarmed")
+    }
+    fn disarm(mut self) -> Box<dyn LogFile> {
+        self.0.take().expect("armed until disarmed")
+    }
+}
+
+impl Drop for PidGuard {
+    fn drop(&mut self) {
+        if let Some(file) = &mut self.0 {
+            let _ = file.set_len(0).and_then(|()| file.sync_data());
+        }
+    }
+}
+
+fn acquire_lock(
+    fs: &dyn LogFs,
+    path: &Path,
+    participant: &ParticipantId,
+) -> Result<(Box<dyn LogFile>, Option<u32>), LogError> {
+    let mut file = fs.open_rw(path).map_err(io_err(path))?;
+    let mut bytes = Vec::new();
     match file.try_lock() {
         Ok(()) => {}
         Err(std::fs::TryLockError::WouldBlock) => {
-            let _ = file.read_to_string(&mut previous);
+            let _ = file.read_to_end(&mut bytes);
             return Err(LogError::Locked {
                 path: path.to_owned(),
                 participant: participant.to_string(),
-                pid: previous.trim().parse().ok(),
+                pid: String::from_utf8_lossy(&bytes).trim().parse().ok(),
             });
         }
         Err(std::fs::TryLockError::Error(source)) => {
@@ -493,21 +572,46 @@ fn acquire_lock(path: &Path, participant: &ParticipantId) -> Result<(File, Optio
             });
         }
     }
-    file.read_to_string(&mut previous).map_err(io_err(path))?;
+    file.read_to_end(&mut bytes).map_err(io_err(path))?;
     // We hold the lock, so whoever wrote a pid here is gone (or is us after a reused pid).
-    let took_over = previous.trim().parse::<u32>().ok();
+    let took_over = String::from_utf8_lossy(&bytes).trim().parse::<u32>().ok();
     let pid = std::process::id();
     file.set_len(0)
-        .and_then(|()| file.seek(SeekFrom::Start(0)).map(|_| ()))
+        .and_then(|()| file.rewind())
         .and_then(|()| file.write_all(format!("{pid}\n").as_bytes()))
         .and_then(|()| file.sync_data())
         .map_err(io_err(path))?;
     Ok((file, took_over))
 }
 
-fn read_metadata(path: &Path) -> Result<Option<SessionMetadata>, LogError> {
-    let text = match std::fs::read_to_string(path) {
-        Ok(text) => text,
+/// Open the CSV for appending (creating it) and lock it; a writer already holding it is named
+/// from the lock file.
+fn lock_csv(
+    fs: &dyn LogFs,
+    paths: &LogPaths,
+    participant: &ParticipantId,
+) -> Result<Box<dyn LogFile>, LogError> {
+    let csv = fs.open_append(&paths.csv).map_err(io_err(&paths.csv))?;
+    match csv.try_lock() {
+        Ok(()) => Ok(csv),
+        Err(std::fs::TryLockError::WouldBlock) => Err(LogError::Locked {
+            path: paths.csv.clone(),
+            participant: participant.to_string(),
+            pid: None,
+        }),
+        Err(std::fs::TryLockError::Error(source)) => Err(LogError::Io {
+            path: paths.csv.clone(),
+            source,
+        }),
+    }
+}
+
+fn read_metadata(fs: &dyn LogFs, path: &Path) -> Result<Option<SessionMetadata>, LogError> {
+    let text = match fs.read(path) {
+        Ok(bytes) => String::from_utf8(bytes).map_err(|_| LogError::BadMetadata {
+            path: path.to_owned(),
+            message: "not UTF-8".to_owned(),
+        })?,
         Err(err) if err.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(source) => {
             return Err(LogError::Io {
@@ -556,30 +660,29 @@ fn check_metadata(
 }
 
 /// Replace `path` atomically: write a temporary file, fsync it, rename, fsync the folder.
-fn write_metadata(path: &Path, metadata: &SessionMetadata) -> Result<(), LogError> {
+fn write_metadata(fs: &dyn LogFs, path: &Path, metadata: &SessionMetadata) -> Result<(), LogError> {
     let tmp = path.with_extension("json.tmp");
     let mut text = serde_json::to_string_pretty(metadata).map_err(|e| LogError::BadMetadata {
         path: path.to_owned(),
         message: e.to_string(),
     })?;
     text.push('\n');
-    let mut file = File::create(&tmp).map_err(io_err(&tmp))?;
-    file.write_all(text.as_bytes())
+    let mut file = fs.create(&tmp).map_err(io_err(&tmp))?;
+    if let Err(source) = file
+        .write_all(text.as_bytes())
         .and_then(|()| file.sync_all())
-        .map_err(io_err(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(io_err(path))?;
-    sync_dir(path.parent().unwrap_or(Path::new(".")))
+    {
+        // The old metadata is untouched; the half-written temporary is of no use.
+        drop(file);
+        let _ = fs.remove_file(&tmp);
+        return Err(LogError::Io { path: tmp, source });
+    }
+    fs.rename(&tmp, path).map_err(io_err(path))?;
+    sync_dir(fs, path.parent().unwrap_or(Path::new(".")))
 }
 
-fn sync_dir(dir: &Path) -> Result<(), LogError> {
-    // Makes created and renamed entries durable (Linux, macOS); not possible on Windows.
-    #[cfg(unix)]
-    File::open(dir)
-        .and_then(|d| d.sync_all())
-        .map_err(io_err(dir))?;
-    #[cfg(not(unix))]
-    let _ = dir;
-    Ok(())
+fn sync_dir(fs: &dyn LogFs, dir: &Path) -> Result<(), LogError> {
+    fs.sync_dir(dir).map_err(io_err(dir))
 }
 
 /// What a log's lines must look like.
@@ -596,10 +699,11 @@ struct LogShape<'a> {
 /// the rows of an unfinished last trial) to `<id>.torn`. Returns (answered trials, repair,
 /// whether a complete header is present).
 fn scan_and_repair(
+    fs: &dyn LogFs,
     paths: &LogPaths,
     shape: &LogShape,
 ) -> Result<(usize, Option<Repair>, bool), LogError> {
-    let bytes = std::fs::read(&paths.csv).map_err(io_err(&paths.csv))?;
+    let bytes = fs.read(&paths.csv).map_err(io_err(&paths.csv))?;
     let header_line = format!("{RESPONSES_HEADER}\n");
     let diverged = |line: usize, field: &str, message: String| LogError::Diverged {
         path: paths.csv.clone(),
@@ -611,7 +715,7 @@ fn scan_and_repair(
     // A header cut short by a crash while the file was created: rewrite it.
     if bytes.len() < header_line.len() && header_line.as_bytes().starts_with(&bytes) {
         if !bytes.is_empty() {
-            let repair = cut(paths, &bytes, 0, 0, None)?;
+            let repair = cut(fs, paths, &bytes, 0, 0, None)?;
             return Ok((0, Some(repair), false));
         }
         return Ok((0, None, false));
@@ -655,7 +759,14 @@ fn scan_and_repair(
     } else {
         offset
     };
-    let repair = cut(paths, &bytes, cut_at, rows_in_trial, Some(trials_done + 1))?;
+    let repair = cut(
+        fs,
+        paths,
+        &bytes,
+        cut_at,
+        rows_in_trial,
+        Some(trials_done + 1),
+    )?;
     Ok((trials_done, Some(repair), true))
 }
 
@@ -722,6 +833,7 @@ fn check_row(
 
 /// Move `bytes[at..]` to the torn file (appended, with a note), then truncate the CSV to `at`.
 fn cut(
+    fs: &dyn LogFs,
     paths: &LogPaths,
     bytes: &[u8],
     at: usize,
@@ -730,14 +842,10 @@ fn cut(
 ) -> Result<Repair, LogError> {
     let removed = &bytes[at..];
     let torn_line = removed.last().is_some_and(|&b| b != b'\n');
-    let mut torn = OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&paths.torn)
-        .map_err(io_err(&paths.torn))?;
+    let mut torn = fs.open_append(&paths.torn).map_err(io_err(&paths.torn))?;
     let note = format!(
         "# {}: {} bytes cut from byte {at} of {} (never acknowledged)\n",
-        now_rfc3339(),
+        now_rfc3339(fs.now()),
         removed.len(),
         paths.csv.display()
     );
@@ -752,10 +860,7 @@ fn cut(
         })
         .and_then(|()| torn.sync_all())
         .map_err(io_err(&paths.torn))?;
-    let csv = OpenOptions::new()
-        .write(true)
-        .open(&paths.csv)
-        .map_err(io_err(&paths.csv))?;
+    let mut csv = fs.open_write(&paths.csv).map_err(io_err(&paths.csv))?;
     csv.set_len(at as u64)
         .and_then(|()| csv.sync_all())
         .map_err(io_err(&paths.csv))?;
@@ -769,10 +874,8 @@ fn cut(
 }
 
 /// The current time as RFC 3339 UTC with milliseconds, e.g. `2026-06-13T09:41:07.250Z`.
-pub(crate) fn now_rfc3339() -> String {
-    let since = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap_or_default();
+pub(crate) fn now_rfc3339(now: SystemTime) -> String {
+    let since = now.duration_since(UNIX_EPOCH).unwrap_or_default();
     format_rfc3339(since.as_secs(), since.subsec_millis())
 }
 
