@@ -337,22 +337,98 @@ pub fn read_responses_csv(path: &Path, options: &ReadOptions) -> Result<Response
     )
 }
 
-/// Parses a responses CSV from any reader; `source` names it in errors.
+/// How a spreadsheet wrote the file: the separator, and whether numbers use a decimal comma.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Dialect {
+    delimiter: u8,
+    decimal_comma: bool,
+}
+
+/// Read the file, drop a UTF-8 byte-order mark, refuse UTF-16 and find the separator from the
+/// header: `,` (the format), or `;` (spreadsheets in locales with a decimal comma, whose numbers
+/// may then be written `2,0`) or a tab, when the header splits into the known columns with it.
+fn sniff(mut reader: impl Read, source: &str) -> Result<(Vec<u8>, Dialect), AnalysisError> {
+    let mut bytes = Vec::new();
+    reader
+        .read_to_end(&mut bytes)
+        .map_err(|e| AnalysisError::csv(source, 0, "file", e.to_string()))?;
+    if bytes.starts_with(&[0xFF, 0xFE]) || bytes.starts_with(&[0xFE, 0xFF]) {
+        return Err(AnalysisError::csv(
+            source,
+            1,
+            "file",
+            "the file is UTF-16 text; save it as \"CSV UTF-8\" (comma-separated)",
+        ));
+    }
+    if bytes.starts_with(&[0xEF, 0xBB, 0xBF]) {
+        bytes.drain(..3);
+    }
+    let first_line = bytes
+        .split(|&b| b == b'\n')
+        .find(|l| !l.iter().all(u8::is_ascii_whitespace))
+        .unwrap_or(&[]);
+    let names_participant = |delimiter: u8| {
+        first_line.split(|&b| b == delimiter).any(|name| {
+            let name = String::from_utf8_lossy(name);
+            name.trim().trim_matches('"').eq_ignore_ascii_case("participant")
+        })
+    };
+    let dialect = if !names_participant(b',') && names_participant(b';') {
+        Dialect {
+            delimiter: b';',
+            decimal_comma: true,
+        }
+    } else if !names_participant(b',') && names_participant(b'\t') {
+        Dialect {
+            delimiter: b'\t',
+            decimal_comma: false,
+        }
+    } else {
+        Dialect {
+            delimiter: b',',
+            decimal_comma: false,
+        }
+    };
+    Ok((bytes, dialect))
+}
+
+/// The message of a CSV error, with what to change for the errors spreadsheets cause.
+fn csv_message(e: &csv::Error) -> String {
+    match e.kind() {
+        csv::ErrorKind::Utf8 { .. } => {
+            format!("{e}; save the file as \"CSV UTF-8\" (it is in another encoding)")
+        }
+        csv::ErrorKind::UnequalLengths { .. } => format!(
+            "{e}; every row needs as many fields as the header (quote a field that contains \
+             the separator)"
+        ),
+        _ => e.to_string(),
+    }
+}
+
+/// Parses a responses CSV from any reader; `source` names it in errors. Files as spreadsheets
+/// write them are read too: a UTF-8 byte-order mark, CRLF line ends, quoted fields, `;` as the
+/// separator with `,` as the decimal mark, a tab separator, blank lines, columns in any order,
+/// header names in any case.
 pub fn parse_responses_csv(
     reader: impl Read,
     source: &str,
     options: &ReadOptions,
 ) -> Result<Responses, AnalysisError> {
+    let (bytes, dialect) = sniff(reader, source)?;
     let mut csv = csv::ReaderBuilder::new()
         .has_headers(true)
+        .delimiter(dialect.delimiter)
         .trim(csv::Trim::All)
-        .from_reader(reader);
+        .from_reader(bytes.as_slice());
     let headers = csv
         .headers()
-        .map_err(|e| AnalysisError::csv(source, 1, "header", e.to_string()))?
+        .map_err(|e| AnalysisError::csv(source, 1, "header", csv_message(&e)))?
         .clone();
     let mut column = HashMap::new();
     for (k, name) in headers.iter().enumerate() {
+        let name = name.to_ascii_lowercase();
+        let name = name.as_str();
         if column.insert(name.to_owned(), k).is_some() {
             return Err(AnalysisError::csv(
                 source,
@@ -398,7 +474,7 @@ pub fn parse_responses_csv(
             Ok(true) => {}
             Err(e) => {
                 let line = e.position().map_or(0, |p| p.line());
-                return Err(AnalysisError::csv(source, line, "record", e.to_string()));
+                return Err(AnalysisError::csv(source, line, "record", csv_message(&e)));
             }
         }
         let line = record.position().map_or(0, |p| p.line());
@@ -413,10 +489,17 @@ pub fn parse_responses_csv(
             ));
         }
         let rating_text = field("rating");
-        let rating = parse_rating(rating_text)
+        let decimal = |text: &str| {
+            if dialect.decimal_comma {
+                text.replacen(',', ".", 1)
+            } else {
+                text.to_owned()
+            }
+        };
+        let rating = parse_rating(&decimal(rating_text))
             .map_err(|message| AnalysisError::csv(source, line, "rating", message))?;
         if let Some(k) = response_ms {
-            let text = record.get(k).unwrap_or("");
+            let text = decimal(record.get(k).unwrap_or(""));
             if !text.is_empty()
                 && text
                     .parse::<f64>()

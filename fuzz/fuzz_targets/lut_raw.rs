@@ -1,0 +1,8 @@
+//! A raw LUT file: `BtdfLut::from_raw_bytes`.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    let _ = lacelab_btdf::BtdfLut::from_raw_bytes(data, std::path::Path::new("l.llut"));
+});
