@@ -370,7 +370,9 @@ fn sniff(mut reader: impl Read, source: &str) -> Result<(Vec<u8>, Dialect), Anal
     let names_participant = |delimiter: u8| {
         first_line.split(|&b| b == delimiter).any(|name| {
             let name = String::from_utf8_lossy(name);
-            name.trim().trim_matches('"').eq_ignore_ascii_case("participant")
+            name.trim()
+                .trim_matches('"')
+                .eq_ignore_ascii_case("participant")
         })
     };
     let dialect = if !names_participant(b',') && names_participant(b';') {

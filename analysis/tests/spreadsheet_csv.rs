@@ -132,7 +132,10 @@ fn utf16_is_refused_with_what_to_change() {
         bytes.extend_from_slice(&unit.to_le_bytes());
     }
     let err = parse(&bytes).expect_err("UTF-16");
-    assert!(err.to_string().contains("save it as \"CSV UTF-8\""), "{err}");
+    assert!(
+        err.to_string().contains("save it as \"CSV UTF-8\""),
+        "{err}"
+    );
 }
 
 #[test]
@@ -142,7 +145,10 @@ fn latin1_text_is_refused_with_what_to_change() {
     bytes[at] = 0xE9; // `é` in Latin-1
     let err = parse(&bytes).expect_err("not UTF-8");
     let message = err.to_string();
-    assert!(message.contains("r.csv:5") && message.contains("CSV UTF-8"), "{message}");
+    assert!(
+        message.contains("r.csv:5") && message.contains("CSV UTF-8"),
+        "{message}"
+    );
 }
 
 #[test]
@@ -150,5 +156,8 @@ fn an_unquoted_decimal_comma_in_a_comma_file_is_refused_with_what_to_change() {
     let text = "participant,trial,first,second,word_pair,rating\nP1,1,A,B,w,2,0\n";
     let err = parse(text.as_bytes()).expect_err("seven fields");
     let message = err.to_string();
-    assert!(message.contains("r.csv:2") && message.contains("quote a field"), "{message}");
+    assert!(
+        message.contains("r.csv:2") && message.contains("quote a field"),
+        "{message}"
+    );
 }

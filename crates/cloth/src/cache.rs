@@ -176,9 +176,23 @@ fn read_f64(r: &mut impl Read) -> Result<f64, CacheError> {
     Ok(f64::from_le_bytes(b))
 }
 
+/// Largest number of elements reserved ahead of the data: a count declared in the header is
+/// trusted only as far as the bytes actually read, so a corrupt count cannot allocate more
+/// than the input holds (plus this).
+const MAX_RESERVE: usize = 1 << 16;
+
+/// Read exactly `len` bytes, growing the buffer only as they arrive.
+fn read_bytes(r: &mut impl Read, len: u64) -> Result<Vec<u8>, CacheError> {
+    let mut bytes = Vec::with_capacity(len.min(MAX_RESERVE as u64) as usize);
+    r.take(len).read_to_end(&mut bytes)?;
+    if (bytes.len() as u64) < len {
+        return Err(std::io::Error::from(std::io::ErrorKind::UnexpectedEof).into());
+    }
+    Ok(bytes)
+}
+
 fn read_vec3s(r: &mut impl Read, n: usize) -> Result<Vec<[f32; 3]>, CacheError> {
-    let mut bytes = vec![0u8; 12 * n];
-    r.read_exact(&mut bytes)?;
+    let bytes = read_bytes(r, 12 * n as u64)?;
     Ok(bytes
         .chunks_exact(12)
         .map(|c| {
@@ -212,7 +226,7 @@ pub fn read_cache(mut r: impl Read) -> Result<AnimationCache, CacheError> {
     }
     let frame_dt_s = read_f64(&mut r)?;
     let n_frames = read_u32(&mut r)? as usize;
-    let mut triangles = Vec::with_capacity(n_triangles);
+    let mut triangles = Vec::with_capacity(n_triangles.min(MAX_RESERVE));
     for t in 0..n_triangles {
         let tri = [read_u32(&mut r)?, read_u32(&mut r)?, read_u32(&mut r)?];
         if let Some(&vertex) = tri.iter().find(|&&v| v as usize >= n_vertices) {
@@ -224,7 +238,7 @@ pub fn read_cache(mut r: impl Read) -> Result<AnimationCache, CacheError> {
         }
         triangles.push(tri);
     }
-    let mut frames = Vec::with_capacity(n_frames);
+    let mut frames = Vec::with_capacity(n_frames.min(MAX_RESERVE));
     for _ in 0..n_frames {
         let time_s = read_f64(&mut r)?;
         let positions = read_vec3s(&mut r, n_vertices)?;
@@ -284,6 +298,42 @@ mod tests {
             n_along: 2,
             frame_dt_s: 1.0 / 30.0,
             triangles: vec![[0, 1, 3], [0, 3, 2]],
+        }
+    }
+
+    /// A header with the given counts, followed by `tail`.
+    fn declared(
+        n_triangles: u32,
+        n_across: u32,
+        n_along: u32,
+        n_frames: u32,
+        tail: &[u8],
+    ) -> Vec<u8> {
+        let mut bytes = CACHE_MAGIC.to_vec();
+        let n_vertices = n_across.wrapping_mul(n_along);
+        for v in [CACHE_VERSION, n_vertices, n_triangles, n_across, n_along] {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+        bytes.extend_from_slice(&(1.0f64 / 30.0).to_le_bytes());
+        bytes.extend_from_slice(&n_frames.to_le_bytes());
+        bytes.extend_from_slice(tail);
+        bytes
+    }
+
+    #[test]
+    fn declared_counts_past_the_data_are_refused_without_allocating_them() {
+        // 4·10⁹ triangles (48 GB), 65535² vertices per frame (51 GB), 4·10⁹ frames: each would
+        // abort on allocation if the header were trusted before the data is read.
+        for bytes in [
+            declared(u32::MAX, 1, 1, 1, &[0; 12]),
+            declared(0, 65_535, 65_535, 1, &[0; 64]),
+            declared(0, 0, 0, u32::MAX, &[0; 64]),
+        ] {
+            let err = read_cache(bytes.as_slice()).expect_err("truncated");
+            assert!(
+                matches!(&err, CacheError::Io(e) if e.kind() == std::io::ErrorKind::UnexpectedEof),
+                "{err}"
+            );
         }
     }
 
