@@ -114,12 +114,27 @@ pub fn read_gonio_csv(path: &Path) -> Result<Vec<GonioSample>, DataError> {
 /// Column order is free and extra columns are ignored; the five columns of docs/formats.md are
 /// required, `channel` and `kind` optional. Rejects empty input, non-numbers, NaN/inf,
 /// polar angles outside [0, 90]°, azimuths outside [−360, 360]° and unknown kinds.
-pub fn parse_gonio_csv(reader: impl Read, file: &Path) -> Result<Vec<GonioSample>, DataError> {
+///
+/// Files as spreadsheets and other tools write them are read too: a UTF-8 byte-order mark is
+/// dropped, and a header separated by `;` (locales with a decimal comma) switches to `;` with
+/// `,` read as the decimal mark.
+pub fn parse_gonio_csv(mut reader: impl Read, file: &Path) -> Result<Vec<GonioSample>, DataError> {
     let file = file.to_path_buf();
+    let mut bytes = Vec::new();
+    reader
+        .read_to_end(&mut bytes)
+        .map_err(|e| DataError::io(&file, e))?;
+    let text = bytes.strip_prefix(&[0xEF, 0xBB, 0xBF]).unwrap_or(&bytes);
+    let header = text
+        .split(|&b| b == b'\n')
+        .find(|l| !l.starts_with(b"#") && !l.iter().all(u8::is_ascii_whitespace))
+        .unwrap_or(&[]);
+    let semicolon = !header.contains(&b',') && header.contains(&b';');
     let mut rdr = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
-        .from_reader(reader);
+        .delimiter(if semicolon { b';' } else { b',' })
+        .from_reader(text);
     let csv_err = |file: &PathBuf, e: csv::Error| DataError::Csv {
         file: file.clone(),
         line: e.position().map_or(1, |p| p.line()),
@@ -155,7 +170,12 @@ pub fn parse_gonio_csv(reader: impl Read, file: &Path) -> Result<Vec<GonioSample
         let mut nums = [0.0f64; 5];
         for ((num, &col), name) in nums.iter_mut().zip(&idx).zip(HEADER) {
             let text = record.get(col).unwrap_or("");
-            let v: f64 = text.parse().map_err(|_| bad(name, text, "not a number"))?;
+            let parsed = if semicolon {
+                text.replacen(',', ".", 1).parse::<f64>()
+            } else {
+                text.parse::<f64>()
+            };
+            let v: f64 = parsed.map_err(|_| bad(name, text, "not a number"))?;
             if !v.is_finite() {
                 return Err(bad(
                     name,
