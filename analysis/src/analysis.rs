@@ -70,7 +70,20 @@ pub struct WordPairBootstrap {
     /// Seed used.
     pub seed: u64,
     /// One interval per stimulus.
-    pub intervals: Vec<crate::extras::ScaleInterval>,
+    pub intervals: Vec<ScaleInterval>,
+}
+
+/// A bootstrap percentile interval of one scale value.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScaleInterval {
+    /// Stimulus id.
+    pub stimulus: String,
+    /// Lower percentile bound.
+    pub low: Option<f64>,
+    /// Upper percentile bound.
+    pub high: Option<f64>,
+    /// Bootstrap standard error.
+    pub se: Option<f64>,
 }
 
 impl Analysis {

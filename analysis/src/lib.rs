@@ -13,6 +13,7 @@
 //! `read_*`/`write_*` functions.
 
 mod analysis;
+mod consistency;
 mod error;
 mod extras;
 mod model;
@@ -26,12 +27,12 @@ mod sequential;
 mod simulate;
 pub mod studentized_range;
 
-pub use analysis::{Analysis, AnalysisOptions, MethodSource, WordPairBootstrap, analyse};
-pub use error::AnalysisError;
-pub use extras::{
-    BootstrapOptions, ParticipantConsistency, ScaleInterval, bootstrap_scale_values,
-    power_by_simulation,
+pub use analysis::{
+    Analysis, AnalysisOptions, MethodSource, ScaleInterval, WordPairBootstrap, analyse,
 };
+pub use consistency::ParticipantConsistency;
+pub use error::AnalysisError;
+pub use extras::{BootstrapOptions, bootstrap_scale_values, power_by_simulation};
 pub use model::{
     DEFAULT_IMPRESSION_PREDICTORS, FeatureTable, FittedOutput, ImpressionModel, InputRange,
     MOTION_FEATURES, ModelSpec, OPTICAL_FEATURES, OpticMotionModel, PredictedImpression,

@@ -168,7 +168,7 @@ pub struct WordPairAnalysis {
     /// What a reader must know (null values, dropped stimuli, the path taken).
     pub notes: Vec<String>,
     /// Per-participant consistency (methods with individuals: Ura, Nakaya; else empty).
-    pub participants: Vec<crate::extras::ParticipantConsistency>,
+    pub participants: Vec<crate::consistency::ParticipantConsistency>,
 }
 
 /// Judgements of one word pair in local indices.
@@ -797,7 +797,12 @@ pub(crate) fn analyse_pair_data(
         significant_pairs,
         notes,
         participants: if method.models_individuals() {
-            crate::extras::participant_consistency(participant_names, t, &data.rows, &scale.alpha)
+            crate::consistency::participant_consistency(
+                participant_names,
+                t,
+                &data.rows,
+                &scale.alpha,
+            )
         } else {
             Vec::new()
         },
