@@ -175,6 +175,10 @@ pub struct FittedOutput {
     pub r_squared: Option<f64>,
     /// Adjusted R².
     pub adj_r_squared: Option<f64>,
+    /// Leave-one-out cross-validated RMSE, in `unit`: each fabric predicted by the fit without
+    /// it (null where a fabric has leverage 1).
+    #[serde(default)]
+    pub loo_rmse: Option<f64>,
     /// Number of fabrics it was fitted on.
     pub n: usize,
     /// Ranges of the inputs it was fitted on.
@@ -188,6 +192,7 @@ impl FittedOutput {
         unit: &str,
         fit: &Regression,
         inputs: Vec<InputRange>,
+        loo_rmse: Option<f64>,
     ) -> Self {
         Self {
             name: name.to_owned(),
@@ -203,6 +208,7 @@ impl FittedOutput {
             residual_sd: fit.residual_sd,
             r_squared: fit.r_squared,
             adj_r_squared: fit.adj_r_squared,
+            loo_rmse,
             n: fit.n,
             inputs,
         }
@@ -430,12 +436,15 @@ pub fn fit_motion_model(
     for (name, column, unit) in &spec.outputs {
         let y = require(table, column)?;
         let fit = fit_linear(name, y, &spec.inputs, &columns, &table.ids)?;
+        let refs: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
+        let loo = crate::selection::loo_rmse(y, &refs, &format!("{name} on {}", table.source))?;
         outputs.push(FittedOutput::from_regression(
             name,
             column,
             unit,
             &fit,
             ranges(table, &spec.inputs, None),
+            loo,
         ));
         regressions.push(fit);
     }
@@ -806,6 +815,47 @@ mod tests {
         assert!(p.warnings[0].contains("outside the fitted range"));
         let missing: BTreeMap<String, f64> = [("specular_reflectance".to_owned(), 0.05)].into();
         assert!(model.predict(&missing).is_err());
+    }
+
+    #[test]
+    fn motion_model_loo_error_equals_refitting_without_each_fabric() {
+        let table = parse_feature_table(
+            synthetic_fabric_catalog_csv(12, 3).as_bytes(),
+            "catalog.csv",
+        )
+        .expect("valid");
+        let spec = ModelSpec::default();
+        let (model, _) = fit_motion_model(&table, &spec).expect("fits");
+        for (o, (_, column, _)) in model.outputs.iter().zip(&spec.outputs) {
+            let y = table.column(column).expect("column");
+            let mut press = 0.0;
+            for left_out in 0..y.len() {
+                let keep: Vec<usize> = (0..y.len()).filter(|&r| r != left_out).collect();
+                let cols: Vec<Vec<f64>> = spec
+                    .inputs
+                    .iter()
+                    .map(|n| {
+                        let c = table.column(n).expect("input");
+                        keep.iter().map(|&r| c[r]).collect()
+                    })
+                    .collect();
+                let ys: Vec<f64> = keep.iter().map(|&r| y[r]).collect();
+                let ids: Vec<String> = keep.iter().map(|&r| table.ids[r].clone()).collect();
+                let fit = fit_linear("y", &ys, &spec.inputs, &cols, &ids).expect("refits");
+                let predicted = fit
+                    .predict(|n| table.column(n).map(|c| c[left_out]))
+                    .expect("predicts");
+                press += (y[left_out] - predicted).powi(2);
+            }
+            let brute = (press / y.len() as f64).sqrt();
+            let got = o.loo_rmse.expect("defined");
+            assert!(
+                (got - brute).abs() <= 1e-9 * brute,
+                "{}: hat-matrix LOO {got} vs refits {brute}",
+                o.name
+            );
+            assert!(got >= o.residual_sd.expect("sd") * 0.5, "{}", o.name);
+        }
     }
 
     #[test]

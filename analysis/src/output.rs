@@ -276,7 +276,7 @@ fn model_choice_markdown(s: &mut String, analysis: &Analysis, first: &ModelChoic
     );
     let _ = writeln!(
         s,
-        "\n| word pair | chosen | R² | std. β | weight | runner-up (ΔAICc) | LOO best |\n|---|---|---:|---|---:|---|---|"
+        "\n| word pair | chosen | R² | LOO RMSE | std. β | weight | runner-up (ΔAICc) | LOO best |\n|---|---|---:|---:|---|---:|---|---|"
     );
     for c in &analysis.model_choice {
         let chosen: Vec<String> = c
@@ -293,10 +293,11 @@ fn model_choice_markdown(s: &mut String, analysis: &Analysis, first: &ModelChoic
         });
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
             c.response,
             set_text(&chosen),
             opt(c.chosen.r_squared, 3),
+            opt(c.ranking[0].loo_rmse, 3),
             if betas.is_empty() {
                 "–".to_owned()
             } else {

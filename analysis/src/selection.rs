@@ -318,6 +318,17 @@ fn score(
     Ok((rss, aicc, loo))
 }
 
+/// Leave-one-out cross-validated RMSE of `y ~ 1 + columns` (each observation predicted by the
+/// fit without it, from the hat matrix: e_i / (1 − h_ii)); `None` where an observation has
+/// leverage 1 (its left-out fit is undetermined).
+pub fn loo_rmse(y: &[f64], columns: &[&[f64]], what: &str) -> Result<Option<f64>, AnalysisError> {
+    let tss = {
+        let mean = y.iter().sum::<f64>() / y.len().max(1) as f64;
+        y.iter().map(|v| (v - mean).powi(2)).sum::<f64>()
+    };
+    Ok(score(y, columns, tss, what)?.2)
+}
+
 /// Ranks every subset of the identifiable predictors (up to `max_predictors`, default and at
 /// most n − 4) for `y ~ 1 + subset` by AICc; the best is refitted with full inference as
 /// [`ModelChoice::chosen`]. `labels` name the observations.
