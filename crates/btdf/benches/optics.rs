@@ -8,8 +8,8 @@ use std::hint::black_box;
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec3;
 use lacelab_btdf::{
-    BtdfLut, GapModel, HenyeyGreenstein, PathLength, Side, WovenBtdfParams, WovenModel,
-    direction_from_angles,
+    BtdfLut, DirectModel, GapModel, HenyeyGreenstein, PathLength, Side, WovenBtdfParams,
+    WovenModel, direction_from_angles,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -29,6 +29,7 @@ fn fabric() -> WovenModel {
         },
         gap: GapModel::Occluded { aspect: 0.18 },
         path_length: PathLength::Secant,
+        direct: DirectModel::None,
     }
 }
 

@@ -49,12 +49,12 @@ use serde::Serialize;
 use crate::gonio::{GonioSample, SampleKind};
 use crate::hg::one_minus_cos;
 use crate::lm::{self, Bound, LeastSquares, LmOptions, LmReport, Termination, Uncertainty};
-use crate::observe::{Observation, Probe};
+use crate::observe::{DirectProbe, Observation, Probe};
 use crate::params::WovenBtdfParams;
 use crate::scan;
 use crate::trust::{BoundWarning, IncidenceResiduals, bound_warnings, residuals_by_incidence};
 use crate::woven::is_transmission;
-use crate::woven::{GapModel, PathLength, WovenModel};
+use crate::woven::{DirectModel, GapModel, MAX_PARAMS, PathLength, WovenModel};
 
 /// Which model to fit (see the module doc for the free parameters).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
@@ -91,18 +91,32 @@ impl FitModel {
         matches!(self, Self::SecantPath | Self::OccludedSecant)
     }
 
-    /// Indices into [`WovenModel::param_vector`] that are fitted.
-    fn free(self) -> Vec<usize> {
-        let mut f = vec![0, 1, 2];
-        if self.secant() {
-            f.push(3);
-        }
-        f.extend([5, 6]);
-        if self.occluded() {
-            f.push(7);
-        }
-        f
+    /// Indices into the parameter vector of `template` (a model of this kind) that are fitted:
+    /// the amplitudes, τ with the secant path, the lobe asymmetries, and every extension
+    /// parameter the template has.
+    fn free(self, template: &WovenModel) -> Vec<usize> {
+        let names = template.param_names();
+        names
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| **n != "rho" && (**n != "tau" || self.secant()))
+            .map(|(i, _)| i)
+            .collect()
     }
+}
+
+/// Whether the fit includes the direct (unscattered) transmission term ([`crate::DirectModel`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DirectFit {
+    /// Fitted when some observation can see it (a Klems patch average, a detector aperture
+    /// around straight through), left out for point samples, which cannot.
+    #[default]
+    Auto,
+    /// Always fitted; an error when no observation can see it.
+    Fit,
+    /// Never fitted (the paper's model).
+    Off,
 }
 
 /// How residuals are weighted.
@@ -132,6 +146,8 @@ pub struct FitOptions {
     pub n_full_starts: usize,
     /// Grid values of g per axis in the global scan ([`crate::scan::g_grid`]). Default 48.
     pub scan_size: usize,
+    /// The direct transmission term. Default [`DirectFit::Auto`].
+    pub direct: DirectFit,
 }
 
 impl Default for FitOptions {
@@ -150,6 +166,7 @@ impl Default for FitOptions {
             },
             n_full_starts: 2,
             scan_size: 48,
+            direct: DirectFit::Auto,
         }
     }
 }
@@ -251,6 +268,11 @@ pub enum FitError {
     },
     #[error("every one of the {n_points} values is zero: there is nothing to fit")]
     AllZero { n_points: usize },
+    #[error(
+        "the direct transmission term was requested, but none of the {n_points} observations \
+         can see it (point samples do not; a Klems patch average or a detector aperture does)"
+    )]
+    DirectUnobservable { n_points: usize },
     #[error("every start was rejected by the model (first: {first:?})")]
     AllStartsInvalid { first: Vec<f64> },
 }
@@ -296,6 +318,9 @@ pub struct BtdfProblem {
     probes: Vec<Probe>,
     /// Observation k averages `probes[obs_start[k]..obs_start[k + 1]]`.
     obs_start: Vec<usize>,
+    /// Observation k sees the direct term through `direct[direct_start[k]..direct_start[k + 1]]`.
+    direct: Vec<DirectProbe>,
+    direct_start: Vec<usize>,
     y: Vec<f64>,
     weight: Vec<f64>,
     theta_i_deg: Vec<f64>,
@@ -343,27 +368,16 @@ impl BtdfProblem {
             });
         }
         check_values(data.iter().map(|o| o.value))?;
-        let free = options.model.free();
-        if data.len() <= free.len() {
-            return Err(FitError::TooFewPoints {
-                n_points: data.len(),
-                n_params: free.len(),
-            });
-        }
-        let mut probes = Vec::new();
-        let mut obs_start = vec![0];
-        for o in &data {
-            probes.extend(o.probes.iter().copied());
-            obs_start.push(probes.len());
-        }
-        let y: Vec<f64> = data.iter().map(|s| s.value).collect();
-        let ymax = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let weight: Vec<f64> = match options.weighting {
-            Weighting::Relative | Weighting::RelativeToFit => {
-                let floor = (1e-3 * ymax).max(f64::MIN_POSITIVE);
-                y.iter().map(|v| 1.0 / v.abs().max(floor)).collect()
+        let sees_direct = data.iter().any(|o| !o.direct.is_empty());
+        let with_direct = match options.direct {
+            DirectFit::Auto => sees_direct,
+            DirectFit::Fit if !sees_direct => {
+                return Err(FitError::DirectUnobservable {
+                    n_points: data.len(),
+                });
             }
-            Weighting::Absolute => vec![1.0; y.len()],
+            DirectFit::Fit => true,
+            DirectFit::Off => false,
         };
         let template = WovenModel {
             params: WovenBtdfParams {
@@ -389,12 +403,50 @@ impl BtdfProblem {
             } else {
                 PathLength::Fixed
             },
+            direct: if with_direct {
+                DirectModel::Holes {
+                    openness: 0.0,
+                    aspect: 0.3,
+                }
+            } else {
+                DirectModel::None
+            },
+        };
+        let free = options.model.free(&template);
+        if data.len() <= free.len() {
+            return Err(FitError::TooFewPoints {
+                n_points: data.len(),
+                n_params: free.len(),
+            });
+        }
+        let mut probes = Vec::new();
+        let mut obs_start = vec![0];
+        let mut direct = Vec::new();
+        let mut direct_start = vec![0];
+        for o in &data {
+            probes.extend(o.probes.iter().copied());
+            obs_start.push(probes.len());
+            if with_direct {
+                direct.extend(o.direct.iter().copied());
+            }
+            direct_start.push(direct.len());
+        }
+        let y: Vec<f64> = data.iter().map(|s| s.value).collect();
+        let ymax = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let weight: Vec<f64> = match options.weighting {
+            Weighting::Relative | Weighting::RelativeToFit => {
+                let floor = (1e-3 * ymax).max(f64::MIN_POSITIVE);
+                y.iter().map(|v| 1.0 / v.abs().max(floor)).collect()
+            }
+            Weighting::Absolute => vec![1.0; y.len()],
         };
         Ok(Self {
             template,
             free,
             probes,
             obs_start,
+            direct,
+            direct_start,
             y,
             weight,
             theta_i_deg: data.iter().map(|o| o.theta_i_deg).collect(),
@@ -433,7 +485,12 @@ impl BtdfProblem {
 
     /// The bounds [`fit_btdf`] imposes, in vector order.
     pub fn bounds(&self) -> Vec<Bound> {
-        bounds_for(&self.free)
+        bounds_for(&self.free_names())
+    }
+
+    /// Whether the problem fits the direct transmission term.
+    pub fn has_direct(&self) -> bool {
+        matches!(self.template.direct, DirectModel::Holes { .. })
     }
 
     /// Number of observations.
@@ -451,12 +508,17 @@ impl BtdfProblem {
         &self.theta_i_deg
     }
 
-    /// What `model` predicts for observation `k` (the probe average).
+    /// What `model` predicts for observation `k` (the probe average and the direct term seen).
     pub fn predict(&self, model: &WovenModel, k: usize) -> f64 {
-        self.probes[self.obs_start[k]..self.obs_start[k + 1]]
+        let scattered: f64 = self.probes[self.obs_start[k]..self.obs_start[k + 1]]
             .iter()
             .map(|p| p.weight * model.eval(p.wi, p.wo))
-            .sum()
+            .sum();
+        let direct: f64 = self.direct[self.direct_start[k]..self.direct_start[k + 1]]
+            .iter()
+            .map(|d| d.weight * model.direct_transmittance(d.wi.z))
+            .sum();
+        scattered + direct
     }
 
     /// The same problem with relative weights 1/max(f_k, 10⁻³·max f) from `model`'s
@@ -486,6 +548,12 @@ impl BtdfProblem {
         } else {
             vec![self.template.params.tau]
         };
+        // Hole aspects (thickness / diameter) of the direct term: open to 55°, 31°, 17° cut-off.
+        let hole_aspects: &[f64] = if self.has_direct() {
+            &[0.05, 0.7, 1.6, 3.3]
+        } else {
+            &[0.0]
+        };
         let wy: Vec<f64> = self
             .y
             .iter()
@@ -494,14 +562,34 @@ impl BtdfProblem {
             .collect();
         let mut out: Vec<(Vec<f64>, f64)> = Vec::new();
         let mut n_ext = 0;
-        for &aspect in aspects {
-            for &tau in &taus {
+        for (&aspect, &tau, &hole_aspect) in aspects.iter().flat_map(|a| {
+            taus.iter()
+                .flat_map(move |t| hole_aspects.iter().map(move |h| (a, t, h)))
+        }) {
+            {
                 n_ext += 1;
                 let mut m = self.template;
                 m.params.tau = tau;
                 if let GapModel::Occluded { .. } = m.gap {
                     m.gap = GapModel::Occluded { aspect };
                 }
+                if let DirectModel::Holes { .. } = m.direct {
+                    m.direct = DirectModel::Holes {
+                        openness: 1.0,
+                        aspect: hole_aspect,
+                    };
+                }
+                let direct_col: Option<Vec<f64>> = self.has_direct().then(|| {
+                    (0..self.y.len())
+                        .map(|k| {
+                            self.weight[k]
+                                * self.direct[self.direct_start[k]..self.direct_start[k + 1]]
+                                    .iter()
+                                    .map(|d| d.weight * m.direct_transmittance(d.wi.z))
+                                    .sum::<f64>()
+                        })
+                        .collect()
+                });
                 let rho = m.params.rho;
                 let mut sp = Vec::with_capacity(self.probes.len());
                 for k in 0..self.y.len() {
@@ -519,11 +607,18 @@ impl BtdfProblem {
                         });
                     }
                 }
-                for b in scan::scan(&sp, &wy, &grid) {
+                for b in scan::scan(&sp, &wy, &grid, direct_col.as_deref()) {
                     let mut mb = m;
                     mb.params.g_diff = b.g_diff;
                     mb.params.g_spec = b.g_spec;
-                    [mb.params.gap_transmittance, mb.params.k_d, mb.params.k_s] = b.amplitudes;
+                    [mb.params.gap_transmittance, mb.params.k_d, mb.params.k_s] =
+                        [b.amplitudes[0], b.amplitudes[1], b.amplitudes[2]];
+                    if let DirectModel::Holes { aspect, .. } = mb.direct {
+                        mb.direct = DirectModel::Holes {
+                            openness: b.amplitudes[3].min(1.0),
+                            aspect,
+                        };
+                    }
                     out.push((self.free_vector(&mb), b.rss));
                 }
             }
@@ -554,13 +649,19 @@ impl LeastSquares for BtdfProblem {
         let model = self.model_at(x);
         let n = self.free.len();
         let np = model.n_params();
-        let mut grad = [0.0; 8];
+        let mut grad = [0.0; MAX_PARAMS];
         for k in 0..self.y.len() {
-            let mut acc = [0.0; 8];
+            let mut acc = [0.0; MAX_PARAMS];
             for p in &self.probes[self.obs_start[k]..self.obs_start[k + 1]] {
                 model.eval_with_gradient(p.wi, p.wo, &mut grad[..np]);
                 for (a, g) in acc.iter_mut().zip(&grad[..np]) {
                     *a += p.weight * g;
+                }
+            }
+            for d in &self.direct[self.direct_start[k]..self.direct_start[k + 1]] {
+                model.direct_transmittance_with_gradient(d.wi.z, &mut grad[..np]);
+                for (a, g) in acc.iter_mut().zip(&grad[..np]) {
+                    *a += d.weight * g;
                 }
             }
             for (j, &i) in self.free.iter().enumerate() {
@@ -571,11 +672,13 @@ impl LeastSquares for BtdfProblem {
     }
 }
 
-fn bounds_for(free: &[usize]) -> Vec<Bound> {
-    free.iter()
-        .map(|&i| match i {
-            5 | 6 => Bound::between(-G_BOUND, G_BOUND),
-            7 => Bound::between(0.0, 10.0),
+fn bounds_for(free_names: &[&str]) -> Vec<Bound> {
+    free_names
+        .iter()
+        .map(|&name| match name {
+            "g_diff" | "g_spec" => Bound::between(-G_BOUND, G_BOUND),
+            "gap_aspect" | "hole_aspect" => Bound::between(0.0, 10.0),
+            "direct_openness" => Bound::between(0.0, 1.0),
             _ => Bound::at_least(0.0),
         })
         .collect()
@@ -629,9 +732,10 @@ pub fn fit_btdf_observations(
 
 fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, FitError> {
     let free = problem.free.clone();
+    let free_names = problem.free_names();
     let y = &problem.y;
     let lm_options = LmOptions {
-        bounds: Some(bounds_for(&free)),
+        bounds: Some(bounds_for(&free_names)),
         ..options.lm.clone()
     };
     // The starts skip the covariance; the winner gets it below.
@@ -643,10 +747,10 @@ fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, F
     // Amplitudes the scan put exactly on 0 start just inside (LM under MINUIT bounds could not
     // leave 0 otherwise); the floor is far below any amplitude that matters.
     let floor = 1e-6 * mean_y.max(f64::MIN_POSITIVE);
-    let amp_positions: Vec<usize> = free
+    let amp_positions: Vec<usize> = free_names
         .iter()
         .enumerate()
-        .filter(|(_, i)| matches!(i, 0..=2))
+        .filter(|(_, n)| matches!(**n, "gap_transmittance" | "k_d" | "k_s" | "direct_openness"))
         .map(|(j, _)| j)
         .collect();
 
@@ -722,7 +826,8 @@ fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, F
     }
     let problem = reweighted.as_ref().unwrap_or(problem);
     if options.lm.uncertainty {
-        report.uncertainty = lm::uncertainty_at(problem, &report.params, Some(&bounds_for(&free)));
+        report.uncertainty =
+            lm::uncertainty_at(problem, &report.params, Some(&bounds_for(&free_names)));
     }
     relabel_lobes(&mut report, &free);
     let model = problem.model_at(&report.params);
@@ -780,8 +885,7 @@ fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, F
     let bic = m * (report.rss.max(f64::MIN_POSITIVE) / m).ln() + p * m.ln();
     let predicted: Vec<f64> = (0..y.len()).map(|k| problem.predict(&model, k)).collect();
     let per_incidence = residuals_by_incidence(&problem.theta_i_deg, y, &predicted);
-    let free_names: Vec<&'static str> = fitted.iter().map(|v| v.name).collect();
-    let at_bounds = bound_warnings(&free_names, &report.params, &bounds_for(&free));
+    let at_bounds = bound_warnings(&free_names, &report.params, &bounds_for(&free_names));
     Ok(BtdfFit {
         per_incidence,
         at_bounds,
@@ -1141,6 +1245,142 @@ mod tests {
         assert!(f.rmse_rel < 1e-6, "rmse_rel {}", f.rmse_rel);
         assert!((f.a_s.value - truth.params.a_s()).abs() < 1e-6);
         assert!((f.params().g_spec - truth.params.g_spec).abs() < 1e-6);
+    }
+
+    /// A truth with a direct term through round holes beside the scattered light.
+    fn holes_truth() -> WovenModel {
+        WovenModel {
+            direct: DirectModel::Holes {
+                openness: 0.06,
+                aspect: 0.5,
+            },
+            ..WovenModel::baseline(WovenBtdfParams::from_products(0.008, 0.30, 0.35, 0.2, 0.88))
+        }
+    }
+
+    /// The observations with values `truth` predicts, times seeded 2 % noise.
+    fn observed(truth: &WovenModel, mut obs: Vec<Observation>, seed: u64) -> Vec<Observation> {
+        let exact: Vec<GonioSample> = obs
+            .iter()
+            .map(|o| GonioSample::transmission(0.0, 0.0, 0.0, 0.0, o.predict(truth)))
+            .collect();
+        let noisy = crate::synth::with_relative_noise(exact, 0.02, seed);
+        for (o, s) in obs.iter_mut().zip(noisy) {
+            o.value = s.value;
+        }
+        obs
+    }
+
+    fn value_of(f: &BtdfFit, name: &str) -> FittedValue {
+        f.fitted
+            .iter()
+            .find(|v| v.name == name)
+            .unwrap_or_else(|| panic!("{name} fitted"))
+            .clone()
+    }
+
+    /// Direct openness, hole aspect, I_D, a_d, a_s and the g's within 3 SE of the truth.
+    fn assert_direct_within_3se(f: &BtdfFit, truth: &WovenModel) {
+        let DirectModel::Holes { openness, aspect } = truth.direct else {
+            unreachable!("truth has holes")
+        };
+        let t = truth.params;
+        for (v, want) in [
+            (value_of(f, "direct_openness"), openness),
+            (value_of(f, "hole_aspect"), aspect),
+            (value_of(f, "gap_transmittance"), t.gap_transmittance),
+            (f.a_d.clone(), t.a_d()),
+            (f.a_s.clone(), t.a_s()),
+            (value_of(f, "g_diff"), t.g_diff),
+            (value_of(f, "g_spec"), t.g_spec),
+        ] {
+            let se = v.standard_error.expect("covariance estimated");
+            let z = (v.value - want) / se;
+            assert!(
+                z.abs() < 3.0,
+                "{}: {} vs {want} (se {se}, z {z:.2})",
+                v.name,
+                v.value
+            );
+        }
+    }
+
+    #[test]
+    fn direct_term_in_klems_diagonal_patches_is_recovered_apart_from_the_gap_light() {
+        let basis = KlemsBasis::quarter();
+        let m = KlemsMatrix::from_fn(
+            "Visible",
+            KlemsDirection::TransmissionFront,
+            &basis,
+            |_, _| 1.0,
+        );
+        let truth = holes_truth();
+        let data = observed(&truth, m.to_observations(1, 2), 5);
+        let f = fit_btdf_observations(&data, &FitOptions::default()).expect("fit runs");
+        assert!(f.converged(), "{:?}", f.report.termination);
+        assert!(f.model.direct != DirectModel::None, "{:?}", f.model);
+        assert_direct_within_3se(&f, &truth);
+        // The residuals are the noise.
+        assert!((f.rmse_rel - 0.02).abs() < 0.004, "rmse_rel {}", f.rmse_rel);
+        // Normal-incidence transmittance: direct + scattered, each as the truth's.
+        let direct = f.model.direct_transmittance(1.0);
+        let total = f.model.hemispherical_transmittance(glam::DVec3::Z);
+        let truth_total = truth.hemispherical_transmittance(glam::DVec3::Z);
+        assert!((direct / 0.06 - 1.0).abs() < 0.05, "direct {direct}");
+        assert!(
+            (total / truth_total - 1.0).abs() < 0.01,
+            "{total} vs {truth_total}"
+        );
+        // Without the direct term the same data fit far worse: I_D cannot stand in for a
+        // delta in the diagonal patches.
+        let off = fit_btdf_observations(
+            &data,
+            &FitOptions {
+                direct: DirectFit::Off,
+                ..FitOptions::default()
+            },
+        )
+        .expect("fit runs");
+        assert_eq!(off.model.direct, DirectModel::None);
+        assert!(off.bic > f.bic + 100.0, "{} vs {}", off.bic, f.bic);
+    }
+
+    #[test]
+    fn direct_term_seen_through_a_detector_aperture_is_recovered() {
+        let grid = SynthOptions {
+            theta_o_deg: (0..8).map(|k| 12.0 * k as f64).collect(),
+            phi_o_deg: (0..10).map(|k| 36.0 * k as f64).collect(),
+            ..SynthOptions::default()
+        };
+        let truth = holes_truth();
+        let obs: Vec<Observation> = synth_grid(&truth, &grid)
+            .iter()
+            .map(|s| Observation::with_aperture(s, 2.5, 2))
+            .collect();
+        // Every incidence has a straight-through sample (the θo = 0 ring repeats 10 times).
+        assert_eq!(obs.iter().filter(|o| !o.direct.is_empty()).count(), 10 + 7);
+        let data = observed(&truth, obs, 9);
+        let f = fit_btdf_observations(&data, &FitOptions::default()).expect("fit runs");
+        assert!(f.converged(), "{:?}", f.report.termination);
+        assert_direct_within_3se(&f, &truth);
+        // Point samples cannot see a delta: asking for the direct term there is an error.
+        let points = synth_measurement(&truth, &grid);
+        let err = fit_btdf(
+            &points,
+            &FitOptions {
+                direct: DirectFit::Fit,
+                ..FitOptions::default()
+            },
+        )
+        .expect_err("unobservable");
+        assert!(matches!(err, FitError::DirectUnobservable { .. }), "{err}");
+        assert!(
+            fit_btdf(&points, &FitOptions::default())
+                .expect("fit")
+                .model
+                .direct
+                == DirectModel::None
+        );
     }
 
     #[test]

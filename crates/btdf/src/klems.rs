@@ -38,7 +38,7 @@ use serde::Serialize;
 
 use crate::error::DataError;
 use crate::gonio::{GonioSample, SampleKind, unit_from_angles};
-use crate::observe::{Observation, Probe};
+use crate::observe::{DirectProbe, Observation, Probe};
 
 /// One ring of a Klems basis: polar bounds in degrees and the number of azimuthal patches.
 #[derive(Debug, Clone, PartialEq)]
@@ -384,7 +384,10 @@ impl KlemsMatrix {
     /// incident patch i and the outgoing patch o, each weighted by projected solid angle
     /// (see `observe`). The probes are `n_in_sub`² stratified directions in the incident patch
     /// times `n_out_sub`² in the outgoing one (uniform in sin²θ and φ), weight
-    /// 1/(n_in_sub²·n_out_sub²). Same order as [`KlemsMatrix::to_gonio_samples`].
+    /// 1/(n_in_sub²·n_out_sub²). For a transmission matrix, an incident sub-direction whose
+    /// straight-through continuation lies in patch o adds a [`DirectProbe`] of weight
+    /// 1/(n_in_sub²·Λ_o) to entry (o, i) (the diagonal, for the usual bases): the direct
+    /// term's share. Same order as [`KlemsMatrix::to_gonio_samples`].
     pub fn to_observations(&self, n_in_sub: usize, n_out_sub: usize) -> Vec<Observation> {
         let (n_i, n_o) = (n_in_sub.max(1), n_out_sub.max(1));
         let kind = if self.direction.is_transmission() {
@@ -423,7 +426,25 @@ impl KlemsMatrix {
                     .collect()
             })
             .collect();
+        // The outgoing patch that holds the straight-through continuation of each incident
+        // sub-direction (transmission only; the Klems angles of −wi are the incident ones).
+        let through: Vec<Vec<Option<usize>>> = pin
+            .iter()
+            .map(|p| {
+                sub(p, n_i, &self.incident_basis)
+                    .iter()
+                    .map(|q| {
+                        self.direction
+                            .is_transmission()
+                            .then(|| self.outgoing_basis.patch_index(q.theta_deg, q.phi_deg))
+                            .flatten()
+                    })
+                    .collect()
+            })
+            .collect();
+        let lambdas = self.outgoing_basis.projected_solid_angles();
         let w = 1.0 / (n_i * n_i * n_o * n_o) as f64;
+        let w_in = 1.0 / (n_i * n_i) as f64;
         let mut out = Vec::with_capacity(pin.len() * pout.len());
         for (i, a) in pin.iter().enumerate() {
             for (o, outs) in out_dirs.iter().enumerate() {
@@ -433,12 +454,22 @@ impl KlemsMatrix {
                         probes.push(Probe { wi, wo, weight: w });
                     }
                 }
+                let direct = in_dirs[i]
+                    .iter()
+                    .zip(&through[i])
+                    .filter(|(_, t)| **t == Some(o))
+                    .map(|(&wi, _)| DirectProbe {
+                        wi,
+                        weight: w_in / lambdas[o],
+                    })
+                    .collect();
                 out.push(Observation {
                     value: self.get(o, i),
                     kind,
                     theta_i_deg: a.theta_deg,
                     phi_i_deg: (a.phi_deg + 180.0).rem_euclid(360.0),
                     probes,
+                    direct,
                 });
             }
         }

@@ -40,7 +40,10 @@ pub use lut::{
 };
 pub use params::{BrdfParams, MicrofacetDistribution, OpticalSummary, ParamError, WovenBtdfParams};
 pub use summary::optical_summary;
-pub use woven::{GapModel, PathLength, Side, WovenModel, direction_from_angles, is_transmission};
+pub use woven::{
+    DirectModel, GapModel, PathLength, Side, WovenModel, direction_from_angles, hole_overlap,
+    is_transmission,
+};
 
 // Measured data, Klems import, Levenberg–Marquardt and fitting.
 mod brdf_fit;
@@ -72,7 +75,7 @@ pub use klems::{
     KlemsPatch, KlemsRing, KlemsSummary, parse_klems_xml, read_klems_xml, write_klems_xml,
 };
 pub use lm::{LmReport, Termination, Uncertainty};
-pub use observe::{Observation, Probe};
+pub use observe::{DirectProbe, Observation, Probe};
 pub use subset::{angle_from_straight_through_deg, select_subset};
 pub use synth::{
     SynthOptions, lace_like_truth, shade_like_truth, synth_grid, synth_measurement,

@@ -527,7 +527,7 @@ fn uniform_in_cone(rng: &mut ChaCha8Rng, max_deg: f64, z_sign: f64) -> DVec3 {
 mod tests {
     use super::*;
     use crate::params::WovenBtdfParams;
-    use crate::woven::{GapModel, PathLength, Side, direction_from_angles};
+    use crate::woven::{DirectModel, GapModel, PathLength, Side, direction_from_angles};
 
     fn fabric() -> WovenBtdfParams {
         WovenBtdfParams {
@@ -546,6 +546,7 @@ mod tests {
             params: fabric(),
             gap: GapModel::Occluded { aspect: 0.18 },
             path_length: PathLength::Secant,
+            direct: DirectModel::None,
         }
     }
 

@@ -11,6 +11,12 @@
 //!   ([`crate::KlemsMatrix::to_observations`]: stratified sub-samples uniform in sin²θ and φ,
 //!   which is uniform in projected solid angle, in both patches).
 //!
+//! The direct (unscattered) transmission, a delta straight through ([`crate::DirectModel`]), is
+//! not sampled by probes: an observation whose outgoing region holds the straight-through
+//! direction −wi of one of its incident directions sees T_dir(θi)/Λ, Λ the region's projected
+//! solid angle. Those terms are its [`DirectProbe`]s (none for a point sample, which cannot see
+//! a delta).
+//!
 //! Stratified midpoints resolve a lobe that is wider than their spacing; a lobe much narrower
 //! than a sub-patch (g ≳ 0.99 on a 5°-wide Klems patch) is aliased, and the probes see it only
 //! where one happens to fall near straight-through.
@@ -27,6 +33,15 @@ pub struct Probe {
     pub weight: f64,
 }
 
+/// An incident direction whose straight-through continuation falls in the observation's
+/// outgoing region, with weight (share of the incidence) / (projected solid angle of the
+/// region), 1/sr: the observation sees weight × T_dir(θi) of the direct term.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DirectProbe {
+    pub wi: DVec3,
+    pub weight: f64,
+}
+
 /// A measured value and the probes whose weighted model average it measures.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Observation {
@@ -38,6 +53,8 @@ pub struct Observation {
     /// Nominal incidence azimuth (degrees).
     pub phi_i_deg: f64,
     pub probes: Vec<Probe>,
+    /// The direct term's share (empty when the observation cannot see straight through).
+    pub direct: Vec<DirectProbe>,
 }
 
 impl Observation {
@@ -53,14 +70,32 @@ impl Observation {
                 wo: s.wo(),
                 weight: 1.0,
             }],
+            direct: Vec::new(),
         }
+    }
+
+    /// What `model` predicts: the probe average of the BTDF plus the direct term seen.
+    pub fn predict(&self, model: &crate::WovenModel) -> f64 {
+        let scattered: f64 = self
+            .probes
+            .iter()
+            .map(|p| p.weight * model.eval(p.wi, p.wo))
+            .sum();
+        let direct: f64 = self
+            .direct
+            .iter()
+            .map(|d| d.weight * model.direct_transmittance(d.wi.z))
+            .sum();
+        scattered + direct
     }
 
     /// A goniometer sample seen through a circular detector aperture of half-angle
     /// `half_angle_deg` around the nominal outgoing direction: `n_rings` rings of sub-directions
     /// at the midpoints of equal projected-solid-angle bands of the cap (approximately: the
     /// cap is small, so its own cosine weighting is taken as uniform), 6·k directions on ring k.
-    /// A half-angle of 0 is [`Observation::point`].
+    /// A half-angle of 0 is [`Observation::point`]. When the straight-through direction lies in
+    /// the cone the observation sees the direct term over the cone's projected solid angle
+    /// π·sin²α·|cosθo| (exact while the cone stays above the horizon).
     pub fn with_aperture(s: &GonioSample, half_angle_deg: f64, n_rings: usize) -> Self {
         let mut o = Self::point(s);
         if half_angle_deg.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) || n_rings == 0 {
@@ -90,6 +125,17 @@ impl Observation {
             }
         }
         debug_assert_eq!(probes.len(), total);
+        let wi = o.probes[0].wi;
+        if crate::hg::one_minus_cos(wi, wo) <= 1.0 - c_max {
+            let sin_a = half_angle_deg.to_radians().sin();
+            let lambda = std::f64::consts::PI * sin_a * sin_a * wo.z.abs();
+            if lambda > 0.0 {
+                o.direct.push(DirectProbe {
+                    wi,
+                    weight: 1.0 / lambda,
+                });
+            }
+        }
         o.probes = probes;
         o
     }

@@ -20,6 +20,12 @@
 //!
 //! # Cost
 //!
+//! # The direct term
+//!
+//! With a direct (unscattered) transmission term ([`crate::DirectModel`]) its openness is a
+//! fourth amplitude, linear for a fixed hole aspect: the scan then solves a 4-variable NNLS per
+//! point, at each of a few hole aspects.
+//!
 //! Per grid value of g one pass over the probes (one HG evaluation each) gives the weighted
 //! basis column and its inner products with the gap column and the data; per pair of grid
 //! values one inner product of two columns and the 3×3 NNLS. For n grid values and m
@@ -61,24 +67,29 @@ pub(crate) struct ScanProbe {
 pub(crate) struct Basin {
     pub g_diff: f64,
     pub g_spec: f64,
-    /// (I_D, k_d, k_s), non-negative.
-    pub amplitudes: [f64; 3],
+    /// (I_D, k_d, k_s, direct openness), non-negative (the last 0 without a direct column).
+    pub amplitudes: [f64; 4],
     pub rss: f64,
 }
 
-/// Exact non-negative least squares for ≤ 3 amplitudes: minimise cᵀGc − 2cᵀr + yy over c ≥ 0
+/// Exact non-negative least squares for N ≤ 4 amplitudes: minimise cᵀGc − 2cᵀr + yy over c ≥ 0
 /// given the Gram matrix `gram`, `rhs` = Aᵀy and `yy` = yᵀy. Returns (c, RSS). Amplitudes whose
 /// column is identically zero (G_jj = 0) stay 0.
-pub(crate) fn nnls3(gram: &[[f64; 3]; 3], rhs: &[f64; 3], yy: f64) -> ([f64; 3], f64) {
+pub(crate) fn nnls<const N: usize>(
+    gram: &[[f64; N]; N],
+    rhs: &[f64; N],
+    yy: f64,
+) -> ([f64; N], f64) {
+    let full = (1u32 << N) - 1;
+    let explained = |c: &[f64; N]| c.iter().zip(rhs).map(|(a, b)| a * b).sum::<f64>();
     // The unconstrained optimum, when it is feasible, is the answer (the common case).
-    if let Some(c) = solve_subset(gram, rhs, 7)
+    if let Some(c) = solve_subset(gram, rhs, full)
         && c.iter().all(|&v| v >= 0.0)
     {
-        let explained: f64 = c.iter().zip(rhs).map(|(a, b)| a * b).sum();
-        return (c, (yy - explained).max(0.0));
+        return (c, (yy - explained(&c)).max(0.0));
     }
-    let mut best = ([0.0; 3], yy);
-    for mask in 1u8..7 {
+    let mut best = ([0.0; N], yy);
+    for mask in 1..full {
         let Some(c) = solve_subset(gram, rhs, mask) else {
             continue;
         };
@@ -86,9 +97,8 @@ pub(crate) fn nnls3(gram: &[[f64; 3]; 3], rhs: &[f64; 3], yy: f64) -> ([f64; 3],
         if !c.iter().all(|&v| v >= 0.0) {
             continue;
         }
-        let explained: f64 = c.iter().zip(rhs).map(|(a, b)| a * b).sum();
         // At an unconstrained optimum on the subset, RSS = yy − cᵀr (clamped: rounding).
-        let rss = (yy - explained).max(0.0);
+        let rss = (yy - explained(&c)).max(0.0);
         if rss < best.1 {
             best = (c, rss);
         }
@@ -96,63 +106,53 @@ pub(crate) fn nnls3(gram: &[[f64; 3]; 3], rhs: &[f64; 3], yy: f64) -> ([f64; 3],
     best
 }
 
-/// Solve G_SS c_S = r_S for the subset of amplitudes in the bit `mask` (others 0); None when
-/// it is (numerically) singular.
-fn solve_subset(g: &[[f64; 3]; 3], r: &[f64; 3], mask: u8) -> Option<[f64; 3]> {
+/// [`nnls`] for three amplitudes (the BTDF without a direct term).
+pub(crate) fn nnls3(gram: &[[f64; 3]; 3], rhs: &[f64; 3], yy: f64) -> ([f64; 3], f64) {
+    nnls(gram, rhs, yy)
+}
+
+/// Solve G_SS c_S = r_S for the subset of amplitudes in the bit `mask` (others 0) by Cholesky;
+/// None when it is (numerically) singular.
+fn solve_subset<const N: usize>(g: &[[f64; N]; N], r: &[f64; N], mask: u32) -> Option<[f64; N]> {
     // Relative pivot threshold: collinear columns (e.g. a lobe at g = 0 beside the gap
     // column, or two lobes at the same g) make the subset singular; skip it.
     const REL: f64 = 1e-12;
-    let mut idx = [0usize; 3];
+    let mut idx = [0usize; N];
     let mut k = 0;
-    for j in 0..3 {
+    for j in 0..N {
         if mask & (1 << j) != 0 {
             idx[k] = j;
             k += 1;
         }
     }
-    let mut c = [0.0; 3];
-    match k {
-        1 => {
-            let a = idx[0];
-            if g[a][a].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-                return None;
-            }
-            c[a] = r[a] / g[a][a];
-        }
-        2 => {
-            let (a, b) = (idx[0], idx[1]);
-            let det = g[a][a] * g[b][b] - g[a][b] * g[b][a];
-            if det.partial_cmp(&(REL * g[a][a] * g[b][b])) != Some(std::cmp::Ordering::Greater) {
-                return None;
-            }
-            c[a] = (r[a] * g[b][b] - g[a][b] * r[b]) / det;
-            c[b] = (g[a][a] * r[b] - g[b][a] * r[a]) / det;
-        }
-        _ => {
-            // Cholesky of the 3×3 with a relative pivot test.
-            let mut l = [[0.0f64; 3]; 3];
-            for i in 0..3 {
-                for j in 0..=i {
-                    let s: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
-                    if i == j {
-                        let d = g[i][i] - s;
-                        if d.partial_cmp(&(REL * g[i][i])) != Some(std::cmp::Ordering::Greater) {
-                            return None;
-                        }
-                        l[i][i] = d.sqrt();
-                    } else {
-                        l[i][j] = (g[i][j] - s) / l[j][j];
-                    }
+    let mut l = [[0.0f64; N]; N];
+    for i in 0..k {
+        for j in 0..=i {
+            let s: f64 = (0..j).map(|m| l[i][m] * l[j][m]).sum();
+            let gij = g[idx[i]][idx[j]];
+            if i == j {
+                let d = gij - s;
+                // Written so that a NaN also fails.
+                if d.partial_cmp(&(REL * gij)) != Some(std::cmp::Ordering::Greater) {
+                    return None;
                 }
-            }
-            let mut z = [0.0; 3];
-            for i in 0..3 {
-                z[i] = (r[i] - (0..i).map(|k| l[i][k] * z[k]).sum::<f64>()) / l[i][i];
-            }
-            for i in (0..3).rev() {
-                c[i] = (z[i] - (i + 1..3).map(|k| l[k][i] * c[k]).sum::<f64>()) / l[i][i];
+                l[i][i] = d.sqrt();
+            } else {
+                l[i][j] = (gij - s) / l[j][j];
             }
         }
+    }
+    let mut z = [0.0; N];
+    for i in 0..k {
+        z[i] = (r[idx[i]] - (0..i).map(|m| l[i][m] * z[m]).sum::<f64>()) / l[i][i];
+    }
+    let mut cs = [0.0; N];
+    for i in (0..k).rev() {
+        cs[i] = (z[i] - (i + 1..k).map(|m| l[m][i] * cs[m]).sum::<f64>()) / l[i][i];
+    }
+    let mut c = [0.0; N];
+    for i in 0..k {
+        c[idx[i]] = cs[i];
     }
     Some(c)
 }
@@ -177,9 +177,15 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Scan the projected RSS over `grid` × `grid` (g_diff ≤ g_spec) for `m` observations with
-/// weighted data `wy` (observation weight × value) and the given probes; return the grid's
-/// local minima, best first.
-pub(crate) fn scan(probes: &[ScanProbe], wy: &[f64], grid: &[f64]) -> Vec<Basin> {
+/// weighted data `wy` (observation weight × value) and the given probes, with a fourth
+/// amplitude for the weighted `direct` column (the direct term at openness 1) when given;
+/// return the grid's local minima, best first.
+pub(crate) fn scan(
+    probes: &[ScanProbe],
+    wy: &[f64],
+    grid: &[f64],
+    direct: Option<&[f64]>,
+) -> Vec<Basin> {
     let m = wy.len();
     let n = grid.len();
     // Gap column (independent of g).
@@ -195,11 +201,16 @@ pub(crate) fn scan(probes: &[ScanProbe], wy: &[f64], grid: &[f64]) -> Vec<Basin>
     let mut g0a = Vec::with_capacity(n);
     let mut gaa = Vec::with_capacity(n);
     let mut ra = Vec::with_capacity(n);
+    let mut gda = Vec::with_capacity(if direct.is_some() { n } else { 0 });
+    let direct_gram = direct.map(|d| (dot(&gap_col, d), dot(d, d), dot(d, wy)));
     for &g in grid {
         let hg = HenyeyGreenstein::new(g);
         let mut col = vec![0.0; m];
         for p in probes {
             col[p.obs] += p.weight * p.attenuation * hg.eval_one_minus_cos(p.one_minus_cos);
+        }
+        if let Some(d) = direct {
+            gda.push(dot(d, &col));
         }
         g0a.push(dot(&gap_col, &col));
         gaa.push(dot(&col, &col));
@@ -208,16 +219,30 @@ pub(crate) fn scan(probes: &[ScanProbe], wy: &[f64], grid: &[f64]) -> Vec<Basin>
     }
     // Projected RSS on the triangle a ≤ b, stored densely (NaN below the diagonal).
     let mut rss = vec![f64::NAN; n * n];
-    let mut amps = vec![[0.0; 3]; n * n];
+    let mut amps = vec![[0.0; 4]; n * n];
     for a in 0..n {
         for b in a..n {
             let gab = dot(&cols[a], &cols[b]);
-            let gram = [
-                [g00, g0a[a], g0a[b]],
-                [g0a[a], gaa[a], gab],
-                [g0a[b], gab, gaa[b]],
-            ];
-            let (c, r) = nnls3(&gram, &[r0, ra[a], ra[b]], yy);
+            let (c, r) = match direct_gram {
+                None => {
+                    let gram = [
+                        [g00, g0a[a], g0a[b]],
+                        [g0a[a], gaa[a], gab],
+                        [g0a[b], gab, gaa[b]],
+                    ];
+                    let (c, r) = nnls3(&gram, &[r0, ra[a], ra[b]], yy);
+                    ([c[0], c[1], c[2], 0.0], r)
+                }
+                Some((g0d, gdd, rd)) => {
+                    let gram = [
+                        [g00, g0a[a], g0a[b], g0d],
+                        [g0a[a], gaa[a], gab, gda[a]],
+                        [g0a[b], gab, gaa[b], gda[b]],
+                        [g0d, gda[a], gda[b], gdd],
+                    ];
+                    nnls(&gram, &[r0, ra[a], ra[b], rd], yy)
+                }
+            };
             rss[a * n + b] = r;
             amps[a * n + b] = c;
         }

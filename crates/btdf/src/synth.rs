@@ -103,7 +103,7 @@ pub fn with_relative_noise(
 /// lost toward grazing incidence and whose yarn attenuation follows the slant path.
 pub fn shade_like_truth() -> WovenModel {
     use crate::params::WovenBtdfParams;
-    use crate::woven::{GapModel, PathLength};
+    use crate::woven::{DirectModel, GapModel, PathLength};
     WovenModel {
         params: WovenBtdfParams {
             gap_transmittance: 0.05,
@@ -116,6 +116,7 @@ pub fn shade_like_truth() -> WovenModel {
         },
         gap: GapModel::Occluded { aspect: 0.18 },
         path_length: PathLength::Secant,
+        direct: DirectModel::None,
     }
 }
 

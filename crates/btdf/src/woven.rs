@@ -107,11 +107,77 @@ pub enum PathLength {
     Secant,
 }
 
+/// The direct (unscattered) transmission: the light that passes the holes of the fabric without
+/// touching a yarn and goes on straight through, −wi. As a BTDF it is a delta,
+/// T_dir(θi)·δ(wo, −wi)/|cosθo|, so it is not part of [`WovenModel::eval`] (a point sample
+/// never sees it); an observation over a finite outgoing region that holds −wi (a Klems
+/// diagonal patch, a detector aperture around straight through) sees T_dir/Λ, Λ the region's
+/// projected solid angle. [`WovenModel::hemispherical_transmittance`] includes it.
+///
+/// # Straight cylindrical holes
+///
+/// A layer of thickness t with holes of diameter D (aspect a = t/D, straight walls) and open
+/// area fraction O at normal incidence. A ray at incidence θi that enters a hole at the point p
+/// of its upper disc leaves the layer at p + t·tanθi·ê (ê the horizontal direction of travel)
+/// and passes only if that point lies in the lower disc. The fraction of the upper disc that
+/// passes is the overlap of two discs of radius R = D/2 whose centres are d = t·tanθi apart,
+/// divided by πR²: the lens area 2R²·acos(d/2R) − (d/2)·√(4R² − d²), so with x = d/D = a·tanθi
+///
+/// T_dir(θi) = O·C(x),  C(x) = (2/π)·(acos x − x·√(1 − x²)) for x < 1, 0 beyond,
+///
+/// C(0) = 1, C ≈ 1 − 4x/π for small x, dC/dx = −(4/π)·√(1 − x²). It does not depend on the
+/// azimuth (the holes are round), so the model stays a function of (θi, θ) alone; the holes
+/// close at tanθi = 1/a. Tested against a Monte Carlo of rays through one hole.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum DirectModel {
+    /// No direct transmission (the paper's model; or data that cannot see it).
+    #[default]
+    None,
+    /// Round straight holes: open fraction `openness` ∈ [0, 1] at normal incidence, `aspect`
+    /// = layer thickness / hole diameter ≥ 0.
+    Holes { openness: f64, aspect: f64 },
+}
+
+/// C(x) of [`DirectModel`] and dC/dx: the open fraction of a round straight hole whose exit is
+/// shifted by x diameters.
+pub fn hole_overlap(x: f64) -> (f64, f64) {
+    let x = x.max(0.0);
+    if x >= 1.0 {
+        return (0.0, 0.0);
+    }
+    let s = (1.0 - x * x).sqrt();
+    let two_over_pi = 2.0 / PI;
+    (two_over_pi * (x.acos() - x * s), -2.0 * two_over_pi * s)
+}
+
+impl DirectModel {
+    /// T_dir for |cosθi| = `cos_theta_i` and its derivatives with respect to (openness, aspect).
+    pub fn transmittance_with_gradient(&self, cos_theta_i: f64) -> (f64, [f64; 2]) {
+        match *self {
+            DirectModel::None => (0.0, [0.0; 2]),
+            DirectModel::Holes { openness, aspect } => {
+                let mu = cos_theta_i.abs().clamp(MU_MIN, 1.0);
+                let tan = (1.0 - mu * mu).max(0.0).sqrt() / mu;
+                let (c, dc) = hole_overlap(aspect * tan);
+                (openness * c, [c, openness * dc * tan])
+            }
+        }
+    }
+
+    /// T_dir(θi) for |cosθi| = `cos_theta_i`: the fraction of the incident power that passes
+    /// straight through.
+    pub fn transmittance(&self, cos_theta_i: f64) -> f64 {
+        self.transmittance_with_gradient(cos_theta_i).0
+    }
+}
+
 /// The woven BTDF with the chosen extensions. `WovenModel::baseline(p)` evaluates exactly as
 /// `p.eval`.
 ///
 /// Its parameter vector (for fitting) is the 7 fields of [`WovenBtdfParams`] in declaration
-/// order followed by the extensions' own parameters ([`WovenModel::param_names`]).
+/// order followed by the extensions' own parameters ([`WovenModel::param_names`]): the gap
+/// aspect, then the direct term's openness and hole aspect.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct WovenModel {
     pub params: WovenBtdfParams,
@@ -119,10 +185,16 @@ pub struct WovenModel {
     pub gap: GapModel,
     #[serde(default)]
     pub path_length: PathLength,
+    /// The unscattered light through the holes (a delta straight through, not part of `eval`).
+    #[serde(default)]
+    pub direct: DirectModel,
 }
 
 /// |cosθi| below this is treated as this in the secant path and tanθi (keeps both finite).
 const MU_MIN: f64 = 1e-6;
+
+/// The most parameters a [`WovenModel`] has (7 + gap aspect + the direct term's two).
+pub(crate) const MAX_PARAMS: usize = 10;
 
 impl WovenModel {
     /// The paper's model: uniform gap light, fixed path.
@@ -131,31 +203,59 @@ impl WovenModel {
             params,
             gap: GapModel::Uniform,
             path_length: PathLength::Fixed,
+            direct: DirectModel::None,
         }
     }
 
     /// Checks the parameters ([`WovenBtdfParams::validate`]) and the extensions' own
-    /// (`aspect` finite and ≥ 0); the error names the field.
+    /// (`aspect` finite and ≥ 0; the direct term's openness in [0, 1] and hole aspect ≥ 0); the
+    /// error names the field.
     pub fn validate(&self) -> Result<(), ParamError> {
         self.params.validate()?;
-        match self.gap {
-            GapModel::Occluded { aspect } if !(aspect >= 0.0 && aspect.is_finite()) => {
-                Err(ParamError::OutOfRange {
-                    field: "gap_aspect",
+        if let GapModel::Occluded { aspect } = self.gap
+            && !(aspect >= 0.0 && aspect.is_finite())
+        {
+            return Err(ParamError::OutOfRange {
+                field: "gap_aspect",
+                value: aspect,
+                expected: "a finite number >= 0",
+            });
+        }
+        if let DirectModel::Holes { openness, aspect } = self.direct {
+            if !(0.0..=1.0).contains(&openness) {
+                return Err(ParamError::OutOfRange {
+                    field: "direct_openness",
+                    value: openness,
+                    expected: "a number in [0, 1]",
+                });
+            }
+            if !(aspect >= 0.0 && aspect.is_finite()) {
+                return Err(ParamError::OutOfRange {
+                    field: "hole_aspect",
                     value: aspect,
                     expected: "a finite number >= 0",
-                })
+                });
             }
-            _ => Ok(()),
         }
+        Ok(())
     }
 
-    /// Number of parameters: 7, plus 1 for [`GapModel::Occluded`].
+    /// Index of the gap aspect in the parameter vector, if the model has one.
+    fn gap_aspect_index(&self) -> Option<usize> {
+        matches!(self.gap, GapModel::Occluded { .. }).then_some(7)
+    }
+
+    /// Index of the direct term's openness (the hole aspect follows it), if the model has one.
+    fn direct_index(&self) -> Option<usize> {
+        matches!(self.direct, DirectModel::Holes { .. })
+            .then(|| 7 + usize::from(self.gap_aspect_index().is_some()))
+    }
+
+    /// Number of parameters: 7, plus 1 for [`GapModel::Occluded`], plus 2 for
+    /// [`DirectModel::Holes`].
     pub fn n_params(&self) -> usize {
-        match self.gap {
-            GapModel::Uniform => 7,
-            GapModel::Occluded { .. } => 8,
-        }
+        7 + usize::from(self.gap_aspect_index().is_some())
+            + 2 * usize::from(self.direct_index().is_some())
     }
 
     /// Names of the parameters in vector order.
@@ -163,6 +263,9 @@ impl WovenModel {
         let mut names = WovenBtdfParams::PARAM_NAMES.to_vec();
         if let GapModel::Occluded { .. } = self.gap {
             names.push("gap_aspect");
+        }
+        if let DirectModel::Holes { .. } = self.direct {
+            names.extend(["direct_openness", "hole_aspect"]);
         }
         names
     }
@@ -172,6 +275,9 @@ impl WovenModel {
         let mut p = self.params.to_array().to_vec();
         if let GapModel::Occluded { aspect } = self.gap {
             p.push(aspect);
+        }
+        if let DirectModel::Holes { openness, aspect } = self.direct {
+            p.extend([openness, aspect]);
         }
         p
     }
@@ -183,17 +289,51 @@ impl WovenModel {
         for (b, v) in base.iter_mut().zip(p) {
             *b = *v;
         }
+        let at =
+            |i: Option<usize>, current: f64| i.and_then(|i| p.get(i).copied()).unwrap_or(current);
         let gap = match self.gap {
             GapModel::Uniform => GapModel::Uniform,
             GapModel::Occluded { aspect } => GapModel::Occluded {
-                aspect: p.get(7).copied().unwrap_or(aspect),
+                aspect: at(self.gap_aspect_index(), aspect),
             },
+        };
+        let direct = match self.direct {
+            DirectModel::None => DirectModel::None,
+            DirectModel::Holes { openness, aspect } => {
+                let d = self.direct_index();
+                DirectModel::Holes {
+                    openness: at(d, openness),
+                    aspect: at(d.map(|i| i + 1), aspect),
+                }
+            }
         };
         Self {
             params: WovenBtdfParams::from_array(base),
             gap,
             path_length: self.path_length,
+            direct,
         }
+    }
+
+    /// The direct transmittance T_dir(θi) for |cosθi| = `cos_theta_i` ([`DirectModel`]).
+    pub fn direct_transmittance(&self, cos_theta_i: f64) -> f64 {
+        self.direct.transmittance(cos_theta_i)
+    }
+
+    /// T_dir(θi) and its gradient with respect to the parameter vector written into `grad`
+    /// (entries other than the direct term's are set to 0; `grad` should have
+    /// [`WovenModel::n_params`] entries).
+    pub fn direct_transmittance_with_gradient(&self, cos_theta_i: f64, grad: &mut [f64]) -> f64 {
+        grad.iter_mut().for_each(|g| *g = 0.0);
+        let (t, d) = self.direct.transmittance_with_gradient(cos_theta_i);
+        if let Some(i) = self.direct_index() {
+            for (k, dk) in d.iter().enumerate() {
+                if let Some(g) = grad.get_mut(i + k) {
+                    *g = *dk;
+                }
+            }
+        }
+        t
     }
 
     /// Gap-light factor O(θi) for |cosθi| = `cos_theta_i`, and its derivative w.r.t. `aspect`.
@@ -246,7 +386,7 @@ impl WovenModel {
     /// ([`WovenModel::param_names`]) written into `grad` (which should have
     /// [`WovenModel::n_params`] entries; extra entries are left untouched). Analytic.
     pub fn eval_with_gradient(&self, wi: DVec3, wo: DVec3, grad: &mut [f64]) -> f64 {
-        let mut local = [0.0; 8];
+        let mut local = [0.0; MAX_PARAMS];
         let value = self.eval_with_gradient_array(wi, wo, &mut local);
         for (g, l) in grad.iter_mut().zip(&local[..self.n_params()]) {
             *g = *l;
@@ -254,8 +394,8 @@ impl WovenModel {
         value
     }
 
-    fn eval_with_gradient_array(&self, wi: DVec3, wo: DVec3, grad: &mut [f64; 8]) -> f64 {
-        *grad = [0.0; 8];
+    fn eval_with_gradient_array(&self, wi: DVec3, wo: DVec3, grad: &mut [f64; MAX_PARAMS]) -> f64 {
+        *grad = [0.0; MAX_PARAMS];
         if !is_transmission(wi, wo) {
             return 0.0;
         }
@@ -268,7 +408,7 @@ impl WovenModel {
         let att = (-p.tau * path).exp();
         let lobes = p.k_d * p_d + p.k_s * p_s;
         let scattered = att * p.rho * lobes;
-        *grad = [
+        grad[..7].copy_from_slice(&[
             open,
             att * p.rho * p_d,
             att * p.rho * p_s,
@@ -276,14 +416,17 @@ impl WovenModel {
             att * lobes,
             att * p.rho * p.k_d * dp_d,
             att * p.rho * p.k_s * dp_s,
-            p.gap_transmittance * dopen,
-        ];
+        ]);
+        if let Some(i) = self.gap_aspect_index() {
+            grad[i] = p.gap_transmittance * dopen;
+        }
         p.gap_transmittance * open + scattered
     }
 
-    /// T(wi) = ∫_{back} f(wi, wo)·|cosθo| dωo, the transmitted fraction of the power arriving
-    /// from `wi` (any side): π·I_D·O(θi) for the gap light plus, per lobe,
-    /// k·ρ·e^{−τ·path}·[`HenyeyGreenstein::transmitted_cosine_fraction`].
+    /// T(wi) = ∫_{back} f(wi, wo)·|cosθo| dωo + T_dir(θi), the transmitted fraction of the
+    /// power arriving from `wi` (any side): π·I_D·O(θi) for the gap light plus, per lobe,
+    /// k·ρ·e^{−τ·path}·[`HenyeyGreenstein::transmitted_cosine_fraction`], plus the direct
+    /// transmittance ([`DirectModel`]).
     pub fn hemispherical_transmittance(&self, wi: DVec3) -> f64 {
         let p = &self.params;
         let mu = wi.z.abs() / wi.length();
@@ -291,7 +434,9 @@ impl WovenModel {
         let att = (-p.tau * self.path_factor(mu)).exp();
         let t_d = HenyeyGreenstein::new(p.g_diff).transmitted_cosine_fraction(mu);
         let t_s = HenyeyGreenstein::new(p.g_spec).transmitted_cosine_fraction(mu);
-        PI * p.gap_transmittance * open + att * p.rho * (p.k_d * t_d + p.k_s * t_s)
+        PI * p.gap_transmittance * open
+            + att * p.rho * (p.k_d * t_d + p.k_s * t_s)
+            + self.direct.transmittance(mu)
     }
 }
 
@@ -309,10 +454,11 @@ impl WovenBtdfParams {
     /// τ, ρ columns are linearly dependent (only a_d, a_s are identifiable). Zero for
     /// non-transmission pairs; the g entries are 0 where |g| is clamped (see `hg`).
     pub fn eval_with_gradient(&self, wi: DVec3, wo: DVec3) -> (f64, [f64; 7]) {
-        let mut grad = [0.0; 8];
+        let mut grad = [0.0; MAX_PARAMS];
         let value = WovenModel::baseline(*self).eval_with_gradient_array(wi, wo, &mut grad);
-        let [g0, g1, g2, g3, g4, g5, g6, _] = grad;
-        (value, [g0, g1, g2, g3, g4, g5, g6])
+        let mut out = [0.0; 7];
+        out.copy_from_slice(&grad[..7]);
+        (value, out)
     }
 
     /// [`WovenBtdfParams::eval`] for a transmission row of a goniometric file (degrees; light on
@@ -363,16 +509,31 @@ mod tests {
                 params: p,
                 gap: GapModel::Occluded { aspect: 0.3 },
                 path_length: PathLength::Fixed,
+                direct: DirectModel::None,
             },
             WovenModel {
                 params: p,
                 gap: GapModel::Uniform,
                 path_length: PathLength::Secant,
+                direct: DirectModel::None,
             },
             WovenModel {
                 params: p,
                 gap: GapModel::Occluded { aspect: 0.15 },
                 path_length: PathLength::Secant,
+                direct: DirectModel::Holes {
+                    openness: 0.06,
+                    aspect: 0.4,
+                },
+            },
+            WovenModel {
+                params: p,
+                gap: GapModel::Uniform,
+                path_length: PathLength::Fixed,
+                direct: DirectModel::Holes {
+                    openness: 0.1,
+                    aspect: 0.8,
+                },
             },
         ]
     }
@@ -428,9 +589,8 @@ mod tests {
         }
         // With the secant path, τ is no longer absorbed by the products at oblique incidence.
         let secant = |params| WovenModel {
-            params,
-            gap: GapModel::Uniform,
             path_length: PathLength::Secant,
+            ..WovenModel::baseline(params)
         };
         let wi = direction_from_angles(60.0, 0.0, Side::Front);
         let wo = direction_from_angles(60.0, 180.0, Side::Back);
@@ -499,7 +659,7 @@ mod tests {
                 model.eval(wi, wo)
             }) * ct
                 * st
-        })
+        }) + model.direct_transmittance(wi.z)
     }
 
     #[test]
@@ -524,10 +684,14 @@ mod tests {
         let expected = PI * p.gap_transmittance + p.a_d() * c(p.g_diff) + p.a_s() * c(p.g_spec);
         let t = p.hemispherical_transmittance(DVec3::Z);
         assert!((t - expected).abs() < 1e-12, "{t} vs {expected}");
-        // Extensions change nothing at normal incidence.
+        // Extensions change nothing at normal incidence but add the direct term's openness.
         for model in models() {
             let t2 = model.hemispherical_transmittance(DVec3::Z);
-            assert!((t2 - expected).abs() < 1e-12);
+            let open = match model.direct {
+                DirectModel::None => 0.0,
+                DirectModel::Holes { openness, .. } => openness,
+            };
+            assert!((t2 - expected - open).abs() < 1e-12);
         }
     }
 
@@ -545,14 +709,129 @@ mod tests {
         m.params.g_spec = 0.5;
         m.params.tau = -1.0;
         assert!(m.validate().expect_err("τ < 0").to_string().contains("tau"));
+        let mut m = models()[4];
+        m.direct = DirectModel::Holes {
+            openness: 1.5,
+            aspect: 0.3,
+        };
+        assert!(
+            m.validate()
+                .expect_err("O > 1")
+                .to_string()
+                .contains("direct_openness")
+        );
+        m.direct = DirectModel::Holes {
+            openness: 0.1,
+            aspect: f64::NAN,
+        };
+        assert!(
+            m.validate()
+                .expect_err("NaN")
+                .to_string()
+                .contains("hole_aspect")
+        );
+    }
+
+    /// Monte Carlo of the hole geometry: rays at incidence θ through one round straight hole of
+    /// diameter 1 in a layer of thickness `aspect`, entry points uniform on the upper disc
+    /// (seeded); the fraction whose exit point lies in the lower disc.
+    fn hole_fraction_by_monte_carlo(aspect: f64, theta_deg: f64, phi_deg: f64, n: usize) -> f64 {
+        let shift = aspect * theta_deg.to_radians().tan();
+        let (dx, dy) = (
+            shift * phi_deg.to_radians().cos(),
+            shift * phi_deg.to_radians().sin(),
+        );
+        // A small LCG is enough for uniform points; the seed fixes the draw.
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut uniform = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut inside, mut passed) = (0usize, 0usize);
+        while inside < n {
+            let (x, y) = (uniform() - 0.5, uniform() - 0.5);
+            if x * x + y * y > 0.25 {
+                continue;
+            }
+            inside += 1;
+            let (ex, ey) = (x + dx, y + dy);
+            if ex * ex + ey * ey <= 0.25 {
+                passed += 1;
+            }
+        }
+        passed as f64 / n as f64
+    }
+
+    #[test]
+    fn round_holes_pass_what_a_monte_carlo_of_the_geometry_passes() {
+        let n = 200_000;
+        for (aspect, theta, phi) in [
+            (0.5, 20.0f64, 0.0),
+            (0.5, 50.0, 37.0),
+            (1.2, 30.0, 120.0),
+            (0.2, 70.0, 250.0),
+            (2.0, 10.0, 300.0),
+        ] {
+            let direct = DirectModel::Holes {
+                openness: 1.0,
+                aspect,
+            };
+            let closed = direct.transmittance(theta.to_radians().cos());
+            let mc = hole_fraction_by_monte_carlo(aspect, theta, phi, n);
+            // Binomial standard error ≤ 0.5/√n ≈ 1.1e-3.
+            assert!(
+                (closed - mc).abs() < 4.5e-3,
+                "aspect {aspect}, θ {theta}°: closed form {closed} vs Monte Carlo {mc}"
+            );
+        }
+        // Closed at tanθ = 1/aspect, open at normal incidence, scaled by the openness.
+        let d = DirectModel::Holes {
+            openness: 0.07,
+            aspect: 0.5,
+        };
+        assert!((d.transmittance(1.0) - 0.07).abs() < 1e-15);
+        assert_eq!(d.transmittance((2.0f64).atan().cos() - 1e-9), 0.0);
+        assert_eq!(DirectModel::None.transmittance(0.5), 0.0);
+        let (c0, dc0) = hole_overlap(0.0);
+        assert!((c0 - 1.0).abs() < 1e-15 && (dc0 + 4.0 / PI).abs() < 1e-15);
+    }
+
+    #[test]
+    fn direct_gradient_matches_central_differences() {
+        for model in &models()[3..] {
+            let n = model.n_params();
+            let p0 = model.param_vector();
+            for theta in [0.0f64, 25.0, 50.0, 65.0] {
+                let mu = theta.to_radians().cos();
+                let mut grad = vec![0.0; n];
+                let t = model.direct_transmittance_with_gradient(mu, &mut grad);
+                assert_eq!(t, model.direct_transmittance(mu));
+                for k in 0..n {
+                    let h = 1e-6 * p0[k].abs().max(1e-2);
+                    let (mut plus, mut minus) = (p0.clone(), p0.clone());
+                    plus[k] += h;
+                    minus[k] -= h;
+                    let fd = (model.with_param_vector(&plus).direct_transmittance(mu)
+                        - model.with_param_vector(&minus).direct_transmittance(mu))
+                        / (2.0 * h);
+                    assert!(
+                        (grad[k] - fd).abs() <= 1e-6 * fd.abs().max(1e-4),
+                        "θ {theta} {}: {} vs {fd}",
+                        model.param_names()[k],
+                        grad[k]
+                    );
+                }
+            }
+        }
     }
 
     #[test]
     fn occluded_gaps_close_at_the_cutoff_angle() {
         let model = WovenModel {
-            params: sample_params(),
             gap: GapModel::Occluded { aspect: 0.18 },
-            path_length: PathLength::Fixed,
+            ..WovenModel::baseline(sample_params())
         };
         let mu = |deg: f64| deg.to_radians().cos();
         assert_eq!(model.gap_factor(1.0).0, 1.0);
@@ -579,7 +858,7 @@ mod tests {
         #[test]
         fn eval_is_finite_and_nonnegative_everywhere(
             ti in 0.0f64..=90.0, pi in 0.0f64..360.0, to in 0.0f64..=90.0, po in 0.0f64..360.0,
-            g_d in -1.0f64..=1.0, g_s in -1.0f64..=1.0, tau in 0.0f64..10.0, which in 0usize..4,
+            g_d in -1.0f64..=1.0, g_s in -1.0f64..=1.0, tau in 0.0f64..10.0, which in 0usize..5,
         ) {
             let mut model = models()[which];
             model.params.g_diff = g_d;
@@ -587,7 +866,7 @@ mod tests {
             model.params.tau = tau;
             let wi = direction_from_angles(ti, pi, Side::Front);
             let wo = direction_from_angles(to, po, Side::Back);
-            let mut grad = [0.0; 8];
+            let mut grad = [0.0; MAX_PARAMS];
             let v = model.eval_with_gradient(wi, wo, &mut grad);
             prop_assert!(v.is_finite() && v >= 0.0, "f = {v}");
             prop_assert!(grad.iter().all(|g| g.is_finite()), "{grad:?}");
