@@ -65,6 +65,18 @@ pub struct Args {
     /// compared with the model averaged over that cone (0 = point samples).
     #[arg(long, default_value_t = 0.0)]
     pub aperture_deg: f64,
+    /// The direct (unscattered) transmission through the holes, a delta straight through:
+    /// `auto` fits it when the data can see it (Klems patch averages, a detector aperture),
+    /// `fit` insists (an error for point samples), `off` leaves it out (the paper's model).
+    #[arg(long, value_enum, default_value_t = DirectArg::Auto)]
+    pub direct: DirectArg,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DirectArg {
+    Auto,
+    Fit,
+    Off,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -325,6 +337,7 @@ fn fitted_json(fit: &BtdfFit) -> serde_json::Value {
         "weighting": fit.weighting,
         "n_points": fit.n_points,
         "parameters": fit.fitted,
+        "direct_fitted": fit.model.direct != lacelab_btdf::DirectModel::None,
         "products": {"a_d": fit.a_d, "a_s": fit.a_s},
         "rss": fit.report.rss,
         "rmse": fit.report.rmse(),
@@ -499,6 +512,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 model: *m,
                 fixed_tau: args.tau,
                 fixed_rho: args.rho,
+                direct: match args.direct {
+                    DirectArg::Auto => lacelab_btdf::DirectFit::Auto,
+                    DirectArg::Fit => lacelab_btdf::DirectFit::Fit,
+                    DirectArg::Off => lacelab_btdf::DirectFit::Off,
+                },
                 ..FitOptions::default()
             };
             let fit = fit_btdf_observations(&chosen_obs, &options).with_context(|| {
@@ -519,13 +537,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .context("no fit ran")?
             .clone();
         // Quality on every observation of the file, not only the fitted ones.
-        let predict = |o: &Observation| -> f64 {
-            o.probes
-                .iter()
-                .map(|p| p.weight * best.model.eval(p.wi, p.wo))
-                .sum()
-        };
-        let predicted: Vec<f64> = side.observations.iter().map(predict).collect();
+        let predicted: Vec<f64> = side
+            .observations
+            .iter()
+            .map(|o| o.predict(&best.model))
+            .collect();
         let (mut sq_rel, mut n_rel) = (0.0, 0usize);
         for (o, f) in side.observations.iter().zip(&predicted) {
             if o.value > 0.0 {

@@ -4,8 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, bail};
-use lacelab_btdf::{BtdfLut, DirectionSet, WovenBtdfParams, WovenModel, measure_lut_error};
+use anyhow::Context;
+use lacelab_btdf::{BtdfLut, DirectionSet, WovenModel, measure_lut_error};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -99,30 +99,7 @@ fn print_accuracy(model: &WovenModel, lut: &BtdfLut, n: usize, seed: u64) {
 /// The woven model in a fabric JSON: `{"model": WovenModel}`, `{"btdf": WovenModel or
 /// WovenBtdfParams}`, or either object bare. `lacelab measure synth --model` reads the same.
 pub fn read_model(path: &Path) -> anyhow::Result<WovenModel> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let value: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
-    let candidates = [value.get("model"), value.get("btdf"), Some(&value)];
-    for candidate in candidates.into_iter().flatten() {
-        if let Ok(model) = serde_json::from_value::<WovenModel>(candidate.clone()) {
-            return Ok(model);
-        }
-        if let Ok(params) = serde_json::from_value::<WovenBtdfParams>(candidate.clone()) {
-            return Ok(WovenModel::baseline(params));
-        }
-    }
-    // Say why the most likely candidate failed.
-    let target = value.get("btdf").unwrap_or(&value);
-    let err = serde_json::from_value::<WovenBtdfParams>(target.clone())
-        .err()
-        .map(|e| e.to_string())
-        .unwrap_or_default();
-    bail!(
-        "{}: no woven BTDF parameters found (expected a `model` or `btdf` entry, or the \
-         parameters themselves): {err}",
-        path.display()
-    )
+    Ok(lacelab_btdf::read_fabric_json(path)?.btdf)
 }
 
 #[cfg(test)]

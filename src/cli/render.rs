@@ -91,20 +91,16 @@ pub fn load_look(
             fabric.lace.pattern,
         )
     } else {
-        let model = super::lut::read_model(path)?;
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let value: serde_json::Value =
-            serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
-        let Some(brdf) = value.get("brdf") else {
+        let optics = lacelab_btdf::read_fabric_json(path)?;
+        let brdf: Option<BrdfParams> = optics.brdf;
+        let Some(brdf) = brdf else {
             bail!(
                 "{}: no `brdf` entry: the renderer needs the reflection side too (fit it with \
                  `lacelab fit --side both`, or give a fabric TOML)",
                 path.display()
             );
         };
-        let brdf: BrdfParams = serde_json::from_value(brdf.clone())
-            .with_context(|| format!("{}: field `brdf`", path.display()))?;
+        let model = optics.btdf;
         (model, brdf, openness, String::from("floral"))
     };
     let pattern = match pattern_image {

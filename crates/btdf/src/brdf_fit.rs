@@ -10,10 +10,11 @@
 
 use serde::Serialize;
 
-use crate::fit::{FitError, FittedValue, Weighting, check_values};
+use crate::fit::{FitError, FittedValue, Weighting};
+use crate::fit_common::{FitQuality, ObservationData, better, reweight_by_fit, weights};
 use crate::gonio::{GonioSample, SampleKind};
 use crate::lm::{self, Bound, LeastSquares, LmOptions, LmReport, Termination};
-use crate::observe::{Observation, Probe};
+use crate::observe::Observation;
 use crate::params::{BrdfParams, MicrofacetDistribution};
 use crate::scan::nnls3;
 use crate::trust::{BoundWarning, IncidenceResiduals, bound_warnings, residuals_by_incidence};
@@ -82,11 +83,8 @@ impl BrdfFit {
 #[derive(Debug, Clone)]
 pub struct BrdfProblem {
     distribution: MicrofacetDistribution,
-    probes: Vec<Probe>,
-    obs_start: Vec<usize>,
-    y: Vec<f64>,
+    data: ObservationData,
     weight: Vec<f64>,
-    theta_i_deg: Vec<f64>,
 }
 
 const NAMES: [&str; 3] = ["diffuse_reflectance", "specular_rate", "roughness"];
@@ -106,37 +104,12 @@ impl BrdfProblem {
         distribution: MicrofacetDistribution,
         weighting: Weighting,
     ) -> Result<Self, FitError> {
-        let data: Vec<&Observation> = observations
-            .iter()
-            .filter(|o| o.kind == SampleKind::Reflection)
-            .collect();
-        if data.is_empty() {
-            return Err(FitError::NoReflectionSamples {
-                n_total: observations.len(),
-            });
-        }
-        check_values(data.iter().map(|o| o.value))?;
-        if data.len() <= 3 {
-            return Err(FitError::TooFewPoints {
-                n_points: data.len(),
-                n_params: 3,
-            });
-        }
-        let mut probes = Vec::new();
-        let mut obs_start = vec![0];
-        for o in &data {
-            probes.extend(o.probes.iter().copied());
-            obs_start.push(probes.len());
-        }
-        let y: Vec<f64> = data.iter().map(|o| o.value).collect();
-        let weight = weights(&y, weighting);
+        let data = ObservationData::gather(observations, SampleKind::Reflection, 3, false)?;
+        let weight = weights(&data.y, weighting);
         Ok(Self {
             distribution,
-            probes,
-            obs_start,
-            y,
+            data,
             weight,
-            theta_i_deg: data.iter().map(|o| o.theta_i_deg).collect(),
         })
     }
 
@@ -152,14 +125,17 @@ impl BrdfProblem {
 
     /// What `brdf` predicts for observation `k`.
     pub fn predict(&self, brdf: &BrdfParams, k: usize) -> f64 {
-        self.probes[self.obs_start[k]..self.obs_start[k + 1]]
+        self.data
+            .probes(k)
             .iter()
             .map(|p| p.weight * brdf.eval(p.wi, p.wo))
             .sum()
     }
 
     fn weighted_by(&self, brdf: &BrdfParams) -> Self {
-        let f: Vec<f64> = (0..self.y.len()).map(|k| self.predict(brdf, k)).collect();
+        let f: Vec<f64> = (0..self.data.y.len())
+            .map(|k| self.predict(brdf, k))
+            .collect();
         Self {
             weight: weights(&f, Weighting::Relative),
             ..self.clone()
@@ -172,8 +148,9 @@ impl BrdfProblem {
         let alphas: Vec<f64> = (0..n)
             .map(|i| ROUGHNESS_MIN * (1.0 / ROUGHNESS_MIN).powf(i as f64 / (n - 1) as f64))
             .collect();
-        let m = self.y.len();
+        let m = self.data.y.len();
         let wy: Vec<f64> = self
+            .data
             .y
             .iter()
             .zip(&self.weight)
@@ -222,23 +199,12 @@ impl BrdfProblem {
     }
 }
 
-fn weights(v: &[f64], weighting: Weighting) -> Vec<f64> {
-    match weighting {
-        Weighting::Absolute => vec![1.0; v.len()],
-        Weighting::Relative | Weighting::RelativeToFit => {
-            let vmax = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-            let floor = (1e-3 * vmax).max(f64::MIN_POSITIVE);
-            v.iter().map(|x| 1.0 / x.abs().max(floor)).collect()
-        }
-    }
-}
-
 impl LeastSquares for BrdfProblem {
     fn n_params(&self) -> usize {
         3
     }
     fn n_residuals(&self) -> usize {
-        self.y.len()
+        self.data.y.len()
     }
     fn residuals(&self, x: &[f64], r: &mut [f64]) -> Option<()> {
         if x.iter().any(|v| !v.is_finite()) {
@@ -246,7 +212,7 @@ impl LeastSquares for BrdfProblem {
         }
         let b = self.params(x);
         for (k, rk) in r.iter_mut().enumerate() {
-            *rk = self.weight[k] * (self.predict(&b, k) - self.y[k]);
+            *rk = self.weight[k] * (self.predict(&b, k) - self.data.y[k]);
         }
         Some(())
     }
@@ -284,15 +250,7 @@ pub fn fit_brdf_observations(
     for d in distributions {
         let f = fit_one(observations, d, options)?;
         compared.push((d, f.report.rss));
-        let keep = match &best {
-            None => true,
-            Some(b) => match (f.converged(), b.converged()) {
-                (true, false) => true,
-                (false, true) => false,
-                _ => f.report.rss < b.report.rss,
-            },
-        };
-        if keep {
+        if better(&f.report, best.as_ref().map(|b| &b.report)) {
             best = Some(f);
         }
     }
@@ -312,7 +270,7 @@ fn fit_one(
         uncertainty: false,
         ..options.lm.clone()
     };
-    let mean_y = problem.y.iter().sum::<f64>() / problem.y.len() as f64;
+    let mean_y = problem.data.y.iter().sum::<f64>() / problem.data.y.len() as f64;
     let floor = 1e-6 * mean_y.max(f64::MIN_POSITIVE);
     let mut best: Option<LmReport> = None;
     for (mut x0, _) in problem
@@ -323,15 +281,7 @@ fn fit_one(
         x0[0] = x0[0].max(floor);
         x0[1] = x0[1].max(floor);
         let rep = lm::minimize(&problem, &x0, &lm_options);
-        let keep = match &best {
-            None => true,
-            Some(b) => match (rep.converged(), b.converged()) {
-                (true, false) => true,
-                (false, true) => false,
-                _ => rep.rss < b.rss,
-            },
-        };
-        if keep {
+        if better(&rep, best.as_ref()) {
             best = Some(rep);
         }
     }
@@ -343,19 +293,13 @@ fn fit_one(
             first: report.params.clone(),
         });
     }
-    let mut reweighted = None;
-    if options.weighting == Weighting::RelativeToFit && report.converged() {
-        for _ in 0..2 {
-            let p = reweighted.as_ref().unwrap_or(&problem);
-            let next = p.weighted_by(&p.params(&report.params));
-            let rep = lm::minimize(&next, &report.params, &lm_options);
-            if rep.termination == Termination::InvalidStart {
-                break;
-            }
-            report = rep;
-            reweighted = Some(next);
-        }
-    }
+    let reweighted = reweight_by_fit(
+        &problem,
+        &mut report,
+        options.weighting,
+        &lm_options,
+        |p, x| p.weighted_by(&p.params(x)),
+    );
     let problem = reweighted.as_ref().unwrap_or(&problem);
     if options.lm.uncertainty {
         report.uncertainty = lm::uncertainty_at(problem, &report.params, Some(&bounds()));
@@ -371,32 +315,19 @@ fn fit_one(
             standard_error: se.as_ref().map(|s| s[j]),
         })
         .collect();
-    let y = &problem.y;
-    let m = y.len() as f64;
+    let y = &problem.data.y;
     let predicted: Vec<f64> = (0..y.len()).map(|k| problem.predict(&params, k)).collect();
-    let (mut sq_abs, mut sq_rel, mut n_rel) = (0.0, 0.0, 0usize);
-    for (&f, &yk) in predicted.iter().zip(y) {
-        sq_abs += (f - yk).powi(2);
-        if yk > 0.0 {
-            sq_rel += ((f - yk) / yk).powi(2);
-            n_rel += 1;
-        }
-    }
-    let bic = m * (report.rss.max(f64::MIN_POSITIVE) / m).ln() + 3.0 * m.ln();
+    let quality = FitQuality::new(y, &predicted, report.rss, 3);
     Ok(BrdfFit {
         params,
         fitted,
-        per_incidence: residuals_by_incidence(&problem.theta_i_deg, y, &predicted),
+        per_incidence: residuals_by_incidence(&problem.data.theta_i_deg, y, &predicted),
         at_bounds: bound_warnings(&NAMES, &report.params, &bounds()),
         weighting: options.weighting,
         n_points: y.len(),
-        rmse_abs: (sq_abs / m).sqrt(),
-        rmse_rel: if n_rel > 0 {
-            (sq_rel / n_rel as f64).sqrt()
-        } else {
-            0.0
-        },
-        bic,
+        rmse_abs: quality.rmse_abs,
+        rmse_rel: quality.rmse_rel,
+        bic: quality.bic,
         report,
         compared: Vec::new(),
     })

@@ -46,10 +46,11 @@
 
 use serde::Serialize;
 
+use crate::fit_common::{FitQuality, ObservationData, better, reweight_by_fit, weights};
 use crate::gonio::{GonioSample, SampleKind};
 use crate::hg::one_minus_cos;
 use crate::lm::{self, Bound, LeastSquares, LmOptions, LmReport, Termination, Uncertainty};
-use crate::observe::{DirectProbe, Observation, Probe};
+use crate::observe::Observation;
 use crate::params::WovenBtdfParams;
 use crate::scan;
 use crate::trust::{BoundWarning, IncidenceResiduals, bound_warnings, residuals_by_incidence};
@@ -315,15 +316,8 @@ pub const G_BOUND: f64 = 0.9995;
 pub struct BtdfProblem {
     template: WovenModel,
     free: Vec<usize>,
-    probes: Vec<Probe>,
-    /// Observation k averages `probes[obs_start[k]..obs_start[k + 1]]`.
-    obs_start: Vec<usize>,
-    /// Observation k sees the direct term through `direct[direct_start[k]..direct_start[k + 1]]`.
-    direct: Vec<DirectProbe>,
-    direct_start: Vec<usize>,
-    y: Vec<f64>,
+    data: ObservationData,
     weight: Vec<f64>,
-    theta_i_deg: Vec<f64>,
 }
 
 impl BtdfProblem {
@@ -358,22 +352,17 @@ impl BtdfProblem {
                 });
             }
         }
-        let data: Vec<&Observation> = observations
-            .iter()
-            .filter(|s| s.kind == SampleKind::Transmission)
-            .collect();
-        if data.is_empty() {
-            return Err(FitError::NoTransmissionSamples {
-                n_total: observations.len(),
-            });
-        }
-        check_values(data.iter().map(|o| o.value))?;
-        let sees_direct = data.iter().any(|o| !o.direct.is_empty());
+        let transmission = || {
+            observations
+                .iter()
+                .filter(|o| o.kind == SampleKind::Transmission)
+        };
+        let sees_direct = transmission().any(|o| !o.direct.is_empty());
         let with_direct = match options.direct {
             DirectFit::Auto => sees_direct,
             DirectFit::Fit if !sees_direct => {
                 return Err(FitError::DirectUnobservable {
-                    n_points: data.len(),
+                    n_points: transmission().count(),
                 });
             }
             DirectFit::Fit => true,
@@ -413,43 +402,18 @@ impl BtdfProblem {
             },
         };
         let free = options.model.free(&template);
-        if data.len() <= free.len() {
-            return Err(FitError::TooFewPoints {
-                n_points: data.len(),
-                n_params: free.len(),
-            });
-        }
-        let mut probes = Vec::new();
-        let mut obs_start = vec![0];
-        let mut direct = Vec::new();
-        let mut direct_start = vec![0];
-        for o in &data {
-            probes.extend(o.probes.iter().copied());
-            obs_start.push(probes.len());
-            if with_direct {
-                direct.extend(o.direct.iter().copied());
-            }
-            direct_start.push(direct.len());
-        }
-        let y: Vec<f64> = data.iter().map(|s| s.value).collect();
-        let ymax = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let weight: Vec<f64> = match options.weighting {
-            Weighting::Relative | Weighting::RelativeToFit => {
-                let floor = (1e-3 * ymax).max(f64::MIN_POSITIVE);
-                y.iter().map(|v| 1.0 / v.abs().max(floor)).collect()
-            }
-            Weighting::Absolute => vec![1.0; y.len()],
-        };
+        let data = ObservationData::gather(
+            observations,
+            SampleKind::Transmission,
+            free.len(),
+            with_direct,
+        )?;
+        let weight = weights(&data.y, options.weighting);
         Ok(Self {
             template,
             free,
-            probes,
-            obs_start,
-            direct,
-            direct_start,
-            y,
+            data,
             weight,
-            theta_i_deg: data.iter().map(|o| o.theta_i_deg).collect(),
         })
     }
 
@@ -495,26 +459,30 @@ impl BtdfProblem {
 
     /// Number of observations.
     pub fn n_observations(&self) -> usize {
-        self.y.len()
+        self.data.y.len()
     }
 
     /// Measured values, in observation order.
     pub fn values(&self) -> &[f64] {
-        &self.y
+        &self.data.y
     }
 
     /// Nominal incidence polar angles (degrees), in observation order.
     pub fn incidence_deg(&self) -> &[f64] {
-        &self.theta_i_deg
+        &self.data.theta_i_deg
     }
 
     /// What `model` predicts for observation `k` (the probe average and the direct term seen).
     pub fn predict(&self, model: &WovenModel, k: usize) -> f64 {
-        let scattered: f64 = self.probes[self.obs_start[k]..self.obs_start[k + 1]]
+        let scattered: f64 = self
+            .data
+            .probes(k)
             .iter()
             .map(|p| p.weight * model.eval(p.wi, p.wo))
             .sum();
-        let direct: f64 = self.direct[self.direct_start[k]..self.direct_start[k + 1]]
+        let direct: f64 = self
+            .data
+            .direct(k)
             .iter()
             .map(|d| d.weight * model.direct_transmittance(d.wi.z))
             .sum();
@@ -524,11 +492,11 @@ impl BtdfProblem {
     /// The same problem with relative weights 1/max(f_k, 10⁻³·max f) from `model`'s
     /// predictions f_k instead of the data.
     fn weighted_by_model(&self, model: &WovenModel) -> Self {
-        let f: Vec<f64> = (0..self.y.len()).map(|k| self.predict(model, k)).collect();
-        let fmax = f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let floor = (1e-3 * fmax).max(f64::MIN_POSITIVE);
+        let f: Vec<f64> = (0..self.data.y.len())
+            .map(|k| self.predict(model, k))
+            .collect();
         Self {
-            weight: f.iter().map(|v| 1.0 / v.abs().max(floor)).collect(),
+            weight: weights(&f, Weighting::Relative),
             ..self.clone()
         }
     }
@@ -555,6 +523,7 @@ impl BtdfProblem {
             &[0.0]
         };
         let wy: Vec<f64> = self
+            .data
             .y
             .iter()
             .zip(&self.weight)
@@ -580,10 +549,12 @@ impl BtdfProblem {
                     };
                 }
                 let direct_col: Option<Vec<f64>> = self.has_direct().then(|| {
-                    (0..self.y.len())
+                    (0..self.data.y.len())
                         .map(|k| {
                             self.weight[k]
-                                * self.direct[self.direct_start[k]..self.direct_start[k + 1]]
+                                * self
+                                    .data
+                                    .direct(k)
                                     .iter()
                                     .map(|d| d.weight * m.direct_transmittance(d.wi.z))
                                     .sum::<f64>()
@@ -591,9 +562,9 @@ impl BtdfProblem {
                         .collect()
                 });
                 let rho = m.params.rho;
-                let mut sp = Vec::with_capacity(self.probes.len());
-                for k in 0..self.y.len() {
-                    for p in &self.probes[self.obs_start[k]..self.obs_start[k + 1]] {
+                let mut sp = Vec::with_capacity(self.data.probes.len());
+                for k in 0..self.data.y.len() {
+                    for p in self.data.probes(k) {
                         if !is_transmission(p.wi, p.wo) {
                             continue;
                         }
@@ -633,7 +604,7 @@ impl LeastSquares for BtdfProblem {
         self.free.len()
     }
     fn n_residuals(&self) -> usize {
-        self.y.len()
+        self.data.y.len()
     }
     fn residuals(&self, x: &[f64], r: &mut [f64]) -> Option<()> {
         if x.iter().any(|v| !v.is_finite()) {
@@ -641,7 +612,7 @@ impl LeastSquares for BtdfProblem {
         }
         let model = self.model_at(x);
         for (k, rk) in r.iter_mut().enumerate() {
-            *rk = self.weight[k] * (self.predict(&model, k) - self.y[k]);
+            *rk = self.weight[k] * (self.predict(&model, k) - self.data.y[k]);
         }
         Some(())
     }
@@ -650,15 +621,15 @@ impl LeastSquares for BtdfProblem {
         let n = self.free.len();
         let np = model.n_params();
         let mut grad = [0.0; MAX_PARAMS];
-        for k in 0..self.y.len() {
+        for k in 0..self.data.y.len() {
             let mut acc = [0.0; MAX_PARAMS];
-            for p in &self.probes[self.obs_start[k]..self.obs_start[k + 1]] {
+            for p in self.data.probes(k) {
                 model.eval_with_gradient(p.wi, p.wo, &mut grad[..np]);
                 for (a, g) in acc.iter_mut().zip(&grad[..np]) {
                     *a += p.weight * g;
                 }
             }
-            for d in &self.direct[self.direct_start[k]..self.direct_start[k + 1]] {
+            for d in self.data.direct(k) {
                 model.direct_transmittance_with_gradient(d.wi.z, &mut grad[..np]);
                 for (a, g) in acc.iter_mut().zip(&grad[..np]) {
                     *a += d.weight * g;
@@ -733,7 +704,7 @@ pub fn fit_btdf_observations(
 fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, FitError> {
     let free = problem.free.clone();
     let free_names = problem.free_names();
-    let y = &problem.y;
+    let y = &problem.data.y;
     let lm_options = LmOptions {
         bounds: Some(bounds_for(&free_names)),
         ..options.lm.clone()
@@ -760,14 +731,6 @@ fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, F
         n_extension_values: n_ext,
         n_basins: basins.len(),
         best_rss: basins.first().map_or(f64::INFINITY, |b| b.1),
-    };
-    let better = |rep: &LmReport, b: &Option<LmReport>| match b {
-        None => true,
-        Some(b) => match (rep.converged(), b.converged()) {
-            (true, false) => true,
-            (false, true) => false,
-            _ => rep.rss < b.rss,
-        },
     };
     let mut starts = Vec::new();
     let mut best: Option<LmReport> = None;
@@ -797,7 +760,7 @@ fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, F
             termination: rep.termination,
             n_evaluations: rep.n_evaluations,
         });
-        if better(&rep, &best) {
+        if better(&rep, best.as_ref()) {
             best = Some(rep);
         }
     }
@@ -811,19 +774,13 @@ fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, F
     }
     // Relative weighting against the fitted model rather than the noisy data (see the module
     // doc): two reweighted passes from the optimum.
-    let mut reweighted = None;
-    if options.weighting == Weighting::RelativeToFit && report.converged() {
-        for _ in 0..2 {
-            let p = reweighted.as_ref().unwrap_or(problem);
-            let next = p.weighted_by_model(&p.model_at(&report.params));
-            let rep = lm::minimize(&next, &report.params, &start_options);
-            if rep.termination == Termination::InvalidStart {
-                break;
-            }
-            report = rep;
-            reweighted = Some(next);
-        }
-    }
+    let reweighted = reweight_by_fit(
+        problem,
+        &mut report,
+        options.weighting,
+        &start_options,
+        |p, x| p.weighted_by_model(&p.model_at(x)),
+    );
     let problem = reweighted.as_ref().unwrap_or(problem);
     if options.lm.uncertainty {
         report.uncertainty =
@@ -871,20 +828,9 @@ fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, F
     };
     let a_d = product("a_d", 1);
     let a_s = product("a_s", 2);
-    let m = y.len() as f64;
-    let (mut sq_abs, mut sq_rel, mut n_rel) = (0.0, 0.0, 0usize);
-    for (k, &yk) in y.iter().enumerate() {
-        let d = problem.predict(&model, k) - yk;
-        sq_abs += d * d;
-        if yk > 0.0 {
-            sq_rel += (d / yk).powi(2);
-            n_rel += 1;
-        }
-    }
-    let p = free.len() as f64;
-    let bic = m * (report.rss.max(f64::MIN_POSITIVE) / m).ln() + p * m.ln();
     let predicted: Vec<f64> = (0..y.len()).map(|k| problem.predict(&model, k)).collect();
-    let per_incidence = residuals_by_incidence(&problem.theta_i_deg, y, &predicted);
+    let quality = FitQuality::new(y, &predicted, report.rss, free.len());
+    let per_incidence = residuals_by_incidence(&problem.data.theta_i_deg, y, &predicted);
     let at_bounds = bound_warnings(&free_names, &report.params, &bounds_for(&free_names));
     Ok(BtdfFit {
         per_incidence,
@@ -895,13 +841,9 @@ fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, F
         a_d,
         a_s,
         n_points: y.len(),
-        rmse_abs: (sq_abs / m).sqrt(),
-        rmse_rel: if n_rel > 0 {
-            (sq_rel / n_rel as f64).sqrt()
-        } else {
-            0.0
-        },
-        bic,
+        rmse_abs: quality.rmse_abs,
+        rmse_rel: quality.rmse_rel,
+        bic: quality.bic,
         weighting: options.weighting,
         report,
         scan: scan_summary,

@@ -27,6 +27,7 @@
 
 // Models, LUT and summary.
 mod brdf;
+mod fabric_json;
 mod hg;
 mod lut;
 mod params;
@@ -34,6 +35,7 @@ mod quad;
 mod summary;
 mod woven;
 
+pub use fabric_json::{FabricJsonError, FabricOptics, parse_fabric_json, read_fabric_json};
 pub use hg::{G_MAX, HenyeyGreenstein, Sample, orthonormal_basis};
 pub use lut::{
     BtdfLut, DirectionSet, LutAccuracy, LutError, MAX_LUT_SIZE, lobe_width, measure_lut_error,
@@ -49,6 +51,7 @@ pub use woven::{
 mod brdf_fit;
 mod error;
 mod fit;
+mod fit_common;
 mod gonio;
 mod klems;
 pub mod lm;
@@ -64,8 +67,8 @@ pub use brdf_fit::{
 };
 pub use error::DataError;
 pub use fit::{
-    BtdfFit, BtdfProblem, FitError, FitModel, FitOptions, FittedValue, G_BOUND, ScanSummary,
-    StartOutcome, Weighting, fit_btdf, fit_btdf_observations,
+    BtdfFit, BtdfProblem, DirectFit, FitError, FitModel, FitOptions, FittedValue, G_BOUND,
+    ScanSummary, StartOutcome, Weighting, fit_btdf, fit_btdf_observations,
 };
 pub use gonio::{
     GonioSample, SampleKind, parse_gonio_csv, read_gonio_csv, write_gonio_csv, write_gonio_csv_to,
