@@ -88,8 +88,23 @@ pub(crate) fn nnls<const N: usize>(
     {
         return (c, (yy - explained(&c)).max(0.0));
     }
+    // Otherwise the optimum is the unconstrained optimum on some smaller passive set. A
+    // feasible subset solution whose excluded amplitudes all have a non-negative gradient
+    // (G·c − r)_j ≥ 0 satisfies the KKT conditions of this convex problem, so it is the
+    // optimum: try the subsets from the largest down and stop at the first such one. Should
+    // rounding leave none, the feasible subset of lowest RSS is kept.
     let mut best = ([0.0; N], yy);
-    for mask in 1..full {
+    let mut masks: [u32; 16] = [0; 16];
+    let mut n_masks = 0;
+    for size in (1..N as u32).rev() {
+        for mask in 1..full {
+            if mask.count_ones() == size {
+                masks[n_masks] = mask;
+                n_masks += 1;
+            }
+        }
+    }
+    for &mask in &masks[..n_masks] {
         let Some(c) = solve_subset(gram, rhs, mask) else {
             continue;
         };
@@ -99,10 +114,18 @@ pub(crate) fn nnls<const N: usize>(
         }
         // At an unconstrained optimum on the subset, RSS = yy − cᵀr (clamped: rounding).
         let rss = (yy - explained(&c)).max(0.0);
+        let kkt = (0..N).filter(|j| mask & (1 << j) == 0).all(|j| {
+            let grad: f64 = (0..N).map(|k| gram[j][k] * c[k]).sum::<f64>() - rhs[j];
+            grad >= -1e-12 * (gram[j][j] * yy).sqrt()
+        });
+        if kkt {
+            return (c, rss);
+        }
         if rss < best.1 {
             best = (c, rss);
         }
     }
+    // All amplitudes 0 (every gradient would have to be ≥ 0 for that to be the optimum).
     best
 }
 
@@ -124,6 +147,26 @@ fn solve_subset<const N: usize>(g: &[[f64; N]; N], r: &[f64; N], mask: u32) -> O
             idx[k] = j;
             k += 1;
         }
+    }
+    let mut c = [0.0; N];
+    // One and two amplitudes in closed form (most subsets, and the cheap ones).
+    if k == 1 {
+        let a = idx[0];
+        if g[a][a].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return None;
+        }
+        c[a] = r[a] / g[a][a];
+        return Some(c);
+    }
+    if k == 2 {
+        let (a, b) = (idx[0], idx[1]);
+        let det = g[a][a] * g[b][b] - g[a][b] * g[b][a];
+        if det.partial_cmp(&(REL * g[a][a] * g[b][b])) != Some(std::cmp::Ordering::Greater) {
+            return None;
+        }
+        c[a] = (r[a] * g[b][b] - g[a][b] * r[b]) / det;
+        c[b] = (g[a][a] * r[b] - g[b][a] * r[a]) / det;
+        return Some(c);
     }
     let mut l = [[0.0f64; N]; N];
     for i in 0..k {
@@ -150,7 +193,6 @@ fn solve_subset<const N: usize>(g: &[[f64; N]; N], r: &[f64; N], mask: u32) -> O
     for i in (0..k).rev() {
         cs[i] = (z[i] - (i + 1..k).map(|m| l[m][i] * cs[m]).sum::<f64>()) / l[i][i];
     }
-    let mut c = [0.0; N];
     for i in 0..k {
         c[idx[i]] = cs[i];
     }
@@ -372,6 +414,55 @@ mod tests {
             assert!((f - f_ref).abs() <= 1e-9 * yy, "{f} vs {f_ref}");
             for (a, b) in c.iter().zip(&c_ref) {
                 assert!((a - b).abs() < 1e-6 * (1.0 + b.abs()), "{c:?} vs {c_ref:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn four_amplitude_nnls_matches_coordinate_descent() {
+        // Gap, two lobes and a direct column that is nonzero on two samples only (like the
+        // diagonal patches of a Klems matrix); data that make some amplitudes want to go negative.
+        let cols: [[f64; 6]; 4] = [
+            [1.0; 6],
+            [5.0, 3.0, 1.0, 0.5, 0.2, 0.1],
+            [0.1, 0.2, 0.4, 1.0, 2.0, 4.0],
+            [0.0, 3.0, 0.0, 0.0, 2.0, 0.0],
+        ];
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        for y in [
+            [2.0, 4.5, 1.0, 0.8, 2.6, 0.5],
+            [5.0, 2.0, 0.3, 0.1, 0.05, 0.02],
+            [0.1, 0.2, 0.4, 1.0, 2.0, 4.0],
+        ] {
+            let mut g = [[0.0; 4]; 4];
+            let mut r = [0.0; 4];
+            for i in 0..4 {
+                r[i] = dot(&cols[i], &y);
+                for j in 0..4 {
+                    g[i][j] = dot(&cols[i], &cols[j]);
+                }
+            }
+            let yy = dot(&y, &y);
+            let (c, f) = nnls(&g, &r, yy);
+            // Projected coordinate descent on the same quadratic.
+            let mut d = [0.0f64; 4];
+            for _ in 0..200_000 {
+                for j in 0..4 {
+                    let s: f64 = (0..4).filter(|&k| k != j).map(|k| g[j][k] * d[k]).sum();
+                    d[j] = ((r[j] - s) / g[j][j]).max(0.0);
+                }
+            }
+            let mut f_ref = yy;
+            for i in 0..4 {
+                f_ref -= 2.0 * d[i] * r[i];
+                for j in 0..4 {
+                    f_ref += d[i] * g[i][j] * d[j];
+                }
+            }
+            assert!(c.iter().all(|&v| v >= 0.0));
+            assert!((f - f_ref).abs() <= 1e-9 * yy, "{f} vs {f_ref}");
+            for (a, b) in c.iter().zip(&d) {
+                assert!((a - b).abs() < 1e-6 * (1.0 + b.abs()), "{c:?} vs {d:?}");
             }
         }
     }
