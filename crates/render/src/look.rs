@@ -4,29 +4,40 @@
 //! # Sharing the gap light between the holes and I_D
 //!
 //! A goniometer sees the lace through a spot much larger than the pattern, so the measured BTDF
-//! f = I_D·O(θi) + lobes and the BRDF are averages over holes and yarn; I_D (times the gap
-//! model's incidence factor O) is the light that passes the gaps unscattered, π·I_D·O of the
-//! incident power. The renderer resolves the pattern: a texel with yarn coverage c ∈ [0, 1]
-//! (mean over the pattern 1 − h, h the openness) is drawn as
+//! f = I_D·O(θi) + lobes and the BRDF are averages over holes and yarn. The renderer resolves the
+//! pattern: a texel with yarn coverage c ∈ [0, 1] (mean over the pattern 1 − h, h the openness)
+//! is drawn as a hole part (1 − c) that passes t_h(θ) straight through — the view continues to
+//! what lies behind; the rest of the light falling on a hole is lost (the fine net of a real
+//! lace opening scatters it too little to matter) — and a yarn part weighted c/(1 − h) that
+//! scatters with the yarn BTDF f_y and the measured BRDF. What the holes pass straight through
+//! is the fabric's see-through light, which the optics hold in one of two ways:
 //!
-//! * a hole part (1 − c) that passes t_h(θ) = min(1, π·I_D·O(θ)/h) straight through — the view
-//!   continues to what lies behind; the rest of the light falling on a hole is lost (the fine
-//!   net of a real lace opening scatters it too little to matter), and
-//! * a yarn part weighted c/(1 − h) that scatters with the yarn BTDF
-//!   f_y = f − min(h/π, I_D·O(θi)) (the measured BTDF less the gap light the holes already carry)
-//!   and the measured BRDF.
+//! * **A fitted direct term** ([`lacelab_btdf::DirectModel::Holes`]: T_dir(θ) of the incident
+//!   power passes unscattered; I_D is then fitted beside it as the uniform part of the
+//!   *scattered* light). The holes take it: t_h = min(1, T_dir(θ)/h). The yarn keeps the whole
+//!   scattered BTDF and, where the pattern is less open than the fabric measured (T_dir > h),
+//!   the direct light the holes cannot hold as a uniform term:
+//!   f_y = f + max(0, T_dir(θi) − h)/π.
+//! * **No direct term** (the paper's model: the see-through light is inside I_D). The holes
+//!   take the gap light: t_h = min(1, π·I_D·O(θ)/h), and the yarn scatters with
+//!   f_y = f − min(h/π, I_D·O(θi)) (the measured BTDF less the gap light the holes already
+//!   carry).
 //!
-//! Averaged over the pattern: hole light h·t_h = min(h, π·I_D·O) plus yarn
-//! T_model − min(h, π·I_D·O) plus R — exactly the measured T + R, whatever h is: the gap light
-//! is carried by the holes up to their area and by the uniform I_D term beyond it, never twice.
-//! Without a pattern (h = 0) the yarn is the measured model itself. The test
-//! `pattern_average_conserves_the_measured_transmittance` checks it, and both render paths are
-//! checked against L·(T + R) under a uniform surround.
+//! Both are f_y = f − s(θi), s = [`FabricLook::gap_carried_by_holes`] (negative in the first case
+//! when the yarn receives direct light). Averaged over the pattern, light from wi leaves as hole
+//! light h·t_h plus yarn light T_scattered(wi) − π·s: with a direct term
+//! min(h, T_dir) + T_scattered + max(0, T_dir − h) = T_scattered + T_dir, without one
+//! min(h, π·I_D·O) + T_model − min(h, π·I_D·O) = T_model — exactly the measured transmittance,
+//! whatever h is: the see-through light is carried by the holes up to their area and by a uniform
+//! yarn term beyond it, never twice. Without a pattern (h = 0) the yarn carries everything. The
+//! tests `pattern_average_conserves_the_measured_transmittance` and
+//! `pattern_average_conserves_direct_plus_scattered_transmittance` check both, and both render
+//! paths are checked against L·(T + R) under a uniform surround.
 
 use std::f64::consts::PI;
 
 use glam::DVec3;
-use lacelab_btdf::{BrdfParams, GapModel, HenyeyGreenstein, WovenModel};
+use lacelab_btdf::{BrdfParams, DirectModel, GapModel, HenyeyGreenstein, WovenModel};
 
 use crate::error::RenderError;
 use crate::pattern::LacePattern;
@@ -96,19 +107,42 @@ impl FabricLook {
         self.btdf.params.gap_transmittance * self.btdf.gap_factor(mu).0
     }
 
-    /// Straight-through transmittance of a hole seen along a direction with |cosθ| = `mu`.
+    /// Whether the optics hold a fitted direct (see-through) term, which the holes then take.
+    pub fn has_direct_term(&self) -> bool {
+        matches!(self.btdf.direct, DirectModel::Holes { .. })
+    }
+
+    /// The see-through light of the optics for |cosθ| = `mu`, as a fraction of the incident
+    /// power: the direct term T_dir(θ) when there is one, else the gap light π·I_D·O(θ).
+    pub fn see_through(&self, mu: f64) -> f64 {
+        if self.has_direct_term() {
+            self.btdf.direct_transmittance(mu)
+        } else {
+            PI * self.gap_btdf(mu)
+        }
+    }
+
+    /// Straight-through transmittance of a hole seen along a direction with |cosθ| = `mu`:
+    /// min(1, see-through / h).
     pub fn hole_transmittance(&self, mu: f64) -> f64 {
         let h = self.openness();
         if h <= 0.0 {
             0.0
         } else {
-            (PI * self.gap_btdf(mu) / h).min(1.0)
+            (self.see_through(mu) / h).min(1.0)
         }
     }
 
-    /// The part of the gap BTDF the holes carry, subtracted from the yarn: min(h/π, I_D·O).
+    /// What the yarn BTDF has less than the measured one, s(θi) (see the module doc): without a
+    /// direct term the gap light the holes carry, min(h/π, I_D·O); with one
+    /// −max(0, T_dir − h)/π, the direct light the holes cannot hold (≤ 0).
     pub fn gap_carried_by_holes(&self, mu: f64) -> f64 {
-        (self.openness() / PI).min(self.gap_btdf(mu))
+        let h = self.openness();
+        if self.has_direct_term() {
+            -(self.btdf.direct_transmittance(mu) - h).max(0.0) / PI
+        } else {
+            (h / PI).min(self.gap_btdf(mu))
+        }
     }
 
     /// The yarn BTDF f_y(wi, wo) in 1/sr (local frame, normal +z); 0 for non-transmission pairs.
@@ -119,7 +153,7 @@ impl FabricLook {
         (self.btdf.eval(wi, wo) - self.gap_carried_by_holes(wi.z.abs())).max(0.0)
     }
 
-    /// The yarn's uniform residual gap BTDF I_D·O(θi) − min(h/π, I_D·O(θi)), 1/sr.
+    /// The yarn's uniform BTDF I_D·O(θi) − s(θi), 1/sr ([`FabricLook::gap_carried_by_holes`]).
     pub fn residual_gap(&self, mu: f64) -> f64 {
         (self.gap_btdf(mu) - self.gap_carried_by_holes(mu)).max(0.0)
     }
@@ -214,16 +248,83 @@ mod tests {
         }
     }
 
+    /// ∫ f_y(wi, wo)|cosθo| dωo over the back hemisphere for light from `wi` (midpoint rule).
+    fn yarn_transmittance_from(look: &FabricLook, wi: DVec3) -> f64 {
+        let (n_t, n_p) = (800, 200);
+        let mut sum = 0.0;
+        for i in 0..n_t {
+            let mu = (i as f64 + 0.5) / n_t as f64;
+            let s = (1.0 - mu * mu).sqrt();
+            for j in 0..n_p {
+                let phi = 2.0 * PI * (j as f64 + 0.5) / n_p as f64;
+                let wo = DVec3::new(s * phi.cos(), s * phi.sin(), -mu);
+                sum += look.yarn_btdf(wi, wo) * mu;
+            }
+        }
+        sum * (1.0 / n_t as f64) * (2.0 * PI / n_p as f64)
+    }
+
+    /// Optics with a fitted direct term beside the scattered part (occluded gaps too).
+    fn with_direct() -> WovenModel {
+        let (mut btdf, _) = middle();
+        btdf.params.gap_transmittance = 0.012;
+        btdf.gap = GapModel::Occluded { aspect: 0.2 };
+        btdf.direct = DirectModel::Holes {
+            openness: 0.14,
+            aspect: 0.6,
+        };
+        btdf
+    }
+
+    #[test]
+    fn pattern_average_conserves_direct_plus_scattered_transmittance() {
+        let btdf = with_direct();
+        let (_, brdf) = middle();
+        // Openness below, near and above the direct term's 0.14 at normal incidence.
+        for h in [0.0, 0.05, 0.14, 0.3] {
+            let pattern = LacePattern::procedural(Motif::Floral, h, 0.08).expect("pattern");
+            let look = FabricLook::new(btdf, brdf, pattern).expect("look");
+            assert!(look.has_direct_term());
+            let h = look.openness();
+            for theta_deg in [0.0f64, 30.0, 60.0] {
+                let t = theta_deg.to_radians();
+                // Light from the front at θ; holes pass it straight through, the yarn scatters.
+                let wi = DVec3::new(t.sin(), 0.0, t.cos());
+                let holes = h * look.hole_transmittance(wi.z);
+                let yarn = (1.0 - h) * look.yarn_weight() * yarn_transmittance_from(&look, wi);
+                let direct = btdf.direct_transmittance(wi.z);
+                let total = btdf.hemispherical_transmittance(wi);
+                assert!(
+                    ((holes + yarn) / total - 1.0).abs() < 2e-3,
+                    "h {h}, θ {theta_deg}: holes {holes} + yarn {yarn} vs direct {direct} + \
+                     scattered {}",
+                    total - direct
+                );
+                // The holes carry the direct light up to their area, never the scattered I_D.
+                assert!((holes - direct.min(h)).abs() < 1e-12, "{holes} vs {direct}");
+            }
+        }
+        // A pattern at least as open as the fabric: the yarn is the scattered BTDF itself.
+        let pattern = LacePattern::procedural(Motif::Net, 0.3, 0.05).expect("pattern");
+        let look = FabricLook::new(btdf, brdf, pattern).expect("look");
+        let wi = DVec3::new(0.3, 0.1, 0.9).normalize();
+        let wo = DVec3::new(-0.2, 0.4, -0.8).normalize();
+        assert_eq!(look.yarn_btdf(wi, wo), btdf.eval(wi, wo));
+        assert_eq!(look.residual_gap(wi.z), look.gap_btdf(wi.z));
+    }
+
     #[test]
     fn holes_never_pass_more_than_all_light() {
         let (btdf, brdf) = middle();
-        for h in [0.01, 0.05, 0.179, 0.5, 0.95] {
-            let pattern = LacePattern::procedural(Motif::Net, h, 0.05).expect("pattern");
-            let look = FabricLook::new(btdf, brdf, pattern).expect("look");
-            for mu in [0.0, 0.3, 1.0] {
-                let t = look.hole_transmittance(mu);
-                assert!((0.0..=1.0).contains(&t));
-                assert!(look.residual_gap(mu) >= 0.0);
+        for model in [btdf, with_direct()] {
+            for h in [0.01, 0.05, 0.179, 0.5, 0.95] {
+                let pattern = LacePattern::procedural(Motif::Net, h, 0.05).expect("pattern");
+                let look = FabricLook::new(model, brdf, pattern).expect("look");
+                for mu in [0.0, 0.3, 1.0] {
+                    let t = look.hole_transmittance(mu);
+                    assert!((0.0..=1.0).contains(&t));
+                    assert!(look.residual_gap(mu) >= 0.0);
+                }
             }
         }
     }
