@@ -27,6 +27,7 @@
 
 // Models, LUT and summary.
 mod brdf;
+mod fabric_json;
 mod hg;
 mod lut;
 mod params;
@@ -34,18 +35,23 @@ mod quad;
 mod summary;
 mod woven;
 
+pub use fabric_json::{FabricJsonError, FabricOptics, parse_fabric_json, read_fabric_json};
 pub use hg::{G_MAX, HenyeyGreenstein, Sample, orthonormal_basis};
 pub use lut::{
     BtdfLut, DirectionSet, LutAccuracy, LutError, MAX_LUT_SIZE, lobe_width, measure_lut_error,
 };
 pub use params::{BrdfParams, MicrofacetDistribution, OpticalSummary, ParamError, WovenBtdfParams};
 pub use summary::optical_summary;
-pub use woven::{GapModel, PathLength, Side, WovenModel, direction_from_angles, is_transmission};
+pub use woven::{
+    DirectModel, GapModel, PathLength, Side, WovenModel, direction_from_angles, hole_overlap,
+    is_transmission,
+};
 
 // Measured data, Klems import, Levenberg–Marquardt and fitting.
 mod brdf_fit;
 mod error;
 mod fit;
+mod fit_common;
 mod gonio;
 mod klems;
 pub mod lm;
@@ -61,8 +67,8 @@ pub use brdf_fit::{
 };
 pub use error::DataError;
 pub use fit::{
-    BtdfFit, BtdfProblem, FitError, FitModel, FitOptions, FittedValue, G_BOUND, ScanSummary,
-    StartOutcome, Weighting, fit_btdf, fit_btdf_observations,
+    BtdfFit, BtdfProblem, DirectFit, FitError, FitModel, FitOptions, FittedValue, G_BOUND,
+    ScanSummary, StartOutcome, Weighting, fit_btdf, fit_btdf_observations,
 };
 pub use gonio::{
     GonioSample, SampleKind, parse_gonio_csv, read_gonio_csv, write_gonio_csv, write_gonio_csv_to,
@@ -72,7 +78,7 @@ pub use klems::{
     KlemsPatch, KlemsRing, KlemsSummary, parse_klems_xml, read_klems_xml, write_klems_xml,
 };
 pub use lm::{LmReport, Termination, Uncertainty};
-pub use observe::{Observation, Probe};
+pub use observe::{DirectProbe, Observation, Probe};
 pub use subset::{angle_from_straight_through_deg, select_subset};
 pub use synth::{
     SynthOptions, lace_like_truth, shade_like_truth, synth_grid, synth_measurement,

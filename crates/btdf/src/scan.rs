@@ -20,6 +20,12 @@
 //!
 //! # Cost
 //!
+//! # The direct term
+//!
+//! With a direct (unscattered) transmission term ([`crate::DirectModel`]) its openness is a
+//! fourth amplitude, linear for a fixed hole aspect: the scan then solves a 4-variable NNLS per
+//! point, at each of a few hole aspects.
+//!
 //! Per grid value of g one pass over the probes (one HG evaluation each) gives the weighted
 //! basis column and its inner products with the gap column and the data; per pair of grid
 //! values one inner product of two columns and the 3×3 NNLS. For n grid values and m
@@ -61,24 +67,44 @@ pub(crate) struct ScanProbe {
 pub(crate) struct Basin {
     pub g_diff: f64,
     pub g_spec: f64,
-    /// (I_D, k_d, k_s), non-negative.
-    pub amplitudes: [f64; 3],
+    /// (I_D, k_d, k_s, direct openness), non-negative (the last 0 without a direct column).
+    pub amplitudes: [f64; 4],
     pub rss: f64,
 }
 
-/// Exact non-negative least squares for ≤ 3 amplitudes: minimise cᵀGc − 2cᵀr + yy over c ≥ 0
+/// Exact non-negative least squares for N ≤ 4 amplitudes: minimise cᵀGc − 2cᵀr + yy over c ≥ 0
 /// given the Gram matrix `gram`, `rhs` = Aᵀy and `yy` = yᵀy. Returns (c, RSS). Amplitudes whose
 /// column is identically zero (G_jj = 0) stay 0.
-pub(crate) fn nnls3(gram: &[[f64; 3]; 3], rhs: &[f64; 3], yy: f64) -> ([f64; 3], f64) {
+pub(crate) fn nnls<const N: usize>(
+    gram: &[[f64; N]; N],
+    rhs: &[f64; N],
+    yy: f64,
+) -> ([f64; N], f64) {
+    let full = (1u32 << N) - 1;
+    let explained = |c: &[f64; N]| c.iter().zip(rhs).map(|(a, b)| a * b).sum::<f64>();
     // The unconstrained optimum, when it is feasible, is the answer (the common case).
-    if let Some(c) = solve_subset(gram, rhs, 7)
+    if let Some(c) = solve_subset(gram, rhs, full)
         && c.iter().all(|&v| v >= 0.0)
     {
-        let explained: f64 = c.iter().zip(rhs).map(|(a, b)| a * b).sum();
-        return (c, (yy - explained).max(0.0));
+        return (c, (yy - explained(&c)).max(0.0));
     }
-    let mut best = ([0.0; 3], yy);
-    for mask in 1u8..7 {
+    // Otherwise the optimum is the unconstrained optimum on some smaller passive set. A
+    // feasible subset solution whose excluded amplitudes all have a non-negative gradient
+    // (G·c − r)_j ≥ 0 satisfies the KKT conditions of this convex problem, so it is the
+    // optimum: try the subsets from the largest down and stop at the first such one. Should
+    // rounding leave none, the feasible subset of lowest RSS is kept.
+    let mut best = ([0.0; N], yy);
+    let mut masks: [u32; 16] = [0; 16];
+    let mut n_masks = 0;
+    for size in (1..N as u32).rev() {
+        for mask in 1..full {
+            if mask.count_ones() == size {
+                masks[n_masks] = mask;
+                n_masks += 1;
+            }
+        }
+    }
+    for &mask in &masks[..n_masks] {
         let Some(c) = solve_subset(gram, rhs, mask) else {
             continue;
         };
@@ -86,73 +112,89 @@ pub(crate) fn nnls3(gram: &[[f64; 3]; 3], rhs: &[f64; 3], yy: f64) -> ([f64; 3],
         if !c.iter().all(|&v| v >= 0.0) {
             continue;
         }
-        let explained: f64 = c.iter().zip(rhs).map(|(a, b)| a * b).sum();
         // At an unconstrained optimum on the subset, RSS = yy − cᵀr (clamped: rounding).
-        let rss = (yy - explained).max(0.0);
+        let rss = (yy - explained(&c)).max(0.0);
+        let kkt = (0..N).filter(|j| mask & (1 << j) == 0).all(|j| {
+            let grad: f64 = (0..N).map(|k| gram[j][k] * c[k]).sum::<f64>() - rhs[j];
+            grad >= -1e-12 * (gram[j][j] * yy).sqrt()
+        });
+        if kkt {
+            return (c, rss);
+        }
         if rss < best.1 {
             best = (c, rss);
         }
     }
+    // All amplitudes 0 (every gradient would have to be ≥ 0 for that to be the optimum).
     best
 }
 
-/// Solve G_SS c_S = r_S for the subset of amplitudes in the bit `mask` (others 0); None when
-/// it is (numerically) singular.
-fn solve_subset(g: &[[f64; 3]; 3], r: &[f64; 3], mask: u8) -> Option<[f64; 3]> {
+/// [`nnls`] for three amplitudes (the BTDF without a direct term).
+pub(crate) fn nnls3(gram: &[[f64; 3]; 3], rhs: &[f64; 3], yy: f64) -> ([f64; 3], f64) {
+    nnls(gram, rhs, yy)
+}
+
+/// Solve G_SS c_S = r_S for the subset of amplitudes in the bit `mask` (others 0) by Cholesky;
+/// None when it is (numerically) singular.
+fn solve_subset<const N: usize>(g: &[[f64; N]; N], r: &[f64; N], mask: u32) -> Option<[f64; N]> {
     // Relative pivot threshold: collinear columns (e.g. a lobe at g = 0 beside the gap
     // column, or two lobes at the same g) make the subset singular; skip it.
     const REL: f64 = 1e-12;
-    let mut idx = [0usize; 3];
+    let mut idx = [0usize; N];
     let mut k = 0;
-    for j in 0..3 {
+    for j in 0..N {
         if mask & (1 << j) != 0 {
             idx[k] = j;
             k += 1;
         }
     }
-    let mut c = [0.0; 3];
-    match k {
-        1 => {
-            let a = idx[0];
-            if g[a][a].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-                return None;
-            }
-            c[a] = r[a] / g[a][a];
+    let mut c = [0.0; N];
+    // One and two amplitudes in closed form (most subsets, and the cheap ones).
+    if k == 1 {
+        let a = idx[0];
+        if g[a][a].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return None;
         }
-        2 => {
-            let (a, b) = (idx[0], idx[1]);
-            let det = g[a][a] * g[b][b] - g[a][b] * g[b][a];
-            if det.partial_cmp(&(REL * g[a][a] * g[b][b])) != Some(std::cmp::Ordering::Greater) {
-                return None;
-            }
-            c[a] = (r[a] * g[b][b] - g[a][b] * r[b]) / det;
-            c[b] = (g[a][a] * r[b] - g[b][a] * r[a]) / det;
+        c[a] = r[a] / g[a][a];
+        return Some(c);
+    }
+    if k == 2 {
+        let (a, b) = (idx[0], idx[1]);
+        let det = g[a][a] * g[b][b] - g[a][b] * g[b][a];
+        if det.partial_cmp(&(REL * g[a][a] * g[b][b])) != Some(std::cmp::Ordering::Greater) {
+            return None;
         }
-        _ => {
-            // Cholesky of the 3×3 with a relative pivot test.
-            let mut l = [[0.0f64; 3]; 3];
-            for i in 0..3 {
-                for j in 0..=i {
-                    let s: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
-                    if i == j {
-                        let d = g[i][i] - s;
-                        if d.partial_cmp(&(REL * g[i][i])) != Some(std::cmp::Ordering::Greater) {
-                            return None;
-                        }
-                        l[i][i] = d.sqrt();
-                    } else {
-                        l[i][j] = (g[i][j] - s) / l[j][j];
-                    }
+        c[a] = (r[a] * g[b][b] - g[a][b] * r[b]) / det;
+        c[b] = (g[a][a] * r[b] - g[b][a] * r[a]) / det;
+        return Some(c);
+    }
+    let mut l = [[0.0f64; N]; N];
+    for i in 0..k {
+        for j in 0..=i {
+            let s: f64 = (0..j).map(|m| l[i][m] * l[j][m]).sum();
+            let gij = g[idx[i]][idx[j]];
+            if i == j {
+                let d = gij - s;
+                // Written so that a NaN also fails.
+                if d.partial_cmp(&(REL * gij)) != Some(std::cmp::Ordering::Greater) {
+                    return None;
                 }
-            }
-            let mut z = [0.0; 3];
-            for i in 0..3 {
-                z[i] = (r[i] - (0..i).map(|k| l[i][k] * z[k]).sum::<f64>()) / l[i][i];
-            }
-            for i in (0..3).rev() {
-                c[i] = (z[i] - (i + 1..3).map(|k| l[k][i] * c[k]).sum::<f64>()) / l[i][i];
+                l[i][i] = d.sqrt();
+            } else {
+                l[i][j] = (gij - s) / l[j][j];
             }
         }
+    }
+    let mut z = [0.0; N];
+    for i in 0..k {
+        z[i] = (r[idx[i]] - (0..i).map(|m| l[i][m] * z[m]).sum::<f64>()) / l[i][i];
+    }
+    let mut cs = [0.0; N];
+    for i in (0..k).rev() {
+        cs[i] = (z[i] - (i + 1..k).map(|m| l[m][i] * cs[m]).sum::<f64>()) / l[i][i];
+    }
+    for i in 0..k {
+        c[idx[i]] = cs[i];
     }
     Some(c)
 }
@@ -177,9 +219,15 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Scan the projected RSS over `grid` × `grid` (g_diff ≤ g_spec) for `m` observations with
-/// weighted data `wy` (observation weight × value) and the given probes; return the grid's
-/// local minima, best first.
-pub(crate) fn scan(probes: &[ScanProbe], wy: &[f64], grid: &[f64]) -> Vec<Basin> {
+/// weighted data `wy` (observation weight × value) and the given probes, with a fourth
+/// amplitude for the weighted `direct` column (the direct term at openness 1) when given;
+/// return the grid's local minima, best first.
+pub(crate) fn scan(
+    probes: &[ScanProbe],
+    wy: &[f64],
+    grid: &[f64],
+    direct: Option<&[f64]>,
+) -> Vec<Basin> {
     let m = wy.len();
     let n = grid.len();
     // Gap column (independent of g).
@@ -195,11 +243,16 @@ pub(crate) fn scan(probes: &[ScanProbe], wy: &[f64], grid: &[f64]) -> Vec<Basin>
     let mut g0a = Vec::with_capacity(n);
     let mut gaa = Vec::with_capacity(n);
     let mut ra = Vec::with_capacity(n);
+    let mut gda = Vec::with_capacity(if direct.is_some() { n } else { 0 });
+    let direct_gram = direct.map(|d| (dot(&gap_col, d), dot(d, d), dot(d, wy)));
     for &g in grid {
         let hg = HenyeyGreenstein::new(g);
         let mut col = vec![0.0; m];
         for p in probes {
             col[p.obs] += p.weight * p.attenuation * hg.eval_one_minus_cos(p.one_minus_cos);
+        }
+        if let Some(d) = direct {
+            gda.push(dot(d, &col));
         }
         g0a.push(dot(&gap_col, &col));
         gaa.push(dot(&col, &col));
@@ -208,16 +261,30 @@ pub(crate) fn scan(probes: &[ScanProbe], wy: &[f64], grid: &[f64]) -> Vec<Basin>
     }
     // Projected RSS on the triangle a ≤ b, stored densely (NaN below the diagonal).
     let mut rss = vec![f64::NAN; n * n];
-    let mut amps = vec![[0.0; 3]; n * n];
+    let mut amps = vec![[0.0; 4]; n * n];
     for a in 0..n {
         for b in a..n {
             let gab = dot(&cols[a], &cols[b]);
-            let gram = [
-                [g00, g0a[a], g0a[b]],
-                [g0a[a], gaa[a], gab],
-                [g0a[b], gab, gaa[b]],
-            ];
-            let (c, r) = nnls3(&gram, &[r0, ra[a], ra[b]], yy);
+            let (c, r) = match direct_gram {
+                None => {
+                    let gram = [
+                        [g00, g0a[a], g0a[b]],
+                        [g0a[a], gaa[a], gab],
+                        [g0a[b], gab, gaa[b]],
+                    ];
+                    let (c, r) = nnls3(&gram, &[r0, ra[a], ra[b]], yy);
+                    ([c[0], c[1], c[2], 0.0], r)
+                }
+                Some((g0d, gdd, rd)) => {
+                    let gram = [
+                        [g00, g0a[a], g0a[b], g0d],
+                        [g0a[a], gaa[a], gab, gda[a]],
+                        [g0a[b], gab, gaa[b], gda[b]],
+                        [g0d, gda[a], gda[b], gdd],
+                    ];
+                    nnls(&gram, &[r0, ra[a], ra[b], rd], yy)
+                }
+            };
             rss[a * n + b] = r;
             amps[a * n + b] = c;
         }
@@ -347,6 +414,55 @@ mod tests {
             assert!((f - f_ref).abs() <= 1e-9 * yy, "{f} vs {f_ref}");
             for (a, b) in c.iter().zip(&c_ref) {
                 assert!((a - b).abs() < 1e-6 * (1.0 + b.abs()), "{c:?} vs {c_ref:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn four_amplitude_nnls_matches_coordinate_descent() {
+        // Gap, two lobes and a direct column that is nonzero on two samples only (like the
+        // diagonal patches of a Klems matrix); data that make some amplitudes want to go negative.
+        let cols: [[f64; 6]; 4] = [
+            [1.0; 6],
+            [5.0, 3.0, 1.0, 0.5, 0.2, 0.1],
+            [0.1, 0.2, 0.4, 1.0, 2.0, 4.0],
+            [0.0, 3.0, 0.0, 0.0, 2.0, 0.0],
+        ];
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        for y in [
+            [2.0, 4.5, 1.0, 0.8, 2.6, 0.5],
+            [5.0, 2.0, 0.3, 0.1, 0.05, 0.02],
+            [0.1, 0.2, 0.4, 1.0, 2.0, 4.0],
+        ] {
+            let mut g = [[0.0; 4]; 4];
+            let mut r = [0.0; 4];
+            for i in 0..4 {
+                r[i] = dot(&cols[i], &y);
+                for j in 0..4 {
+                    g[i][j] = dot(&cols[i], &cols[j]);
+                }
+            }
+            let yy = dot(&y, &y);
+            let (c, f) = nnls(&g, &r, yy);
+            // Projected coordinate descent on the same quadratic.
+            let mut d = [0.0f64; 4];
+            for _ in 0..200_000 {
+                for j in 0..4 {
+                    let s: f64 = (0..4).filter(|&k| k != j).map(|k| g[j][k] * d[k]).sum();
+                    d[j] = ((r[j] - s) / g[j][j]).max(0.0);
+                }
+            }
+            let mut f_ref = yy;
+            for i in 0..4 {
+                f_ref -= 2.0 * d[i] * r[i];
+                for j in 0..4 {
+                    f_ref += d[i] * g[i][j] * d[j];
+                }
+            }
+            assert!(c.iter().all(|&v| v >= 0.0));
+            assert!((f - f_ref).abs() <= 1e-9 * yy, "{f} vs {f_ref}");
+            for (a, b) in c.iter().zip(&d) {
+                assert!((a - b).abs() < 1e-6 * (1.0 + b.abs()), "{c:?} vs {d:?}");
             }
         }
     }
