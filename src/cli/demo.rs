@@ -221,6 +221,7 @@ fn optics_stage(fabric: &Fabric, dir: &Path) -> anyhow::Result<PathBuf> {
         side: fit::SideArg::Transmission,
         klems_observation: fit::KlemsObservation::Patch,
         aperture_deg: 0.0,
+        direct: fit::DirectArg::Auto,
     })?;
     lut::run(lut::Args {
         fabric: fitted.clone(),
