@@ -106,6 +106,7 @@ pub struct RatingApp {
     frames_shown: u64,
     frames_skipped: u64,
     repaint: Repaint,
+    log_fs: Option<Arc<dyn lacelab_session::LogFs>>,
 }
 
 type Repaint = Arc<dyn Fn() + Send + Sync>;
@@ -151,7 +152,14 @@ impl RatingApp {
             frames_shown: 0,
             frames_skipped: 0,
             repaint,
+            log_fs: None,
         }
+    }
+
+    /// Writes the participant's log through `fs` (a fault-injecting file layer in tests).
+    pub fn with_log_fs(mut self, fs: Arc<dyn lacelab_session::LogFs>) -> Self {
+        self.log_fs = Some(fs);
+        self
     }
 }
 
@@ -327,7 +335,10 @@ impl RatingApp {
                 let repaint = self.repaint.clone();
                 let cache =
                     FrameCache::new(&self.config.stimuli_dir, &manifest, 4, move || repaint());
-                let flow = Flow::new(experiment.clone(), &self.config.data_dir, keys);
+                let mut flow = Flow::new(experiment.clone(), &self.config.data_dir, keys);
+                if let Some(fs) = &self.log_fs {
+                    flow = flow.with_fs(fs.clone());
+                }
                 Stage::Ready(Box::new(Ready {
                     flow,
                     cache,

@@ -6,9 +6,12 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
-use lacelab_session::{Experiment, ParticipantId, ParticipantInfo, ResponseLog, Schedule, Trial};
+use lacelab_session::{
+    Experiment, LogFs, ParticipantId, ParticipantInfo, ResponseLog, Schedule, StdFs, Trial,
+};
 
 /// The screen the participant sees.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -52,6 +55,8 @@ pub struct Flow {
     /// The last write failed: the ratings stay on screen and `retry` reopens the log.
     write_failed: bool,
     csv_path: Option<PathBuf>,
+    /// The file layer under the log (the real one; a fault-injecting one in tests).
+    fs: Arc<dyn LogFs>,
 }
 
 impl Flow {
@@ -75,7 +80,14 @@ impl Flow {
             notices: Vec::new(),
             write_failed: false,
             csv_path: None,
+            fs: Arc::new(StdFs),
         }
+    }
+
+    /// The log is written through `fs` instead of the real file system.
+    pub fn with_fs(mut self, fs: Arc<dyn LogFs>) -> Self {
+        self.fs = fs;
+        self
     }
 
     pub fn experiment(&self) -> &Experiment {
@@ -119,9 +131,14 @@ impl Flow {
             age_band: given(&form.age_band),
             gender: given(&form.gender),
         };
-        let (mut log, report) =
-            ResponseLog::open(&self.data_dir, &self.experiment, &schedule, &info)
-                .map_err(|e| e.to_string())?;
+        let (mut log, report) = ResponseLog::open_with(
+            self.fs.clone(),
+            &self.data_dir,
+            &self.experiment,
+            &schedule,
+            &info,
+        )
+        .map_err(|e| e.to_string())?;
         log.record_stimuli(self.stimulus_keys.clone())
             .map_err(|e| e.to_string())?;
         self.notices.clear();
@@ -293,7 +310,8 @@ impl Flow {
         // Close the failed log first: it holds the lock.
         drop(self.log.take());
         let schedule = Schedule::new(&self.experiment, &participant).map_err(|e| e.to_string())?;
-        let (log, _report) = ResponseLog::open(
+        let (log, _report) = ResponseLog::open_with(
+            self.fs.clone(),
             &self.data_dir,
             &self.experiment,
             &schedule,

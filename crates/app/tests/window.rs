@@ -613,3 +613,66 @@ fn the_trial_screen_renders_two_views_above_the_rating_rows() {
         "two views expected, bright column runs {runs:?}"
     );
 }
+
+#[test]
+fn a_full_disk_is_shown_and_the_trial_is_saved_once_space_is_back() {
+    use std::sync::Arc;
+    let f = fixture(|t| {
+        t.replace(
+            "practice = [[\"S1\", \"S8\"], [\"S3\", \"S6\"]]",
+            "practice = []",
+        )
+    });
+    let data = f.config.data_dir.clone();
+    let fs = Arc::new(lacelab_session::FaultyFs::new());
+    let app = RatingApp::new(f.config.clone(), || {}).with_log_fs(fs.clone());
+    let mut h = Harness::builder()
+        .with_size([1400.0, 1100.0])
+        .build_ui_state(|ui, app: &mut RatingApp| app.show(ui), app);
+    while h.state().is_preparing() {
+        std::thread::sleep(Duration::from_millis(10));
+        h.step();
+    }
+    h.run_steps(2);
+    set_up(&mut h, "P10");
+    h.get_by_label("Begin").click();
+    h.run_steps(2);
+    wait_loaded(&mut h);
+    answer_by_clicking(&mut h, &[1; 10]);
+    h.get_by_label("Next").click();
+    h.run_steps(2);
+    assert_eq!(csv_rows(&data.join("P10.csv")).len(), 10);
+
+    // The disk fills: the second trial is refused, the window says so, its answers stay.
+    fs.fill_disk();
+    wait_loaded(&mut h);
+    answer_by_clicking(&mut h, &[-2; 10]);
+    h.get_by_label("Next").click();
+    h.run_steps(2);
+    assert!(
+        fs.injected() > 0,
+        "the fault was not hit: {} rows, {:?}",
+        csv_rows(&data.join("P10.csv")).len(),
+        h.state().flow().expect("flow").progress()
+    );
+    assert!(
+        h.query_by_label_contains("could NOT be saved").is_some(),
+        "no error shown"
+    );
+    assert!(h.query_by_label_contains("No space left").is_some());
+    assert_eq!(h.state().flow().expect("flow").progress().0, "Pair 2 of 56");
+    assert_eq!(
+        csv_rows(&data.join("P10.csv")).len(),
+        10,
+        "trial 1 intact, nothing torn"
+    );
+
+    // Space again: “Try again” records the answers still on screen, once.
+    fs.free_space();
+    h.get_by_label("Try again").click();
+    h.run_steps(2);
+    let rows = csv_rows(&data.join("P10.csv"));
+    assert_eq!(rows.len(), 20, "{rows:?}");
+    assert!(rows[10..].iter().all(|r| r[1] == "2" && r[5] == "-2"));
+    assert_eq!(h.state().flow().expect("flow").progress().0, "Pair 3 of 56");
+}
