@@ -694,20 +694,21 @@ impl RatingApp {
             }
             return;
         }
-        // A new trial gets a new clock; it starts when both stimuli are in memory.
+        // A new trial gets a new clock; it starts when both stimuli are in memory. Frame counts
+        // can differ only for a broken set: the common length is shown.
         let replays = r.flow.experiment().presentation().replays;
+        let n = frames.iter().flatten().map(|f| f.len()).min().unwrap_or(1);
+        let fps = frames
+            .iter()
+            .flatten()
+            .map(|f| f.fps)
+            .next()
+            .unwrap_or(30.0);
         let same = r
             .playing
             .as_ref()
             .is_some_and(|(c, p, _)| *c == current && *p == pair);
         if !same {
-            let n = frames.iter().flatten().map(|f| f.len()).min().unwrap_or(1);
-            let fps = frames
-                .iter()
-                .flatten()
-                .map(|f| f.fps)
-                .next()
-                .unwrap_or(30.0);
             r.playing = Some((current, pair, Playback::new(n, fps, replays)));
         }
         let Some((_, _, playback)) = r.playing.as_mut() else {
@@ -715,25 +716,10 @@ impl RatingApp {
         };
         let both = frames.iter().all(Option::is_some);
         if both && !playback.started() {
-            // Frames counts can differ only for a broken set; show the common length.
-            let n = frames.iter().flatten().map(|f| f.len()).min().unwrap_or(1);
-            let fps = frames
-                .iter()
-                .flatten()
-                .map(|f| f.fps)
-                .next()
-                .unwrap_or(30.0);
             *playback = Playback::new(n, fps, replays);
             playback.start(now);
         }
         if loop_forever && playback.showing(now) == Showing::Ended {
-            let n = playback.n_frames();
-            let fps = frames
-                .iter()
-                .flatten()
-                .map(|f| f.fps)
-                .next()
-                .unwrap_or(30.0);
             *playback = Playback::new(n, fps, 0);
             playback.start(now);
         }

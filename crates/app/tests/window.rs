@@ -40,6 +40,14 @@ struct Fixture {
     config: AppConfig,
 }
 
+/// The bundled experiment.toml without its practice trials.
+fn no_practice(toml: &str) -> String {
+    toml.replace(
+        "practice = [[\"S1\", \"S8\"], [\"S3\", \"S6\"]]",
+        "practice = []",
+    )
+}
+
 /// A fresh experiment folder (the bundled one, `edit`ed) and data folder, sharing the baked set.
 fn fixture(edit: impl Fn(&str) -> String) -> Fixture {
     let (_, baked_dir) = baked();
@@ -71,6 +79,12 @@ fn harness(config: AppConfig) -> Harness<'static, RatingApp> {
     let mut h = Harness::builder()
         .with_size([1400.0, 1100.0])
         .build_ui_state(|ui, app: &mut RatingApp| app.show(ui), app);
+    wait_ready(&mut h);
+    h
+}
+
+/// Steps until the stimulus check (or bake) is done.
+fn wait_ready(h: &mut Harness<'_, RatingApp>) {
     let t0 = Instant::now();
     while h.state().is_preparing() {
         assert!(
@@ -81,7 +95,6 @@ fn harness(config: AppConfig) -> Harness<'static, RatingApp> {
         h.step();
     }
     h.run_steps(2);
-    h
 }
 
 /// Steps until both stimuli of the trial on screen are loaded and playing.
@@ -221,12 +234,7 @@ fn a_trial_filled_by_clicking_is_logged_with_the_ratings_given() {
 
 #[test]
 fn a_trial_filled_by_keyboard_only_is_logged() {
-    let f = fixture(|t| {
-        t.replace(
-            "practice = [[\"S1\", \"S8\"], [\"S3\", \"S6\"]]",
-            "practice = []",
-        )
-    });
+    let f = fixture(no_practice);
     let data = f.config.data_dir.clone();
     let mut h = harness(f.config);
     set_up(&mut h, "P02");
@@ -292,12 +300,7 @@ fn a_trial_filled_by_keyboard_only_is_logged() {
 
 #[test]
 fn next_stays_disabled_until_every_row_is_answered() {
-    let f = fixture(|t| {
-        t.replace(
-            "practice = [[\"S1\", \"S8\"], [\"S3\", \"S6\"]]",
-            "practice = []",
-        )
-    });
+    let f = fixture(no_practice);
     let data = f.config.data_dir.clone();
     let mut h = harness(f.config);
     set_up(&mut h, "P03");
@@ -337,12 +340,7 @@ fn next_stays_disabled_until_every_row_is_answered() {
 
 #[test]
 fn a_break_appears_after_break_every_trials() {
-    let f = fixture(|t| {
-        t.replace("break_every = 14", "break_every = 2").replace(
-            "practice = [[\"S1\", \"S8\"], [\"S3\", \"S6\"]]",
-            "practice = []",
-        )
-    });
+    let f = fixture(|t| no_practice(&t.replace("break_every = 14", "break_every = 2")));
     let mut h = harness(f.config);
     set_up(&mut h, "P04");
     h.get_by_label("Begin").click();
@@ -363,12 +361,7 @@ fn a_break_appears_after_break_every_trials() {
 
 #[test]
 fn quitting_mid_session_and_reopening_resumes_at_the_unanswered_trial() {
-    let f = fixture(|t| {
-        t.replace(
-            "practice = [[\"S1\", \"S8\"], [\"S3\", \"S6\"]]",
-            "practice = []",
-        )
-    });
+    let f = fixture(no_practice);
     let config = f.config.clone();
     let data = config.data_dir.clone();
     {
@@ -435,12 +428,7 @@ fn a_wrong_participant_id_gets_its_message_and_a_second_window_is_refused() {
 
 #[test]
 fn both_views_show_the_same_frame_on_every_pass_even_when_drawing_is_slow() {
-    let f = fixture(|t| {
-        t.replace(
-            "practice = [[\"S1\", \"S8\"], [\"S3\", \"S6\"]]",
-            "practice = []",
-        )
-    });
+    let f = fixture(no_practice);
     let mut h = harness(f.config);
     set_up(&mut h, "P07");
     h.get_by_label("Begin").click();
@@ -559,22 +547,13 @@ fn the_trial_screen_renders_two_views_above_the_rating_rows() {
         eprintln!("skipped: no GPU adapter (install Mesa's lavapipe)");
         return;
     }
-    let f = fixture(|t| {
-        t.replace(
-            "practice = [[\"S1\", \"S8\"], [\"S3\", \"S6\"]]",
-            "practice = []",
-        )
-    });
+    let f = fixture(no_practice);
     let app = RatingApp::new(f.config.clone(), || {});
     let mut h = Harness::builder()
         .with_size([1200.0, 900.0])
         .wgpu()
         .build_ui_state(|ui, app: &mut RatingApp| app.show(ui), app);
-    while h.state().is_preparing() {
-        std::thread::sleep(Duration::from_millis(10));
-        h.step();
-    }
-    h.run_steps(2);
+    wait_ready(&mut h);
     set_up(&mut h, "P09");
     h.get_by_label("Begin").click();
     h.run_steps(2);
@@ -617,23 +596,14 @@ fn the_trial_screen_renders_two_views_above_the_rating_rows() {
 #[test]
 fn a_full_disk_is_shown_and_the_trial_is_saved_once_space_is_back() {
     use std::sync::Arc;
-    let f = fixture(|t| {
-        t.replace(
-            "practice = [[\"S1\", \"S8\"], [\"S3\", \"S6\"]]",
-            "practice = []",
-        )
-    });
+    let f = fixture(no_practice);
     let data = f.config.data_dir.clone();
     let fs = Arc::new(lacelab_session::FaultyFs::new());
     let app = RatingApp::new(f.config.clone(), || {}).with_log_fs(fs.clone());
     let mut h = Harness::builder()
         .with_size([1400.0, 1100.0])
         .build_ui_state(|ui, app: &mut RatingApp| app.show(ui), app);
-    while h.state().is_preparing() {
-        std::thread::sleep(Duration::from_millis(10));
-        h.step();
-    }
-    h.run_steps(2);
+    wait_ready(&mut h);
     set_up(&mut h, "P10");
     h.get_by_label("Begin").click();
     h.run_steps(2);
