@@ -157,3 +157,105 @@ fn render_refuses_bad_input_with_the_file_named() {
     let err = run_with(&anim, &middle, &out_dir, &["--pattern", &bad_pattern]);
     assert!(err.contains("lace.png"), "{err}");
 }
+
+/// The shipped Slurm script, run with a stand-in `sbatch` that executes each array task and then
+/// the manifest job on this machine: together they write a complete stimulus set, identical to
+/// one `lacelab bake`.
+#[test]
+fn the_slurm_job_array_script_bakes_the_whole_set() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let bin = tmp.path().join("bin");
+    std::fs::create_dir_all(&bin).expect("mkdir");
+    // Runs `--wrap` once per array index (with SLURM_ARRAY_TASK_ID set), or once; prints a job id.
+    let sbatch = bin.join("sbatch");
+    std::fs::write(
+        &sbatch,
+        r#"#!/usr/bin/env bash
+set -euo pipefail
+array=""; wrap=""
+for a in "$@"; do
+    case "$a" in
+        --array=*) array="${a#--array=}" ;;
+        --wrap=*) wrap="${a#--wrap=}" ;;
+    esac
+done
+if [ -n "$array" ]; then
+    for k in $(seq "${array%-*}" "${array#*-}"); do
+        SLURM_ARRAY_TASK_ID=$k bash -c "$wrap" >>"$SBATCH_LOG" 2>&1
+    done
+else
+    bash -c "$wrap" >>"$SBATCH_LOG" 2>&1
+fi
+echo 4242
+"#,
+    )
+    .expect("write sbatch");
+    let status = Command::new("chmod")
+        .arg("+x")
+        .arg(&sbatch)
+        .status()
+        .expect("chmod");
+    assert!(status.success());
+    let experiment = repo("experiments/lace-curtain");
+    let (out, cache, whole) = (
+        tmp.path().join("out"),
+        tmp.path().join("cache"),
+        tmp.path().join("whole"),
+    );
+    let bake_args = "--quick --path accurate --size 24x18 --loop-s 0.1";
+    let path = format!(
+        "{}:{}",
+        bin.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let log = tmp.path().join("sbatch.log");
+    let run = Command::new("bash")
+        .arg(repo("docs/cluster/slurm-bake.sh"))
+        .current_dir(tmp.path())
+        .env("PATH", path)
+        .env("N", "3")
+        .env("EXPERIMENT", &experiment)
+        .env("OUT", &out)
+        .env("CACHE", &cache)
+        .env("LACELAB", env!("CARGO_BIN_EXE_lacelab"))
+        .env("BAKE_ARGS", bake_args)
+        .env("SBATCH_LOG", &log)
+        .output()
+        .expect("run slurm-bake.sh");
+    let log_text = std::fs::read_to_string(&log).unwrap_or_default();
+    assert!(
+        run.status.success(),
+        "{}\n{}\n{log_text}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert_eq!(
+        log_text.matches("belong to other shards").count(),
+        3,
+        "{log_text}"
+    );
+    assert!(out.join("manifest.json").is_file(), "{log_text}");
+
+    let mut args = vec!["bake", &experiment, "-o"];
+    let whole_s = whole.display().to_string();
+    args.push(&whole_s);
+    args.extend(bake_args.split(' '));
+    let one = lacelab(&args);
+    assert!(
+        one.status.success(),
+        "{}",
+        String::from_utf8_lossy(&one.stderr)
+    );
+    for name in [
+        "manifest.json",
+        "S1/stimulus.json",
+        "S5/frame-0002.png",
+        "S8/preview.png",
+    ] {
+        assert_eq!(
+            std::fs::read(out.join(name)).expect("sharded"),
+            std::fs::read(whole.join(name)).expect("whole"),
+            "{name}"
+        );
+    }
+}

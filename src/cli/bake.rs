@@ -1,5 +1,8 @@
-//! `lacelab bake EXPERIMENT_DIR [--quick] [-o DIR]`: simulates and renders every stimulus of an
-//! experiment into a baked stimulus set (see crates/stimuli); unchanged stimuli are reused.
+//! `lacelab bake EXPERIMENT_DIR [--quick] [-o DIR] [--shard K/N] [--cache DIR]`: simulates and
+//! renders every stimulus of an experiment into a baked stimulus set (see crates/stimuli);
+//! unchanged stimuli are reused. With `--shard K/N` it bakes only the K-th of N parts (by content
+//! key) and writes no manifest; a run without `--shard` afterwards reuses every part and writes
+//! it. `--cache DIR` shares finished stimuli between runs, experiments and machines.
 
 use std::path::PathBuf;
 
@@ -7,7 +10,7 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use lacelab_render::{GpuContext, RenderPath};
 use lacelab_session::Experiment;
-use lacelab_stimuli::{BakeSettings, Progress, bake};
+use lacelab_stimuli::{BakeOutcome, BakeScope, BakeSettings, Progress, Shard, bake_shard};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -31,6 +34,14 @@ pub struct Args {
     /// Loop length, s (default the experiment's presentation.loop_s).
     #[arg(long)]
     pub loop_s: Option<f64>,
+    /// Bake only part K of N (1 ≤ K ≤ N; stimuli assigned by content key), e.g. a job array's
+    /// task. The shards may share the output folder; run once more without --shard to write
+    /// the manifest.
+    #[arg(long, value_parser = Shard::parse)]
+    pub shard: Option<Shard>,
+    /// Shared cache of finished stimuli by content key (a folder every machine can reach).
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -66,6 +77,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         settings.loop_s = l;
     }
     let out = args.output.unwrap_or_else(|| args.experiment.join("baked"));
+    let outcome = bake_with_progress(
+        &experiment,
+        &args.experiment,
+        &out,
+        &settings,
+        BakeScope {
+            shard: args.shard.unwrap_or(Shard::ALL),
+            cache: args.cache.as_deref(),
+        },
+    )?;
+    print_outcome(&outcome, &out);
+    Ok(())
+}
+
+/// Bakes `experiment` (loaded from `experiment_dir`) into `out` with a progress bar per
+/// stimulus, on the GPU where the settings ask for the realtime path and an adapter exists.
+pub fn bake_with_progress(
+    experiment: &Experiment,
+    experiment_dir: &std::path::Path,
+    out: &std::path::Path,
+    settings: &BakeSettings,
+    scope: BakeScope<'_>,
+) -> anyhow::Result<BakeOutcome> {
     let gpu = if settings.path == RenderPath::Realtime {
         GpuContext::new()?
     } else {
@@ -89,45 +123,62 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         Progress::Frame => bar.inc(1),
         Progress::Reused { id } => bar.println(format!("  {id}: unchanged, reused")),
+        Progress::FromCache { id } => bar.println(format!("  {id}: copied from the cache")),
     };
-    let outcome = bake(
-        &experiment,
-        &args.experiment,
-        &out,
-        &settings,
+    let outcome = bake_shard(
+        experiment,
+        experiment_dir,
+        out,
+        settings,
         gpu.as_ref(),
+        scope,
         &mut on_progress,
     )?;
     bar.finish_and_clear();
+    Ok(outcome)
+}
+
+/// Prints what a bake did: the fallback, per stimulus its frames, path and timings, and totals.
+pub fn print_outcome(outcome: &BakeOutcome, out: &std::path::Path) {
     if let Some(why) = &outcome.fallback {
         println!("note: {why}");
     }
     for e in &outcome.manifest.stimuli {
-        let fresh = outcome.baked.contains(&e.id);
+        let how = match outcome.timings.iter().find(|t| t.id == e.id) {
+            Some(t) => format!(
+                ", simulated {:.1} s, rendered {:.1} s",
+                t.simulate_s, t.render_s
+            ),
+            None if outcome.from_cache.contains(&e.id) => ", from the cache".into(),
+            None => ", reused".into(),
+        };
         println!(
-            "  {}: {} frames {}×{} ({}, {}){}",
+            "  {}: {} frames {}×{} ({}, {}){how}",
             e.id,
             e.frames,
             e.width,
             e.height,
             e.path.name(),
             e.adapter,
-            if fresh {
-                format!(
-                    ", simulated {:.1} s, rendered {:.1} s",
-                    e.simulate_s, e.render_s
-                )
-            } else {
-                ", reused".into()
-            }
         );
     }
-    println!(
-        "baked {} and reused {} of {} stimuli → {}",
-        outcome.baked.len(),
-        outcome.reused.len(),
-        outcome.manifest.stimuli.len(),
-        out.join("manifest.json").display()
-    );
-    Ok(())
+    let total = outcome.manifest.stimuli.len() + outcome.other_shards.len();
+    if outcome.other_shards.is_empty() {
+        println!(
+            "baked {}, reused {} and took {} from the cache, of {total} stimuli → {}",
+            outcome.baked.len(),
+            outcome.reused.len(),
+            outcome.from_cache.len(),
+            out.join("manifest.json").display()
+        );
+    } else {
+        println!(
+            "this shard: baked {}, reused {}, took {} from the cache; {} of {total} stimuli belong to other shards. No manifest written: when every shard is done, run `lacelab bake` once more without --shard (it reuses them all) → {}",
+            outcome.baked.len(),
+            outcome.reused.len(),
+            outcome.from_cache.len(),
+            outcome.other_shards.len(),
+            out.display()
+        );
+    }
 }

@@ -316,7 +316,7 @@ impl RatingApp {
                     job.frames_total = frames;
                 }
                 BakeMsg::Progress(Progress::Frame) => job.frames_done += 1,
-                BakeMsg::Progress(Progress::Reused { id }) => {
+                BakeMsg::Progress(Progress::Reused { id } | Progress::FromCache { id }) => {
                     job.stimulus = format!("{id}: up to date");
                 }
                 BakeMsg::Done(r) => done = Some(r),

@@ -233,9 +233,79 @@ pub struct StimulusEntry {
     /// The adapter that drew it (realtime), or "cpu".
     pub adapter: String,
     pub settings: BakeSettings,
-    /// Wall time of the simulation and of the rendering when it was baked, s.
+}
+
+/// Wall time of one stimulus baked in this run, s. Kept out of the written files, which depend
+/// only on the inputs, so that two bakes of the same inputs (or N shards and one whole run)
+/// write the same bytes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StimulusTiming {
+    pub id: String,
     pub simulate_s: f64,
     pub render_s: f64,
+}
+
+/// One of `count` parts of a stimulus set, for baking on several machines at once: a stimulus
+/// belongs to shard `index` (0-based) when the first 64 bits of its content key, modulo
+/// `count`, equal `index`. The assignment depends on nothing but the content key, so every
+/// machine agrees on it without talking to the others, and a stimulus keeps its shard until
+/// its content changes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    pub index: u32,
+    pub count: u32,
+}
+
+impl Shard {
+    /// The whole set (one shard).
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// Parses `K/N` (1 ≤ K ≤ N, K 1-based as in a job array's task number).
+    pub fn parse(text: &str) -> Result<Shard, String> {
+        let bad = || format!("shard {text:?}: expected K/N with 1 ≤ K ≤ N, e.g. 2/8");
+        let (k, n) = text.split_once('/').ok_or_else(bad)?;
+        let k: u32 = k.trim().parse().map_err(|_| bad())?;
+        let n: u32 = n.trim().parse().map_err(|_| bad())?;
+        if k == 0 || n == 0 || k > n {
+            return Err(bad());
+        }
+        Ok(Shard {
+            index: k - 1,
+            count: n,
+        })
+    }
+
+    /// Whether the stimulus with this content key (hex SHA-256) is this shard's.
+    pub fn owns(&self, content_key: &str) -> bool {
+        if self.count <= 1 {
+            return true;
+        }
+        let head = content_key.get(..16).unwrap_or(content_key);
+        let value = u64::from_str_radix(head, 16).unwrap_or(0);
+        value % u64::from(self.count) == u64::from(self.index)
+    }
+}
+
+/// Which part of a set a bake makes and where it may take finished stimuli from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BakeScope<'a> {
+    pub shard: Shard,
+    /// Shared cache of finished stimuli by content key (`CACHE/<key>/`).
+    pub cache: Option<&'a Path>,
+}
+
+impl BakeScope<'_> {
+    /// The whole set, no cache.
+    pub const WHOLE: BakeScope<'static> = BakeScope {
+        shard: Shard::ALL,
+        cache: None,
+    };
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index + 1, self.count)
+    }
 }
 
 /// The whole set.
@@ -254,6 +324,12 @@ pub struct BakeOutcome {
     pub reused: Vec<String>,
     /// Ids (re)made.
     pub baked: Vec<String>,
+    /// Ids copied from the shared cache (baked before, by this or another experiment or shard).
+    pub from_cache: Vec<String>,
+    /// Ids left to the other shards (empty for a whole bake).
+    pub other_shards: Vec<String>,
+    /// How long each stimulus baked in this run took.
+    pub timings: Vec<StimulusTiming>,
     /// Why the realtime path was not used, when it was asked for and not available.
     pub fallback: Option<String>,
 }
@@ -271,6 +347,10 @@ pub enum Progress {
     /// One more frame of the current stimulus rendered.
     Frame,
     Reused {
+        id: String,
+    },
+    /// A stimulus copied from the shared cache.
+    FromCache {
         id: String,
     },
 }
@@ -386,6 +466,34 @@ pub fn bake(
     gpu: Option<&GpuContext>,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<BakeOutcome, BakeError> {
+    bake_shard(
+        experiment,
+        experiment_dir,
+        out,
+        settings,
+        gpu,
+        BakeScope::WHOLE,
+        progress,
+    )
+}
+
+/// Bakes the stimuli of one [`Shard`] (`scope.shard`) into `out`, which the shards may share (each writes only
+/// its own stimulus folders). A shard of several writes no manifest: a whole [`bake`] of the
+/// same inputs afterwards finds every stimulus complete, reuses them all and writes it, so N
+/// shards and that last step give the same files as one whole bake.
+pub fn bake_shard(
+    experiment: &Experiment,
+    experiment_dir: &Path,
+    out: &Path,
+    settings: &BakeSettings,
+    gpu: Option<&GpuContext>,
+    scope: BakeScope<'_>,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<BakeOutcome, BakeError> {
+    let BakeScope {
+        shard,
+        cache: cache_dir,
+    } = scope;
     std::fs::create_dir_all(out).map_err(io_err(out))?;
     let (path, fallback) = match (settings.path, gpu) {
         (RenderPath::Realtime, None) => (
@@ -401,7 +509,11 @@ pub fn bake(
     };
     let total = experiment.stimuli().len();
     let mut entries = Vec::with_capacity(total);
-    let (mut reused, mut baked) = (Vec::new(), Vec::new());
+    let (mut reused, mut baked, mut other_shards) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut timings, mut from_cache) = (Vec::new(), Vec::new());
+    if let Some(dir) = cache_dir {
+        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    }
     for (index, stimulus) in experiment.stimuli().iter().enumerate() {
         let fail = |reason: String| BakeError::Stimulus {
             stimulus: stimulus.id.clone(),
@@ -413,6 +525,10 @@ pub fn bake(
         let scene_path = experiment_dir.join(scene_name);
         let scene_text = std::fs::read_to_string(&scene_path).map_err(io_err(&scene_path))?;
         let key = content_key(experiment, index, &scene_text, settings, path, &adapter);
+        if !shard.owns(&key) {
+            other_shards.push(stimulus.id.clone());
+            continue;
+        }
         let final_dir = out.join(&stimulus.id);
         if let Some(entry) = read_entry(&final_dir)
             && entry.content_key == key
@@ -421,6 +537,16 @@ pub fn bake(
                 id: stimulus.id.clone(),
             });
             reused.push(stimulus.id.clone());
+            entries.push(entry);
+            continue;
+        }
+        if let Some(dir) = cache_dir
+            && let Some(entry) = copy_from_cache(dir, &key, &stimulus.id, out, &final_dir)?
+        {
+            progress(Progress::FromCache {
+                id: stimulus.id.clone(),
+            });
+            from_cache.push(stimulus.id.clone());
             entries.push(entry);
             continue;
         }
@@ -537,14 +663,20 @@ pub fn bake(
                 "cpu".into()
             },
             settings: settings.clone(),
+        };
+        timings.push(StimulusTiming {
+            id: stimulus.id.clone(),
             simulate_s,
             render_s: t1.elapsed().as_secs_f64(),
-        };
+        });
         write_json(&tmp.join("stimulus.json"), &entry)?;
         if final_dir.exists() {
             std::fs::remove_dir_all(&final_dir).map_err(io_err(&final_dir))?;
         }
         std::fs::rename(&tmp, &final_dir).map_err(io_err(&final_dir))?;
+        if let Some(dir) = cache_dir {
+            store_in_cache(dir, &entry.content_key, &final_dir)?;
+        }
         baked.push(stimulus.id.clone());
         entries.push(entry);
     }
@@ -553,14 +685,19 @@ pub fn bake(
         experiment: experiment.id().into(),
         stimuli: entries,
     };
-    let manifest_path = out.join("manifest.json");
-    let tmp = out.join(format!(".manifest.json.partial-{}", std::process::id()));
-    write_json(&tmp, &manifest)?;
-    std::fs::rename(&tmp, &manifest_path).map_err(io_err(&manifest_path))?;
+    if shard.count <= 1 {
+        let manifest_path = out.join("manifest.json");
+        let tmp = out.join(format!(".manifest.json.partial-{}", std::process::id()));
+        write_json(&tmp, &manifest)?;
+        std::fs::rename(&tmp, &manifest_path).map_err(io_err(&manifest_path))?;
+    }
     Ok(BakeOutcome {
         manifest,
         reused,
         baked,
+        from_cache,
+        other_shards,
+        timings,
         fallback,
     })
 }
@@ -578,6 +715,71 @@ mod preset_name {
         let name = String::deserialize(d)?;
         name.parse().map_err(serde::de::Error::custom)
     }
+}
+
+/// Copies every file of `from` into the new folder `to`.
+fn copy_dir(from: &Path, to: &Path) -> Result<(), BakeError> {
+    std::fs::create_dir_all(to).map_err(io_err(to))?;
+    for item in std::fs::read_dir(from).map_err(io_err(from))? {
+        let item = item.map_err(io_err(from))?;
+        let target = to.join(item.file_name());
+        std::fs::copy(item.path(), &target).map_err(io_err(&target))?;
+    }
+    Ok(())
+}
+
+/// The shared cache holds finished stimulus folders by content key (`CACHE/<key>/`). A hit is
+/// copied into `final_dir` under a temporary name (its `stimulus.json` naming this stimulus's
+/// id, exactly as a fresh bake writes it) and renamed; returns its entry, or `None` on a miss.
+fn copy_from_cache(
+    cache: &Path,
+    key: &str,
+    id: &str,
+    out: &Path,
+    final_dir: &Path,
+) -> Result<Option<StimulusEntry>, BakeError> {
+    let source = cache.join(key);
+    let Some(mut entry) = read_entry(&source).filter(|e| e.content_key == key) else {
+        return Ok(None);
+    };
+    entry.id = id.to_owned();
+    let tmp = out.join(format!(".{id}.partial-{}", std::process::id()));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(io_err(&tmp))?;
+    }
+    copy_dir(&source, &tmp)?;
+    write_json(&tmp.join("stimulus.json"), &entry)?;
+    if final_dir.exists() {
+        std::fs::remove_dir_all(final_dir).map_err(io_err(final_dir))?;
+    }
+    std::fs::rename(&tmp, final_dir).map_err(io_err(final_dir))?;
+    Ok(Some(entry))
+}
+
+/// Puts a finished stimulus folder into the cache under its key, through a temporary name. When
+/// another shard stored the same key first, its copy stays (the contents are the same).
+fn store_in_cache(cache: &Path, key: &str, finished: &Path) -> Result<(), BakeError> {
+    let target = cache.join(key);
+    if read_entry(&target).is_some_and(|e| e.content_key == key) {
+        return Ok(());
+    }
+    let tmp = cache.join(format!(
+        ".{key}.partial-{}-{}",
+        std::process::id(),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos())
+    ));
+    copy_dir(finished, &tmp)?;
+    if target.exists() {
+        // An incomplete folder left by a killed run: replace it.
+        let _ = std::fs::remove_dir_all(&target);
+    }
+    if std::fs::rename(&tmp, &target).is_err() {
+        // Another process renamed its copy into place in between: keep that one.
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    Ok(())
 }
 
 fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), BakeError> {

@@ -1,12 +1,14 @@
 //! The bake on the bundled experiment at a tiny size: complete output, reuse of unchanged
 //! stimuli, redo of changed ones alone, byte-identical frames from a second bake, and no
-//! stimulus that looks finished after an interrupted one.
+//! stimulus that looks finished after an interrupted one; N shards (and the whole run that
+//! writes their manifest) give the same bytes as one whole bake, and so does a bake from the
+//! shared cache.
 
 use std::path::{Path, PathBuf};
 
 use lacelab_render::{AccurateSettings, RenderPath};
 use lacelab_session::Experiment;
-use lacelab_stimuli::{BakeSettings, bake};
+use lacelab_stimuli::{BakeScope, BakeSettings, Shard, bake, bake_shard};
 
 fn copy_dir(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).expect("mkdir");
@@ -188,4 +190,150 @@ fn a_second_bake_gives_byte_identical_frames_and_partial_stimuli_are_redone() {
     std::fs::remove_file(a.join("S3/frame-0001.png")).expect("remove");
     let redo = bake(&experiment, &dir, &a, &settings, None, &mut |_| {}).expect("bake");
     assert_eq!(redo.baked, vec!["S3".to_string()]);
+}
+
+/// Every file under `dir` (relative path → bytes).
+fn tree(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
+    let mut files = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).expect("read_dir") {
+            let path = entry.expect("entry").path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                let rel = path.strip_prefix(dir).expect("prefix").to_path_buf();
+                files.insert(rel, std::fs::read(&path).expect("read"));
+            }
+        }
+    }
+    files
+}
+
+#[test]
+fn shards_split_by_content_key_and_together_equal_one_whole_bake() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let dir = bundled_copy(tmp.path());
+    let experiment = Experiment::load_dir(&dir).expect("experiment");
+    let settings = tiny(&experiment);
+    let whole = tmp.path().join("whole");
+    bake(&experiment, &dir, &whole, &settings, None, &mut |_| {}).expect("whole bake");
+
+    let shared = tmp.path().join("shared");
+    let n = 3;
+    let mut owners = std::collections::BTreeMap::new();
+    for k in 1..=n {
+        let shard = Shard::parse(&format!("{k}/{n}")).expect("shard");
+        let part = bake_shard(
+            &experiment,
+            &dir,
+            &shared,
+            &settings,
+            None,
+            BakeScope { shard, cache: None },
+            &mut |_| {},
+        )
+        .expect("shard bake");
+        assert_eq!(part.baked.len() + part.other_shards.len(), 8);
+        for id in &part.baked {
+            assert!(
+                owners.insert(id.clone(), k).is_none(),
+                "{id} baked by two shards"
+            );
+        }
+        assert!(
+            !shared.join("manifest.json").exists(),
+            "a shard writes no manifest"
+        );
+    }
+    assert_eq!(
+        owners.len(),
+        8,
+        "every stimulus belongs to exactly one shard: {owners:?}"
+    );
+    assert!(
+        owners
+            .values()
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+            > 1,
+        "eight stimuli over three shards use more than one: {owners:?}"
+    );
+    let finish = bake(&experiment, &dir, &shared, &settings, None, &mut |_| {}).expect("finish");
+    assert_eq!(
+        finish.reused.len(),
+        8,
+        "the last step only writes the manifest"
+    );
+    assert!(finish.baked.is_empty());
+    assert_eq!(
+        tree(&whole),
+        tree(&shared),
+        "shards + manifest differ from one whole bake"
+    );
+}
+
+#[test]
+fn a_bake_from_the_shared_cache_equals_a_fresh_one_and_renders_nothing() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let dir = bundled_copy(tmp.path());
+    let experiment = Experiment::load_dir(&dir).expect("experiment");
+    let settings = tiny(&experiment);
+    let cache = tmp.path().join("cache");
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let first = bake_shard(
+        &experiment,
+        &dir,
+        &a,
+        &settings,
+        None,
+        BakeScope {
+            shard: Shard::ALL,
+            cache: Some(&cache),
+        },
+        &mut |_| {},
+    )
+    .expect("first");
+    assert_eq!(first.baked.len(), 8);
+    let mut frames = 0;
+    let second = bake_shard(
+        &experiment,
+        &dir,
+        &b,
+        &settings,
+        None,
+        BakeScope {
+            shard: Shard::ALL,
+            cache: Some(&cache),
+        },
+        &mut |p| {
+            if p == lacelab_stimuli::Progress::Frame {
+                frames += 1;
+            }
+        },
+    )
+    .expect("second");
+    assert_eq!(second.from_cache.len(), 8, "{second:?}");
+    assert_eq!(frames, 0, "nothing rendered");
+    assert_eq!(tree(&a), tree(&b));
+    // The cache holds one folder per content key, nothing half-written.
+    let keys: Vec<_> = std::fs::read_dir(&cache)
+        .expect("cache")
+        .map(|e| e.expect("e").file_name())
+        .collect();
+    assert_eq!(keys.len(), 8, "{keys:?}");
+    assert!(keys.iter().all(|k| k.len() == 64), "{keys:?}");
+}
+
+#[test]
+fn a_shard_is_k_of_n() {
+    assert_eq!(Shard::parse("2/8"), Ok(Shard { index: 1, count: 8 }));
+    assert_eq!(Shard::parse("1/1"), Ok(Shard::ALL));
+    for bad in ["0/3", "4/3", "3", "a/b", "1/0", ""] {
+        let e = Shard::parse(bad).expect_err(bad);
+        assert!(e.contains("K/N"), "{e}");
+    }
+    assert_eq!(Shard { index: 1, count: 8 }.to_string(), "2/8");
+    // The whole set owns everything, even a malformed key.
+    assert!(Shard::ALL.owns("zz"));
 }
