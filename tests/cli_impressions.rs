@@ -231,9 +231,8 @@ fn a_model_mechanics_stimulus_is_named_and_left_out_or_predicted_never_zero() {
             .expect("labels")
             .contains(&Value::from("S3"))
     );
-    // With the optic→motion model the stimulus gets its predicted bend; the catalogue's
-    // specular reflectance stops below the pliable-light look's, so the note says it
-    // extrapolates.
+    // With the optic→motion model the stimulus gets its predicted bend; the catalogue spans the
+    // bundled looks, so the prediction interpolates and no out-of-range note is printed.
     let model = dir.path().join("model.json");
     run(lacelab()
         .args(["model", "export", "--fabrics"])
@@ -253,12 +252,7 @@ fn a_model_mechanics_stimulus_is_named_and_left_out_or_predicted_never_zero() {
         !stdout.contains("left out of the impression models"),
         "{stdout}"
     );
-    assert!(
-        stdout.contains(
-            "stimulus S3: bend_gf_cm2_per_cm from the optic→motion model: bend: input specular_reflectance"
-        ) && stdout.contains("outside the fitted range"),
-        "{stdout}"
-    );
+    assert!(!stdout.contains("outside the fitted range"), "{stdout}");
     let analysis: Value =
         serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
     assert_eq!(

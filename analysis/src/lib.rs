@@ -34,16 +34,16 @@ pub use consistency::ParticipantConsistency;
 pub use error::AnalysisError;
 pub use extras::{BootstrapOptions, bootstrap_scale_values, power_by_simulation};
 pub use model::{
-    DEFAULT_IMPRESSION_PREDICTORS, FeatureTable, FittedOutput, ImpressionModel, InputRange,
-    MOTION_FEATURES, ModelSpec, OPTICAL_FEATURES, OpticMotionModel, PredictedImpression,
-    PredictedValue, Prediction, ScaleValues, SelectionSummary, choose_impression_models,
-    choose_impression_models_from_values, fit_impression_models, fit_impression_models_from_values,
-    fit_motion_model, parse_feature_table, read_feature_table, read_model_json,
-    read_scale_values_json, synthetic_fabric_catalog_csv, write_model_json,
+    BUNDLED_ANCHORS, CatalogAnchor, DEFAULT_IMPRESSION_PREDICTORS, FeatureTable, FittedOutput,
+    ImpressionModel, InputRange, MOTION_FEATURES, ModelSpec, OPTICAL_FEATURES, OpticMotionModel,
+    PredictedImpression, PredictedValue, Prediction, ScaleValues, SelectionSummary,
+    choose_impression_models, choose_impression_models_from_values, fit_impression_models,
+    fit_impression_models_from_values, fit_motion_model, parse_feature_table, read_feature_table,
+    read_model_json, read_scale_values_json, synthetic_fabric_catalog_csv, write_model_json,
 };
 pub use output::{
-    report_markdown, write_analysis_json, write_outputs, write_plots, write_regression_plot,
-    write_report_markdown,
+    plot_file_stem, report_markdown, write_analysis_json, write_outputs, write_plots,
+    write_regression_plot, write_report_markdown,
 };
 pub use power::{FactorPower, PowerOptions, PowerStudy, factor_power};
 pub use regression::{Coefficient, INTERCEPT, Regression, fit_linear};

@@ -726,24 +726,96 @@ pub fn read_scale_values_json(path: &Path) -> Result<ScaleValues, AnalysisError>
         .collect()
 }
 
+/// A fabric whose yarn thicknesses and optical summary calibrate the synthetic catalogue.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CatalogAnchor {
+    pub name: &'static str,
+    pub warp_thickness_mm: f64,
+    pub weft_thickness_mm: f64,
+    pub specular_reflectance: f64,
+    pub diffuse_reflectance: f64,
+    pub directional_transmittance: f64,
+    pub diffuse_transmittance: f64,
+}
+
+/// The three bundled fabrics (`experiments/lace-curtain/fabrics`): their `[yarn]` thicknesses
+/// and the optical summary of their `[optics]` (`lacelab_btdf::optical_summary`, 5 decimals; a
+/// test in the root package recomputes them from the fabric files).
+pub const BUNDLED_ANCHORS: [CatalogAnchor; 3] = [
+    CatalogAnchor {
+        name: "pliable-light",
+        warp_thickness_mm: 0.12,
+        weft_thickness_mm: 0.10,
+        specular_reflectance: 0.07326,
+        diffuse_reflectance: 0.22,
+        directional_transmittance: 0.39728,
+        diffuse_transmittance: 0.04990,
+    },
+    CatalogAnchor {
+        name: "middle",
+        warp_thickness_mm: 0.20,
+        weft_thickness_mm: 0.18,
+        specular_reflectance: 0.04169,
+        diffuse_reflectance: 0.38,
+        directional_transmittance: 0.26069,
+        diffuse_transmittance: 0.05579,
+    },
+    CatalogAnchor {
+        name: "stiff-heavy",
+        warp_thickness_mm: 0.30,
+        weft_thickness_mm: 0.28,
+        specular_reflectance: 0.02212,
+        diffuse_reflectance: 0.55,
+        directional_transmittance: 0.13206,
+        diffuse_transmittance: 0.05102,
+    },
+];
+
+/// The quadratic in the weft thickness through the three anchors' values of one feature
+/// (Lagrange form).
+fn through_anchors(
+    anchors: &[CatalogAnchor; 3],
+    value: fn(&CatalogAnchor) -> f64,
+    weft: f64,
+) -> f64 {
+    let x: [f64; 3] = anchors.map(|a| a.weft_thickness_mm);
+    (0..3)
+        .map(|i| {
+            let basis: f64 = (0..3)
+                .filter(|&j| j != i)
+                .map(|j| (weft - x[j]) / (x[i] - x[j]))
+                .product();
+            value(&anchors[i]) * basis
+        })
+        .sum()
+}
+
 /// The synthetic fabric catalogue shipped as `experiments/lace-curtain/fabric-catalog.csv`.
 /// NOT measured data: `n_fabrics` fabrics drawn from stated relations with seeded noise
-/// (ChaCha8, `seed`), following the directions the paper reports, with magnitudes calibrated to
-/// the optical summaries of the three bundled fabrics (`experiments/lace-curtain/fabrics`).
-/// Relations (thickness in mm, N an independent standard normal per use):
+/// (ChaCha8, `seed`), following the directions the paper reports, and calibrated so that the
+/// three bundled fabrics ([`BUNDLED_ANCHORS`]) lie on them: a model fitted on the catalogue then
+/// predicts the bundled fabrics by interpolation. Relations (thickness in mm, N an independent
+/// standard normal per use, q_f the quadratic in weft thickness through the anchors' values of
+/// feature f):
 ///
-/// - warp ~ U(0.10, 0.32); weft = 0.9·warp + U(−0.02, 0.02);
-/// - bend B [gf·cm²/cm] = 0.74·warp^2.2·(1 + 0.05·N) — rises with warp thickness;
-/// - shear G [gf/(cm·deg)] = (1.65·(warp + weft) − 0.15)·(1 + 0.05·N);
-/// - specular_reflectance = 0.10 − 0.28·weft + 0.003·N — falls with weft thickness;
-/// - directional_transmittance = 0.54 − 1.47·weft + 0.01·N — falls with weft thickness;
-/// - diffuse_reflectance = 0.04 + 1.83·weft + 0.01·N;
-/// - diffuse_transmittance = 0.045 + 0.03·weft + 0.003·N.
+/// - warp stratified over [0.09, 0.33], beyond the anchors' 0.12–0.30 on both sides: fabric k
+///   (0-based) of n draws warp ~ U(0.09 + 0.24·k/n, 0.09 + 0.24·(k+1)/n), so the catalogue covers
+///   the range evenly whatever the seed;
+///   weft = warp − 0.02 + U(−0.015, 0.015) (the anchors' warp/weft pairs lie on it);
+/// - bend B [gf·cm²/cm] = 0.72·warp^2.2·(1 + 0.05·N) — rises with warp thickness (the anchors'
+///   B, the mean of warp and weft, are within 10 % of it);
+/// - shear G [gf/(cm·deg)] = (1.67·(warp + weft) − 0.17)·(1 + 0.05·N) (least squares through
+///   the anchors);
+/// - specular_reflectance = q(weft) + 0.002·N — falls with weft thickness;
+/// - directional_transmittance = q(weft) + 0.008·N — falls with weft thickness;
+/// - diffuse_reflectance = q(weft) + 0.008·N;
+/// - diffuse_transmittance = q(weft) + 0.0015·N (nearly flat, highest near the middle fabric).
 ///
 /// Values are written with 5 decimals.
 pub fn synthetic_fabric_catalog_csv(n_fabrics: usize, seed: u64) -> String {
     use rand::{Rng, SeedableRng};
     use rand_distr::{Distribution, StandardNormal};
+    let anchors = &BUNDLED_ANCHORS;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut out = String::from(
         "fabric,specular_reflectance,diffuse_reflectance,directional_transmittance,\
@@ -753,14 +825,15 @@ pub fn synthetic_fabric_catalog_csv(n_fabrics: usize, seed: u64) -> String {
     for k in 0..n_fabrics {
         let mut normal = || -> f64 { StandardNormal.sample(&mut rng) };
         let (n1, n2, n3, n4, n5, n6) = (normal(), normal(), normal(), normal(), normal(), normal());
-        let warp: f64 = rng.random_range(0.10..0.32);
-        let weft: f64 = 0.9 * warp + rng.random_range(-0.02..0.02);
-        let bend = 0.74 * warp.powf(2.2) * (1.0 + 0.05 * n1);
-        let shear = (1.65 * (warp + weft) - 0.15) * (1.0 + 0.05 * n2);
-        let specular = 0.10 - 0.28 * weft + 0.003 * n3;
-        let directional = 0.54 - 1.47 * weft + 0.01 * n4;
-        let diffuse_r = 0.04 + 1.83 * weft + 0.01 * n5;
-        let diffuse_t = 0.045 + 0.03 * weft + 0.003 * n6;
+        let warp: f64 = 0.09 + 0.24 * (k as f64 + rng.random_range(0.0..1.0)) / n_fabrics as f64;
+        let weft: f64 = warp - 0.02 + rng.random_range(-0.015..0.015);
+        let bend = 0.72 * warp.powf(2.2) * (1.0 + 0.05 * n1);
+        let shear = (1.67 * (warp + weft) - 0.17) * (1.0 + 0.05 * n2);
+        let q = |f: fn(&CatalogAnchor) -> f64| through_anchors(anchors, f, weft);
+        let specular = q(|a| a.specular_reflectance) + 0.002 * n3;
+        let directional = q(|a| a.directional_transmittance) + 0.008 * n4;
+        let diffuse_r = q(|a| a.diffuse_reflectance) + 0.008 * n5;
+        let diffuse_t = q(|a| a.diffuse_transmittance) + 0.0015 * n6;
         out.push_str(&format!(
             "F{:02},{specular:.5},{diffuse_r:.5},{directional:.5},{diffuse_t:.5},{warp:.5},{weft:.5},{bend:.5},{shear:.5}\n",
             k + 1

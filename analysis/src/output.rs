@@ -505,7 +505,9 @@ fn draw_observed_predicted<DB: DrawingBackend>(
     root.present().map_err(|e| e.to_string())
 }
 
-fn file_stem(name: &str) -> String {
+/// The file-name stem of a word pair's or response's plots (`scale_<stem>.png`,
+/// `regression_<stem>.png`): ASCII letters, digits, `-` and `_` kept, anything else `_`.
+pub fn plot_file_stem(name: &str) -> String {
     name.chars()
         .map(|c| {
             if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
@@ -523,7 +525,7 @@ pub fn write_plots(analysis: &Analysis, dir: &Path) -> Result<Vec<PathBuf>, Anal
     register_font();
     let mut written = Vec::new();
     for w in &analysis.scales {
-        let stem = format!("scale_{}", file_stem(&w.word_pair));
+        let stem = format!("scale_{}", plot_file_stem(&w.word_pair));
         let png = dir.join(format!("{stem}.png"));
         {
             let root = BitMapBackend::new(&png, (900, 360)).into_drawing_area();
@@ -545,7 +547,7 @@ pub fn write_plots(analysis: &Analysis, dir: &Path) -> Result<Vec<PathBuf>, Anal
 /// Writes `regression_<response>.png/.svg` (observed vs predicted) into `dir`.
 pub fn write_regression_plot(r: &Regression, dir: &Path) -> Result<Vec<PathBuf>, AnalysisError> {
     register_font();
-    let stem = format!("regression_{}", file_stem(&r.response));
+    let stem = format!("regression_{}", plot_file_stem(&r.response));
     let png = dir.join(format!("{stem}.png"));
     {
         let root = BitMapBackend::new(&png, (640, 560)).into_drawing_area();
