@@ -1,10 +1,17 @@
-//! `lacelab demo --quick` runs the bundled experiment end to end and leaves every stage's
-//! results where the README says.
+//! `lacelab demo --quick` runs the bundled experiment end to end, leaves every stage's results
+//! where the README says, and writes an `index.html` that a browser shows without a server:
+//! every file it refers to exists, nothing it refers to is remote, and headless Chromium draws
+//! it with the stimuli and plots in colour.
+//!
+//! The browser half needs Chromium (`chromium`, Debian's package); without it the test says it
+//! skipped that half, unless `LACELAB_REQUIRE_BROWSER=1` (CI) makes that a failure.
 
-use std::process::Command;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
 #[test]
-fn quick_demo_writes_every_stage() {
+fn quick_demo_writes_every_stage_and_a_page_that_shows_them() {
     let out = tempfile::tempdir().expect("temp dir");
     let status = Command::new(env!("CARGO_BIN_EXE_lacelab"))
         .args(["demo", "--quick", "--out"])
@@ -25,14 +32,21 @@ fn quick_demo_writes_every_stage() {
         "optics/middle.fit.png",
         "optics/middle.lut.png",
         "optics/middle.optics.json",
-        "motion/S1.anim",
-        "motion/S8.last.obj",
+        "stimuli/manifest.json",
+        "stimuli/S1/motion.anim",
+        "stimuli/S8/preview.png",
+        "stimuli/S8/frame-0029.png",
         "ratings/responses.csv",
         "ratings/responses.truth.json",
         "analysis/report.md",
         "analysis/analysis.json",
         "analysis/scale_pliable_stiff.png",
         "model/model.json",
+        "model/prediction.json",
+        "held-out/stimuli/manifest.json",
+        "held-out/stimuli/measured/preview.png",
+        "held-out/stimuli/predicted/preview.png",
+        "index.html",
     ] {
         let path = out.path().join(file);
         let len = std::fs::metadata(&path)
@@ -42,10 +56,7 @@ fn quick_demo_writes_every_stage() {
     }
 
     // The analysis covers all ten word pairs of the bundled experiment, with finite values.
-    let analysis: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(out.path().join("analysis/analysis.json")).expect("read"),
-    )
-    .expect("analysis.json parses");
+    let analysis = read_json(&out.path().join("analysis/analysis.json"));
     let scales = analysis["scales"].as_array().expect("scales");
     assert_eq!(scales.len(), 10);
     for scale in scales {
@@ -58,12 +69,246 @@ fn quick_demo_writes_every_stage() {
         );
     }
 
-    // Every animation has the frames the quick setting asks for, and the prediction ran.
-    let cache = std::fs::File::open(out.path().join("motion/S1.anim")).expect("open cache");
+    // Every animation has the frames the quick setting asks for.
+    let cache = std::fs::File::open(out.path().join("stimuli/S1/motion.anim")).expect("open");
     let anim = lacelab_cloth::read_cache(std::io::BufReader::new(cache)).expect("read cache");
     assert_eq!(anim.frames.len(), 30, "1 s at 30 Hz");
-    assert!(
-        stdout.contains("bend = "),
-        "no prediction printed:\n{stdout}"
+
+    // The held-out fabric is predicted inside the fitted range, each motion output within two
+    // leave-one-out errors of its known KES value (middle: B = 0.019, G = 0.45).
+    let model = read_json(&out.path().join("model/model.json"));
+    let prediction = read_json(&out.path().join("model/prediction.json"));
+    assert_eq!(
+        prediction["warnings"].as_array().map(Vec::len),
+        Some(0),
+        "the held-out fabric lies outside the fitted range: {prediction}"
     );
+    for (name, known) in [("bend", 0.019), ("shear", 0.45)] {
+        let predicted = prediction["outputs"]
+            .as_array()
+            .and_then(|o| o.iter().find(|o| o["name"] == name))
+            .and_then(|o| o["value"].as_f64())
+            .unwrap_or_else(|| panic!("no predicted {name}: {prediction}"));
+        let loo = model["outputs"]
+            .as_array()
+            .and_then(|o| o.iter().find(|o| o["name"] == name))
+            .and_then(|o| o["loo_rmse"].as_f64())
+            .unwrap_or_else(|| panic!("no LOO error of {name}: {model}"));
+        assert!(
+            (predicted - known).abs() <= 2.0 * loo,
+            "{name}: predicted {predicted}, known {known}, LOO RMSE {loo}"
+        );
+    }
+    let last = stdout.lines().last().unwrap_or_default();
+    assert!(last.contains("index.html"), "last line: {last}");
+
+    check_page(out.path());
+}
+
+fn read_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Every `src="…"` and `href="…"` value of an HTML text.
+fn references(html: &str) -> Vec<String> {
+    let mut found = Vec::new();
+    for attr in ["src=\"", "href=\""] {
+        let mut rest = html;
+        while let Some(i) = rest.find(attr) {
+            rest = &rest[i + attr.len()..];
+            let end = rest.find('"').expect("closing quote");
+            found.push(rest[..end].to_owned());
+            rest = &rest[end..];
+        }
+    }
+    found
+}
+
+fn percent_decode(s: &str) -> String {
+    let bytes = s.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i] == b'%' && i + 2 < bytes.len() {
+            let hex = std::str::from_utf8(&bytes[i + 1..i + 3]).expect("hex");
+            out.push(u8::from_str_radix(hex, 16).expect("hex digit"));
+            i += 3;
+        } else {
+            out.push(bytes[i]);
+            i += 1;
+        }
+    }
+    String::from_utf8(out).expect("utf-8 path")
+}
+
+fn chromium() -> Option<PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    ["chromium", "chromium-browser", "google-chrome"]
+        .iter()
+        .flat_map(|name| std::env::split_paths(&path).map(move |d| d.join(name)))
+        .find(|p| p.is_file())
+}
+
+#[allow(clippy::print_stderr)] // the skip is said where the test runner shows it
+fn check_page(dir: &Path) {
+    let html = std::fs::read_to_string(dir.join("index.html")).expect("index.html");
+    let refs = references(&html);
+    assert!(
+        refs.iter().filter(|r| r.ends_with("preview.png")).count() >= 10,
+        "the eight stimuli and the two held-out animations: {refs:?}"
+    );
+    for r in &refs {
+        assert!(
+            !r.contains(':') && !r.starts_with('/') && !r.starts_with("//"),
+            "{r}: the page must refer only to files beside it"
+        );
+        let path = dir.join(percent_decode(r));
+        assert!(path.is_file(), "index.html refers to {r}, which is missing");
+    }
+    assert!(!html.contains("<script"), "the page needs no script");
+
+    let Some(browser) = chromium() else {
+        assert!(
+            std::env::var("LACELAB_REQUIRE_BROWSER").as_deref() != Ok("1"),
+            "LACELAB_REQUIRE_BROWSER=1 but no chromium on PATH"
+        );
+        eprintln!(
+            "skipped the browser check: no chromium on PATH (set LACELAB_REQUIRE_BROWSER=1 to make this a failure)"
+        );
+        return;
+    };
+    // The page as the run wrote it, and the same HTML alone in an empty folder (every image
+    // broken): if the images drew, the two screenshots differ over a good part of the window.
+    let bare = tempfile::tempdir().expect("bare dir");
+    std::fs::copy(dir.join("index.html"), bare.path().join("index.html")).expect("copy page");
+    let shot = screenshot(
+        &browser,
+        &dir.join("index.html"),
+        &dir.join("index-screenshot.png"),
+    );
+    let broken = screenshot(
+        &browser,
+        &bare.path().join("index.html"),
+        &bare.path().join("screenshot.png"),
+    );
+    let n = (shot.width() * shot.height()) as f64;
+    let mean = shot.pixels().map(|p| f64::from(p.0[1])).sum::<f64>() / n;
+    let var = shot
+        .pixels()
+        .map(|p| (f64::from(p.0[1]) - mean).powi(2))
+        .sum::<f64>()
+        / n;
+    assert!(
+        var.sqrt() > 10.0,
+        "the screenshot is blank (sd {:.1})",
+        var.sqrt()
+    );
+    let differ = shot
+        .pixels()
+        .zip(broken.pixels())
+        .filter(|(a, b)| a.0.iter().zip(b.0).any(|(x, y)| x.abs_diff(y) > 24))
+        .count() as f64
+        / n;
+    assert!(
+        differ > 0.05,
+        "only {:.1} % of the screenshot changes when the images are missing: they did not draw ({})",
+        100.0 * differ,
+        dir.join("index-screenshot.png").display()
+    );
+}
+
+/// A 1200×1400 screenshot of `page` by headless Chromium, written to `png` and decoded.
+fn screenshot(browser: &Path, page: &Path, png: &Path) -> image::RgbImage {
+    let profile = tempfile::tempdir().expect("profile dir");
+    let url = format!("file://{}", page.canonicalize().expect("path").display());
+    let mut child = Command::new(browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--hide-scrollbars",
+            "--window-size=1200,1400",
+        ])
+        .arg(format!("--user-data-dir={}", profile.path().display()))
+        .arg(format!("--screenshot={}", png.display()))
+        .arg(&url)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start chromium");
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while child.try_wait().expect("wait").is_none() {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("chromium did not finish within 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    image::open(png)
+        .unwrap_or_else(|e| panic!("no screenshot {}: {e}", png.display()))
+        .to_rgb8()
+}
+
+/// The synthetic catalogue is calibrated on the bundled fabrics: its anchors are their yarn
+/// thicknesses and optical summaries, and its range of every optical feature contains theirs,
+/// so the model fitted on it predicts them by interpolation.
+#[test]
+fn the_catalogue_spans_the_bundled_fabrics_and_is_anchored_on_them() {
+    let experiment = lacelab_session::bundled::lace_curtain();
+    let catalog = lacelab_analysis::parse_feature_table(
+        include_str!("../experiments/lace-curtain/fabric-catalog.csv").as_bytes(),
+        "fabric-catalog.csv",
+    )
+    .expect("catalogue parses");
+    for anchor in lacelab_analysis::BUNDLED_ANCHORS {
+        let fabric = experiment.fabric(anchor.name).expect("bundled fabric");
+        assert_eq!(fabric.yarn.warp_thickness_mm, anchor.warp_thickness_mm);
+        assert_eq!(fabric.yarn.weft_thickness_mm, anchor.weft_thickness_mm);
+        let s = lacelab_btdf::optical_summary(&fabric.optics.btdf, Some(&fabric.optics.brdf));
+        for (name, value, anchored) in [
+            (
+                "specular_reflectance",
+                s.specular_reflectance,
+                anchor.specular_reflectance,
+            ),
+            (
+                "diffuse_reflectance",
+                s.diffuse_reflectance,
+                anchor.diffuse_reflectance,
+            ),
+            (
+                "directional_transmittance",
+                s.directional_transmittance,
+                anchor.directional_transmittance,
+            ),
+            (
+                "diffuse_transmittance",
+                s.diffuse_transmittance,
+                anchor.diffuse_transmittance,
+            ),
+        ] {
+            assert!(
+                (value - anchored).abs() <= 5e-6,
+                "{}: {name} is {value:.6}, the anchor says {anchored}",
+                anchor.name
+            );
+            let column = catalog.column(name).expect("catalogue column");
+            let (lo, hi) = column
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+                    (l.min(v), h.max(v))
+                });
+            assert!(
+                lo < value && value < hi,
+                "{}: {name} = {value:.5} outside the catalogue's [{lo}, {hi}]",
+                anchor.name
+            );
+        }
+    }
 }

@@ -4,27 +4,30 @@
 //! folder:
 //!
 //! 1. `optics/`: a synthetic goniometer measurement of the middle fabric (its bundled optics as
-//!    the truth), the paper's 40-point fit of it, and the fitted BTDF baked into a LUT.
-//! 2. `motion/`: the eight stimuli's curtain animations (the bundled curtain scene with each
-//!    stimulus's bend, shear and fabric weight), as animation caches + last frames as OBJ.
+//!    the truth), a fit on all 2400 samples (the paper fitted 40: `--points 40`, whose
+//!    uncertainty on the diffuse lobe is ~20 %, too wide to place the fabric in the catalogue),
+//!    and the fitted BTDF baked into a LUT.
+//! 2. `stimuli/`: the eight stimuli simulated and rendered exactly as `lacelab bake` does
+//!    (frames, an animated preview, the cloth cache per stimulus).
 //! 3. `ratings/`: simulated observers rating the stimuli on the experiment's schedules.
 //! 4. `analysis/`: the Scheffé analysis of those ratings (report, JSON, plots).
-//! 5. `model/`: the optic→motion model fitted on the fabric catalogue, applied to the fitted
-//!    fabric of step 1.
+//! 5. `model/`: the optic→motion model fitted on the fabric catalogue, which does not contain
+//!    the middle fabric, and its prediction of the middle fabric's bend and shear from the
+//!    fitted optics of step 1 (`prediction.json`).
+//! 6. `held-out/`: the middle fabric's curtain baked twice, with its KES values and with the
+//!    mechanics predicted from its optics, side by side.
+//!
+//! `index.html` then shows all of it (lacelab-pipeline's demo page).
 
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context as _;
-use indicatif::{ProgressBar, ProgressStyle};
-use lacelab_cloth::{
-    CacheHeader, CacheWriter, Preset, Scene, step, stretch_residual, vertex_normals, write_obj,
-};
+use lacelab_pipeline::demo_page::{DemoFacts, DemoLayout, write_demo_index};
 use lacelab_session::{Experiment, Fabric, bundled};
+use lacelab_stimuli::BakeSettings;
 
-use super::{analyze, fit, lut, measure, model, observers};
+use super::{analyze, bake, fit, lut, measure, model, observers};
 
 /// The bundled curtain scene (the stimuli's `scene`), embedded like the experiment itself.
 const CURTAIN_SCENE_TOML: &str = include_str!("../../experiments/lace-curtain/scenes/curtain.toml");
@@ -46,9 +49,8 @@ pub struct Args {
 
 /// Sizes of the demo's stages.
 struct Settings {
-    cloth_preset: Preset,
-    /// Animation length per stimulus, s (the experiment's loop length unless quick).
-    animation_s: f64,
+    /// How the stimuli are simulated and rendered (cloth preset, loop, frame size, path).
+    bake: BakeSettings,
     n_observers: usize,
 }
 
@@ -57,14 +59,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let experiment = bundled::lace_curtain();
     let settings = if args.quick {
         Settings {
-            cloth_preset: Preset::Draft,
-            animation_s: 1.0,
+            bake: BakeSettings::quick(&experiment),
             n_observers: 10,
         }
     } else {
         Settings {
-            cloth_preset: Preset::Standard,
-            animation_s: experiment.presentation().loop_s,
+            bake: BakeSettings::standard(&experiment),
             n_observers: 20,
         }
     };
@@ -82,26 +82,47 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         experiment.method().name(),
         out.display()
     );
+    let mut stages: Vec<String> = Vec::new();
+    let mut stage_started = Instant::now();
+    let mut lap = |name: &str| {
+        stages.push(format!(
+            "{name}: {:.2} s",
+            stage_started.elapsed().as_secs_f64()
+        ));
+        stage_started = Instant::now();
+    };
 
     // Every later stage reads the experiment from disk, exactly as a researcher's copy would be.
     let experiment_dir = dir("experiment")?;
     write_bundled_experiment(&experiment_dir)?;
+    let experiment = Experiment::load_dir(&experiment_dir)?;
 
     let measured_fabric = experiment
         .fabric(MEASURED_FABRIC)
-        .with_context(|| format!("the bundled experiment has no fabric `{MEASURED_FABRIC}`"))?;
+        .with_context(|| format!("the bundled experiment has no fabric `{MEASURED_FABRIC}`"))?
+        .clone();
 
-    println!("\n[1/5] optics: synthetic measurement, 40-point fit, LUT");
-    let fabric_optics = optics_stage(measured_fabric, &dir("optics")?)?;
+    println!("\n[1/6] optics: synthetic measurement, fit on all samples, LUT");
+    let fabric_optics = optics_stage(&measured_fabric, &dir("optics")?)?;
+    lap("optics (measure, fit, LUT)");
 
     println!(
-        "\n[2/5] motion: {} curtain animations",
+        "\n[2/6] stimuli: {} curtain animations simulated and rendered",
         experiment.stimuli().len()
     );
-    motion_stage(&experiment, &experiment_dir, &settings, &dir("motion")?)?;
+    let stimuli_dir = dir("stimuli")?;
+    let outcome = bake::bake_with_progress(
+        &experiment,
+        &experiment_dir,
+        &stimuli_dir,
+        &settings.bake,
+        lacelab_stimuli::BakeScope::WHOLE,
+    )?;
+    bake::print_outcome(&outcome, &stimuli_dir);
+    lap("stimuli (simulate, render)");
 
     println!(
-        "\n[3/5] ratings: {} simulated observers",
+        "\n[3/6] ratings: {} simulated observers",
         settings.n_observers
     );
     let responses = dir("ratings")?.join("responses.csv");
@@ -115,8 +136,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             specular_reading: lacelab_session::SpecularReading::Text,
         }),
     })?;
+    lap("ratings");
 
-    println!("\n[4/5] analysis");
+    println!("\n[4/6] analysis");
     let analysis_dir = dir("analysis")?;
     analyze::run(analyze::Args {
         responses,
@@ -133,8 +155,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         json: None,
         out: Some(analysis_dir.clone()),
     })?;
+    lap("analysis");
 
-    println!("\n[5/5] optic→motion model");
+    println!("\n[5/6] optic→motion model");
     let model_dir = dir("model")?;
     let model_json = model_dir.join("model.json");
     model::run(model::Args {
@@ -151,23 +174,138 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }),
     })?;
     let kes = &measured_fabric.kes;
+    let known_bend = 0.5 * (kes.bend_warp + kes.bend_weft);
     println!(
-        "predicting the `{MEASURED_FABRIC}` fabric (fitted BTDF + its BRDF) — its bundled KES values are B = {:.4} gf·cm²/cm (warp/weft mean), G = {:.3} gf/(cm·deg):",
-        0.5 * (kes.bend_warp + kes.bend_weft),
+        "predicting the `{MEASURED_FABRIC}` fabric, which the catalogue does not contain, from its fitted BTDF + its BRDF; its bundled KES values are B = {known_bend:.4} gf·cm²/cm (warp/weft mean), G = {:.3} gf/(cm·deg):",
         kes.shear
     );
+    let prediction_json = model_dir.join("prediction.json");
     model::run(model::Args {
         command: model::Command::Predict(model::PredictArgs {
             model: model_json,
             optics: fabric_optics,
+            json: Some(prediction_json.clone()),
         }),
     })?;
+    lap("model (export, predict)");
+
+    println!("\n[6/6] the held-out fabric's curtain: KES values vs predicted from its optics");
+    let (bend, shear) = predicted_mechanics(&prediction_json)?;
+    let held_out_dir = dir("held-out")?;
+    let held_out_experiment = held_out_dir.join("experiment");
+    write_held_out_experiment(&held_out_experiment, bend, shear)?;
+    let held_out = Experiment::load_dir(&held_out_experiment)?;
+    let held_out_stimuli = held_out_dir.join("stimuli");
+    let outcome = bake::bake_with_progress(
+        &held_out,
+        &held_out_experiment,
+        &held_out_stimuli,
+        &settings.bake,
+        lacelab_stimuli::BakeScope::WHOLE,
+    )?;
+    bake::print_outcome(&outcome, &held_out_stimuli);
+    lap("held-out fabric (bake)");
+
+    let layout = DemoLayout {
+        stimuli: "stimuli".into(),
+        fit_json: format!("optics/{MEASURED_FABRIC}.fit.json"),
+        fit_plot: format!("optics/{MEASURED_FABRIC}.fit.png"),
+        analysis: "analysis".into(),
+        model: "model".into(),
+        prediction: "model/prediction.json".into(),
+        held_out_stimuli: "held-out/stimuli".into(),
+    };
+    let b = &settings.bake;
+    let mut run_lines = vec![
+        format!(
+            "{}: cloth preset {}, {:.1} s loops, {}×{} frames, {} observers{}",
+            if args.quick { "quick run" } else { "full run" },
+            b.cloth_preset,
+            b.loop_s,
+            b.width,
+            b.height,
+            settings.n_observers,
+            outcome
+                .fallback
+                .as_ref()
+                .map_or(String::new(), |f| format!("; {f}"))
+        ),
+        "The fabrics, the catalogue and the observers are synthetic stand-ins, not measurements (see experiment/README and the catalogue's notes).".into(),
+    ];
+    run_lines.extend(stages.iter().cloned());
+    let facts = DemoFacts {
+        experiment: format!("{} — {}", experiment.id(), experiment.title()),
+        run: run_lines,
+        held_out: format!(
+            "The `{MEASURED_FABRIC}` fabric is not in the catalogue the model was fitted on. Its optics come from the fit above; its KES values are known, so the prediction can be checked."
+        ),
+        held_out_known: vec![("bend".into(), known_bend), ("shear".into(), kes.shear)],
+    };
+    let index = write_demo_index(out, &layout, &facts)?;
 
     println!(
-        "\ndemo finished in {:.1} s; results in {}",
+        "\ndemo finished in {:.1} s ({})",
         started.elapsed().as_secs_f64(),
-        out.display()
+        stages.join(", ")
     );
+    println!("open {} to see the stimuli and results", index.display());
+    Ok(())
+}
+
+/// The bend and shear that `model predict --json` wrote.
+fn predicted_mechanics(path: &Path) -> anyhow::Result<(f64, f64)> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let json: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    let value = |name: &str| {
+        json["outputs"]
+            .as_array()
+            .and_then(|o| o.iter().find(|o| o["name"] == name))
+            .and_then(|o| o["value"].as_f64())
+            .with_context(|| format!("{}: no predicted `{name}`", path.display()))
+    };
+    let (bend, shear) = (value("bend")?, value("shear")?);
+    anyhow::ensure!(
+        bend > 0.0 && shear > 0.0,
+        "{}: the model predicts a non-positive bend ({bend}) or shear ({shear}) for the held-out fabric, which cannot be simulated",
+        path.display()
+    );
+    Ok((bend, shear))
+}
+
+/// Writes a two-stimulus experiment: the held-out fabric with its own KES values (`measured`)
+/// and with the predicted bend and shear (`predicted`), same wind seed, same scene.
+fn write_held_out_experiment(dir: &Path, bend: f64, shear: f64) -> anyhow::Result<()> {
+    write_bundled_experiment(dir)?;
+    let path = dir.join(lacelab_session::EXPERIMENT_FILE);
+    let mut table: toml::Table = bundled::EXPERIMENT_TOML
+        .parse()
+        .context("the bundled experiment.toml")?;
+    let stimulus = |id: &str| {
+        let mut t = toml::Table::new();
+        t.insert("id".into(), id.into());
+        t.insert("fabric".into(), MEASURED_FABRIC.into());
+        t.insert("seed".into(), 1.into());
+        t.insert("scene".into(), "scenes/curtain.toml".into());
+        t
+    };
+    let measured = stimulus("measured");
+    let mut predicted = stimulus("predicted");
+    predicted.insert("bend".into(), bend.into());
+    predicted.insert("shear".into(), shear.into());
+    table.insert("id".into(), format!("{MEASURED_FABRIC}-held-out").into());
+    table.insert(
+        "title".into(),
+        format!("The {MEASURED_FABRIC} fabric: KES values vs predicted from optics").into(),
+    );
+    table.insert(
+        "stimuli".into(),
+        toml::Value::Array(vec![measured.into(), predicted.into()]),
+    );
+    table.insert("practice".into(), toml::Value::Array(Vec::new()));
+    let text = toml::to_string(&table).context("writing the held-out experiment")?;
+    std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
@@ -211,7 +349,7 @@ fn optics_stage(fabric: &Fabric, dir: &Path) -> anyhow::Result<PathBuf> {
     let fitted = dir.join(format!("{MEASURED_FABRIC}.fit.json"));
     fit::run(fit::Args {
         data: measurement,
-        points: "40".to_owned(),
+        points: "all".to_owned(),
         output: Some(fitted.clone()),
         model: fit::ModelArg::Baseline,
         tau: 0.0,
@@ -243,109 +381,4 @@ fn optics_stage(fabric: &Fabric, dir: &Path) -> anyhow::Result<PathBuf> {
     }))?;
     std::fs::write(&optics, text).with_context(|| format!("writing {}", optics.display()))?;
     Ok(optics)
-}
-
-/// Simulates every stimulus: the bundled curtain scene with the stimulus's bend and shear (the
-/// fabric's warp/weft ratio kept) and its fabric's weight.
-fn motion_stage(
-    experiment: &Experiment,
-    experiment_dir: &Path,
-    settings: &Settings,
-    dir: &Path,
-) -> anyhow::Result<()> {
-    // Each scene file is loaded once; `scene_names[i]` is stimulus i's.
-    let mut scenes = std::collections::BTreeMap::new();
-    let mut scene_names = Vec::with_capacity(experiment.stimuli().len());
-    for stimulus in experiment.stimuli() {
-        let name = stimulus
-            .scene
-            .as_deref()
-            .with_context(|| format!("stimulus {} names no cloth scene", stimulus.id))?;
-        if !scenes.contains_key(name) {
-            scenes.insert(name, Scene::load(&experiment_dir.join(name))?);
-        }
-        scene_names.push(name);
-    }
-    let n_frames_of = |scene: &Scene| {
-        (settings.animation_s * scene.frame_rate_hz)
-            .round()
-            .max(1.0) as u64
-    };
-    let total_frames: u64 = scene_names.iter().map(|n| n_frames_of(&scenes[n])).sum();
-    let bar = ProgressBar::new(total_frames);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} frames {msg} [{elapsed} < {eta}]")
-            .context("progress template")?,
-    );
-    let started = Instant::now();
-    let mut lines = Vec::new();
-    for (i, (stimulus, scene_name)) in experiment.stimuli().iter().zip(&scene_names).enumerate() {
-        bar.set_message(stimulus.id.clone());
-        let base = &scenes[scene_name];
-        let frame_dt_s = 1.0 / base.frame_rate_hz;
-        let n_frames = n_frames_of(base);
-        let scene = lacelab_stimuli::stimulus_scene(experiment, i, base)?;
-        let (Some(bend_kes), Some(shear_kes)) = experiment.stimulus_kes(i) else {
-            anyhow::bail!(
-                "stimulus {}: bend or shear from the optic→motion model is not supported by the demo",
-                stimulus.id
-            );
-        };
-        let mut built = scene.build(settings.cloth_preset)?;
-        let model = &built.params.model;
-        let r = built.resolution;
-
-        let path = dir.join(format!("{}.anim", stimulus.id));
-        let file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-        let header = CacheHeader {
-            n_across: r.n_across as u32,
-            n_along: r.n_along as u32,
-            frame_dt_s,
-            triangles: model.triangles.clone(),
-        };
-        let mut cache = CacheWriter::new(BufWriter::new(file), &header)?;
-        // Stretch is solver error (a real curtain stretches ~0.1 mm): report the worst edge of
-        // any frame (a few edges near the rings under gusts) and the mean over edges and frames.
-        let mut worst_strain: f64 = 0.0;
-        let mut sum_rms_strain = 0.0;
-        for _ in 0..n_frames {
-            step(&mut built.state, &built.params, frame_dt_s);
-            let normals = vertex_normals(&built.state.positions, &model.triangles);
-            cache.write_frame(built.state.time_s, &built.state.positions, &normals)?;
-            let residual = stretch_residual(&built.state, model);
-            worst_strain = worst_strain.max(residual.max_strain);
-            sum_rms_strain += residual.rms_strain;
-            bar.inc(1);
-        }
-        cache
-            .finish()
-            .with_context(|| format!("writing {}", path.display()))?;
-        let obj = dir.join(format!("{}.last.obj", stimulus.id));
-        let mut obj_file = BufWriter::new(
-            File::create(&obj).with_context(|| format!("creating {}", obj.display()))?,
-        );
-        write_obj(&mut obj_file, &built.state.positions, &model.triangles)?;
-        lines.push(format!(
-            "  {}: {} B = {bend_kes} gf·cm²/cm, G = {shear_kes} gf/(cm·deg), {}×{} vertices, edge strain rms {:.2} % (worst edge {:.1} %)",
-            stimulus.id,
-            stimulus.fabric,
-            r.n_across,
-            r.n_along,
-            100.0 * sum_rms_strain / n_frames as f64,
-            100.0 * worst_strain
-        ));
-    }
-    bar.finish_and_clear();
-    for line in lines {
-        println!("{line}");
-    }
-    let simulated_s = settings.animation_s * experiment.stimuli().len() as f64;
-    let wall_s = started.elapsed().as_secs_f64();
-    println!(
-        "  {simulated_s:.1} s of animation at preset {} in {wall_s:.1} s ({:.2}× real time) → {}",
-        settings.cloth_preset,
-        simulated_s / wall_s,
-        dir.display()
-    );
-    Ok(())
 }

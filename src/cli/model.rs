@@ -74,6 +74,9 @@ pub struct PredictArgs {
     /// fabric TOML (`[optics.btdf]`, `[optics.brdf]`), or a JSON object of named features.
     #[arg(long)]
     pub optics: PathBuf,
+    /// Also write the prediction (outputs, impressions, warnings) as JSON to this file.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -277,6 +280,18 @@ fn predict(args: PredictArgs) -> anyhow::Result<()> {
             format!(" ({} predicted above)", m.from_motion_model.join(", "))
         };
         println!("impression {} = {:+.3}{band}{from}", m.word_pair, m.value);
+    }
+    if let Some(path) = &args.json {
+        let text = serde_json::to_string_pretty(&serde_json::json!({
+            "model": args.model.display().to_string(),
+            "optics": args.optics.display().to_string(),
+            "features": features,
+            "outputs": prediction.outputs,
+            "impressions": prediction.impressions,
+            "warnings": prediction.warnings,
+        }))?;
+        lacelab_pipeline::write_atomic(path, text.as_bytes())?;
+        println!("wrote {}", path.display());
     }
     Ok(())
 }

@@ -1,0 +1,78 @@
+//! lacelab-pipeline: what spans the stages of an experiment — the static HTML pages that show a
+//! run's results ([`html`], [`demo_page`]) and writing outputs so that a killed run never leaves
+//! a file that looks complete ([`write_atomic`]).
+//!
+//! Nothing here prints; the binary reports what was written.
+
+pub mod demo_page;
+pub mod html;
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+/// A file that could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {source}", path.display())]
+pub struct WriteError {
+    pub path: PathBuf,
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder that is flushed to disk
+/// and then renamed over `path`: a reader sees the old file or the whole new one, never a part.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    let err = |source| WriteError {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .ok_or_else(|| err(std::io::Error::other("no file name")))?;
+    let tmp = dir.join(format!(
+        ".{}.partial-{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = (|| {
+        let mut file = std::fs::File::create(&tmp)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(err)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn write_atomic_replaces_the_whole_file_and_leaves_no_temporary() {
+        let dir = tempfile::tempdir().expect("test");
+        let path = dir.path().join("index.html");
+        std::fs::write(&path, "old and longer").expect("test");
+        write_atomic(&path, b"new").expect("test");
+        assert_eq!(std::fs::read_to_string(&path).expect("test"), "new");
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .expect("test")
+            .map(|e| e.expect("test").file_name())
+            .collect();
+        assert_eq!(names, ["index.html"]);
+    }
+
+    #[test]
+    fn write_atomic_into_a_missing_folder_names_the_file() {
+        let dir = tempfile::tempdir().expect("test");
+        let path = dir.path().join("missing").join("index.html");
+        let e = write_atomic(&path, b"x").expect_err("test");
+        assert!(e.to_string().contains("index.html"), "{e}");
+    }
+}
