@@ -40,6 +40,8 @@ enum Command {
     Observers(cli::observers::Args),
     /// Analyse a responses CSV (Scheffé paired comparison).
     Analyze(cli::analyze::Args),
+    /// The curtain catalogue: animations, optics, KES values and predicted impressions per fabric.
+    Catalog(cli::catalog::Args),
     /// Export or apply the optic→motion model.
     Model(cli::model::Args),
     /// Measure each stage's quality knob: cost against error.
@@ -60,6 +62,7 @@ fn main() -> std::process::ExitCode {
         Command::Session(args) => cli::session::run(args),
         Command::Observers(args) => cli::observers::run(args),
         Command::Analyze(args) => cli::analyze::run(args),
+        Command::Catalog(args) => cli::catalog::run(args),
         Command::Model(args) => cli::model::run(args),
         Command::Tradeoff(args) => cli::tradeoff::run(args),
     };

@@ -102,7 +102,66 @@ fn quick_demo_writes_every_stage_and_a_page_that_shows_them() {
     let last = stdout.lines().last().unwrap_or_default();
     assert!(last.contains("index.html"), "last line: {last}");
 
-    check_page(out.path());
+    check_page(out.path(), "index.html", 10);
+}
+
+/// `lacelab catalog` on the bundled fabrics with a model fitted on the bundled catalogue: a
+/// card per fabric with its animation, given and predicted KES values, and a page that draws.
+#[test]
+fn the_catalogue_shows_every_fabric_with_given_and_predicted_mechanics() {
+    let out = tempfile::tempdir().expect("temp dir");
+    let model = out.path().join("model.json");
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/lace-curtain");
+    let export = Command::new(env!("CARGO_BIN_EXE_lacelab"))
+        .args(["model", "export", "--fabrics"])
+        .arg(repo.join("fabric-catalog.csv"))
+        .arg("-o")
+        .arg(&model)
+        .output()
+        .expect("run model export");
+    assert!(
+        export.status.success(),
+        "{}",
+        String::from_utf8_lossy(&export.stderr)
+    );
+    let pages = out.path().join("catalog");
+    let run = Command::new(env!("CARGO_BIN_EXE_lacelab"))
+        .arg("catalog")
+        .args(
+            ["middle", "pliable-light", "stiff-heavy"]
+                .map(|f| repo.join(format!("fabrics/{f}.toml"))),
+        )
+        .arg("--model")
+        .arg(&model)
+        .args(["--quick", "-o"])
+        .arg(&pages)
+        .output()
+        .expect("run catalog");
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let html = std::fs::read_to_string(pages.join("index.html")).expect("index.html");
+    for id in ["middle", "pliable-light", "stiff-heavy"] {
+        assert!(html.contains(&format!("<h2>{id}: ")), "no card for {id}");
+        assert!(html.contains(&format!("src=\"stimuli/{id}/preview.png\"")));
+    }
+    assert!(html.contains("predicted from the optics"), "{html}");
+    // The bundled fabrics lie inside the catalogue the model was fitted on.
+    assert!(!html.contains("outside the fitted range"), "{html}");
+    check_page(&pages, "index.html", 3);
+
+    // One fabric is not a catalogue worth baking a paired-comparison set for: a clear error.
+    let one = Command::new(env!("CARGO_BIN_EXE_lacelab"))
+        .arg("catalog")
+        .arg(repo.join("fabrics/middle.toml"))
+        .arg("-o")
+        .arg(out.path().join("one"))
+        .output()
+        .expect("run catalog");
+    assert!(!one.status.success());
 }
 
 fn read_json(path: &Path) -> serde_json::Value {
@@ -150,13 +209,15 @@ fn chromium() -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
+/// Checks the page `name` in `dir`: at least `previews` animated previews, every reference a
+/// file beside it, no script; and, where Chromium exists, that its images draw.
 #[allow(clippy::print_stderr)] // the skip is said where the test runner shows it
-fn check_page(dir: &Path) {
-    let html = std::fs::read_to_string(dir.join("index.html")).expect("index.html");
+fn check_page(dir: &Path, name: &str, previews: usize) {
+    let html = std::fs::read_to_string(dir.join(name)).expect("page");
     let refs = references(&html);
     assert!(
-        refs.iter().filter(|r| r.ends_with("preview.png")).count() >= 10,
-        "the eight stimuli and the two held-out animations: {refs:?}"
+        refs.iter().filter(|r| r.ends_with("preview.png")).count() >= previews,
+        "fewer than {previews} animations: {refs:?}"
     );
     for r in &refs {
         assert!(

@@ -27,7 +27,7 @@ use lacelab_pipeline::demo_page::{DemoFacts, DemoLayout, write_demo_index};
 use lacelab_session::{Experiment, Fabric, bundled};
 use lacelab_stimuli::BakeSettings;
 
-use super::{analyze, bake, fit, lut, measure, model, observers};
+use super::{analyze, bake, catalog, fit, lut, measure, model, observers};
 
 /// The bundled curtain scene (the stimuli's `scene`), embedded like the experiment itself.
 const CURTAIN_SCENE_TOML: &str = include_str!("../../experiments/lace-curtain/scenes/curtain.toml");
@@ -277,36 +277,31 @@ fn predicted_mechanics(path: &Path) -> anyhow::Result<(f64, f64)> {
 /// Writes a two-stimulus experiment: the held-out fabric with its own KES values (`measured`)
 /// and with the predicted bend and shear (`predicted`), same wind seed, same scene.
 fn write_held_out_experiment(dir: &Path, bend: f64, shear: f64) -> anyhow::Result<()> {
-    write_bundled_experiment(dir)?;
-    let path = dir.join(lacelab_session::EXPERIMENT_FILE);
-    let mut table: toml::Table = bundled::EXPERIMENT_TOML
-        .parse()
-        .context("the bundled experiment.toml")?;
-    let stimulus = |id: &str| {
-        let mut t = toml::Table::new();
-        t.insert("id".into(), id.into());
-        t.insert("fabric".into(), MEASURED_FABRIC.into());
-        t.insert("seed".into(), 1.into());
-        t.insert("scene".into(), "scenes/curtain.toml".into());
-        t
-    };
-    let measured = stimulus("measured");
-    let mut predicted = stimulus("predicted");
-    predicted.insert("bend".into(), bend.into());
-    predicted.insert("shear".into(), shear.into());
-    table.insert("id".into(), format!("{MEASURED_FABRIC}-held-out").into());
-    table.insert(
-        "title".into(),
-        format!("The {MEASURED_FABRIC} fabric: KES values vs predicted from optics").into(),
-    );
-    table.insert(
-        "stimuli".into(),
-        toml::Value::Array(vec![measured.into(), predicted.into()]),
-    );
-    table.insert("practice".into(), toml::Value::Array(Vec::new()));
-    let text = toml::to_string(&table).context("writing the held-out experiment")?;
-    std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
+    let fabric = bundled::FABRICS
+        .iter()
+        .find(|(path, _)| *path == format!("fabrics/{MEASURED_FABRIC}.toml"))
+        .with_context(|| format!("the bundled experiment has no fabric `{MEASURED_FABRIC}`"))?;
+    catalog::write_stimulus_experiment(
+        dir,
+        &format!("{MEASURED_FABRIC}-held-out"),
+        &format!("The {MEASURED_FABRIC} fabric: KES values vs predicted from optics"),
+        &[
+            catalog::StimulusSpec {
+                id: "measured",
+                fabric: MEASURED_FABRIC,
+                bend: None,
+                shear: None,
+            },
+            catalog::StimulusSpec {
+                id: "predicted",
+                fabric: MEASURED_FABRIC,
+                bend: Some(bend),
+                shear: Some(shear),
+            },
+        ],
+        &[(MEASURED_FABRIC.to_owned(), fabric.1.to_owned())],
+        CURTAIN_SCENE_TOML,
+    )
 }
 
 /// Writes the bundled experiment (experiment, fabrics, curtain scene, fabric catalogue) into

@@ -3,6 +3,7 @@
 pub mod analyze;
 pub mod bake;
 pub mod bsdf_info;
+pub mod catalog;
 pub mod demo;
 pub mod fit;
 pub mod lut;

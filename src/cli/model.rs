@@ -183,7 +183,7 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
 }
 
 /// Named optical features of a fabric file.
-fn fabric_features(path: &Path) -> anyhow::Result<BTreeMap<String, f64>> {
+pub(crate) fn fabric_features(path: &Path) -> anyhow::Result<BTreeMap<String, f64>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let from_params = |btdf: WovenBtdfParams, brdf: Option<BrdfParams>| {

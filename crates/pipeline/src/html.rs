@@ -209,6 +209,17 @@ impl Page {
         Ok(self)
     }
 
+    /// A paragraph of links to local files, `(href, text)`, after a lead-in text.
+    pub fn links(&mut self, lead: &str, links: &[(String, String)]) -> Result<&mut Self, NotLocal> {
+        let mut parts = Vec::with_capacity(links.len());
+        for (href, text) in links {
+            let href = self.reference(href)?;
+            parts.push(format!("<a href=\"{href}\">{}</a>", escape(text)));
+        }
+        let _ = writeln!(self.body, "<p>{} {}</p>", escape(lead), parts.join(" · "));
+        Ok(self)
+    }
+
     fn reference(&mut self, path: &str) -> Result<String, NotLocal> {
         if !is_local_relative(path) {
             return Err(NotLocal {

@@ -4,6 +4,7 @@
 //!
 //! Nothing here prints; the binary reports what was written.
 
+pub mod catalog_page;
 pub mod demo_page;
 pub mod html;
 

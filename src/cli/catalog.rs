@@ -1,0 +1,295 @@
+//! `lacelab catalog FABRIC.toml... [--model MODEL.json] [--light L] [--quick] -o DIR`: the
+//! curtain catalogue — per fabric its animation under the chosen light (baked as `lacelab bake`
+//! does, with `--shard`/`--cache` for many machines), its optics, its KES values (given, and
+//! predicted from its optics by the model, marked so, with the residual SD) and its predicted
+//! impressions, as static pages sorted by name and by each impression (lacelab-pipeline).
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context as _;
+use lacelab_analysis::read_model_json;
+use lacelab_pipeline::catalog_page::{CatalogEntry, Quantity, write_catalog};
+use lacelab_session::{Experiment, Fabric, bundled};
+use lacelab_stimuli::{BakeScope, BakeSettings, Shard};
+
+use super::{bake, model};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Fabric files (`[optics]`, `[kes]`, `[yarn]`, `[lace]`, as in an experiment's fabrics/);
+    /// each one's id is its file name without `.toml`.
+    #[arg(required = true, num_args = 2..)]
+    pub fabrics: Vec<PathBuf>,
+    /// Optic→motion model (`lacelab model export`): predicted KES values and impressions.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Light: window-noon, overcast, evening, or an equirectangular .hdr/.png sky.
+    #[arg(long)]
+    pub light: Option<String>,
+    /// Cloth scene of the curtain (default: the bundled curtain).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Small, fast animations (draft cloth, 1 s, 160×120).
+    #[arg(long)]
+    pub quick: bool,
+    /// Bake only part K of N of the animations (see `lacelab bake --shard`); the pages are
+    /// written by a run without --shard.
+    #[arg(long, value_parser = Shard::parse)]
+    pub shard: Option<Shard>,
+    /// Shared cache of finished animations by content key.
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
+    /// Output folder (pages, stimuli/, experiment/).
+    #[arg(short = 'o', long = "out")]
+    pub out: PathBuf,
+}
+
+/// One stimulus of a generated experiment: an id, its fabric, and bend/shear overrides
+/// (`None`: the fabric's own KES values).
+pub struct StimulusSpec<'a> {
+    pub id: &'a str,
+    pub fabric: &'a str,
+    pub bend: Option<f64>,
+    pub shear: Option<f64>,
+}
+
+/// Writes an experiment folder for baking: the bundled experiment's protocol with these
+/// stimuli (same wind seed, the curtain scene `scene_text`, no practice), the fabric files
+/// `fabrics` (`(id, text)`) into `fabrics/`.
+pub fn write_stimulus_experiment(
+    dir: &Path,
+    id: &str,
+    title: &str,
+    stimuli: &[StimulusSpec<'_>],
+    fabrics: &[(String, String)],
+    scene_text: &str,
+) -> anyhow::Result<()> {
+    let write = |rel: &str, text: &str| -> anyhow::Result<()> {
+        let path = dir.join(rel);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent)
+                .with_context(|| format!("creating {}", parent.display()))?;
+        }
+        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))
+    };
+    for (fabric, text) in fabrics {
+        write(&format!("fabrics/{fabric}.toml"), text)?;
+    }
+    write("scenes/curtain.toml", scene_text)?;
+    let mut table: toml::Table = bundled::EXPERIMENT_TOML
+        .parse()
+        .context("the bundled experiment.toml")?;
+    let stimuli: Vec<toml::Value> = stimuli
+        .iter()
+        .map(|s| {
+            let mut t = toml::Table::new();
+            t.insert("id".into(), s.id.into());
+            t.insert("fabric".into(), s.fabric.into());
+            t.insert("seed".into(), 1.into());
+            t.insert("scene".into(), "scenes/curtain.toml".into());
+            if let Some(b) = s.bend {
+                t.insert("bend".into(), b.into());
+            }
+            if let Some(g) = s.shear {
+                t.insert("shear".into(), g.into());
+            }
+            t.into()
+        })
+        .collect();
+    table.insert("id".into(), id.into());
+    table.insert("title".into(), title.into());
+    table.insert("stimuli".into(), toml::Value::Array(stimuli));
+    table.insert("practice".into(), toml::Value::Array(Vec::new()));
+    let text = toml::to_string(&table).context("writing the experiment")?;
+    write(lacelab_session::EXPERIMENT_FILE, &text)
+}
+
+/// The numeric fields of a serialisable parameter set, by name, with a prefix.
+fn numeric_fields<T: serde::Serialize>(prefix: &str, value: &T) -> Vec<(String, f64)> {
+    serde_json::to_value(value)
+        .ok()
+        .and_then(|v| v.as_object().cloned())
+        .map(|m| {
+            m.into_iter()
+                .filter_map(|(k, v)| v.as_f64().map(|v| (format!("{prefix}{k}"), v)))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let mut fabrics = Vec::new();
+    let mut ids = BTreeSet::new();
+    for path in &args.fabrics {
+        let fabric = Fabric::load(path)?;
+        let id = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .with_context(|| format!("{}: no usable file name", path.display()))?
+            .to_owned();
+        anyhow::ensure!(
+            ids.insert(id.clone()),
+            "{}: a second fabric with the id `{id}` (ids are the file names)",
+            path.display()
+        );
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        fabrics.push((id, text, fabric, path.clone()));
+    }
+    let scene_text = match &args.scene {
+        Some(p) => {
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?
+        }
+        None => bundled::SCENES[0].1.to_owned(),
+    };
+    let experiment_dir = args.out.join("experiment");
+    let specs: Vec<StimulusSpec<'_>> = fabrics
+        .iter()
+        .map(|(id, ..)| StimulusSpec {
+            id,
+            fabric: id,
+            bend: None,
+            shear: None,
+        })
+        .collect();
+    let texts: Vec<(String, String)> = fabrics
+        .iter()
+        .map(|(id, text, ..)| (id.clone(), text.clone()))
+        .collect();
+    write_stimulus_experiment(
+        &experiment_dir,
+        "catalog",
+        "Curtain catalogue",
+        &specs,
+        &texts,
+        &scene_text,
+    )?;
+    let experiment = Experiment::load_dir(&experiment_dir)?;
+    let mut settings = if args.quick {
+        BakeSettings::quick(&experiment)
+    } else {
+        BakeSettings::standard(&experiment)
+    };
+    if let Some(l) = &args.light {
+        settings.light.clone_from(l);
+    }
+    let stimuli_dir = args.out.join("stimuli");
+    let outcome = bake::bake_with_progress(
+        &experiment,
+        &experiment_dir,
+        &stimuli_dir,
+        &settings,
+        BakeScope {
+            shard: args.shard.unwrap_or(Shard::ALL),
+            cache: args.cache.as_deref(),
+        },
+    )?;
+    bake::print_outcome(&outcome, &stimuli_dir);
+    if !outcome.other_shards.is_empty() {
+        println!(
+            "the pages are written by `lacelab catalog` without --shard once every shard is done"
+        );
+        return Ok(());
+    }
+
+    let model = args
+        .model
+        .as_deref()
+        .map(|p| read_model_json(p).with_context(|| format!("reading {}", p.display())))
+        .transpose()?;
+    let mut entries = Vec::new();
+    for (id, _, fabric, path) in &fabrics {
+        let kes = &fabric.kes;
+        let given = |name: &str, value: f64, unit: &str| Quantity {
+            name: name.into(),
+            value,
+            unit: unit.into(),
+            sd: None,
+        };
+        let kes_given = vec![
+            given(
+                "bend (warp/weft mean)",
+                0.5 * (kes.bend_warp + kes.bend_weft),
+                "gf·cm²/cm",
+            ),
+            given("shear", kes.shear, "gf/(cm·deg)"),
+            given("weight", kes.weight_mg_cm2, "mg/cm²"),
+        ];
+        let features = model::fabric_features(path)?;
+        let (mut kes_predicted, mut impressions, mut warnings) =
+            (Vec::new(), Vec::new(), Vec::new());
+        if let Some(m) = &model {
+            let p = m
+                .predict(&features)
+                .with_context(|| format!("predicting {}", path.display()))?;
+            kes_predicted = p
+                .outputs
+                .iter()
+                .map(|o| Quantity {
+                    name: o.name.clone(),
+                    value: o.value,
+                    unit: o.unit.clone(),
+                    sd: o.residual_sd,
+                })
+                .collect();
+            impressions = p
+                .impressions
+                .iter()
+                .map(|i| Quantity {
+                    name: i.word_pair.clone(),
+                    value: i.value,
+                    unit: "scale value".into(),
+                    sd: i.residual_sd,
+                })
+                .collect();
+            warnings = p.warnings;
+        }
+        entries.push(CatalogEntry {
+            id: id.clone(),
+            name: fabric.name.clone(),
+            provenance: fabric.provenance.clone(),
+            preview: format!("stimuli/{id}/preview.png"),
+            animation: format!(
+                "{id} under {} light, its own KES values, {:.1} s loop, {}×{}",
+                settings.light, settings.loop_s, settings.width, settings.height
+            ),
+            optics: numeric_fields("btdf.", &fabric.optics.btdf)
+                .into_iter()
+                .chain(numeric_fields("brdf.", &fabric.optics.brdf))
+                .collect(),
+            features: features
+                .iter()
+                .filter(|(k, _)| lacelab_analysis::OPTICAL_FEATURES.contains(&k.as_str()))
+                .map(|(k, v)| (k.clone(), *v))
+                .collect(),
+            kes_given,
+            kes_predicted,
+            impressions,
+            warnings,
+        });
+    }
+    let mut notes = vec![format!(
+        "{} fabrics; animations: cloth preset {}, {:.1} s loops, {}×{}, light {}.",
+        entries.len(),
+        settings.cloth_preset,
+        settings.loop_s,
+        settings.width,
+        settings.height,
+        settings.light
+    )];
+    notes.push(match &args.model {
+        Some(p) => format!(
+            "KES values marked \"predicted\" and the impressions come from the optic→motion model {}; each ± is that model's residual SD.",
+            p.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+        ),
+        None => "No model given (--model): only the KES values in the fabric files are shown.".into(),
+    });
+    let pages = write_catalog(&args.out, "Curtain catalogue", &notes, &entries)?;
+    println!(
+        "wrote {} pages; open {}",
+        pages.len(),
+        args.out.join("index.html").display()
+    );
+    Ok(())
+}
