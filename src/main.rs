@@ -44,6 +44,8 @@ enum Command {
     Catalog(cli::catalog::Args),
     /// Export or apply the optic→motion model.
     Model(cli::model::Args),
+    /// The cheapest settings that meet given accuracies, from the measured trade-off curves.
+    Plan(cli::plan::Args),
     /// Measure each stage's quality knob: cost against error.
     Tradeoff(cli::tradeoff::Args),
 }
@@ -64,6 +66,7 @@ fn main() -> std::process::ExitCode {
         Command::Analyze(args) => cli::analyze::run(args),
         Command::Catalog(args) => cli::catalog::run(args),
         Command::Model(args) => cli::model::run(args),
+        Command::Plan(args) => cli::plan::run(args),
         Command::Tradeoff(args) => cli::tradeoff::run(args),
     };
     match result {

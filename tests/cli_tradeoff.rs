@@ -173,3 +173,100 @@ fn quick_tradeoff_writes_the_report_and_errors_shrink_with_quality() {
         }
     }
 }
+
+/// `lacelab plan` measures this machine's curves once into its cache, chooses per stage the
+/// cheapest setting meeting the tolerances, never a cheaper one for a tighter tolerance, and
+/// names a tolerance nothing meets; the chosen settings, measured again, meet their tolerances.
+#[test]
+fn plan_chooses_settings_that_meet_the_tolerances_when_measured_again() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let plan = |tolerance: &str, json: &str| {
+        Command::new(env!("CARGO_BIN_EXE_lacelab"))
+            .env("XDG_CACHE_HOME", tmp.path().join("cache"))
+            .args(["plan", "--tolerance", tolerance, "--json"])
+            .arg(tmp.path().join(json))
+            .output()
+            .expect("run lacelab plan")
+    };
+    let loose = "cantilever_deg=3,stretch=0.05,image=0.1,lut=0.01,fit=0.1";
+    let first = plan(loose, "loose.json");
+    let stdout = String::from_utf8_lossy(&first.stdout);
+    assert!(
+        first.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    assert!(
+        stdout.contains("measuring this machine's trade-off curves"),
+        "{stdout}"
+    );
+    let tight = plan(
+        "cantilever_deg=1,stretch=0.05,image=0.1,lut=0.003,fit=0.1",
+        "tight.json",
+    );
+    let stdout = String::from_utf8_lossy(&tight.stdout);
+    assert!(tight.status.success(), "{stdout}");
+    assert!(
+        !stdout.contains("measuring"),
+        "the second plan reads the cache: {stdout}"
+    );
+
+    let read = |name: &str| -> Value {
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join(name)).expect("plan json"))
+            .expect("plan json parses")
+    };
+    let (loose_plan, tight_plan) = (read("loose.json"), read("tight.json"));
+    let cost = |plan: &Value, stage: &str| {
+        plan["choices"]
+            .as_array()
+            .and_then(|c| c.iter().find(|c| c["stage"] == stage))
+            .map(|c| num(c, "cost"))
+            .unwrap_or_else(|| panic!("no {stage} choice in {plan}"))
+    };
+    for stage in ["cloth", "lut"] {
+        assert!(
+            cost(&tight_plan, stage) >= cost(&loose_plan, stage),
+            "{stage}: tighter tolerance chose a cheaper setting"
+        );
+    }
+
+    // Measure again and check each chosen setting's errors against its tolerances.
+    let again = tmp.path().join("again");
+    let run = Command::new(env!("CARGO_BIN_EXE_lacelab"))
+        .args(["tradeoff", "--quick", "-o"])
+        .arg(&again)
+        .output()
+        .expect("run lacelab tradeoff");
+    assert!(run.status.success());
+    let report: Value = serde_json::from_str(
+        &std::fs::read_to_string(again.join("tradeoff.json")).expect("tradeoff.json"),
+    )
+    .expect("parses");
+    let measured = lacelab_pipeline::plan::candidates(&report).expect("candidates");
+    for plan in [&loose_plan, &tight_plan] {
+        let tolerances = plan["tolerances"].as_object().expect("tolerances");
+        for choice in plan["choices"].as_array().expect("choices") {
+            let setting = choice["setting"].as_str().expect("setting");
+            let candidate = measured
+                .iter()
+                .find(|c| c.setting == setting)
+                .unwrap_or_else(|| panic!("{setting} not measured again"));
+            for (key, error) in &candidate.errors {
+                if let Some(tol) = tolerances.get(key.name()).and_then(Value::as_f64) {
+                    assert!(
+                        *error <= tol,
+                        "{setting}: {key} measured again {error} > {tol}"
+                    );
+                }
+            }
+        }
+    }
+
+    let none = plan("cantilever_deg=0.001", "none.json");
+    assert!(!none.status.success());
+    let stderr = String::from_utf8_lossy(&none.stderr);
+    assert!(
+        stderr.contains("cantilever_deg = 0.001") && stderr.contains("best reachable"),
+        "{stderr}"
+    );
+}

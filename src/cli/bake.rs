@@ -42,6 +42,13 @@ pub struct Args {
     /// Shared cache of finished stimuli by content key (a folder every machine can reach).
     #[arg(long)]
     pub cache: Option<PathBuf>,
+    /// Choose the cloth preset and render settings by the planner (`lacelab plan`), e.g.
+    /// `cantilever_deg=3,image=0.1`; the explicit flags above still win.
+    #[arg(long)]
+    pub tolerance: Option<String>,
+    /// The trade-off report the planner reads (default: this machine's cached one).
+    #[arg(long)]
+    pub tradeoff: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -51,6 +58,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         BakeSettings::standard(&experiment)
     };
+    if let Some(tolerance) = &args.tolerance {
+        let choices = super::plan::plan(&super::plan::Args {
+            tolerance: tolerance.clone(),
+            tradeoff: args.tradeoff.clone(),
+            refresh: false,
+            json: None,
+        })?;
+        apply_plan(&mut settings, &choices)?;
+    }
     if let Some(p) = &args.path {
         settings.path = match p.as_str() {
             "realtime" => RenderPath::Realtime,
@@ -181,4 +197,46 @@ pub fn print_outcome(outcome: &BakeOutcome, out: &std::path::Path) {
             out.display()
         );
     }
+}
+
+/// Puts the planner's cloth and render choices into the bake settings.
+fn apply_plan(
+    settings: &mut BakeSettings,
+    choices: &[lacelab_pipeline::plan::Choice],
+) -> anyhow::Result<()> {
+    use lacelab_pipeline::plan::Stage;
+    for c in choices {
+        let k = &c.chosen.knobs;
+        match c.stage {
+            Stage::Cloth => {
+                let name = k["preset"].as_str().unwrap_or_default();
+                settings.cloth_preset = name
+                    .parse::<lacelab_cloth::Preset>()
+                    .map_err(|e| anyhow::anyhow!("the plan names cloth preset {name:?}: {e}"))?;
+            }
+            Stage::Render => {
+                let n = |key: &str| k[key].as_u64().and_then(|v| u32::try_from(v).ok());
+                if k["path"] == "accurate" {
+                    settings.path = RenderPath::Accurate;
+                    if let Some(v) = n("samples_per_axis") {
+                        settings.accurate.samples_per_axis = v;
+                    }
+                    if let Some(v) = n("lobe_samples") {
+                        settings.accurate.lobe_samples = v;
+                    }
+                } else {
+                    settings.path = RenderPath::Realtime;
+                    if let Some(v) = n("lut_size") {
+                        settings.realtime.lut_size = v as usize;
+                    }
+                    if let Some(v) = n("msaa") {
+                        settings.realtime.msaa = v;
+                    }
+                }
+            }
+            // The bake neither fits nor bakes a BTDF LUT of its own.
+            Stage::Lut | Stage::Fit => {}
+        }
+    }
+    Ok(())
 }

@@ -10,6 +10,7 @@ pub mod lut;
 pub mod measure;
 pub mod model;
 pub mod observers;
+pub mod plan;
 pub mod render;
 pub mod session;
 pub mod simulate;

@@ -7,6 +7,7 @@
 pub mod catalog_page;
 pub mod demo_page;
 pub mod html;
+pub mod plan;
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
