@@ -106,6 +106,10 @@ struct Params {
     brdf: [f32; 4],
     pattern: [f32; 4],
     tables: [[f32; 4]; TABLE_SIZE],
+    /// Per |cosθ| (k/63): the hole transmittance t_h and the light s the holes take from the
+    /// yarn BTDF, [`FabricLook::hole_transmittance`] and [`FabricLook::gap_carried_by_holes`]
+    /// themselves, so the shader holds no copy of the rule (with or without a direct term).
+    gaps: [[f32; 4]; TABLE_SIZE],
     lobe_dirs: [[f32; 4]; LOBE_DIRS],
 }
 
@@ -399,6 +403,15 @@ impl RealtimeRenderer {
             ],
             pattern: [look.pattern().tile_m as f32, 0.0, 0.0, 0.0],
             tables: table_rows,
+            gaps: std::array::from_fn(|k| {
+                let mu = (k as f64 / (TABLE_SIZE - 1) as f64).max(1e-3);
+                [
+                    look.hole_transmittance(mu) as f32,
+                    look.gap_carried_by_holes(mu) as f32,
+                    0.0,
+                    0.0,
+                ]
+            }),
             lobe_dirs: lobe_directions(look),
         };
         let uniforms = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {

@@ -5,7 +5,9 @@
 //! accurate one on the bundled scene.
 
 use glam::DVec3;
-use lacelab_btdf::{BrdfParams, MicrofacetDistribution, WovenBtdfParams, WovenModel};
+use lacelab_btdf::{
+    BrdfParams, DirectModel, GapModel, MicrofacetDistribution, WovenBtdfParams, WovenModel,
+};
 use lacelab_render::{
     AccurateSettings, Camera, CameraPreset, CurtainMesh, Display, FabricLook, GpuContext,
     LacePattern, LightPreset, Lighting, LinearImage, Motif, PrefilterSettings, RealtimeRenderer,
@@ -30,6 +32,19 @@ fn fabric(g_spec: f64) -> (WovenModel, BrdfParams) {
             distribution: MicrofacetDistribution::Ggx,
         },
     )
+}
+
+/// The same fabric fitted with a direct (see-through) term: less uniform gap light, occluded
+/// gaps, and T_dir = 0.14 at normal incidence that the holes carry.
+fn fabric_with_direct(g_spec: f64) -> (WovenModel, BrdfParams) {
+    let (mut btdf, brdf) = fabric(g_spec);
+    btdf.params.gap_transmittance = 0.012;
+    btdf.gap = GapModel::Occluded { aspect: 0.2 };
+    btdf.direct = DirectModel::Holes {
+        openness: 0.14,
+        aspect: 0.6,
+    };
+    (btdf, brdf)
 }
 
 /// A camera 3 m in front of a 1 m patch, looking at it along `view_deg` from the normal.
@@ -178,12 +193,31 @@ fn gpu() -> Option<GpuContext> {
 #[test]
 fn realtime_patch_shows_l_times_t_plus_r() {
     let Some(ctx) = gpu() else { return };
-    for (g_spec, view) in [(0.85, 0.0), (0.85, 40.0), (0.98, 20.0)] {
-        let (btdf, brdf) = fabric(g_spec);
-        for pattern in [
-            LacePattern::solid(),
-            LacePattern::procedural(Motif::Net, 0.28, 0.05).expect("pattern"),
-        ] {
+    for (g_spec, view, direct) in [
+        (0.85, 0.0, false),
+        (0.85, 40.0, false),
+        (0.98, 20.0, false),
+        (0.85, 0.0, true),
+        (0.85, 40.0, true),
+    ] {
+        let (btdf, brdf) = if direct {
+            fabric_with_direct(g_spec)
+        } else {
+            fabric(g_spec)
+        };
+        // With a direct term only a pattern at least as open as T_dir has the closed form:
+        // the holes then carry all the see-through light along the view. Without holes the
+        // yarn holds it as a uniform term at the incident angle, which is not reciprocal, and
+        // the two paths are compared with each other instead (below).
+        let patterns = if direct {
+            vec![LacePattern::procedural(Motif::Net, 0.28, 0.05).expect("pattern")]
+        } else {
+            vec![
+                LacePattern::solid(),
+                LacePattern::procedural(Motif::Net, 0.28, 0.05).expect("pattern"),
+            ]
+        };
+        for pattern in patterns {
             let look = FabricLook::new(btdf, brdf, pattern).expect("look");
             let (setup, mesh) = patch_setup(look.clone(), view, 2.0);
             // Under a uniform surround every prefiltered map is exact at any size.
@@ -201,10 +235,45 @@ fn realtime_patch_shows_l_times_t_plus_r() {
             let want = expected(&look, view, 2.0);
             assert!(
                 (got / want - 1.0).abs() < 0.02,
-                "g {g_spec} view {view}° h {}: {got} vs {want}",
+                "g {g_spec} view {view}° h {} direct term {direct}: {got} vs {want}",
                 look.openness()
             );
         }
+    }
+}
+
+#[test]
+fn realtime_and_accurate_agree_on_a_direct_term_without_holes() {
+    let Some(ctx) = gpu() else { return };
+    let (btdf, brdf) = fabric_with_direct(0.85);
+    for view in [0.0, 40.0] {
+        let look = FabricLook::new(btdf, brdf, LacePattern::solid()).expect("look");
+        let (setup, mesh) = patch_setup(look, view, 2.0);
+        let accurate = centre_mean(&render_accurate(
+            &setup,
+            &mesh,
+            &AccurateSettings {
+                samples_per_axis: 2,
+                lobe_samples: 16,
+                max_layers: 2,
+                seed: 7,
+            },
+            0,
+        ));
+        let settings = RealtimeSettings {
+            prefilter: PrefilterSettings {
+                broad_face: 8,
+                narrow_face: 8,
+                samples: 16,
+            },
+            ..RealtimeSettings::default()
+        };
+        let mut r = RealtimeRenderer::new(&ctx, &setup, &settings).expect("renderer");
+        let realtime = centre_mean(&r.render(&ctx, &mesh).expect("frame"));
+        assert!(
+            (realtime / accurate - 1.0).abs() < 0.02,
+            "view {view}°: realtime {realtime} vs accurate {accurate}"
+        );
     }
 }
 

@@ -35,6 +35,9 @@ struct Params {
     // Per |cosθo| (64 entries): diffuse-lobe, directional-lobe, residual-gap transmitted
     // fraction, specular albedo.
     tables: array<vec4<f32>, 64>,
+    // Per |cosθ| (64 entries): hole transmittance t_h, light the holes take from the yarn
+    // BTDF s (FabricLook's own values, with or without a direct term).
+    gaps: array<vec4<f32>, 64>,
     // Fixed lobe directions around +z: 0..32 HG(g_diff), 32..48 HG(g_spec), 48..64 cosine.
     lobe_dirs: array<vec4<f32>, 64>,
 }
@@ -169,25 +172,19 @@ fn table(mu: f32) -> vec4<f32> {
     return mix(P.tables[i], P.tables[i + 1u], f);
 }
 
-fn gap_btdf(mu: f32) -> f32 {
-    var open = 1.0;
-    if P.btdf.y > 0.0 {
-        let m = clamp(mu, 1e-6, 1.0);
-        let tan_t = sqrt(max(1.0 - m * m, 0.0)) / m;
-        open = max(1.0 - P.btdf.y * tan_t, 0.0);
-    }
-    return P.btdf.x * open;
+fn gap_row(mu: f32) -> vec4<f32> {
+    let x = clamp(mu, 0.0, 1.0) * 63.0;
+    let i = min(u32(floor(x)), 62u);
+    let f = x - f32(i);
+    return mix(P.gaps[i], P.gaps[i + 1u], f);
 }
 
 fn carried_by_holes(mu: f32) -> f32 {
-    return min(P.btdf.z / PI, gap_btdf(mu));
+    return gap_row(mu).y;
 }
 
 fn hole_transmittance(mu: f32) -> f32 {
-    if P.btdf.z <= 0.0 {
-        return 0.0;
-    }
-    return min(PI * gap_btdf(mu) / P.btdf.z, 1.0);
+    return gap_row(mu).x;
 }
 
 fn lut_texel(i: u32, j: u32) -> f32 {
