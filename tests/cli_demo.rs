@@ -125,12 +125,18 @@ fn the_catalogue_shows_every_fabric_with_given_and_predicted_mechanics() {
         String::from_utf8_lossy(&export.stderr)
     );
     let pages = out.path().join("catalog");
+    // One row of the fabric table beside two fabric files.
+    let table = out.path().join("rows.csv");
+    let catalog = std::fs::read_to_string(repo.join("fabric-catalog.csv")).expect("catalogue");
+    let mut lines = catalog.lines();
+    let header = lines.next().expect("header");
+    let f05 = lines.find(|l| l.starts_with("F05,")).expect("row F05");
+    std::fs::write(&table, format!("{header}\n{f05}\n")).expect("write rows");
     let run = Command::new(env!("CARGO_BIN_EXE_lacelab"))
         .arg("catalog")
-        .args(
-            ["middle", "pliable-light", "stiff-heavy"]
-                .map(|f| repo.join(format!("fabrics/{f}.toml"))),
-        )
+        .args(["middle", "stiff-heavy"].map(|f| repo.join(format!("fabrics/{f}.toml"))))
+        .arg("--catalog")
+        .arg(&table)
         .arg("--model")
         .arg(&model)
         .args(["--quick", "-o"])
@@ -144,14 +150,37 @@ fn the_catalogue_shows_every_fabric_with_given_and_predicted_mechanics() {
         String::from_utf8_lossy(&run.stderr)
     );
     let html = std::fs::read_to_string(pages.join("index.html")).expect("index.html");
-    for id in ["middle", "pliable-light", "stiff-heavy"] {
+    for id in ["middle", "stiff-heavy", "F05"] {
         assert!(html.contains(&format!("<h2>{id}: ")), "no card for {id}");
         assert!(html.contains(&format!("src=\"stimuli/{id}/preview.png\"")));
     }
     assert!(html.contains("predicted from the optics"), "{html}");
+    assert!(
+        html.contains("drawn with the look and weight of the bundled middle fabric"),
+        "a table row says its look is a stand-in: {html}"
+    );
     // The bundled fabrics lie inside the catalogue the model was fitted on.
     assert!(!html.contains("outside the fitted range"), "{html}");
     check_page(&pages, "index.html", 3);
+
+    // A table without the mechanics columns is refused with the column named.
+    let bad = out.path().join("bad.csv");
+    std::fs::write(&bad, "fabric,specular_reflectance\nX,0.03\nY,0.04\n").expect("write");
+    let refused = Command::new(env!("CARGO_BIN_EXE_lacelab"))
+        .arg("catalog")
+        .arg("--catalog")
+        .arg(&bad)
+        .arg("-o")
+        .arg(out.path().join("bad"))
+        .output()
+        .expect("run catalog");
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success()
+            && stderr.contains("bad.csv")
+            && stderr.contains("bend_gf_cm2_per_cm"),
+        "{stderr}"
+    );
 
     // One fabric is not a catalogue worth baking a paired-comparison set for: a clear error.
     let one = Command::new(env!("CARGO_BIN_EXE_lacelab"))

@@ -3,6 +3,10 @@
 //! does, with `--shard`/`--cache` for many machines), its optics, its KES values (given, and
 //! predicted from its optics by the model, marked so, with the residual SD) and its predicted
 //! impressions, as static pages sorted by name and by each impression (lacelab-pipeline).
+//! `--catalog CSV` adds the rows of a fabric table (such as the bundled `fabric-catalog.csv`:
+//! optical summary and KES values per fabric): a row has no BTDF/BRDF, so its curtain moves with
+//! the row's bend and shear but is drawn with a stand-in look (`--look`, default the bundled
+//! middle fabric), which its card says.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -19,8 +23,15 @@ use super::{bake, model};
 pub struct Args {
     /// Fabric files (`[optics]`, `[kes]`, `[yarn]`, `[lace]`, as in an experiment's fabrics/);
     /// each one's id is its file name without `.toml`.
-    #[arg(required = true, num_args = 2..)]
     pub fabrics: Vec<PathBuf>,
+    /// A fabric table (`fabric,<optical features>,…,bend_gf_cm2_per_cm,shear_gf_per_cm_deg`):
+    /// one more card per row.
+    #[arg(long)]
+    pub catalog: Option<PathBuf>,
+    /// The look (and weight) the table's rows are drawn with (default: the bundled middle
+    /// fabric).
+    #[arg(long)]
+    pub look: Option<PathBuf>,
     /// Optic→motion model (`lacelab model export`): predicted KES values and impressions.
     #[arg(long)]
     pub model: Option<PathBuf>,
@@ -118,6 +129,53 @@ fn numeric_fields<T: serde::Serialize>(prefix: &str, value: &T) -> Vec<(String, 
         .unwrap_or_default()
 }
 
+/// A row of `--catalog`: its optical features and mechanics.
+struct TableRow {
+    id: String,
+    features: std::collections::BTreeMap<String, f64>,
+    bend: f64,
+    shear: f64,
+}
+
+/// The stand-in look's id in the generated experiment.
+const STAND_IN: &str = "stand-in-look";
+
+fn table_rows(path: &Path) -> anyhow::Result<Vec<TableRow>> {
+    let table = lacelab_analysis::read_feature_table(path)?;
+    let need = |name: &str| {
+        table.column(name).with_context(|| {
+            format!(
+                "{}: no column `{name}` (a catalogue row needs its bend and shear)",
+                path.display()
+            )
+        })
+    };
+    let (bend, shear) = (need("bend_gf_cm2_per_cm")?, need("shear_gf_per_cm_deg")?);
+    let mut rows = Vec::new();
+    for (r, id) in table.ids.iter().enumerate() {
+        anyhow::ensure!(
+            bend[r] > 0.0 && shear[r] > 0.0,
+            "{}: row `{id}`: bend {} and shear {} must be > 0 to simulate",
+            path.display(),
+            bend[r],
+            shear[r]
+        );
+        let features = table
+            .names
+            .iter()
+            .zip(&table.columns)
+            .map(|(n, c)| (n.clone(), c[r]))
+            .collect();
+        rows.push(TableRow {
+            id: id.clone(),
+            features,
+            bend: bend[r],
+            shear: shear[r],
+        });
+    }
+    Ok(rows)
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     let mut fabrics = Vec::new();
     let mut ids = BTreeSet::new();
@@ -137,6 +195,44 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
         fabrics.push((id, text, fabric, path.clone()));
     }
+    let rows = match &args.catalog {
+        Some(p) => table_rows(p)?,
+        None => Vec::new(),
+    };
+    for row in &rows {
+        anyhow::ensure!(
+            ids.insert(row.id.clone()) && row.id != STAND_IN,
+            "{}: row `{}` has the id of another fabric",
+            args.catalog.as_deref().unwrap_or(Path::new("")).display(),
+            row.id
+        );
+    }
+    anyhow::ensure!(
+        fabrics.len() + rows.len() >= 2,
+        "a catalogue needs at least two fabrics (files, or rows of --catalog); got {}",
+        fabrics.len() + rows.len()
+    );
+    // The stand-in look of the table's rows.
+    let stand_in = if rows.is_empty() {
+        None
+    } else {
+        let (path, text) = match &args.look {
+            Some(p) => (
+                p.display().to_string(),
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+            ),
+            None => (
+                "the bundled middle fabric".to_owned(),
+                bundled::FABRICS
+                    .iter()
+                    .find(|(p, _)| *p == "fabrics/middle.toml")
+                    .map(|(_, t)| (*t).to_owned())
+                    .context("the bundled middle fabric")?,
+            ),
+        };
+        let fabric = Fabric::parse(Path::new(&path), &text)?;
+        Some((path, text, fabric))
+    };
     let scene_text = match &args.scene {
         Some(p) => {
             std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?
@@ -144,7 +240,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => bundled::SCENES[0].1.to_owned(),
     };
     let experiment_dir = args.out.join("experiment");
-    let specs: Vec<StimulusSpec<'_>> = fabrics
+    let mut specs: Vec<StimulusSpec<'_>> = fabrics
         .iter()
         .map(|(id, ..)| StimulusSpec {
             id,
@@ -153,10 +249,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             shear: None,
         })
         .collect();
-    let texts: Vec<(String, String)> = fabrics
+    specs.extend(rows.iter().map(|r| StimulusSpec {
+        id: &r.id,
+        fabric: STAND_IN,
+        bend: Some(r.bend),
+        shear: Some(r.shear),
+    }));
+    let mut texts: Vec<(String, String)> = fabrics
         .iter()
         .map(|(id, text, ..)| (id.clone(), text.clone()))
         .collect();
+    if let Some((_, text, _)) = &stand_in {
+        texts.push((STAND_IN.to_owned(), text.clone()));
+    }
     write_stimulus_experiment(
         &experiment_dir,
         "catalog",
@@ -223,27 +328,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let p = m
                 .predict(&features)
                 .with_context(|| format!("predicting {}", path.display()))?;
-            kes_predicted = p
-                .outputs
-                .iter()
-                .map(|o| Quantity {
-                    name: o.name.clone(),
-                    value: o.value,
-                    unit: o.unit.clone(),
-                    sd: o.residual_sd,
-                })
-                .collect();
-            impressions = p
-                .impressions
-                .iter()
-                .map(|i| Quantity {
-                    name: i.word_pair.clone(),
-                    value: i.value,
-                    unit: "scale value".into(),
-                    sd: i.residual_sd,
-                })
-                .collect();
-            warnings = p.warnings;
+            (kes_predicted, impressions, warnings) = predicted_quantities(p);
         }
         entries.push(CatalogEntry {
             id: id.clone(),
@@ -269,6 +354,61 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             warnings,
         });
     }
+    if let Some((look_name, _, look)) = &stand_in {
+        for row in &rows {
+            let given = |name: &str, value: f64, unit: &str| Quantity {
+                name: name.into(),
+                value,
+                unit: unit.into(),
+                sd: None,
+            };
+            let (kes_predicted, impressions, warnings) = match &model {
+                Some(m) => {
+                    let p = m
+                        .predict(&row.features)
+                        .with_context(|| format!("predicting catalogue row `{}`", row.id))?;
+                    predicted_quantities(p)
+                }
+                None => (Vec::new(), Vec::new(), Vec::new()),
+            };
+            entries.push(CatalogEntry {
+                id: row.id.clone(),
+                name: format!("catalogue row {}", row.id),
+                provenance: format!(
+                    "From the fabric table {}: its optical summary and KES values. The table gives no BTDF/BRDF, so the animation is drawn with the look and weight of {look_name} ({}).",
+                    args.catalog
+                        .as_deref()
+                        .and_then(Path::file_name)
+                        .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+                    look.name
+                ),
+                preview: format!("stimuli/{}/preview.png", row.id),
+                animation: format!(
+                    "{}: the table's bend and shear, stand-in look, {} light, {:.1} s loop, {}×{}",
+                    row.id, settings.light, settings.loop_s, settings.width, settings.height
+                ),
+                optics: Vec::new(),
+                features: row
+                    .features
+                    .iter()
+                    .filter(|(k, _)| lacelab_analysis::OPTICAL_FEATURES.contains(&k.as_str()))
+                    .map(|(k, v)| (k.clone(), *v))
+                    .collect(),
+                kes_given: vec![
+                    given("bend", row.bend, "gf·cm²/cm"),
+                    given("shear", row.shear, "gf/(cm·deg)"),
+                    given(
+                        "weight (the stand-in look's)",
+                        look.kes.weight_mg_cm2,
+                        "mg/cm²",
+                    ),
+                ],
+                kes_predicted,
+                impressions,
+                warnings,
+            });
+        }
+    }
     let mut notes = vec![format!(
         "{} fabrics; animations: cloth preset {}, {:.1} s loops, {}×{}, light {}.",
         entries.len(),
@@ -292,4 +432,31 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.out.join("index.html").display()
     );
     Ok(())
+}
+
+/// The predicted KES values, impressions and warnings of a prediction, for a card.
+fn predicted_quantities(
+    p: lacelab_analysis::Prediction,
+) -> (Vec<Quantity>, Vec<Quantity>, Vec<String>) {
+    let kes = p
+        .outputs
+        .iter()
+        .map(|o| Quantity {
+            name: o.name.clone(),
+            value: o.value,
+            unit: o.unit.clone(),
+            sd: o.residual_sd,
+        })
+        .collect();
+    let impressions = p
+        .impressions
+        .iter()
+        .map(|i| Quantity {
+            name: i.word_pair.clone(),
+            value: i.value,
+            unit: "scale value".into(),
+            sd: i.residual_sd,
+        })
+        .collect();
+    (kes, impressions, p.warnings)
 }

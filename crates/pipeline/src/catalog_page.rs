@@ -123,10 +123,7 @@ fn page(
             .collect();
         page.table(&["parameter or feature", "value"], &optics);
         page.subheading("Mechanics (KES)");
-        page.table(
-            &["given (the fabric file)", "value", "±"],
-            &quantity_rows(&e.kes_given, 4),
-        );
+        page.table(&["given", "value", "±"], &quantity_rows(&e.kes_given, 4));
         if !e.kes_predicted.is_empty() {
             page.table(
                 &["predicted from the optics", "value", "± residual SD"],

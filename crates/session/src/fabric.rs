@@ -65,7 +65,7 @@ impl Fabric {
     }
 
     /// Parse a fabric file. `file` is only used in messages.
-    pub(crate) fn parse(file: &Path, text: &str) -> Result<Fabric, ExperimentError> {
+    pub fn parse(file: &Path, text: &str) -> Result<Fabric, ExperimentError> {
         let fabric: Fabric = toml::from_str(text).map_err(|e| from_toml(file, text, &e))?;
         refuse_unknown_optics_keys(file, text)?;
         fabric.check(file, text)?;
