@@ -35,8 +35,9 @@
 //! dense grid of (g_diff, g_spec) ∈ [−0.95, 0.999]² ([`crate::scan`], variable projection; for
 //! the extensions at a few values of the gap aspect and τ as well). This uses every sample,
 //! whatever the layout (goniometer grid, Klems patches), and needs no start. LM then runs on all
-//! parameters from the [`FitOptions::n_full_starts`] best local minima of that map; the best
-//! converged run wins (the best of all when none converged — then the report says so). The
+//! parameters from the [`FitOptions::n_full_starts`] best local minima of that map, however far
+//! behind the first (a sharp lobe between grid values can hide its basin's true depth); the run
+//! with the lowest RSS wins, and its report says whether it met a convergence test. The
 //! paper's 40-point subset is an option of the caller (`lacelab fit --points 40`), not part of
 //! the search.
 //!
@@ -734,18 +735,13 @@ fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, F
     };
     let mut starts = Vec::new();
     let mut best: Option<LmReport> = None;
-    // Only basins that could hold the optimum: within a factor 2 of the best scan RSS (the grid
-    // is dense enough that a basin's grid value is close to its minimum).
-    let best_scan = scan_summary.best_rss;
-    let yy: f64 = y
-        .iter()
-        .zip(&problem.weight)
-        .map(|(v, w)| (v * w).powi(2))
-        .sum();
-    let worth = |rss: f64| rss <= 2.0 * best_scan + 1e-12 * yy;
+    // LM from the best basins by grid RSS, however far behind the first: a sharp lobe between
+    // two grid values can leave its basin's grid RSS several times the best while LM from it
+    // reaches the exact optimum (a backward lobe g = −0.93 on a 48-value grid: 2.3× the best
+    // basin's grid RSS, and RSS 0 after LM, where the best basin's LM stays at 0.16).
     for (x0, scan_rss) in basins
         .iter()
-        .filter(|b| worth(b.1))
+        .filter(|b| b.1.is_finite())
         .take(options.n_full_starts.max(1))
     {
         let mut x0 = x0.clone();

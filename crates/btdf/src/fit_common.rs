@@ -86,16 +86,22 @@ pub(crate) fn weights(values: &[f64], weighting: Weighting) -> Vec<f64> {
     }
 }
 
-/// Whether the run `rep` beats the best so far: a converged run beats one that did not
-/// converge, else the lower RSS wins.
+/// Whether the run `rep` beats the best so far: the lower RSS wins — a point that fits better
+/// is the better answer whether or not its run met a convergence test (its report says which);
+/// on a tie (within 10⁻¹² relative) a converged run beats one that did not converge. (Preferring
+/// any converged run lost an exact fit, RSS 5·10⁻¹⁵ after the evaluation budget, to a converged
+/// one at RSS 8 from a worse basin.)
 pub(crate) fn better(rep: &LmReport, best: Option<&LmReport>) -> bool {
     match best {
         None => true,
-        Some(b) => match (rep.converged(), b.converged()) {
-            (true, false) => true,
-            (false, true) => false,
-            _ => rep.rss < b.rss,
-        },
+        Some(b) => {
+            let tie = (rep.rss - b.rss).abs() <= 1e-12 * rep.rss.abs().max(b.rss.abs());
+            if tie {
+                rep.converged() && !b.converged()
+            } else {
+                rep.rss < b.rss
+            }
+        }
     }
 }
 

@@ -66,3 +66,52 @@ proptest! {
         prop_assert!(fit.rmse_rel < 0.02, "rmse_rel {} for {:?}", fit.rmse_rel, m);
     }
 }
+
+/// Noise-free data on the coarse grid above (up to 89.9° incidence) from two truths that the
+/// global search once missed: the fit must reproduce them.
+/// - A backward lobe (g = −0.93) sharp enough that its basin's grid RSS is 2.3× the best
+///   basin's, while LM from it reaches the exact optimum.
+/// - Two near-delta lobes (g = ±0.999): the best basin's LM reaches RSS 5·10⁻¹⁵ only when its
+///   evaluation budget runs out, and must still beat a run that converges in a worse basin.
+#[test]
+fn the_search_keeps_the_best_basin_when_the_grid_or_the_budget_hides_it() {
+    let truths = [
+        WovenBtdfParams {
+            gap_transmittance: 0.07188101047156784,
+            k_d: 0.9920702643400656,
+            k_s: 0.09607851203771424,
+            tau: 0.06653149038543738,
+            rho: 0.22609523194612038,
+            g_diff: 0.8010264480146257,
+            g_spec: -0.9315244834671323,
+        },
+        WovenBtdfParams {
+            gap_transmittance: 0.0,
+            k_d: 0.4,
+            k_s: 0.5,
+            tau: 1e-4,
+            rho: 0.8,
+            g_diff: 0.999,
+            g_spec: -0.999,
+        },
+    ];
+    for (k, p) in truths.into_iter().enumerate() {
+        let truth = WovenModel::baseline(p);
+        let samples = synth_measurement(
+            &truth,
+            &SynthOptions {
+                theta_i_deg: vec![0.0, 30.0, 60.0, 80.0, 89.9],
+                theta_o_deg: (0..10).map(|k| 9.0 * f64::from(k)).collect(),
+                phi_o_deg: (0..8).map(|k| 45.0 * f64::from(k)).collect(),
+                relative_noise: 0.0,
+                seed: 4,
+            },
+        );
+        let fit = fit_btdf(&samples, &FitOptions::default()).expect("fit");
+        assert!(
+            fit.rmse_rel < 1e-2,
+            "truth {k}: relative RMSE {}",
+            fit.rmse_rel
+        );
+    }
+}
