@@ -71,6 +71,11 @@ pub struct KlemsPatch {
     pub projected_solid_angle: f64,
 }
 
+/// Most patches a basis read from a file may have (the full basis has 145): its matrices
+/// hold n² values, so n_in · n_out stays far inside `usize` and a declared `nPhis` is checked
+/// against the values actually present, never trusted to size anything.
+pub const MAX_PATCHES: usize = 1 << 16;
+
 fn rings_from_edges(edges: &[f64], n_phis: &[usize]) -> Vec<KlemsRing> {
     edges
         .windows(2)
@@ -190,6 +195,16 @@ impl KlemsBasis {
         };
         if self.rings.is_empty() {
             return Err(bad("no <AngleBasisBlock> rings".into()));
+        }
+        let n = self
+            .rings
+            .iter()
+            .try_fold(0usize, |n, r| n.checked_add(r.n_phis));
+        if n.is_none_or(|n| n > MAX_PATCHES) {
+            return Err(bad(format!(
+                "{} rings with more than {MAX_PATCHES} patches in all",
+                self.rings.len()
+            )));
         }
         for (k, r) in self.rings.iter().enumerate() {
             let ordered = r.theta_lo_deg < r.theta_hi_deg
@@ -731,13 +746,13 @@ fn parse_basis(node: &Node, file: &Path) -> Result<KlemsBasis, DataError> {
         )?;
         let nphi_node = block.child("nPhis").ok_or_else(|| missing("nPhis"))?;
         let nphi = number(nphi_node, file, "nPhis")?;
-        if nphi < 1.0 || nphi.fract() != 0.0 {
+        if nphi < 1.0 || nphi.fract() != 0.0 || nphi > MAX_PATCHES as f64 {
             return Err(DataError::BadField {
                 file: file.to_path_buf(),
                 line: nphi_node.line,
                 field: "nPhis".into(),
                 value: nphi_node.text.trim().into(),
-                reason: "must be a positive integer".into(),
+                reason: format!("must be a positive integer up to {MAX_PATCHES}"),
             });
         }
         let centre = match block.child("Theta") {
@@ -1409,6 +1424,59 @@ mod tests {
             } => assert_eq!((found, expected), (41 * 41 + 1, 41 * 41)),
             other => panic!("expected WrongCount, got {other:?}"),
         }
+    }
+
+    /// A file with one two-ring basis `tiny` (`n0`, `n1` patches) and a 3×3 matrix.
+    fn tiny_xml(n0: &str, n1: &str) -> String {
+        let ring = |n: &str, lo: u32, hi: u32| {
+            format!(
+                "<AngleBasisBlock><nPhis>{n}</nPhis><ThetaBounds><LowerTheta>{lo}</LowerTheta>\
+                 <UpperTheta>{hi}</UpperTheta></ThetaBounds></AngleBasisBlock>"
+            )
+        };
+        format!(
+            "<WindowElement><Optical><Layer><DataDefinition>\
+             <IncidentDataStructure>Rows</IncidentDataStructure><AngleBasis>\
+             <AngleBasisName>tiny</AngleBasisName>{}{}</AngleBasis></DataDefinition>\
+             <WavelengthData><Wavelength>Visible</Wavelength><WavelengthDataBlock>\
+             <WavelengthDataDirection>Transmission Front</WavelengthDataDirection>\
+             <ColumnAngleBasis>tiny</ColumnAngleBasis><RowAngleBasis>tiny</RowAngleBasis>\
+             <ScatteringData>1 2 3 4 5 6 7 8 9</ScatteringData>\
+             </WavelengthDataBlock></WavelengthData></Layer></Optical></WindowElement>",
+            ring(n0, 0, 45),
+            ring(n1, 45, 90)
+        )
+    }
+
+    #[test]
+    fn declared_patch_counts_past_any_matrix_are_errors_not_overflows() {
+        let b = parse_klems_xml(&tiny_xml("1", "2"), src()).expect("3 patches");
+        assert_eq!(b.matrices[0].values.len(), 9);
+        // 2³² + 1 patches: n_in · n_out overflowed usize (a panic with overflow checks, a
+        // wrapped count and a transposition loop of 2⁶⁴ steps without).
+        for n0 in ["4294967296", "1e19", "65537"] {
+            let err = parse_klems_xml(&tiny_xml(n0, "1"), src()).expect_err(n0);
+            assert!(
+                matches!(&err, DataError::BadField { field, .. } if field == "nPhis"),
+                "{n0}: {err}"
+            );
+        }
+        // Each ring within the cap, together past it.
+        let err = parse_klems_xml(&tiny_xml("65536", "65536"), src()).expect_err("sum");
+        assert!(matches!(err, DataError::BadBasis { .. }), "{err}");
+        // At the cap: a count mismatch, reported as one.
+        let err = parse_klems_xml(&tiny_xml("65535", "1"), src()).expect_err("count");
+        assert!(
+            matches!(
+                err,
+                DataError::WrongCount {
+                    found: 9,
+                    expected: 4_294_967_296,
+                    ..
+                }
+            ),
+            "{err}"
+        );
     }
 
     #[test]
