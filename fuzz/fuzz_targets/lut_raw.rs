@@ -1,8 +1,11 @@
-//! A raw LUT file: `BtdfLut::from_raw_bytes`.
+//! A raw LUT file: `BtdfLut::from_raw_bytes`; what it returns is finite.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let _ = lacelab_btdf::BtdfLut::from_raw_bytes(data, std::path::Path::new("l.llut"));
+    if let Ok(lut) = lacelab_btdf::BtdfLut::from_raw_bytes(data, std::path::Path::new("l.llut")) {
+        assert!(lut.log_floor.is_finite(), "{}", lut.log_floor);
+        assert!(lut.log_values.iter().all(|v| v.is_finite()));
+    }
 });

@@ -232,6 +232,12 @@ impl BtdfLut {
         let lobe_width = f64::from_le_bytes(w8);
         check_lobe_width(lobe_width).map_err(|reason| bad("lobe_width", reason))?;
         let log_floor = f32::from_bits(u32_at(24));
+        if !log_floor.is_finite() {
+            return Err(bad(
+                "log_floor",
+                format!("{log_floor}, expected a finite ln f"),
+            ));
+        }
         if u32_at(28) != 0 {
             return Err(bad(
                 "encoding",
@@ -350,8 +356,16 @@ impl BtdfLut {
         check_lobe_width(lobe_width).map_err(|reason| bad("lobe_width", reason))?;
         let (lo, hi) = (key("log_min")?, key("log_max")?);
         let log_floor = key("log_floor")?;
-        if !(lo.is_finite() && hi.is_finite() && hi >= lo) {
+        // Texels and floor are f32: a range past f32 would read as infinite or NaN texels.
+        let fits = |v: f64| v.is_finite() && v.abs() <= f64::from(f32::MAX);
+        if !(fits(lo) && fits(hi) && hi >= lo) {
             return Err(bad("log_min/log_max", format!("{lo}, {hi}")));
+        }
+        if !fits(log_floor) {
+            return Err(bad(
+                "log_floor",
+                format!("{log_floor}, expected a finite ln f"),
+            ));
         }
         check_dims(width, height).map_err(|reason| bad("width/height", reason))?;
         let mut buf = vec![0u8; 2 * width * height];
@@ -692,6 +706,78 @@ mod tests {
             matches!(err, LutError::BadFile { field: "png", .. }),
             "{err}"
         );
+    }
+
+    /// A 2×2 LUT PNG whose `lacelab-lut` text is `text`.
+    fn png_with_text(text: &str) -> Vec<u8> {
+        let mut out = Vec::new();
+        let mut encoder = png::Encoder::new(&mut out, 2, 2);
+        encoder.set_color(png::ColorType::Grayscale);
+        encoder.set_depth(png::BitDepth::Sixteen);
+        encoder
+            .add_text_chunk(PNG_KEYWORD.into(), text.into())
+            .expect("text");
+        let mut writer = encoder.write_header().expect("header");
+        writer
+            .write_image_data(&[0, 0, 0xff, 0xff, 0x80, 0, 0, 1])
+            .expect("data");
+        writer.finish().expect("finish");
+        out
+    }
+
+    #[test]
+    fn ranges_that_read_as_non_finite_texels_are_rejected() {
+        let mut lut = BtdfLut::bake(&extended(), 4).expect("bake");
+        lut.log_floor = f32::NAN;
+        let err = BtdfLut::from_raw_bytes(&lut.to_raw_bytes(), Path::new("l.llut"))
+            .expect_err("NaN floor");
+        assert!(
+            matches!(
+                err,
+                LutError::BadFile {
+                    field: "log_floor",
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        let png = lut.to_png_bytes(Path::new("l.png")).expect("png");
+        let err = BtdfLut::from_png_bytes(&png, Path::new("l.png")).expect_err("NaN floor");
+        assert!(
+            matches!(
+                err,
+                LutError::BadFile {
+                    field: "log_floor",
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        let file = Path::new("l.png");
+        let ok = png_with_text("version=1 lobe_width=0.5 log_min=-3 log_max=1 log_floor=-30");
+        let back = BtdfLut::from_png_bytes(&ok, file).expect("in range");
+        assert!(back.log_values.iter().all(|v| v.is_finite()));
+        // Finite in f64, infinite (or NaN: 0 · ∞) once a texel is an f32.
+        for (text, field) in [
+            (
+                "version=1 lobe_width=0.5 log_min=-1e300 log_max=1e300 log_floor=-30",
+                "log_min/log_max",
+            ),
+            (
+                "version=1 lobe_width=0.5 log_min=1e39 log_max=1e39 log_floor=-30",
+                "log_min/log_max",
+            ),
+            (
+                "version=1 lobe_width=0.5 log_min=-3 log_max=1 log_floor=-1e39",
+                "log_floor",
+            ),
+        ] {
+            let err = BtdfLut::from_png_bytes(&png_with_text(text), file).expect_err(text);
+            assert!(
+                matches!(err, LutError::BadFile { field: f, .. } if f == field),
+                "{text}: {err}"
+            );
+        }
     }
 
     #[test]
