@@ -13,7 +13,10 @@ fuzz_target!(|data: &[u8]| {
     std::fs::create_dir_all(dir.join("scenes")).expect("scenes");
     let src = concat!(env!("CARGO_MANIFEST_DIR"), "/../experiments/lace-curtain");
     for sub in ["fabrics", "scenes"] {
-        for entry in std::fs::read_dir(format!("{src}/{sub}")).expect("bundled").flatten() {
+        for entry in std::fs::read_dir(format!("{src}/{sub}"))
+            .expect("bundled")
+            .flatten()
+        {
             let to = dir.join(sub).join(entry.file_name());
             if !to.exists() {
                 std::fs::copy(entry.path(), to).expect("copy");
