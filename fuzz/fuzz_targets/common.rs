@@ -2,11 +2,12 @@
 
 use std::path::PathBuf;
 
-/// Write `data` to a per-process scratch file named `name` and return its path.
+/// Write `data` to a per-process scratch file named `name` (a path relative to the scratch
+/// folder; its folders are created) and return its path.
 pub fn scratch(name: &str, data: &[u8]) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("lacelab-fuzz-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("scratch folder");
     let path = dir.join(name);
+    std::fs::create_dir_all(path.parent().expect("in the scratch folder")).expect("scratch folder");
     std::fs::write(&path, data).expect("scratch file");
     path
 }
