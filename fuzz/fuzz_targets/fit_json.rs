@@ -1,5 +1,5 @@
 //! A fit JSON (the woven model): deserialised as `WovenModel`; a model that validates is
-//! evaluated once, and must give a finite value.
+//! baked into a 4×4 LUT (`bake` answers a non-finite value with an error).
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
@@ -9,9 +9,9 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let target = value.get("model").or(value.get("btdf")).unwrap_or(&value);
-    if let Ok(model) = serde_json::from_value::<lacelab_btdf::WovenModel>(target.clone()) {
-        if model.validate().is_ok() {
-            let _ = lacelab_btdf::BtdfLut::bake(&model, 4);
-        }
+    if let Ok(model) = serde_json::from_value::<lacelab_btdf::WovenModel>(target.clone())
+        && model.validate().is_ok()
+    {
+        let _ = lacelab_btdf::BtdfLut::bake(&model, 4);
     }
 });
