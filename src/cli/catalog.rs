@@ -306,12 +306,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut entries = Vec::new();
     for (id, _, fabric, path) in &fabrics {
         let kes = &fabric.kes;
-        let given = |name: &str, value: f64, unit: &str| Quantity {
-            name: name.into(),
-            value,
-            unit: unit.into(),
-            sd: None,
-        };
+        let given = Quantity::given;
         let kes_given = vec![
             given(
                 "bend (warp/weft mean)",
@@ -356,12 +351,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if let Some((look_name, _, look)) = &stand_in {
         for row in &rows {
-            let given = |name: &str, value: f64, unit: &str| Quantity {
-                name: name.into(),
-                value,
-                unit: unit.into(),
-                sd: None,
-            };
+            let given = Quantity::given;
             let (kes_predicted, impressions, warnings) = match &model {
                 Some(m) => {
                     let p = m

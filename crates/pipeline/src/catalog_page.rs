@@ -20,6 +20,18 @@ pub struct Quantity {
     pub sd: Option<f64>,
 }
 
+impl Quantity {
+    /// A given (measured, not predicted) value: no uncertainty.
+    pub fn given(name: &str, value: f64, unit: &str) -> Self {
+        Self {
+            name: name.into(),
+            value,
+            unit: unit.into(),
+            sd: None,
+        }
+    }
+}
+
 /// One fabric of the catalogue.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CatalogEntry {

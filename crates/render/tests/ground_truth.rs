@@ -81,6 +81,19 @@ fn expected(look: &FabricLook, view_deg: f64, l: f64) -> f64 {
     l * (t + look.brdf.albedo(mu))
 }
 
+/// Realtime settings for a uniform surround, under which every prefiltered map is exact at any
+/// size: the smallest maps.
+fn uniform_surround_settings() -> RealtimeSettings {
+    RealtimeSettings {
+        prefilter: PrefilterSettings {
+            broad_face: 8,
+            narrow_face: 8,
+            samples: 16,
+        },
+        ..RealtimeSettings::default()
+    }
+}
+
 fn centre_mean(img: &LinearImage) -> f64 {
     img.mean_over(8, 8, 40, 40).x
 }
@@ -220,16 +233,8 @@ fn realtime_patch_shows_l_times_t_plus_r() {
         for pattern in patterns {
             let look = FabricLook::new(btdf, brdf, pattern).expect("look");
             let (setup, mesh) = patch_setup(look.clone(), view, 2.0);
-            // Under a uniform surround every prefiltered map is exact at any size.
-            let settings = RealtimeSettings {
-                prefilter: PrefilterSettings {
-                    broad_face: 8,
-                    narrow_face: 8,
-                    samples: 16,
-                },
-                ..RealtimeSettings::default()
-            };
-            let mut r = RealtimeRenderer::new(&ctx, &setup, &settings).expect("renderer");
+            let mut r = RealtimeRenderer::new(&ctx, &setup, &uniform_surround_settings())
+                .expect("renderer");
             let img = r.render(&ctx, &mesh).expect("frame");
             let got = centre_mean(&img);
             let want = expected(&look, view, 2.0);
@@ -260,15 +265,8 @@ fn realtime_and_accurate_agree_on_a_direct_term_without_holes() {
             },
             0,
         ));
-        let settings = RealtimeSettings {
-            prefilter: PrefilterSettings {
-                broad_face: 8,
-                narrow_face: 8,
-                samples: 16,
-            },
-            ..RealtimeSettings::default()
-        };
-        let mut r = RealtimeRenderer::new(&ctx, &setup, &settings).expect("renderer");
+        let mut r =
+            RealtimeRenderer::new(&ctx, &setup, &uniform_surround_settings()).expect("renderer");
         let realtime = centre_mean(&r.render(&ctx, &mesh).expect("frame"));
         assert!(
             (realtime / accurate - 1.0).abs() < 0.02,
