@@ -18,7 +18,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::mesh::{BendConstraint, DistanceConstraint};
-use crate::model::{ClothModel, ClothParams, Tether};
+use crate::model::{ClothModel, ClothParams, Environment, Tether};
 
 /// The changing part of a simulation: plain data, stepped by [`step`].
 #[derive(Debug, Clone, PartialEq)]
@@ -172,26 +172,42 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
     let model = &params.model;
     let env = &params.environment;
     let parallel = state.parallel_vertices();
-    apply_air(state, params, h, parallel);
+    // Each pass over the vertices below is one hand-over to the pool's threads, so the
+    // per-vertex work between two sweeps is done in one pass: (1) air, gravity, damping and
+    // the prediction; (2) after the sweeps, the scatter back, tethers, collisions and the new
+    // velocities. Every vertex's operations are the same, in the same order, as in separate
+    // passes: only the number of hand-overs changes.
+    let air = air_shares(state, params, h, parallel);
     let damping = (-env.damping_per_s * h).exp();
     let g = env.gravity_m_s2 * h;
-    state.previous.copy_from_slice(&state.positions);
     let inv_mass = &model.inv_mass;
-    for_chunks2(
-        parallel,
-        &mut state.positions,
-        &mut state.velocities,
-        |first, x, v| {
-            for (k, (x, v)) in x.iter_mut().zip(v.iter_mut()).enumerate() {
-                if inv_mass[first + k] == 0.0 {
-                    *v = DVec3::ZERO;
-                    continue;
+    {
+        let shares = &state.triangle_share;
+        let schedule = &state.schedule;
+        for_chunks3(
+            parallel,
+            &mut state.positions,
+            &mut state.velocities,
+            &mut state.previous,
+            |first, x, v, previous| {
+                for (k, ((x, v), previous)) in
+                    x.iter_mut().zip(v.iter_mut()).zip(previous).enumerate()
+                {
+                    let i = first + k;
+                    *previous = *x;
+                    if inv_mass[i] == 0.0 {
+                        *v = DVec3::ZERO;
+                        continue;
+                    }
+                    if air {
+                        *v += air_impulse(schedule, shares, i) * inv_mass[i];
+                    }
+                    *v = (*v + g) * damping;
+                    *x += *v * h;
                 }
-                *v = (*v + g) * damping;
-                *x += *v * h;
-            }
-        },
-    );
+            },
+        );
+    }
 
     // The sweeps work on the positions in the schedule's column order.
     let order = &state.schedule.order;
@@ -226,36 +242,56 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
         );
     }
 
-    let (slot_of, xs) = (&state.schedule.slot_of, &state.sweep_positions);
-    for_chunks(parallel, &mut state.positions, |first, x| {
-        for (x, &slot) in x.iter_mut().zip(&slot_of[first..]) {
-            *x = xs[slot as usize];
-        }
-    });
-
-    project_tethers(state, model, parallel);
-    resolve_collisions(state, params, parallel);
-    let inv_h = 1.0 / h;
-    let (x, previous) = (&state.positions, &state.previous);
-    for_chunks(parallel, &mut state.velocities, |first, v| {
-        for (k, v) in v.iter_mut().enumerate() {
-            let i = first + k;
-            if inv_mass[i] != 0.0 {
-                *v = (x[i] - previous[i]) * inv_h;
-            }
-        }
-    });
-}
-
-/// Pulls every tethered vertex back to within its tether's length of its anchor. The anchors
-/// are pinned, so they are where they were at the start of the substep (`previous`), and
-/// each vertex's projection reads no other moving vertex: the parallel pass is the serial one.
-fn project_tethers(state: &mut ClothState, model: &ClothModel, parallel: bool) {
     let tethers = &model.tethers;
-    if tethers.is_empty() {
-        return;
-    }
-    if !state.schedule.parallel_tethers {
+    // The tethers go in the same pass when each vertex's reads no other moving vertex (every
+    // anchor pinned, at most one per vertex, sorted); otherwise in order, on this thread.
+    let tethers_in_pass = state.schedule.parallel_tethers;
+    let finish =
+        |first: usize, x: &mut [DVec3], v: &mut [DVec3], previous: &[DVec3], scatter: bool| {
+            let (lo, hi) = if tethers_in_pass {
+                (
+                    tethers.partition_point(|t| (t.vertex as usize) < first),
+                    tethers.partition_point(|t| (t.vertex as usize) < first + x.len()),
+                )
+            } else {
+                (0, 0)
+            };
+            let mut tethers = tethers[lo..hi].iter().peekable();
+            let (slot_of, xs) = (&state.schedule.slot_of, &state.sweep_positions);
+            for (k, (x, v)) in x.iter_mut().zip(v.iter_mut()).enumerate() {
+                let i = first + k;
+                if scatter {
+                    *x = xs[slot_of[i] as usize];
+                }
+                while let Some(t) = tethers.next_if(|t| t.vertex as usize == i) {
+                    let d = *x - previous[t.anchor as usize];
+                    let len = d.length();
+                    if len > t.max_m {
+                        *x -= d * ((len - t.max_m) / len);
+                    }
+                }
+                if inv_mass[i] == 0.0 {
+                    continue;
+                }
+                resolve_collisions(env, x, previous[i]);
+                *v = (*x - previous[i]) * (1.0 / h);
+            }
+        };
+    let previous = &state.previous;
+    if tethers_in_pass || tethers.is_empty() {
+        for_chunks2(
+            parallel,
+            &mut state.positions,
+            &mut state.velocities,
+            |first, x, v| finish(first, x, v, previous, true),
+        );
+    } else {
+        let (slot_of, xs) = (&state.schedule.slot_of, &state.sweep_positions);
+        for_chunks(parallel, &mut state.positions, |first, x| {
+            for (x, &slot) in x.iter_mut().zip(&slot_of[first..]) {
+                *x = xs[slot as usize];
+            }
+        });
         for t in tethers {
             let (i, a) = (t.vertex as usize, t.anchor as usize);
             let d = state.positions[i] - state.positions[a];
@@ -264,21 +300,13 @@ fn project_tethers(state: &mut ClothState, model: &ClothModel, parallel: bool) {
                 state.positions[i] -= d * ((len - t.max_m) / len);
             }
         }
-        return;
+        for_chunks2(
+            parallel,
+            &mut state.positions,
+            &mut state.velocities,
+            |first, x, v| finish(first, x, v, previous, false),
+        );
     }
-    let anchors = &state.previous;
-    for_chunks(parallel, &mut state.positions, |first, x| {
-        let lo = tethers.partition_point(|t| (t.vertex as usize) < first);
-        let hi = tethers.partition_point(|t| (t.vertex as usize) < first + x.len());
-        for t in &tethers[lo..hi] {
-            let p = &mut x[t.vertex as usize - first];
-            let d = *p - anchors[t.anchor as usize];
-            let len = d.length();
-            if len > t.max_m {
-                *p -= d * ((len - t.max_m) / len);
-            }
-        }
-    });
 }
 
 /// A distance constraint with the constants of the current step folded in. `i` and `j` count
@@ -881,15 +909,39 @@ fn for_chunks2<A: Send, B: Send>(
     }
 }
 
+/// [`for_chunks`] over three slices of the same length at once.
+fn for_chunks3<A: Send, B: Send, C: Send>(
+    parallel: bool,
+    a: &mut [A],
+    b: &mut [B],
+    c: &mut [C],
+    f: impl Fn(usize, &mut [A], &mut [B], &mut [C]) + Sync,
+) {
+    if parallel {
+        a.par_chunks_mut(VERTEX_CHUNK)
+            .zip(b.par_chunks_mut(VERTEX_CHUNK))
+            .zip(c.par_chunks_mut(VERTEX_CHUNK))
+            .enumerate()
+            .for_each(|(k, ((a, b), c))| f(k * VERTEX_CHUNK, a, b, c));
+    } else {
+        a.chunks_mut(VERTEX_CHUNK)
+            .zip(b.chunks_mut(VERTEX_CHUNK))
+            .zip(c.chunks_mut(VERTEX_CHUNK))
+            .enumerate()
+            .for_each(|(k, ((a, b), c))| f(k * VERTEX_CHUNK, a, b, c));
+    }
+}
+
 /// Air drag on each triangle along its normal, relative to the wind: the pressure
 /// ½·ρ·C_d·|v_n|·v_n relaxes the triangle's normal velocity towards the wind's at the rate
 /// β = ½·ρ·C_d·|v_n|/w (area cancels), applied implicitly as v_n·βh/(1+βh) so it is stable
-/// for any fabric weight and wind speed. Each vertex receives the momentum of a third of its
-/// triangles' change, summed over its triangles in ascending order.
-fn apply_air(state: &mut ClothState, params: &ClothParams, h: f64, parallel: bool) {
+/// for any fabric weight and wind speed. This pass computes each triangle's momentum change
+/// into `triangle_share`; each vertex then receives a third of its triangles'
+/// ([`air_impulse`]). Returns whether there is air drag at all.
+fn air_shares(state: &mut ClothState, params: &ClothParams, h: f64, parallel: bool) -> bool {
     let env = &params.environment;
     if env.drag_coefficient == 0.0 || env.air_density_kg_m3 == 0.0 {
-        return;
+        return false;
     }
     let model = &params.model;
     let areal = model.material.areal_density_kg_m2;
@@ -921,58 +973,38 @@ fn apply_air(state: &mut ClothState, params: &ClothParams, h: f64, parallel: boo
             *share = cross * (relative_n * (beta_h / (1.0 + beta_h)) * mass_per_twice_area);
         }
     });
-    let shares = &state.triangle_share;
-    let schedule = &state.schedule;
-    let inv_mass = &model.inv_mass;
-    for_chunks(parallel, &mut state.velocities, |first, v| {
-        for (k, v) in v.iter_mut().enumerate() {
-            let i = first + k;
-            if inv_mass[i] == 0.0 {
-                continue;
-            }
-            let start = match i {
-                0 => 0,
-                _ => schedule.vertex_triangle_ends[i - 1] as usize,
-            };
-            let end = schedule.vertex_triangle_ends[i] as usize;
-            let impulse = schedule.vertex_triangles[start..end]
-                .iter()
-                .fold(DVec3::ZERO, |p, &t| p + shares[t as usize]);
-            *v += impulse * inv_mass[i];
-        }
-    });
+    true
 }
 
-fn resolve_collisions(state: &mut ClothState, params: &ClothParams, parallel: bool) {
-    let env = &params.environment;
-    if env.colliders.is_empty() {
-        return;
-    }
-    let inv_mass = &params.model.inv_mass;
-    let previous = &state.previous;
-    for_chunks(parallel, &mut state.positions, |first, x| {
-        for (k, x) in x.iter_mut().enumerate() {
-            let i = first + k;
-            if inv_mass[i] == 0.0 {
-                continue;
-            }
-            for plane in &env.colliders {
-                let depth = env.collision_thickness_m - (*x - plane.point).dot(plane.normal);
-                if depth <= 0.0 {
-                    continue;
-                }
-                *x += plane.normal * depth;
-                // Coulomb friction on the substep's tangential displacement.
-                let moved = *x - previous[i];
-                let tangential = moved - plane.normal * moved.dot(plane.normal);
-                let t_len = tangential.length();
-                if t_len > 0.0 {
-                    let cut = (env.friction * depth / t_len).min(1.0);
-                    *x -= tangential * cut;
-                }
-            }
+/// The air's momentum change at vertex `i`: its triangles' shares summed in ascending order.
+fn air_impulse(schedule: &Schedule, shares: &[DVec3], i: usize) -> DVec3 {
+    let start = match i {
+        0 => 0,
+        _ => schedule.vertex_triangle_ends[i - 1] as usize,
+    };
+    let end = schedule.vertex_triangle_ends[i] as usize;
+    schedule.vertex_triangles[start..end]
+        .iter()
+        .fold(DVec3::ZERO, |p, &t| p + shares[t as usize])
+}
+
+/// Pushes a vertex out of every collider plane it is within `collision_thickness_m` of, with
+/// Coulomb friction on its tangential displacement over the substep (from `previous`).
+fn resolve_collisions(env: &Environment, x: &mut DVec3, previous: DVec3) {
+    for plane in &env.colliders {
+        let depth = env.collision_thickness_m - (*x - plane.point).dot(plane.normal);
+        if depth <= 0.0 {
+            continue;
         }
-    });
+        *x += plane.normal * depth;
+        let moved = *x - previous;
+        let tangential = moved - plane.normal * moved.dot(plane.normal);
+        let t_len = tangential.length();
+        if t_len > 0.0 {
+            let cut = (env.friction * depth / t_len).min(1.0);
+            *x -= tangential * cut;
+        }
+    }
 }
 
 /// Area-weighted vertex normals (unit; zero for a vertex of degenerate triangles only).
