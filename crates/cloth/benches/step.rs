@@ -41,6 +41,8 @@ fn sheet_64(threads: u32) -> (ClothParams, ClothState) {
         substeps_per_s: 600.0,
         iterations: 1,
         stretch_sweeps: 0,
+        along_solves: 2,
+        across_solves: 1,
         threads,
     };
     (

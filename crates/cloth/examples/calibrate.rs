@@ -49,6 +49,8 @@ fn cylinder_ratio_wl(n_across: usize, n_along: usize, width: f64, length: f64, a
             substeps_per_s: 1000.0,
             iterations: 1,
             stretch_sweeps: 0,
+            along_solves: 0,
+            across_solves: 0,
             threads: 0,
         },
     };

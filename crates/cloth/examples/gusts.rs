@@ -1,7 +1,8 @@
 //! Stretch under gusts: the bundled curtain (or SCENE) at PRESET for its whole duration, the
-//! worst edge strain over all frames (and when and where it happened), the mean of the
-//! per-frame rms strain, and the stepping time. Extra `key=value` arguments override `[sim]`
-//! keys (e.g. `substeps_per_s=720`, `iterations=2`, `stretch_sweeps=1`).
+//! worst edge strain over all frames (and when and where it happened), the worst stretch and
+//! the worst shortening apart, the mean of the per-frame rms strain, and the stepping time. Extra `key=value` arguments override `[sim]`
+//! keys (e.g. `substeps_per_s=720`, `iterations=2`, `stretch_sweeps=1`, `along_solves=0`,
+//! `tethers=true`).
 //! `cargo run --release -p lacelab-cloth --example gusts -- [SCENE.toml] [PRESET] [key=value …]`
 #![allow(clippy::print_stdout)]
 
@@ -34,6 +35,7 @@ fn main() {
     let dt = 1.0 / scene.frame_rate_hz;
     let frames = (scene.duration_s / dt).round() as usize;
     let (mut worst, mut worst_frame, mut rms_sum) = (0.0f64, 0, 0.0);
+    let (mut tension, mut compression) = ((0.0f64, 0), (0.0f64, 0));
     let mut step_s = 0.0;
     let mut worst_at = String::new();
     for frame in 1..=frames {
@@ -42,6 +44,12 @@ fn main() {
         step_s += t.elapsed().as_secs_f64();
         let r = stretch_residual(&built.state, &built.params.model);
         rms_sum += r.rms_strain;
+        if r.max_tension > tension.0 {
+            tension = (r.max_tension, frame);
+        }
+        if r.max_compression > compression.0 {
+            compression = (r.max_compression, frame);
+        }
         if r.max_strain > worst {
             worst = r.max_strain;
             worst_frame = frame;
@@ -77,13 +85,24 @@ fn main() {
     }
     let s = built.params.solver;
     println!(
-        "{preset} {}×{} {} substeps/s × {} iteration(s) + {} stretch sweep(s): worst edge strain {:.2} % (frame {worst_frame} of {frames}, {worst_at}), mean rms {:.3} %, stepping {step_s:.2} s",
+        "{preset} {}×{} {} substeps/s × {} iteration(s) + {} stretch sweep(s) + {} along / {} across solve(s), tethers {}: worst edge strain {:.2} % (frame {worst_frame} of {frames}, {worst_at}), worst stretch {:.2} % (frame {}), worst shortening {:.2} % (frame {}), mean rms {:.3} %, stepping {step_s:.2} s",
         built.resolution.n_across,
         built.resolution.n_along,
         s.substeps_per_s,
         s.iterations,
         s.stretch_sweeps,
+        s.along_solves,
+        s.across_solves,
+        if built.params.model.tethers.is_empty() {
+            "off"
+        } else {
+            "on"
+        },
         worst * 100.0,
+        tension.0 * 100.0,
+        tension.1,
+        compression.0 * 100.0,
+        compression.1,
         rms_sum / frames as f64 * 100.0
     );
 }

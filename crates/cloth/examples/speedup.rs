@@ -46,6 +46,8 @@ fn sheet_64() -> (ClothParams, ClothState) {
         substeps_per_s: 600.0,
         iterations: 1,
         stretch_sweeps: 0,
+        along_solves: 2,
+        across_solves: 1,
         threads: 1,
     };
     let params = ClothParams {

@@ -341,6 +341,12 @@ pub struct SolverSettings {
     /// and the slowest to converge part of a hanging cloth under load; a stretch-only sweep
     /// costs about a third of a full one.
     pub stretch_sweeps: u32,
+    /// Direct solves of every column's stretch along the length per substep, after the sweeps
+    /// (each one exact for the linearised chain: see the solver's `solve_chain`). One sweep
+    /// lets a long hanging column stretch by percent under load; a direct solve does not.
+    pub along_solves: u32,
+    /// The same for every row's stretch across the width, after the along solves.
+    pub across_solves: u32,
     /// Threads that step the cloth: 0 = the current rayon pool (one per core unless the
     /// program set it otherwise). The result is bitwise the same for any number: the sweep
     /// runs over a fixed partition of the grid into bands of rows, not over the threads.

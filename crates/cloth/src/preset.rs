@@ -27,6 +27,10 @@ pub struct PresetSettings {
     pub iterations: u32,
     /// Extra stretch-only sweeps per substep (see `SolverSettings::stretch_sweeps`).
     pub stretch_sweeps: u32,
+    /// Direct chain solves per substep along the columns and across the rows (see
+    /// `SolverSettings::along_solves`).
+    pub along_solves: u32,
+    pub across_solves: u32,
     pub edge_per_bending_length: f64,
     pub max_vertices: usize,
 }
@@ -42,6 +46,8 @@ impl Preset {
                 bend_h_omega: 1.0,
                 iterations: 1,
                 stretch_sweeps: 0,
+                along_solves: 2,
+                across_solves: 1,
                 edge_per_bending_length: 1.0,
                 max_vertices: 2_500,
             },
@@ -51,6 +57,8 @@ impl Preset {
                 bend_h_omega: 0.5,
                 iterations: 1,
                 stretch_sweeps: 0,
+                along_solves: 2,
+                across_solves: 1,
                 edge_per_bending_length: 0.5,
                 max_vertices: 6_000,
             },
@@ -60,6 +68,8 @@ impl Preset {
                 bend_h_omega: 0.1,
                 iterations: 1,
                 stretch_sweeps: 0,
+                along_solves: 2,
+                across_solves: 1,
                 edge_per_bending_length: 0.2,
                 max_vertices: 40_000,
             },

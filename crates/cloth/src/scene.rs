@@ -104,6 +104,8 @@ struct RawSim {
     substeps_per_s: Option<Spanned<f64>>,
     iterations: Option<Spanned<i64>>,
     stretch_sweeps: Option<Spanned<i64>>,
+    along_solves: Option<Spanned<i64>>,
+    across_solves: Option<Spanned<i64>>,
     threads: Option<Spanned<i64>>,
     gravity_m_s2: Option<Spanned<f64>>,
     tethers: Option<bool>,
@@ -219,11 +221,19 @@ pub struct Scene {
     pub iterations: Option<u32>,
     /// Extra stretch-only sweeps per substep (`None`: the preset's).
     pub stretch_sweeps: Option<u32>,
+    /// Direct chain solves per substep along the columns and across the rows (`None`: the
+    /// preset's; see `SolverSettings::along_solves`).
+    pub along_solves: Option<u32>,
+    pub across_solves: Option<u32>,
     /// Threads that step the cloth (0, the default: one per core); results do not depend on it.
     pub threads: u32,
     pub gravity_m_s2: f64,
-    /// Long-range attachments to the pins (default on; see `ClothModel::with_tethers`).
-    pub tethers: bool,
+    /// Long-range attachments to the pins (see `ClothModel::with_tethers`); `None`: on only
+    /// where the solver makes no direct solves along the columns. With those solves the
+    /// columns hold their length themselves, and a tether, which pulls its vertex straight
+    /// at the pin, stretches the gathered top instead (the bundled curtain's worst gust strain
+    /// 1.42 % with tethers, 0.99 % without).
+    pub tethers: Option<bool>,
     pub air_density_kg_m3: f64,
     pub drag_coefficient: f64,
     pub wind: Option<WindSpec>,
@@ -603,6 +613,8 @@ impl Scene {
             substeps_per_s: None,
             iterations: None,
             stretch_sweeps: None,
+            along_solves: None,
+            across_solves: None,
             threads: None,
             gravity_m_s2: None,
             tethers: None,
@@ -650,6 +662,15 @@ impl Scene {
             Some(v) => Some(*v.get_ref() as u32),
             None => None,
         };
+        let solves = |v: &Option<Spanned<i64>>, key: &str| match v {
+            Some(v) if !(0..=100).contains(v.get_ref()) => {
+                ctx.invalid(v.span(), key, "must be 0…100")
+            }
+            Some(v) => Ok(Some(*v.get_ref() as u32)),
+            None => Ok(None),
+        };
+        let along_solves = solves(&s.along_solves, "sim.along_solves")?;
+        let across_solves = solves(&s.across_solves, "sim.across_solves")?;
         let threads = match &s.threads {
             Some(v) if !(0..=1024).contains(v.get_ref()) => {
                 return ctx.invalid(v.span(), "sim.threads", "must be 0…1024 (0: one per core)");
@@ -769,6 +790,8 @@ impl Scene {
                 .transpose()?,
             iterations,
             stretch_sweeps,
+            along_solves,
+            across_solves,
             threads,
             gravity_m_s2: ctx.opt_range(
                 &s.gravity_m_s2,
@@ -777,7 +800,7 @@ impl Scene {
                 1000.0,
                 9.80665,
             )?,
-            tethers: s.tethers.unwrap_or(true),
+            tethers: s.tethers,
             air_density_kg_m3: ctx.opt_range(
                 &a.density_kg_m3,
                 "air.density_kg_m3",
@@ -907,7 +930,9 @@ impl Scene {
             }
         };
         let mut model = ClothModel::new(grid, self.material, &pinned);
-        if self.tethers {
+        let settings = preset.settings();
+        let along_solves = self.along_solves.unwrap_or(settings.along_solves);
+        if self.tethers.unwrap_or(along_solves == 0) {
             model = model.with_tethers();
         }
         let mut colliders = Vec::new();
@@ -942,7 +967,6 @@ impl Scene {
             collision_thickness_m: self.collision_thickness_m,
             friction: self.friction,
         };
-        let settings = preset.settings();
         let substeps_per_s = self.substeps_per_s.unwrap_or_else(|| {
             let resolving = model.max_bending_omega() / settings.bend_h_omega;
             resolving
@@ -953,6 +977,8 @@ impl Scene {
             substeps_per_s,
             iterations: self.iterations.unwrap_or(settings.iterations),
             stretch_sweeps: self.stretch_sweeps.unwrap_or(settings.stretch_sweeps),
+            along_solves,
+            across_solves: self.across_solves.unwrap_or(settings.across_solves),
             threads: self.threads,
         };
         let state = ClothState::at_rest(positions, &model);

@@ -126,7 +126,11 @@ fn step_here(state: &mut ClothState, params: &ClothParams, dt_s: f64) {
         return;
     }
     let h = dt_s / n_sub as f64;
-    state.schedule.update(&params.model, 1.0 / (h * h));
+    let chains = Chains {
+        along: params.solver.along_solves > 0,
+        across: params.solver.across_solves > 0,
+    };
+    state.schedule.update(&params.model, 1.0 / (h * h), chains);
     state
         .lambda_distance
         .resize(state.schedule.distance.len(), 0.0);
@@ -242,53 +246,72 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
         );
     }
 
+    if params.solver.along_solves > 0 {
+        solve_columns(
+            &mut state.sweep_positions,
+            &state.schedule,
+            params.solver.along_solves,
+            parallel,
+        );
+    }
+
     let tethers = &model.tethers;
     // The tethers go in the same pass when each vertex's reads no other moving vertex (every
     // anchor pinned, at most one per vertex, sorted); otherwise in order, on this thread.
     let tethers_in_pass = state.schedule.parallel_tethers;
-    let finish =
-        |first: usize, x: &mut [DVec3], v: &mut [DVec3], previous: &[DVec3], scatter: bool| {
-            let (lo, hi) = if tethers_in_pass {
-                (
-                    tethers.partition_point(|t| (t.vertex as usize) < first),
-                    tethers.partition_point(|t| (t.vertex as usize) < first + x.len()),
-                )
-            } else {
-                (0, 0)
-            };
-            let mut tethers = tethers[lo..hi].iter().peekable();
-            let (slot_of, xs) = (&state.schedule.slot_of, &state.sweep_positions);
-            for (k, (x, v)) in x.iter_mut().zip(v.iter_mut()).enumerate() {
-                let i = first + k;
-                if scatter {
-                    *x = xs[slot_of[i] as usize];
+    // Chunks of whole rows, so that each row's solve across the width stays within one.
+    let n_across = model.grid.n_across.max(1);
+    let chunk = n_across * (VERTEX_CHUNK / n_across).max(1);
+    let across_solves = params.solver.across_solves;
+    let (schedule, xs) = (&state.schedule, &state.sweep_positions);
+    let finish = |first: usize,
+                  x: &mut [DVec3],
+                  v: &mut [DVec3],
+                  previous: &[DVec3],
+                  scatter: bool,
+                  tethers_here: bool| {
+        if scatter {
+            for (x, &slot) in x.iter_mut().zip(&schedule.slot_of[first..]) {
+                *x = xs[slot as usize];
+            }
+        }
+        if tethers_here {
+            let lo = tethers.partition_point(|t| (t.vertex as usize) < first);
+            let hi = tethers.partition_point(|t| (t.vertex as usize) < first + x.len());
+            for t in &tethers[lo..hi] {
+                let p = &mut x[t.vertex as usize - first];
+                let d = *p - previous[t.anchor as usize];
+                let len = d.length();
+                if len > t.max_m {
+                    *p -= d * ((len - t.max_m) / len);
                 }
-                while let Some(t) = tethers.next_if(|t| t.vertex as usize == i) {
-                    let d = *x - previous[t.anchor as usize];
-                    let len = d.length();
-                    if len > t.max_m {
-                        *x -= d * ((len - t.max_m) / len);
-                    }
-                }
-                if inv_mass[i] == 0.0 {
-                    continue;
-                }
-                resolve_collisions(env, x, previous[i]);
+            }
+        }
+        for (k, x) in x.iter_mut().enumerate() {
+            if inv_mass[first + k] != 0.0 {
+                resolve_collisions(env, x, previous[first + k]);
+            }
+        }
+        solve_rows(x, first, schedule, inv_mass, n_across, across_solves);
+        for (k, (x, v)) in x.iter_mut().zip(v.iter_mut()).enumerate() {
+            let i = first + k;
+            if inv_mass[i] != 0.0 {
                 *v = (*x - previous[i]) * (1.0 / h);
             }
-        };
+        }
+    };
     let previous = &state.previous;
     if tethers_in_pass || tethers.is_empty() {
-        for_chunks2(
+        for_chunks2_of(
+            chunk,
             parallel,
             &mut state.positions,
             &mut state.velocities,
-            |first, x, v| finish(first, x, v, previous, true),
+            |first, x, v| finish(first, x, v, previous, true, tethers_in_pass),
         );
     } else {
-        let (slot_of, xs) = (&state.schedule.slot_of, &state.sweep_positions);
         for_chunks(parallel, &mut state.positions, |first, x| {
-            for (x, &slot) in x.iter_mut().zip(&slot_of[first..]) {
+            for (x, &slot) in x.iter_mut().zip(&schedule.slot_of[first..]) {
                 *x = xs[slot as usize];
             }
         });
@@ -300,11 +323,12 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
                 state.positions[i] -= d * ((len - t.max_m) / len);
             }
         }
-        for_chunks2(
+        for_chunks2_of(
+            chunk,
             parallel,
             &mut state.positions,
             &mut state.velocities,
-            |first, x, v| finish(first, x, v, previous, false),
+            |first, x, v| finish(first, x, v, previous, false, false),
         );
     }
 }
@@ -392,6 +416,15 @@ struct Schedule {
     slot_of: Vec<u32>,
     /// Whether the sweeps and per-vertex loops are big enough to hand to other threads.
     parallel: bool,
+    /// Vertices per column (each column is one contiguous run of the sweep order).
+    n_along: usize,
+    /// The edge along the length below each slot of the sweep order (none below a column's
+    /// last slot) and the inverse mass at each slot: the columns' chains.
+    column_edges: Vec<ChainEdge>,
+    slot_inv_mass: Vec<f64>,
+    /// The edge across the width right of each vertex (row-major; none right of a row's last
+    /// vertex): the rows' chains.
+    row_edges: Vec<ChainEdge>,
     /// Triangles of each vertex (ascending), as a compressed list: those of vertex v are
     /// `vertex_triangles[vertex_triangle_ends[v − 1] .. vertex_triangle_ends[v]]`.
     vertex_triangle_ends: Vec<u32>,
@@ -434,10 +467,27 @@ struct BandWork<'a> {
     lambda_bend: &'a mut [DVec3],
 }
 
+/// Which stretch edges the chain solves take out of the sweeps: those along the length
+/// (columns) and those across the width (rows).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Chains {
+    along: bool,
+    across: bool,
+}
+
+impl Chains {
+    #[cfg(test)]
+    const NONE: Chains = Chains {
+        along: false,
+        across: false,
+    };
+}
+
 /// The inputs of a [`Schedule`].
 #[derive(Debug, Clone, PartialEq)]
 struct ScheduleSource {
     inv_h2: f64,
+    chains: Chains,
     inv_mass: Vec<f64>,
     n_across: usize,
     stretch: Vec<DistanceConstraint>,
@@ -448,8 +498,9 @@ struct ScheduleSource {
 }
 
 impl ScheduleSource {
-    fn matches(&self, model: &ClothModel, inv_h2: f64) -> bool {
+    fn matches(&self, model: &ClothModel, inv_h2: f64, chains: Chains) -> bool {
         self.inv_h2 == inv_h2
+            && self.chains == chains
             && self.n_across == model.grid.n_across
             && self.inv_mass == model.inv_mass
             && self.stretch == model.stretch
@@ -463,17 +514,18 @@ impl ScheduleSource {
 impl Schedule {
     /// Makes the schedule for `model` at α̃ = α·`inv_h2`, reusing the last one when its
     /// inputs are unchanged.
-    fn update(&mut self, model: &ClothModel, inv_h2: f64) {
+    fn update(&mut self, model: &ClothModel, inv_h2: f64, chains: Chains) {
         if self
             .built_from
             .as_ref()
-            .is_some_and(|s| s.matches(model, inv_h2))
+            .is_some_and(|s| s.matches(model, inv_h2, chains))
         {
             return;
         }
-        self.build(model, inv_h2);
+        self.build(model, inv_h2, chains);
         self.built_from = Some(ScheduleSource {
             inv_h2,
+            chains,
             inv_mass: model.inv_mass.clone(),
             n_across: model.grid.n_across,
             stretch: model.stretch.clone(),
@@ -484,7 +536,7 @@ impl Schedule {
         });
     }
 
-    fn build(&mut self, model: &ClothModel, inv_h2: f64) {
+    fn build(&mut self, model: &ClothModel, inv_h2: f64, chains: Chains) {
         let inv_mass = &model.inv_mass;
         let n_vertices = inv_mass.len();
         let n_across = model.grid.n_across.max(1);
@@ -541,6 +593,14 @@ impl Schedule {
         for (k, c) in model.stretch.iter().chain(&model.shear).enumerate() {
             // Both ends pinned: the sweep would not move anything.
             if inv_mass[c.i as usize] + inv_mass[c.j as usize] == 0.0 {
+                continue;
+            }
+            // Edges that the chain solves project are theirs alone.
+            let is_stretch = k < model.stretch.len();
+            if is_stretch
+                && ((chains.along && c.j as usize == c.i as usize + n_across)
+                    || (chains.across && c.j == c.i + 1))
+            {
                 continue;
             }
             band_distance[band_of(&[c.i, c.j])].push((*c, k < model.stretch.len()));
@@ -661,6 +721,25 @@ impl Schedule {
                 stretch_end: self.stretch_slots.len() as u32,
                 level_ends,
             });
+        }
+        self.n_along = n_vertices / n_across;
+        self.slot_inv_mass.clear();
+        self.slot_inv_mass
+            .extend(self.order.iter().map(|&v| inv_mass[v as usize]));
+        self.column_edges.clear();
+        self.column_edges.resize(n_vertices, ChainEdge::NONE);
+        self.row_edges.clear();
+        self.row_edges.resize(n_vertices, ChainEdge::NONE);
+        for c in &model.stretch {
+            let edge = ChainEdge {
+                rest_m: c.rest_m,
+                alpha: c.compliance * inv_h2,
+            };
+            if c.j as usize == c.i as usize + n_across {
+                self.column_edges[slot_of_vertex[c.i as usize] as usize] = edge;
+            } else if c.j == c.i + 1 {
+                self.row_edges[c.i as usize] = edge;
+            }
         }
         self.slot_of = slot_of_vertex;
         self.parallel =
@@ -889,23 +968,171 @@ fn for_chunks<A: Send>(parallel: bool, a: &mut [A], f: impl Fn(usize, &mut [A]) 
     }
 }
 
-/// [`for_chunks`] over two slices of the same length at once.
-fn for_chunks2<A: Send, B: Send>(
+/// One edge of a chain (a column along the length or a row across the width).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ChainEdge {
+    rest_m: f64,
+    /// α̃ = α/h².
+    alpha: f64,
+}
+
+impl ChainEdge {
+    /// The filler below a column's last vertex or right of a row's last vertex (never read).
+    const NONE: ChainEdge = ChainEdge {
+        rest_m: 0.0,
+        alpha: 0.0,
+    };
+}
+
+/// Scratch of one chain solve, per edge.
+#[derive(Debug, Clone, Copy, Default)]
+struct ChainRow {
+    n: DVec3,
+    diag: f64,
+    upper: f64,
+    rhs: f64,
+}
+
+/// Solves the stretch constraints of one chain of vertices `x[0] – x[1] – …` (edge k joins
+/// k and k + 1) together, by one linearised XPBD step: (∇C·W·∇Cᵀ + α̃)·Δλ = −C − α̃·λ, with
+/// C the edge's length minus its rest length and λ the multipliers so far this substep
+/// (updated). These constraints are in no sweep, so λ is theirs alone, as XPBD needs for a
+/// compliant constraint to keep its compliance. Neighbouring edges share one vertex, so the system is
+/// tridiagonal, symmetric and diagonally dominant (off-diagonal −w·n_k·n_{k+1}), and the
+/// Thomas algorithm solves it exactly in O(n) without pivoting. A Gauss–Seidel sweep passes a
+/// hanging column's load up by one edge per sweep; this passes it through the whole chain at
+/// once. A row with zero pivot (both ends pinned, no compliance) is left alone.
+fn solve_chain(
+    x: &mut [DVec3],
+    edges: &[ChainEdge],
+    w: &[f64],
+    lambda: &mut [f64],
+    rows: &mut Vec<ChainRow>,
+) {
+    let m = x.len().saturating_sub(1);
+    if m == 0 {
+        return;
+    }
+    rows.clear();
+    rows.resize(m, ChainRow::default());
+    // Forward: each edge's normal and residual, eliminated against the edge before it.
+    for k in 0..m {
+        let d = x[k + 1] - x[k];
+        let len = d.length();
+        let n = if len > 0.0 { d / len } else { DVec3::ZERO };
+        let mut diag = w[k] + w[k + 1] + edges[k].alpha;
+        let mut rhs = edges[k].rest_m - len - edges[k].alpha * lambda[k];
+        if k > 0 {
+            let prev = rows[k - 1];
+            let upper = -w[k] * prev.n.dot(n);
+            rows[k - 1].upper = upper;
+            if prev.diag > 0.0 {
+                let f = upper / prev.diag;
+                diag -= f * upper;
+                rhs -= f * prev.rhs;
+            }
+        }
+        rows[k] = ChainRow {
+            n,
+            diag,
+            upper: 0.0,
+            rhs,
+        };
+    }
+    // Back substitution, moving each edge's two vertices as its Δλ is known.
+    let mut next = 0.0;
+    for k in (0..m).rev() {
+        let r = rows[k];
+        let dl = if r.diag > 0.0 {
+            (r.rhs - r.upper * next) / r.diag
+        } else {
+            0.0
+        };
+        x[k] -= r.n * (dl * w[k]);
+        x[k + 1] += r.n * (dl * w[k + 1]);
+        lambda[k] += dl;
+        next = dl;
+    }
+}
+
+/// `solves` chain solves of every column's edges along the length, on the sweep-ordered
+/// positions (each column one contiguous run), in groups of whole columns. Columns share no
+/// along edge, so the groups are independent and the thread count cannot change a bit.
+fn solve_columns(xs: &mut [DVec3], schedule: &Schedule, solves: u32, parallel: bool) {
+    let n_along = schedule.n_along;
+    if n_along < 2 {
+        return;
+    }
+    let group = n_along * (VERTEX_CHUNK / n_along).max(1);
+    let work = |(first, x): (usize, &mut [DVec3])| {
+        let first = first * group;
+        let mut rows = Vec::with_capacity(n_along);
+        let mut lambda = vec![0.0; n_along];
+        for (c, x) in x.chunks_mut(n_along).enumerate() {
+            lambda.fill(0.0);
+            let s = first + c * n_along;
+            let (edges, w) = (
+                &schedule.column_edges[s..s + n_along],
+                &schedule.slot_inv_mass[s..s + n_along],
+            );
+            for _ in 0..solves {
+                solve_chain(x, edges, w, &mut lambda, &mut rows);
+            }
+        }
+    };
+    if parallel {
+        xs.par_chunks_mut(group).enumerate().for_each(work);
+    } else {
+        xs.chunks_mut(group).enumerate().for_each(work);
+    }
+}
+
+/// `solves` chain solves of each row's edges across the width, in a chunk of whole rows
+/// starting at vertex `first` (row-major).
+fn solve_rows(
+    x: &mut [DVec3],
+    first: usize,
+    schedule: &Schedule,
+    inv_mass: &[f64],
+    n_across: usize,
+    solves: u32,
+) {
+    if solves == 0 || n_across < 2 {
+        return;
+    }
+    let mut rows = Vec::with_capacity(n_across);
+    let mut lambda = vec![0.0; n_across];
+    for (r, x) in x.chunks_mut(n_across).enumerate() {
+        lambda.fill(0.0);
+        let i = first + r * n_across;
+        let (edges, w) = (
+            &schedule.row_edges[i..i + n_across],
+            &inv_mass[i..i + n_across],
+        );
+        for _ in 0..solves {
+            solve_chain(x, edges, w, &mut lambda, &mut rows);
+        }
+    }
+}
+
+/// [`for_chunks`] over two slices at once, in chunks of `chunk` items (a multiple of a row, so a row never spans two).
+fn for_chunks2_of<A: Send, B: Send>(
+    chunk: usize,
     parallel: bool,
     a: &mut [A],
     b: &mut [B],
     f: impl Fn(usize, &mut [A], &mut [B]) + Sync,
 ) {
     if parallel {
-        a.par_chunks_mut(VERTEX_CHUNK)
-            .zip(b.par_chunks_mut(VERTEX_CHUNK))
+        a.par_chunks_mut(chunk)
+            .zip(b.par_chunks_mut(chunk))
             .enumerate()
-            .for_each(|(k, (a, b))| f(k * VERTEX_CHUNK, a, b));
+            .for_each(|(k, (a, b))| f(k * chunk, a, b));
     } else {
-        a.chunks_mut(VERTEX_CHUNK)
-            .zip(b.chunks_mut(VERTEX_CHUNK))
+        a.chunks_mut(chunk)
+            .zip(b.chunks_mut(chunk))
             .enumerate()
-            .for_each(|(k, (a, b))| f(k * VERTEX_CHUNK, a, b));
+            .for_each(|(k, (a, b))| f(k * chunk, a, b));
     }
 }
 
@@ -1083,6 +1310,11 @@ pub fn energy(state: &ClothState, params: &ClothParams) -> Energy {
 pub struct StretchResidual {
     /// Largest relative edge strain |l − l₀|/l₀.
     pub max_strain: f64,
+    /// Largest stretch (l − l₀)/l₀ of an edge longer than at rest (0 if none is).
+    pub max_tension: f64,
+    /// Largest shortening (l₀ − l)/l₀ of an edge shorter than at rest (0 if none is). A
+    /// fabric buckles under compression at almost no force, below the grid's scale here.
+    pub max_compression: f64,
     /// Root-mean-square relative edge strain.
     pub rms_strain: f64,
     /// Mean relative strain of the edges along the length (positive = longer than rest).
@@ -1093,13 +1325,14 @@ pub struct StretchResidual {
 pub fn stretch_residual(state: &ClothState, model: &ClothModel) -> StretchResidual {
     let x = &state.positions;
     let n_across = model.grid.n_across as u32;
-    let mut max_strain: f64 = 0.0;
+    let (mut max_tension, mut max_compression) = (0.0f64, 0.0f64);
     let mut sum_sq = 0.0;
     let mut along_sum = 0.0;
     let mut n_along = 0usize;
     for c in &model.stretch {
         let strain = ((x[c.i as usize] - x[c.j as usize]).length() - c.rest_m) / c.rest_m;
-        max_strain = max_strain.max(strain.abs());
+        max_tension = max_tension.max(strain);
+        max_compression = max_compression.max(-strain);
         sum_sq += strain * strain;
         if c.j == c.i + n_across {
             along_sum += strain;
@@ -1107,7 +1340,9 @@ pub fn stretch_residual(state: &ClothState, model: &ClothModel) -> StretchResidu
         }
     }
     StretchResidual {
-        max_strain,
+        max_strain: max_tension.max(max_compression),
+        max_tension,
+        max_compression,
         rms_strain: (sum_sq / model.stretch.len().max(1) as f64).sqrt(),
         mean_along_strain: along_sum / n_along.max(1) as f64,
     }
@@ -1211,7 +1446,7 @@ mod tests {
         plain_sweep(&mut expected, &model, inv_h2);
 
         let mut schedule = Schedule::default();
-        schedule.update(&model, inv_h2);
+        schedule.update(&model, inv_h2, Chains::NONE);
         // The reordering is real: more than one constraint per level on average.
         let n_levels: usize = schedule.bands.iter().map(|b| b.level_ends.len()).sum();
         assert!(n_levels * 2 < schedule.distance.len() + schedule.bend.len());
@@ -1276,14 +1511,14 @@ mod tests {
         };
         let mut model = ClothModel::new(grid, material, &[false; 16]);
         let mut schedule = Schedule::default();
-        schedule.update(&model, 1.0);
+        schedule.update(&model, 1.0, Chains::NONE);
         let before = schedule.distance.clone();
-        schedule.update(&model, 1.0);
+        schedule.update(&model, 1.0, Chains::NONE);
         assert_eq!(schedule.distance, before);
         model.stretch[0].compliance *= 2.0;
-        schedule.update(&model, 1.0);
+        schedule.update(&model, 1.0, Chains::NONE);
         assert_ne!(schedule.distance, before);
-        schedule.update(&model, 4.0);
+        schedule.update(&model, 4.0, Chains::NONE);
         assert!(
             schedule
                 .built_from

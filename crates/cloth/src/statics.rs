@@ -680,6 +680,8 @@ mod tests {
                 substeps_per_s: 600.0,
                 iterations: 1,
                 stretch_sweeps: 0,
+                along_solves: 0,
+                across_solves: 0,
                 threads: 0,
             },
         };

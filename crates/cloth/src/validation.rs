@@ -135,13 +135,15 @@ pub fn cantilever_static(l_over_c: f64, edge_per_c: f64, width_m: f64) -> Static
 }
 
 /// Hanging-sheet stretch: a 0.3 m wide, 0.5 m long sheet (100 g/m², soft tensile stiffness
-/// `tensile_n_m`, long-range attachments on or off) hangs from its first row and settles. Returns (measured total stretch of the
+/// `tensile_n_m`, long-range attachments on or off, almost no shear stiffness: the shear
+/// diagonals would carry part of the load, which the closed form leaves out) hangs from its
+/// first row and settles. Returns (measured total stretch of the
 /// middle column, exact w·g·L²/(2Y)) in metres.
 pub fn hanging_stretch_m(tensile_n_m: f64, tethers: bool, preset: Preset) -> (f64, f64) {
     let length_m = 0.5;
     let toml = format!(
         "[cloth]\nwidth_m = 0.3\nlength_m = {length_m}\nresolution = [7, 21]\norientation = \"hanging\"\n\
-         [material]\nbend_rigidity_kes = 0.05\nshear_rigidity_kes = 0.5\nareal_density_gsm = 100.0\n\
+         [material]\nbend_rigidity_kes = 0.05\nshear_rigidity_kes = 1e-4\nareal_density_gsm = 100.0\n\
          tensile_stiffness_n_m = {tensile_n_m}\n[pin]\nrows = [0]\n[sim]\ndamping_per_s = 10.0\ntethers = {tethers}\n[air]\ndrag_coefficient = 0.0\n"
     );
     let mut built = build(&toml, preset);
@@ -310,7 +312,8 @@ pub fn run_tracking_strain(
 
 /// The solver knobs measured by `lacelab tradeoff` on a scene's own settings `base`: as the
 /// preset sets it on one thread and on all cores (the same frames), and with more work per
-/// substep (2 iterations, an extra stretch sweep) or more substeps (1.5×).
+/// substep (2 iterations, an extra stretch sweep), without the direct chain solves, or with
+/// more substeps (1.5×).
 pub fn solver_variants(
     base: &crate::model::SolverSettings,
 ) -> Vec<(&'static str, crate::model::SolverSettings)> {
@@ -342,6 +345,15 @@ pub fn solver_variants(
             "stretch_sweeps + 1",
             SolverSettings {
                 stretch_sweeps: base.stretch_sweeps + 1,
+                threads: 0,
+                ..*base
+            },
+        ),
+        (
+            "no chain solves",
+            SolverSettings {
+                along_solves: 0,
+                across_solves: 0,
                 threads: 0,
                 ..*base
             },

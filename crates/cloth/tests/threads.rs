@@ -48,6 +48,8 @@ fn gusty_sheet(threads: u32) -> (ClothParams, ClothState) {
         substeps_per_s: 600.0,
         iterations: 2,
         stretch_sweeps: 1,
+        along_solves: 2,
+        across_solves: 1,
         threads,
     };
     (

@@ -66,32 +66,38 @@ fn cantilever_error_grows_as_presets_coarsen() {
 }
 
 /// Hanging sheet with a soft tensile stiffness (Y = 20 N/m, so the elastic stretch of 6.1 mm
-/// dwarfs the solver's): within 5 % of ΔL = w·g·L²/(2Y) at the reference preset.
+/// dwarfs the solver's) and no shear stiffness to share the load: within 1 % of
+/// ΔL = w·g·L²/(2Y) at the reference preset and within 5 % at every preset (measured −0.4 %,
+/// −2.1 %, −4.1 %: the small-step error, proportional to the substep).
 #[test]
-fn hanging_sheet_stretch_matches_closed_form_at_reference() {
-    let (measured, exact) = hanging_stretch_m(20.0, false, Preset::Reference);
-    assert!(
-        (measured - exact).abs() < 0.05 * exact,
-        "{measured:.6} m vs {exact:.6} m"
-    );
-}
-
-/// Near-inextensible default (Y = 1e4 N/m, exact stretch 0.012 mm on 0.5 m): the solver's own
-/// stretch residual is below 0.5 mm at the reference preset; with the long-range attachments
-/// (1 % slack) it is capped at 1 % of the length at every preset.
-#[test]
-fn near_inextensible_sheet_stretch_residual_is_small_at_every_preset() {
-    let (measured, exact) = hanging_stretch_m(1.0e4, false, Preset::Reference);
-    assert!(
-        (measured - exact).abs() < 5e-4,
-        "reference: {measured:.6} m vs {exact:.6} m"
-    );
+fn hanging_sheet_stretch_matches_closed_form_at_every_preset() {
     for preset in Preset::ALL {
-        let (measured, exact) = hanging_stretch_m(1.0e4, true, preset);
+        let (measured, exact) = hanging_stretch_m(20.0, false, preset);
+        let tolerance = if preset == Preset::Reference {
+            0.01
+        } else {
+            0.05
+        };
         assert!(
-            (measured - exact).abs() < 0.01 * 0.5 + 1e-4,
+            (measured - exact).abs() < tolerance * exact,
             "{preset}: {measured:.6} m vs {exact:.6} m"
         );
+    }
+}
+
+/// Near-inextensible default (Y = 1e4 N/m, exact stretch 0.012 mm on 0.5 m): the direct
+/// solves along the columns hold the length to within 2 µm at every preset, with or without
+/// the long-range attachments (one Gauss–Seidel sweep alone left +29 mm at the draft preset).
+#[test]
+fn near_inextensible_sheet_stretch_residual_is_small_at_every_preset() {
+    for preset in Preset::ALL {
+        for tethers in [false, true] {
+            let (measured, exact) = hanging_stretch_m(1.0e4, tethers, preset);
+            assert!(
+                (measured - exact).abs() < 2e-6,
+                "{preset}, tethers {tethers}: {measured:.9} m vs {exact:.9} m"
+            );
+        }
     }
 }
 
@@ -124,4 +130,26 @@ fn hanging_chain_swings_at_chain_frequencies_at_reference() {
         "{first:?}"
     );
     assert!(second.log_decrement < 0.05, "{second:?}");
+}
+
+/// The chain's frequencies no longer depend on the preset: with the direct solves along the
+/// columns even the draft and standard presets (240 and 480 substeps/s) swing within 0.5 % of
+/// f₁ and 1 % of f₂/f₁ (a sweep alone gave 0.565 Hz and 1.54 at draft: too soft).
+#[test]
+fn hanging_chain_frequencies_hold_at_the_coarse_presets() {
+    for preset in [Preset::Draft, Preset::Standard] {
+        let first = chain_swing(1, 41, preset);
+        let second = chain_swing(2, 41, preset);
+        assert!(
+            (first.frequency_hz - first.exact_hz).abs() < 0.005 * first.exact_hz,
+            "{preset}: f1 {:.5} Hz vs {:.5}",
+            first.frequency_hz,
+            first.exact_hz
+        );
+        let ratio = second.frequency_hz / first.frequency_hz;
+        assert!(
+            (ratio - 2.2954).abs() < 0.01 * 2.2954,
+            "{preset}: f2/f1 = {ratio:.4}"
+        );
+    }
 }
