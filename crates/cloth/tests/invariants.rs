@@ -180,12 +180,11 @@ fn bundled_scenes_parse_and_build_at_every_preset() {
 }
 
 /// One run of the extremes scene at the draft preset (fewest substeps): no NaN, the cloth
-/// stays within 2 m of where it hangs, and no edge stretches by more than 50 % (an explosion
-/// stretches edges by multiples). That bound is about blow-ups, not accuracy: one Gauss–Seidel
-/// sweep per substep leaves stretch unconverged under fast loads, and the worst corner below
-/// (B 1e-3, G 0.05, W 10 g/m², 24 frames/s, wind 5 m/s) ends at a max strain of 21.6 %, the
-/// next worst (the same with G = 10) at 16.9 %; stretch accuracy is measured by the hanging-sheet
-/// tests and `lacelab tradeoff`. `Err` names the violated bound.
+/// stays within 2 m of where it hangs, and no edge is stretched or shortened by more than
+/// 10 %. With the direct chain solves the worst corner below (B 1e-3, G 10, W 10 g/m²,
+/// 24 frames/s, wind 5 m/s) ends at 1.6 % (a shortened edge; the worst stretch 0.9 %), the
+/// next (the same with G = 0.05) at 0.45 %; one Gauss–Seidel sweep alone left 21.6 % and
+/// 16.9 %. `Err` names the violated bound.
 fn run_extreme(b: f64, g: f64, w: f64, fps: f64, wind: f64, seed: u64) -> Result<(), String> {
     let toml = format!(
         "[cloth]\nwidth_m = 0.3\nlength_m = 0.4\nresolution = [7, 9]\norientation = \"hanging\"\ntop_m = 1.0\n\
@@ -211,7 +210,7 @@ fn run_extreme(b: f64, g: f64, w: f64, fps: f64, wind: f64, seed: u64) -> Result
         return Err("left the 2 m box".into());
     }
     let residual = stretch_residual(&built.state, &built.params.model);
-    if residual.max_strain >= 0.5 {
+    if residual.max_strain >= 0.1 {
         return Err(format!("max strain {}", residual.max_strain));
     }
     Ok(())
