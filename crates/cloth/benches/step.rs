@@ -43,6 +43,7 @@ fn sheet_64(threads: u32) -> (ClothParams, ClothState) {
         stretch_sweeps: 0,
         along_solves: 2,
         across_solves: 1,
+        bend_solves: 0,
         threads,
     };
     (

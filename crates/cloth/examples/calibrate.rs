@@ -51,6 +51,7 @@ fn cylinder_ratio_wl(n_across: usize, n_along: usize, width: f64, length: f64, a
             stretch_sweeps: 0,
             along_solves: 0,
             across_solves: 0,
+            bend_solves: 0,
             threads: 0,
         },
     };

@@ -347,6 +347,12 @@ pub struct SolverSettings {
     pub along_solves: u32,
     /// The same for every row's stretch across the width, after the along solves.
     pub across_solves: u32,
+    /// Direct solves of every column's and every row's bending per substep, each followed by
+    /// the chain's stretch (see the solver's `solve_chain_bending`); the bending then leaves
+    /// the sweeps. One sweep only resolves a bending stencil whose period the substep
+    /// resolves (h·ω < 1); where the substep cap binds, a fine strip droops like a chain
+    /// without these.
+    pub bend_solves: u32,
     /// Threads that step the cloth: 0 = the current rayon pool (one per core unless the
     /// program set it otherwise). The result is bitwise the same for any number: the sweep
     /// runs over a fixed partition of the grid into bands of rows, not over the threads.

@@ -106,6 +106,7 @@ struct RawSim {
     stretch_sweeps: Option<Spanned<i64>>,
     along_solves: Option<Spanned<i64>>,
     across_solves: Option<Spanned<i64>>,
+    bend_solves: Option<Spanned<i64>>,
     threads: Option<Spanned<i64>>,
     gravity_m_s2: Option<Spanned<f64>>,
     tethers: Option<bool>,
@@ -225,6 +226,9 @@ pub struct Scene {
     /// preset's; see `SolverSettings::along_solves`).
     pub along_solves: Option<u32>,
     pub across_solves: Option<u32>,
+    /// Direct bending solves per substep (`None`: 1 where the preset's substep cap leaves the
+    /// stiffest bending stencil unresolved, else 0; see `SolverSettings::bend_solves`).
+    pub bend_solves: Option<u32>,
     /// Threads that step the cloth (0, the default: one per core); results do not depend on it.
     pub threads: u32,
     pub gravity_m_s2: f64,
@@ -340,14 +344,17 @@ impl BuiltScene {
     }
 
     /// `Some(h·ω)` where the substep is coarser than the preset's aim for the bending (the
-    /// substep cap binds, or `substeps_per_s` was set lower). Measured on the cantilever at the
-    /// reference preset (aim 0.1): 21 vertices along (resolved) +1.54° after 10 s, 31 (h·ω ≈
-    /// 0.2, capped) +1.71°, 61 (h·ω ≈ 0.8) +3.8° and still +3.7° after 40 s — a dynamic run
-    /// there is less accurate than on a coarser grid, so `lacelab simulate` warns and points
-    /// at the static mode.
+    /// substep cap binds, or `substeps_per_s` was set lower) and the bending is left to the
+    /// sweep (`bend_solves = 0`, which a scene has to ask for there). Measured on the
+    /// cantilever at the reference preset (aim 0.1) with the bending swept: 21 vertices along
+    /// (resolved) +1.54° after 10 s, 31 (h·ω ≈ 0.2, capped) +1.71°, 61 (h·ω ≈ 0.8) +3.8° and
+    /// still +3.7° after 40 s — less accurate than a coarser grid, so `lacelab simulate`
+    /// warns; with the direct bending solves the same 61 vertices give +0.01°.
     pub fn unresolved_bending(&self, frame_dt_s: f64) -> Option<f64> {
         let h_omega = self.bending_h_omega(frame_dt_s);
-        (h_omega > self.preset.settings().bend_h_omega * 1.01).then_some(h_omega)
+        (self.params.solver.bend_solves == 0
+            && h_omega > self.preset.settings().bend_h_omega * 1.01)
+            .then_some(h_omega)
     }
 
     /// The cost of running this scene in `mode` for `duration_s` (dynamic) at frames of
@@ -615,6 +622,7 @@ impl Scene {
             stretch_sweeps: None,
             along_solves: None,
             across_solves: None,
+            bend_solves: None,
             threads: None,
             gravity_m_s2: None,
             tethers: None,
@@ -671,6 +679,7 @@ impl Scene {
         };
         let along_solves = solves(&s.along_solves, "sim.along_solves")?;
         let across_solves = solves(&s.across_solves, "sim.across_solves")?;
+        let bend_solves = solves(&s.bend_solves, "sim.bend_solves")?;
         let threads = match &s.threads {
             Some(v) if !(0..=1024).contains(v.get_ref()) => {
                 return ctx.invalid(v.span(), "sim.threads", "must be 0…1024 (0: one per core)");
@@ -792,6 +801,7 @@ impl Scene {
             stretch_sweeps,
             along_solves,
             across_solves,
+            bend_solves,
             threads,
             gravity_m_s2: ctx.opt_range(
                 &s.gravity_m_s2,
@@ -967,18 +977,24 @@ impl Scene {
             collision_thickness_m: self.collision_thickness_m,
             friction: self.friction,
         };
+        let resolving = model.max_bending_omega() / settings.bend_h_omega;
         let substeps_per_s = self.substeps_per_s.unwrap_or_else(|| {
-            let resolving = model.max_bending_omega() / settings.bend_h_omega;
             resolving
                 .clamp(settings.min_substeps_per_s, settings.max_substeps_per_s)
                 .ceil()
         });
+        // Where the substep does not resolve the stiffest bending stencil (the cap binds, or a
+        // scene sets fewer substeps), the bending is solved directly instead of swept.
+        let bend_solves = self
+            .bend_solves
+            .unwrap_or(u32::from(substeps_per_s < resolving / 1.01));
         let solver = SolverSettings {
             substeps_per_s,
             iterations: self.iterations.unwrap_or(settings.iterations),
             stretch_sweeps: self.stretch_sweeps.unwrap_or(settings.stretch_sweeps),
             along_solves,
             across_solves: self.across_solves.unwrap_or(settings.across_solves),
+            bend_solves,
             threads: self.threads,
         };
         let state = ClothState::at_rest(positions, &model);

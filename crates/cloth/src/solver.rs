@@ -129,6 +129,7 @@ fn step_here(state: &mut ClothState, params: &ClothParams, dt_s: f64) {
     let chains = Chains {
         along: params.solver.along_solves > 0,
         across: params.solver.across_solves > 0,
+        bend: params.solver.bend_solves > 0,
     };
     state.schedule.update(&params.model, 1.0 / (h * h), chains);
     state
@@ -246,11 +247,13 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
         );
     }
 
-    if params.solver.along_solves > 0 {
+    let bend_solves = params.solver.bend_solves;
+    if params.solver.along_solves > 0 || bend_solves > 0 {
         solve_columns(
             &mut state.sweep_positions,
             &state.schedule,
             params.solver.along_solves,
+            bend_solves,
             parallel,
         );
     }
@@ -263,6 +266,7 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
     let n_across = model.grid.n_across.max(1);
     let chunk = n_across * (VERTEX_CHUNK / n_across).max(1);
     let across_solves = params.solver.across_solves;
+    let bend_solves = params.solver.bend_solves;
     let (schedule, xs) = (&state.schedule, &state.sweep_positions);
     let finish = |first: usize,
                   x: &mut [DVec3],
@@ -292,7 +296,15 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
                 resolve_collisions(env, x, previous[first + k]);
             }
         }
-        solve_rows(x, first, schedule, inv_mass, n_across, across_solves);
+        solve_rows(
+            x,
+            first,
+            schedule,
+            inv_mass,
+            n_across,
+            across_solves,
+            bend_solves,
+        );
         for (k, (x, v)) in x.iter_mut().zip(v.iter_mut()).enumerate() {
             let i = first + k;
             if inv_mass[i] != 0.0 {
@@ -421,6 +433,10 @@ struct Schedule {
     /// The edge along the length below each slot of the sweep order (none below a column's
     /// last slot) and the inverse mass at each slot: the columns' chains.
     column_edges: Vec<ChainEdge>,
+    /// α̃ of the bending stencil starting at each slot along its column, and at each vertex
+    /// along its row (−1: none; filled only when the chain solves take the bending).
+    column_bends: Vec<f64>,
+    row_bends: Vec<f64>,
     slot_inv_mass: Vec<f64>,
     /// The edge across the width right of each vertex (row-major; none right of a row's last
     /// vertex): the rows' chains.
@@ -473,6 +489,7 @@ struct BandWork<'a> {
 struct Chains {
     along: bool,
     across: bool,
+    bend: bool,
 }
 
 impl Chains {
@@ -480,6 +497,7 @@ impl Chains {
     const NONE: Chains = Chains {
         along: false,
         across: false,
+        bend: false,
     };
 }
 
@@ -610,6 +628,10 @@ impl Schedule {
             if a + 4.0 * b + d == 0.0 {
                 continue;
             }
+            // Bending stencils that the chain solves project are theirs alone.
+            if chains.bend {
+                continue;
+            }
             band_bend[band_of(&c.vertices)].push(*c);
         }
 
@@ -730,6 +752,21 @@ impl Schedule {
         self.column_edges.resize(n_vertices, ChainEdge::NONE);
         self.row_edges.clear();
         self.row_edges.resize(n_vertices, ChainEdge::NONE);
+        self.column_bends.clear();
+        self.column_bends.resize(n_vertices, -1.0);
+        self.row_bends.clear();
+        self.row_bends.resize(n_vertices, -1.0);
+        if chains.bend {
+            for c in &model.bend {
+                let [a, b, d] = c.vertices.map(|v| v as usize);
+                let alpha = c.compliance * inv_h2;
+                if b == a + n_across && d == b + n_across {
+                    self.column_bends[slot_of_vertex[a] as usize] = alpha;
+                } else if b == a + 1 && d == b + 1 {
+                    self.row_bends[a] = alpha;
+                }
+            }
+        }
         for c in &model.stretch {
             let edge = ChainEdge {
                 rest_m: c.rest_m,
@@ -1055,10 +1092,151 @@ fn solve_chain(
     }
 }
 
+/// Scratch of one chain's bending solve, per stencil.
+#[derive(Debug, Clone, Copy, Default)]
+struct BendRow {
+    d: f64,
+    l1: f64,
+    l2: f64,
+    y: DVec3,
+}
+
+/// Solves the bending stencils x_s − 2x_{s+1} + x_{s+2} of one chain together (stencil s has
+/// compliance-times-1/h² `alpha[s]`; a negative value marks a missing stencil). The stencils
+/// are linear in x with the constant gradient (1, −2, 1), so the XPBD system
+/// (J·W·Jᵀ + α̃)·Δλ = −C − α̃·λ is exact, pentadiagonal, symmetric positive definite and the
+/// same for x, y and z: one banded LDLᵀ solves it in O(n). A Gauss–Seidel sweep does not
+/// resolve a stiff strip whose substep is coarser than its bending period (h·ω > 1): it
+/// droops like a chain; the direct solve has no such limit.
+fn solve_chain_bending(
+    x: &mut [DVec3],
+    alpha: &[f64],
+    w: &[f64],
+    lambda: &mut [DVec3],
+    rows: &mut Vec<BendRow>,
+) {
+    let m = x.len().saturating_sub(2);
+    if m == 0 {
+        return;
+    }
+    rows.clear();
+    rows.resize(m, BendRow::default());
+    // Matrix bands: A[s][s] = w_s + 4w_{s+1} + w_{s+2} + α̃_s, A[s][s+1] = −2(w_{s+1} + w_{s+2}),
+    // A[s][s+2] = w_{s+2}; a missing stencil is a row of the identity with zero right side.
+    let present = |s: usize| alpha[s] >= 0.0;
+    let a0 = |s: usize| {
+        if present(s) {
+            w[s] + 4.0 * w[s + 1] + w[s + 2] + alpha[s]
+        } else {
+            1.0
+        }
+    };
+    let a1 = |s: usize| {
+        if present(s) && present(s + 1) {
+            -2.0 * (w[s + 1] + w[s + 2])
+        } else {
+            0.0
+        }
+    };
+    let a2 = |s: usize| {
+        if present(s) && present(s + 2) {
+            w[s + 2]
+        } else {
+            0.0
+        }
+    };
+    for k in 0..m {
+        let b = if present(k) {
+            -(x[k] - 2.0 * x[k + 1] + x[k + 2]) - lambda[k] * alpha[k]
+        } else {
+            DVec3::ZERO
+        };
+        let l2 = if k >= 2 {
+            a2(k - 2) / rows[k - 2].d
+        } else {
+            0.0
+        };
+        let l1 = if k >= 1 {
+            let carry = if k >= 2 {
+                l2 * rows[k - 2].d * rows[k - 1].l1
+            } else {
+                0.0
+            };
+            (a1(k - 1) - carry) / rows[k - 1].d
+        } else {
+            0.0
+        };
+        let mut d = a0(k);
+        let mut y = b;
+        if k >= 1 {
+            d -= l1 * l1 * rows[k - 1].d;
+            y -= rows[k - 1].y * l1;
+        }
+        if k >= 2 {
+            d -= l2 * l2 * rows[k - 2].d;
+            y -= rows[k - 2].y * l2;
+        }
+        rows[k] = BendRow { d, l1, l2, y };
+    }
+    // Back substitution: Δλ_k = y_k/d_k − l1_{k+1}·Δλ_{k+1} − l2_{k+2}·Δλ_{k+2}.
+    let (mut next, mut next2) = (DVec3::ZERO, DVec3::ZERO);
+    for k in (0..m).rev() {
+        let mut dl = rows[k].y / rows[k].d;
+        if k + 1 < m {
+            dl -= next * rows[k + 1].l1;
+        }
+        if k + 2 < m {
+            dl -= next2 * rows[k + 2].l2;
+        }
+        if present(k) {
+            x[k] += dl * w[k];
+            x[k + 1] -= dl * (2.0 * w[k + 1]);
+            x[k + 2] += dl * w[k + 2];
+            lambda[k] += dl;
+        }
+        (next2, next) = (next, dl);
+    }
+}
+
+/// One chain's direct solves in a substep: `bend_solves` times its bending, each followed by
+/// its stretch when `stretch_in_chain` (the stretch is then in no sweep), then the stretch
+/// alone up to `solves` stretch solves in all.
+#[allow(clippy::too_many_arguments)]
+fn chain_solves(
+    x: &mut [DVec3],
+    edges: &[ChainEdge],
+    bends: &[f64],
+    w: &[f64],
+    (lambda, bend_lambda): (&mut [f64], &mut [DVec3]),
+    (rows, bend_rows): (&mut Vec<ChainRow>, &mut Vec<BendRow>),
+    (solves, bend_solves): (u32, u32),
+    stretch_in_chain: bool,
+) {
+    for _ in 0..bend_solves {
+        solve_chain_bending(x, bends, w, bend_lambda, bend_rows);
+        if stretch_in_chain {
+            solve_chain(x, edges, w, lambda, rows);
+        }
+    }
+    if stretch_in_chain {
+        for _ in bend_solves..solves {
+            solve_chain(x, edges, w, lambda, rows);
+        }
+    }
+}
+
 /// `solves` chain solves of every column's edges along the length, on the sweep-ordered
 /// positions (each column one contiguous run), in groups of whole columns. Columns share no
 /// along edge, so the groups are independent and the thread count cannot change a bit.
-fn solve_columns(xs: &mut [DVec3], schedule: &Schedule, solves: u32, parallel: bool) {
+fn solve_columns(
+    xs: &mut [DVec3],
+    schedule: &Schedule,
+    solves: u32,
+    bend_solves: u32,
+    parallel: bool,
+) {
+    // Without along solves the stretch stays in the sweep, and the bending solves run alone.
+    let along_in_chain = solves > 0;
     let n_along = schedule.n_along;
     if n_along < 2 {
         return;
@@ -1067,17 +1245,27 @@ fn solve_columns(xs: &mut [DVec3], schedule: &Schedule, solves: u32, parallel: b
     let work = |(first, x): (usize, &mut [DVec3])| {
         let first = first * group;
         let mut rows = Vec::with_capacity(n_along);
+        let mut bend_rows = Vec::with_capacity(n_along);
         let mut lambda = vec![0.0; n_along];
+        let mut bend_lambda = vec![DVec3::ZERO; n_along];
         for (c, x) in x.chunks_mut(n_along).enumerate() {
             lambda.fill(0.0);
+            bend_lambda.fill(DVec3::ZERO);
             let s = first + c * n_along;
             let (edges, w) = (
                 &schedule.column_edges[s..s + n_along],
                 &schedule.slot_inv_mass[s..s + n_along],
             );
-            for _ in 0..solves {
-                solve_chain(x, edges, w, &mut lambda, &mut rows);
-            }
+            chain_solves(
+                x,
+                edges,
+                &schedule.column_bends[s..s + n_along],
+                w,
+                (&mut lambda, &mut bend_lambda),
+                (&mut rows, &mut bend_rows),
+                (solves, bend_solves),
+                along_in_chain,
+            );
         }
     };
     if parallel {
@@ -1089,6 +1277,7 @@ fn solve_columns(xs: &mut [DVec3], schedule: &Schedule, solves: u32, parallel: b
 
 /// `solves` chain solves of each row's edges across the width, in a chunk of whole rows
 /// starting at vertex `first` (row-major).
+#[allow(clippy::too_many_arguments)]
 fn solve_rows(
     x: &mut [DVec3],
     first: usize,
@@ -1096,22 +1285,33 @@ fn solve_rows(
     inv_mass: &[f64],
     n_across: usize,
     solves: u32,
+    bend_solves: u32,
 ) {
-    if solves == 0 || n_across < 2 {
+    if (solves == 0 && bend_solves == 0) || n_across < 2 {
         return;
     }
     let mut rows = Vec::with_capacity(n_across);
+    let mut bend_rows = Vec::with_capacity(n_across);
     let mut lambda = vec![0.0; n_across];
+    let mut bend_lambda = vec![DVec3::ZERO; n_across];
     for (r, x) in x.chunks_mut(n_across).enumerate() {
         lambda.fill(0.0);
+        bend_lambda.fill(DVec3::ZERO);
         let i = first + r * n_across;
         let (edges, w) = (
             &schedule.row_edges[i..i + n_across],
             &inv_mass[i..i + n_across],
         );
-        for _ in 0..solves {
-            solve_chain(x, edges, w, &mut lambda, &mut rows);
-        }
+        chain_solves(
+            x,
+            edges,
+            &schedule.row_bends[i..i + n_across],
+            w,
+            (&mut lambda, &mut bend_lambda),
+            (&mut rows, &mut bend_rows),
+            (solves, bend_solves),
+            solves > 0,
+        );
     }
 }
 

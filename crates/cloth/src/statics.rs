@@ -682,6 +682,7 @@ mod tests {
                 stretch_sweeps: 0,
                 along_solves: 0,
                 across_solves: 0,
+                bend_solves: 0,
                 threads: 0,
             },
         };

@@ -101,6 +101,40 @@ pub struct StaticCantilever {
 /// static equilibrium at the reference preset (`[sim] mode = "static"`). The elastica is per
 /// unit width, so the width changes the cost and not the exact answer.
 pub fn cantilever_static(l_over_c: f64, edge_per_c: f64, width_m: f64) -> StaticCantilever {
+    let (mut built, c) = refinement_cantilever(l_over_c, edge_per_c, width_m, "static");
+    let report = solve_static(&mut built.state, &built.params, &StaticSettings::default());
+    let grid = &built.params.model.grid;
+    StaticCantilever {
+        chord_angle_deg: strip_chord_angle_deg(&built),
+        edge_per_c: grid.length_m / (grid.n_along - 1) as f64 / c,
+        n_across: grid.n_across,
+        n_along: grid.n_along,
+        report,
+    }
+}
+
+/// The refinement study's cantilever (as [`cantilever_static`]) run dynamically at the
+/// reference preset under heavy viscous damping (15/s, which does not change the equilibrium)
+/// for `duration_s`. Returns the chord angle in degrees and the built scene's solver settings
+/// (where the substep cap binds, the preset solves the bending directly).
+pub fn cantilever_dynamic(
+    l_over_c: f64,
+    edge_per_c: f64,
+    width_m: f64,
+    duration_s: f64,
+) -> (f64, crate::model::SolverSettings) {
+    let (mut built, _) = refinement_cantilever(l_over_c, edge_per_c, width_m, "dynamic");
+    run(&mut built, duration_s, 1.0 / 30.0);
+    (strip_chord_angle_deg(&built), built.params.solver)
+}
+
+/// The refinement cantilever in `mode`, and the bending length c in metres.
+fn refinement_cantilever(
+    l_over_c: f64,
+    edge_per_c: f64,
+    width_m: f64,
+    mode: &str,
+) -> (BuiltScene, f64) {
     let (bend_kes, gsm) = (0.02, 60.0);
     let c = (bend_kes * crate::kes::BEND_KES_TO_NM / (gsm * 1e-3 * 9.80665)).cbrt();
     let overhang = l_over_c * c;
@@ -112,11 +146,15 @@ pub fn cantilever_static(l_over_c: f64, edge_per_c: f64, width_m: f64) -> Static
         "[cloth]\nwidth_m = {width_m}\nlength_m = {}\nresolution = [{n_across}, {n_along}]\n\
          orientation = \"horizontal\"\n[material]\nbend_rigidity_kes = {bend_kes}\n\
          shear_rigidity_kes = 0.3\nareal_density_gsm = {gsm}\n[pin]\nrows = [0, 1]\n\
-         [sim]\nmode = \"static\"\npreset = \"reference\"\n[air]\ndrag_coefficient = 0.0\n",
+         [sim]\nmode = \"{mode}\"\npreset = \"reference\"\ndamping_per_s = 15.0\n\
+         [air]\ndrag_coefficient = 0.0\n",
         overhang + dv
     );
-    let mut built = build(&toml, Preset::Reference);
-    let report = solve_static(&mut built.state, &built.params, &StaticSettings::default());
+    (build(&toml, Preset::Reference), c)
+}
+
+/// Chord angle below horizontal from the clamp edge (row 1) to the tip, mid-width, degrees.
+fn strip_chord_angle_deg(built: &BuiltScene) -> f64 {
     let grid = &built.params.model.grid;
     let mid = |row: usize| -> DVec3 {
         (0..grid.n_across)
@@ -125,13 +163,7 @@ pub fn cantilever_static(l_over_c: f64, edge_per_c: f64, width_m: f64) -> Static
             / grid.n_across as f64
     };
     let d = mid(grid.n_along - 1) - mid(1);
-    StaticCantilever {
-        chord_angle_deg: (-d.y).atan2(d.x).to_degrees(),
-        edge_per_c: dv / c,
-        n_across,
-        n_along,
-        report,
-    }
+    (-d.y).atan2(d.x).to_degrees()
 }
 
 /// Hanging-sheet stretch: a 0.3 m wide, 0.5 m long sheet (100 g/m², soft tensile stiffness
@@ -312,8 +344,8 @@ pub fn run_tracking_strain(
 
 /// The solver knobs measured by `lacelab tradeoff` on a scene's own settings `base`: as the
 /// preset sets it on one thread and on all cores (the same frames), and with more work per
-/// substep (2 iterations, an extra stretch sweep), without the direct chain solves, or with
-/// more substeps (1.5×).
+/// substep (2 iterations, an extra stretch sweep, a direct bending solve), without the direct
+/// chain solves, or with more substeps (1.5×).
 pub fn solver_variants(
     base: &crate::model::SolverSettings,
 ) -> Vec<(&'static str, crate::model::SolverSettings)> {
@@ -354,6 +386,14 @@ pub fn solver_variants(
             SolverSettings {
                 along_solves: 0,
                 across_solves: 0,
+                threads: 0,
+                ..*base
+            },
+        ),
+        (
+            "bend_solves = 1",
+            SolverSettings {
+                bend_solves: 1,
                 threads: 0,
                 ..*base
             },

@@ -50,6 +50,7 @@ fn gusty_sheet(threads: u32) -> (ClothParams, ClothState) {
         stretch_sweeps: 1,
         along_solves: 2,
         across_solves: 1,
+        bend_solves: 1,
         threads,
     };
     (

@@ -153,3 +153,24 @@ fn hanging_chain_frequencies_hold_at_the_coarse_presets() {
         );
     }
 }
+
+/// Dynamic refinement at the reference preset (2 mm strip, l/c = 2, settled under heavy
+/// damping): at 0.05·c the substep cap (100 000/s) leaves the bending unresolved, so the
+/// preset solves it directly, and the error shrinks with the grid (measured +0.52° at 0.2·c,
+/// +0.05° at 0.05·c) instead of drooping like a chain (+4° at 0.033·c with the sweep alone).
+#[test]
+fn dynamic_cantilever_error_shrinks_under_refinement_where_the_substep_cap_binds() {
+    use lacelab_cloth::validation::cantilever_dynamic;
+    let exact = exact_angle(2.0);
+    let (coarse, coarse_solver) = cantilever_dynamic(2.0, 0.2, 0.002, 1.0);
+    let (fine, fine_solver) = cantilever_dynamic(2.0, 0.05, 0.002, 1.0);
+    assert_eq!(coarse_solver.bend_solves, 0);
+    assert_eq!(fine_solver.bend_solves, 1);
+    assert!(fine_solver.substeps_per_s >= 99_999.0);
+    let (coarse_err, fine_err) = ((coarse - exact).abs(), (fine - exact).abs());
+    assert!(coarse_err < 1.0, "0.2c: {coarse:.3}° vs {exact}°");
+    assert!(
+        fine_err < 0.5 * coarse_err && fine_err < 0.2,
+        "0.05c: {fine:.3}° (error {fine_err:.3}°) vs 0.2c error {coarse_err:.3}°"
+    );
+}
