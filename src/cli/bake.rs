@@ -8,9 +8,10 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
-use lacelab_render::{GpuContext, RenderPath};
+use lacelab_pipeline::bake::{apply_plan, bake, base_settings};
+use lacelab_render::RenderPath;
 use lacelab_session::Experiment;
-use lacelab_stimuli::{BakeOutcome, BakeScope, BakeSettings, Progress, Shard, bake_shard};
+use lacelab_stimuli::{BakeOutcome, BakeScope, Progress, Shard};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -53,19 +54,15 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let experiment = Experiment::load_dir(&args.experiment)?;
-    let mut settings = if args.quick {
-        BakeSettings::quick(&experiment)
-    } else {
-        BakeSettings::standard(&experiment)
-    };
+    let mut settings = base_settings(&experiment, args.quick);
     if let Some(tolerance) = &args.tolerance {
-        let choices = super::plan::plan(&super::plan::Args {
+        let plan = super::plan::plan(&super::plan::Args {
             tolerance: tolerance.clone(),
             tradeoff: args.tradeoff.clone(),
             refresh: false,
             json: None,
         })?;
-        apply_plan(&mut settings, &choices)?;
+        apply_plan(&mut settings, &plan.choices)?;
     }
     if let Some(p) = &args.path {
         settings.path = match p.as_str() {
@@ -93,7 +90,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         settings.loop_s = l;
     }
     let out = args.output.unwrap_or_else(|| args.experiment.join("baked"));
-    let outcome = bake_with_progress(
+    let bar = BakeBar::new()?;
+    let outcome = bake(
         &experiment,
         &args.experiment,
         &out,
@@ -102,56 +100,50 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             shard: args.shard.unwrap_or(Shard::ALL),
             cache: args.cache.as_deref(),
         },
-    )?;
-    print_outcome(&outcome, &out);
+        &mut |p| bar.show(p),
+    );
+    bar.finish();
+    print_outcome(&outcome?, &out);
     Ok(())
 }
 
-/// Bakes `experiment` (loaded from `experiment_dir`) into `out` with a progress bar per
-/// stimulus, on the GPU where the settings ask for the realtime path and an adapter exists.
-pub fn bake_with_progress(
-    experiment: &Experiment,
-    experiment_dir: &std::path::Path,
-    out: &std::path::Path,
-    settings: &BakeSettings,
-    scope: BakeScope<'_>,
-) -> anyhow::Result<BakeOutcome> {
-    let gpu = if settings.path == RenderPath::Realtime {
-        GpuContext::new()?
-    } else {
-        None
-    };
-    let bar = ProgressBar::new(0);
-    bar.set_style(
-        ProgressStyle::with_template("{msg:12} {bar:40} {pos}/{len} frames [{elapsed} < {eta}]")
+/// A bake's progress on the terminal: one bar of frames per stimulus, a line per reused one.
+pub struct BakeBar(ProgressBar);
+
+impl BakeBar {
+    pub fn new() -> anyhow::Result<Self> {
+        let bar = ProgressBar::new(0);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{msg:12} {bar:40} {pos}/{len} frames [{elapsed} < {eta}]",
+            )
             .context("progress template")?,
-    );
-    let mut on_progress = |p: Progress| match p {
-        Progress::Stimulus {
-            id,
-            index,
-            total,
-            frames,
-        } => {
-            bar.reset();
-            bar.set_length(frames as u64);
-            bar.set_message(format!("{id} ({}/{total})", index + 1));
+        );
+        Ok(BakeBar(bar))
+    }
+
+    pub fn show(&self, p: Progress) {
+        let bar = &self.0;
+        match p {
+            Progress::Stimulus {
+                id,
+                index,
+                total,
+                frames,
+            } => {
+                bar.reset();
+                bar.set_length(frames as u64);
+                bar.set_message(format!("{id} ({}/{total})", index + 1));
+            }
+            Progress::Frame => bar.inc(1),
+            Progress::Reused { id } => bar.println(format!("  {id}: unchanged, reused")),
+            Progress::FromCache { id } => bar.println(format!("  {id}: copied from the cache")),
         }
-        Progress::Frame => bar.inc(1),
-        Progress::Reused { id } => bar.println(format!("  {id}: unchanged, reused")),
-        Progress::FromCache { id } => bar.println(format!("  {id}: copied from the cache")),
-    };
-    let outcome = bake_shard(
-        experiment,
-        experiment_dir,
-        out,
-        settings,
-        gpu.as_ref(),
-        scope,
-        &mut on_progress,
-    )?;
-    bar.finish_and_clear();
-    Ok(outcome)
+    }
+
+    pub fn finish(&self) {
+        self.0.finish_and_clear();
+    }
 }
 
 /// Prints what a bake did: the fallback, per stimulus its frames, path and timings, and totals.
@@ -197,46 +189,4 @@ pub fn print_outcome(outcome: &BakeOutcome, out: &std::path::Path) {
             out.display()
         );
     }
-}
-
-/// Puts the planner's cloth and render choices into the bake settings.
-fn apply_plan(
-    settings: &mut BakeSettings,
-    choices: &[lacelab_pipeline::plan::Choice],
-) -> anyhow::Result<()> {
-    use lacelab_pipeline::plan::Stage;
-    for c in choices {
-        let k = &c.chosen.knobs;
-        match c.stage {
-            Stage::Cloth => {
-                let name = k["preset"].as_str().unwrap_or_default();
-                settings.cloth_preset = name
-                    .parse::<lacelab_cloth::Preset>()
-                    .map_err(|e| anyhow::anyhow!("the plan names cloth preset {name:?}: {e}"))?;
-            }
-            Stage::Render => {
-                let n = |key: &str| k[key].as_u64().and_then(|v| u32::try_from(v).ok());
-                if k["path"] == "accurate" {
-                    settings.path = RenderPath::Accurate;
-                    if let Some(v) = n("samples_per_axis") {
-                        settings.accurate.samples_per_axis = v;
-                    }
-                    if let Some(v) = n("lobe_samples") {
-                        settings.accurate.lobe_samples = v;
-                    }
-                } else {
-                    settings.path = RenderPath::Realtime;
-                    if let Some(v) = n("lut_size") {
-                        settings.realtime.lut_size = v as usize;
-                    }
-                    if let Some(v) = n("msaa") {
-                        settings.realtime.msaa = v;
-                    }
-                }
-            }
-            // The bake neither fits nor bakes a BTDF LUT of its own.
-            Stage::Lut | Stage::Fit => {}
-        }
-    }
-    Ok(())
 }

@@ -1,13 +1,24 @@
-//! lacelab-pipeline: what spans the stages of an experiment — the static HTML pages that show a
-//! run's results ([`html`], [`demo_page`]) and writing outputs so that a killed run never leaves
-//! a file that looks complete ([`write_atomic`]).
+//! lacelab-pipeline: what spans the stages of an experiment. The orchestration the `lacelab`
+//! binary and the app call: baking an experiment's stimuli ([`bake`]), the curtain catalogue
+//! ([`catalog`]), the demo's own steps ([`demo`]), the trade-off measurements of every stage's
+//! quality knob ([`tradeoff`]) and the planner that chooses settings from them ([`plan`] on a
+//! report, [`planner`] on this machine's cached one); the static HTML pages that show a run's
+//! results ([`html`], [`demo_page`], [`catalog_page`]); and writing outputs so that a killed run
+//! never leaves a file that looks complete ([`write_atomic`]).
 //!
-//! Nothing here prints; the binary reports what was written.
+//! Nothing here prints or draws progress: long runs report through a callback, results come
+//! back as values, and the binary shows them.
 
+pub mod bake;
+pub mod catalog;
 pub mod catalog_page;
+pub mod demo;
 pub mod demo_page;
+pub mod features;
 pub mod html;
 pub mod plan;
+pub mod planner;
+pub mod tradeoff;
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
