@@ -128,7 +128,10 @@ mod tests {
     fn a_plan_naming_an_unknown_preset_is_an_error() {
         let experiment = lacelab_session::bundled::lace_curtain();
         let mut settings = base_settings(&experiment, true);
-        let choices = [choice(Stage::Cloth, serde_json::json!({"preset": "fastest"}))];
+        let choices = [choice(
+            Stage::Cloth,
+            serde_json::json!({"preset": "fastest"}),
+        )];
         let e = apply_plan(&mut settings, &choices).expect_err("test");
         assert!(e.to_string().contains("fastest"), "{e}");
     }

@@ -1095,7 +1095,10 @@ mod tests {
         assert_eq!(tracked.len(), TRACK_U.len() * TRACK_V.len());
         for (k, p) in tracked.iter().enumerate() {
             let (fu, fv) = (TRACK_U[k % TRACK_U.len()], TRACK_V[k / TRACK_U.len()]);
-            assert!((p[0] - 2.0 * fu).abs() < 1e-12 && (p[1] - fv).abs() < 1e-12, "{p:?}");
+            assert!(
+                (p[0] - 2.0 * fu).abs() < 1e-12 && (p[1] - fv).abs() < 1e-12,
+                "{p:?}"
+            );
         }
     }
 }
