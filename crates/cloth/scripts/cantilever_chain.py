@@ -1,0 +1,60 @@
+"""The cantilever of the refinement study as a 1-D chain of rigid links, minimised by scipy.
+
+An implementation apart from the cloth crate: a strip clamped by two rows (the clamp edge at
+the origin, the row behind it fixed), N rigid links of length e = l/N, gravity lumped at the
+vertices (half at the tip: for rigid links that is exactly the links' own potential), and the
+bending energy of the crate's stencils, k/2·|x₀ − 2x₁ + x₂|² with k = B/e³ (twice that at the
+clamp's ghost-mirrored stencil). Units: c = 1, so B = w·g = 1.
+
+It reproduces the crate's static chord-angle errors (+1.636° / +0.443° / +0.117° at
+e = 0.4c / 0.2c / 0.1c for l/c = 2; the crate: +1.632° / +0.443° / +0.117°), so the 0.4c error
+is the discretisation's. `--angle` uses the hinge energy B/(2e)·Δθ² instead: +1.235° at 0.4c,
+still above 1°.
+
+    python3 crates/cloth/scripts/cantilever_chain.py [--angle]
+"""
+import sys
+
+import numpy as np
+from scipy.optimize import minimize
+
+EXACT_DEG = {1.5: 22.176, 2.0: 41.487, 3.0: 66.959}
+
+
+def chord_angle_deg(n, l_over_c=2.0, angle_energy=False):
+    e = l_over_c / n
+
+    def positions(theta):
+        x = np.zeros((n + 2, 2))
+        x[0] = (-e, 0.0)
+        for k in range(n):
+            x[k + 2] = x[k + 1] + e * np.array([np.cos(theta[k]), -np.sin(theta[k])])
+        return x
+
+    def energy(theta):
+        x = positions(theta)
+        bend = 0.0
+        for k in range(n):
+            clamp = 2.0 if k == 0 else 1.0
+            if angle_energy:
+                d_theta = theta[k] - (0.0 if k == 0 else theta[k - 1])
+                bend += 0.5 * clamp / e * d_theta**2
+            else:
+                d = x[k] - 2 * x[k + 1] + x[k + 2]
+                bend += 0.5 * clamp / e**3 * d @ d
+        mass = np.full(n, e)
+        mass[-1] *= 0.5
+        return bend + np.sum(mass * x[2:, 1])
+
+    r = minimize(energy, np.linspace(0.1, 0.8, n), method="BFGS", options={"gtol": 1e-12})
+    d = positions(r.x)[-1] - positions(r.x)[1]
+    return np.degrees(np.arctan2(-d[1], d[0]))
+
+
+if __name__ == "__main__":
+    angle = "--angle" in sys.argv
+    for l_over_c, exact in EXACT_DEG.items():
+        for edge in [0.4, 0.2, 0.1, 0.05]:
+            n = max(1, round(l_over_c / edge))
+            err = chord_angle_deg(n, l_over_c, angle) - exact
+            print(f"l/c {l_over_c}: e = {l_over_c / n:.3f} c, {n} links: {err:+.3f}°")
