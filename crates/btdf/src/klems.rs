@@ -677,23 +677,49 @@ fn parse_tree(text: &str, file: &Path) -> Result<Node, DataError> {
         .ok_or_else(|| xml_err(0, "empty document".into()))
 }
 
-/// Read a Klems BSDF XML file, gzipped or not.
+/// Most bytes of XML a Klems file may hold, read plain or after decompression. A full-basis
+/// matrix (145 × 145 values of some 16 characters) is about 340 KiB, so a file with its four
+/// directions for the visible and the solar band is a few MiB; the cap leaves room for some
+/// twenty times that. A gzipped file is decompressed only up to the cap, so a small file that
+/// expands without end (deflate reaches about 1000:1, and gzip members may repeat) costs at
+/// most this much memory and time before it is refused.
+pub const MAX_KLEMS_XML_BYTES: u64 = 64 << 20;
+
+/// Read a Klems BSDF XML file, gzipped or not (at most [`MAX_KLEMS_XML_BYTES`] of XML).
 pub fn read_klems_xml(path: &Path) -> Result<KlemsBsdf, DataError> {
-    let bytes = std::fs::read(path).map_err(|e| DataError::io(path, e))?;
-    let text = if bytes.starts_with(&[0x1f, 0x8b]) {
-        let mut s = String::new();
-        flate2::read::MultiGzDecoder::new(bytes.as_slice())
-            .read_to_string(&mut s)
-            .map_err(|e| DataError::io(path, e))?;
-        s
-    } else {
-        String::from_utf8(bytes).map_err(|e| {
-            DataError::io(
-                path,
-                std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()),
-            )
-        })?
+    let invalid = |message: String| {
+        DataError::io(
+            path,
+            std::io::Error::new(std::io::ErrorKind::InvalidData, message),
+        )
     };
+    let too_large = |what: &str| {
+        invalid(format!(
+            "{what} more than {} MiB of XML, far more than any Klems BSDF file",
+            MAX_KLEMS_XML_BYTES >> 20
+        ))
+    };
+    let file = std::fs::File::open(path).map_err(|e| DataError::io(path, e))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_KLEMS_XML_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| DataError::io(path, e))?;
+    let gzipped = bytes.starts_with(&[0x1f, 0x8b]);
+    if bytes.len() as u64 > MAX_KLEMS_XML_BYTES {
+        return Err(too_large(if gzipped { "gzipped, holds" } else { "holds" }));
+    }
+    if gzipped {
+        let mut xml = Vec::new();
+        flate2::read::MultiGzDecoder::new(bytes.as_slice())
+            .take(MAX_KLEMS_XML_BYTES + 1)
+            .read_to_end(&mut xml)
+            .map_err(|e| DataError::io(path, e))?;
+        if xml.len() as u64 > MAX_KLEMS_XML_BYTES {
+            return Err(too_large("decompresses to"));
+        }
+        bytes = xml;
+    }
+    let text = String::from_utf8(bytes).map_err(|e| invalid(e.to_string()))?;
     parse_klems_xml(&text, path)
 }
 
@@ -1359,6 +1385,37 @@ mod tests {
         let b = xml.find("      </AngleBasis>\n").expect("has end") + "      </AngleBasis>\n".len();
         let stripped = format!("{}{}", &xml[..a], &xml[b..]);
         assert_eq!(parse_klems_xml(&stripped, src()).expect("parses"), bsdf);
+    }
+
+    #[test]
+    fn gzip_that_expands_past_the_cap_is_refused_without_expanding_it_all() {
+        use std::io::Write;
+        // One gzip member of 1 MiB of zeros is about 1 KiB; 4096 of them in one file expand to
+        // 4 GiB, which must be refused after the first 64 MiB.
+        let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+        enc.write_all(&vec![b' '; 1 << 20]).expect("gz");
+        let member = enc.finish().expect("gz");
+        let dir = tempfile::tempdir().expect("tempdir");
+        let bomb = dir.path().join("bomb.xml.gz");
+        std::fs::write(&bomb, member.repeat(4096)).expect("write");
+        let start = std::time::Instant::now();
+        let err = read_klems_xml(&bomb).expect_err("a gzip bomb is refused");
+        let message = err.to_string();
+        assert!(
+            message.contains("decompresses to more than 64 MiB of XML"),
+            "{message}"
+        );
+        assert!(start.elapsed().as_secs_f64() < 30.0, "{:?}", start.elapsed());
+    }
+
+    #[test]
+    fn plain_file_past_the_cap_is_refused() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let big = dir.path().join("big.xml");
+        let file = std::fs::File::create(&big).expect("create");
+        file.set_len(MAX_KLEMS_XML_BYTES + 1).expect("sparse file");
+        let message = read_klems_xml(&big).expect_err("too large").to_string();
+        assert!(message.contains("holds more than 64 MiB of XML"), "{message}");
     }
 
     #[test]

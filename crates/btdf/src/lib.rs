@@ -75,7 +75,8 @@ pub use gonio::{
 };
 pub use klems::{
     KlemsBasis, KlemsBsdf, KlemsDirection, KlemsLayout, KlemsMatrix, KlemsMatrixSummary,
-    KlemsPatch, KlemsRing, KlemsSummary, parse_klems_xml, read_klems_xml, write_klems_xml,
+    KlemsPatch, KlemsRing, KlemsSummary, MAX_KLEMS_XML_BYTES, parse_klems_xml, read_klems_xml,
+    write_klems_xml,
 };
 pub use lm::{LmReport, Termination, Uncertainty};
 pub use observe::{DirectProbe, Observation, Probe};
