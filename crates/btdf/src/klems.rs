@@ -1405,7 +1405,11 @@ mod tests {
             message.contains("decompresses to more than 64 MiB of XML"),
             "{message}"
         );
-        assert!(start.elapsed().as_secs_f64() < 30.0, "{:?}", start.elapsed());
+        assert!(
+            start.elapsed().as_secs_f64() < 30.0,
+            "{:?}",
+            start.elapsed()
+        );
     }
 
     #[test]
@@ -1415,7 +1419,10 @@ mod tests {
         let file = std::fs::File::create(&big).expect("create");
         file.set_len(MAX_KLEMS_XML_BYTES + 1).expect("sparse file");
         let message = read_klems_xml(&big).expect_err("too large").to_string();
-        assert!(message.contains("holds more than 64 MiB of XML"), "{message}");
+        assert!(
+            message.contains("holds more than 64 MiB of XML"),
+            "{message}"
+        );
     }
 
     #[test]
