@@ -31,6 +31,7 @@ mod color;
 mod envmap;
 mod error;
 mod gpu;
+mod image_file;
 mod lighting;
 mod look;
 mod mesh;

@@ -87,16 +87,29 @@ impl SkyMap {
         }
     }
 
+    /// Largest map [`SkyMap::load`] reads, in pixels: an 8K equirectangular map, far finer than
+    /// the renderer samples, whose texels take 384 MiB. The cap is checked from the image
+    /// header, so a small file declaring a huge image is refused before anything is decoded.
+    pub const MAX_WIDTH: u32 = 8192;
+    pub const MAX_HEIGHT: u32 = 4096;
+
     /// Reads an equirectangular map: Radiance `.hdr` (linear radiance as stored) or PNG/other
-    /// 8/16-bit image (sRGB-decoded, so 1.0 = white). Errors name the file.
+    /// 8/16-bit image (sRGB-decoded, so 1.0 = white), at most [`SkyMap::MAX_WIDTH`] ×
+    /// [`SkyMap::MAX_HEIGHT`] pixels. Errors name the file.
     pub fn load(path: &Path, scale: f64) -> Result<Self, RenderError> {
         let bad = |reason: String| RenderError::Input {
             file: path.to_path_buf(),
             reason,
         };
         let bytes = std::fs::read(path).map_err(|e| bad(format!("cannot read: {e}")))?;
-        let image = image::load_from_memory(&bytes)
-            .map_err(|e| bad(format!("not a readable .hdr or PNG image: {e}")))?;
+        let image = crate::image_file::decode_capped(&bytes, Self::MAX_WIDTH, Self::MAX_HEIGHT)
+            .map_err(|e| {
+                bad(format!(
+                    "not a readable .hdr or PNG image of at most {}×{} pixels: {e}",
+                    Self::MAX_WIDTH,
+                    Self::MAX_HEIGHT
+                ))
+            })?;
         let (width, height) = (image.width() as usize, image.height() as usize);
         if width < 4 || height < 2 {
             return Err(bad(format!(

@@ -141,16 +141,26 @@ impl LacePattern {
         })
     }
 
+    /// Largest tile [`LacePattern::from_image`] reads, pixels per side (16 × the built-in
+    /// motifs' [`PATTERN_TEXELS`]); checked from the image header before decoding.
+    pub const MAX_SIDE: u32 = 4096;
+
     /// A tile read from a grey-level image (PNG or any format `image` reads): white = yarn,
-    /// black = hole; the image must be square.
+    /// black = hole; the image must be square and at most [`LacePattern::MAX_SIDE`] pixels a
+    /// side.
     pub fn from_image(path: &Path, tile_m: f64) -> Result<Self, RenderError> {
         let bad = |reason: String| RenderError::Input {
             file: path.to_path_buf(),
             reason,
         };
         let bytes = std::fs::read(path).map_err(|e| bad(format!("cannot read: {e}")))?;
-        let image = image::load_from_memory(&bytes)
-            .map_err(|e| bad(format!("not a readable pattern image: {e}")))?
+        let image = crate::image_file::decode_capped(&bytes, Self::MAX_SIDE, Self::MAX_SIDE)
+            .map_err(|e| {
+                bad(format!(
+                    "not a readable pattern image of at most {0}×{0} pixels: {e}",
+                    Self::MAX_SIDE
+                ))
+            })?
             .to_luma8();
         let (w, h) = image.dimensions();
         if w != h || w < 2 {
