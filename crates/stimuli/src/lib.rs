@@ -1031,7 +1031,9 @@ pub fn check_baked(
                 stimulus.id
             )
         })?;
-        if entry.content_key != listed.content_key {
+        // The whole entry, not only its key: the app sizes and reads the frames by what the
+        // manifest lists.
+        if entry != *listed {
             return Err(format!(
                 "{}: stimulus {} differs from the manifest (baked twice without finishing?)",
                 dir.display(),

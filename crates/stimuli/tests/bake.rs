@@ -158,6 +158,18 @@ fn check_baked_names_what_is_missing_or_stale() {
     )
     .expect("rebake");
 
+    // The manifest's entry no longer that of the stimulus folder (here a frame count the app
+    // would size its frame list by): it differs, whatever the content key says.
+    let manifest_path = out.join("manifest.json");
+    let good = std::fs::read_to_string(&manifest_path).expect("manifest");
+    let mut manifest: serde_json::Value = serde_json::from_str(&good).expect("json");
+    manifest["stimuli"][0]["frames"] = serde_json::json!(u64::MAX);
+    std::fs::write(&manifest_path, manifest.to_string()).expect("write");
+    let differs = lacelab_stimuli::check_baked(&experiment, &dir, &out).expect_err("differs");
+    assert!(differs.contains("differs from the manifest"), "{differs}");
+    std::fs::write(&manifest_path, good).expect("restore");
+    lacelab_stimuli::check_baked(&experiment, &dir, &out).expect("complete again");
+
     // The scene edited: every stimulus that uses it is out of date.
     let scene = dir.join("scenes/curtain.toml");
     let text = std::fs::read_to_string(&scene).expect("scene");
