@@ -458,6 +458,19 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_sky_map_past_the_size_cap_is_refused() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let path = tmp.path().join("wide.png");
+        image::RgbImage::new(SkyMap::MAX_WIDTH + 1, 2)
+            .save(&path)
+            .expect("png");
+        let err = SkyMap::load(&path, 1.0).expect_err("too wide");
+        assert!(err.to_string().contains("at most 8192×4096"), "{err}");
+        image::RgbImage::new(8, 4).save(&path).expect("png");
+        assert_eq!(SkyMap::load(&path, 1.0).expect("fits").texels.len(), 32);
+    }
+
+    #[test]
     fn constant_map_returns_its_value_everywhere() {
         let m = SkyMap::constant(DVec3::new(0.1, 0.2, 0.3));
         for d in [

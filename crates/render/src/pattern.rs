@@ -211,6 +211,18 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_tile_past_the_size_cap_is_refused() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let path = tmp.path().join("big.png");
+        let side = LacePattern::MAX_SIDE + 1;
+        image::GrayImage::new(side, side).save(&path).expect("png");
+        let err = LacePattern::from_image(&path, 0.06).expect_err("too large");
+        assert!(err.to_string().contains("at most 4096×4096"), "{err}");
+        image::GrayImage::new(4, 4).save(&path).expect("png");
+        assert_eq!(LacePattern::from_image(&path, 0.06).expect("fits").size, 4);
+    }
+
+    #[test]
     fn procedural_tiles_have_the_requested_openness() {
         for motif in [Motif::Floral, Motif::Net] {
             for h in [0.0, 0.05, 0.15, 0.28, 0.42, 0.7, 0.95] {
