@@ -141,16 +141,26 @@ impl LacePattern {
         })
     }
 
+    /// Largest tile [`LacePattern::from_image`] reads, pixels per side (16 × the built-in
+    /// motifs' [`PATTERN_TEXELS`]); checked from the image header before decoding.
+    pub const MAX_SIDE: u32 = 4096;
+
     /// A tile read from a grey-level image (PNG or any format `image` reads): white = yarn,
-    /// black = hole; the image must be square.
+    /// black = hole; the image must be square and at most [`LacePattern::MAX_SIDE`] pixels a
+    /// side.
     pub fn from_image(path: &Path, tile_m: f64) -> Result<Self, RenderError> {
         let bad = |reason: String| RenderError::Input {
             file: path.to_path_buf(),
             reason,
         };
         let bytes = std::fs::read(path).map_err(|e| bad(format!("cannot read: {e}")))?;
-        let image = image::load_from_memory(&bytes)
-            .map_err(|e| bad(format!("not a readable pattern image: {e}")))?
+        let image = crate::image_file::decode_capped(&bytes, Self::MAX_SIDE, Self::MAX_SIDE)
+            .map_err(|e| {
+                bad(format!(
+                    "not a readable pattern image of at most {0}×{0} pixels: {e}",
+                    Self::MAX_SIDE
+                ))
+            })?
             .to_luma8();
         let (w, h) = image.dimensions();
         if w != h || w < 2 {
@@ -199,6 +209,18 @@ impl LacePattern {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_tile_past_the_size_cap_is_refused() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let path = tmp.path().join("big.png");
+        let side = LacePattern::MAX_SIDE + 1;
+        image::GrayImage::new(side, side).save(&path).expect("png");
+        let err = LacePattern::from_image(&path, 0.06).expect_err("too large");
+        assert!(err.to_string().contains("at most 4096×4096"), "{err}");
+        image::GrayImage::new(4, 4).save(&path).expect("png");
+        assert_eq!(LacePattern::from_image(&path, 0.06).expect("fits").size, 4);
+    }
 
     #[test]
     fn procedural_tiles_have_the_requested_openness() {
