@@ -19,8 +19,10 @@
 //!
 //! `index.html` then shows all of it (lacelab-pipeline's demo page). The demo's own steps (its
 //! settings, the files it writes between stages, the page's facts) and the bakes are
-//! lacelab-pipeline's; the measurement, fit, LUT, observers, analysis and model stages run
-//! through their subcommands' `run`.
+//! lacelab-pipeline's, and so are the measurement, LUT and observers stages (each called as its
+//! subcommand calls it, its result printed by that subcommand's printer, so the demo shows what a
+//! researcher running them by hand sees); the fit, analysis and model stages run through their
+//! subcommands' `run`.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -31,11 +33,15 @@ use lacelab_pipeline::demo::{
     self, DemoSettings, MEASURED_FABRIC, known_mechanics, measured_fabric, optics_file,
 };
 use lacelab_pipeline::demo_page::write_demo_index;
+use lacelab_pipeline::{lut, measure, observers};
 use lacelab_session::{Experiment, Fabric, bundled};
 use lacelab_stimuli::{BakeOutcome, BakeScope, BakeSettings};
 
 use super::bake::{BakeBar, print_outcome};
-use super::{analyze, fit, lut, measure, model, observers};
+use super::lut as cli_lut;
+use super::measure as cli_measure;
+use super::observers as cli_observers;
+use super::{analyze, fit, model};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -102,16 +108,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         settings.n_observers
     );
     let responses = dir("ratings")?.join("responses.csv");
-    observers::run(observers::Args {
-        command: observers::Command::Simulate(observers::SimulateArgs {
-            experiment: Some(experiment_dir.clone()),
-            n: settings.n_observers,
-            seed: 1,
-            output: responses.clone(),
-            truth: None,
-            specular_reading: lacelab_session::SpecularReading::Text,
-        }),
-    })?;
+    let options = observers::SimulateOptions {
+        n_observers: settings.n_observers,
+        seed: 1,
+        output: responses.clone(),
+        truth: None,
+        specular_reading: lacelab_session::SpecularReading::Text,
+    };
+    let simulated = observers::simulate(&experiment, &options)?;
+    cli_observers::print_simulated(&experiment, &options, &simulated);
     lap("ratings");
 
     println!("\n[4/6] analysis");
@@ -221,16 +226,16 @@ fn bake_and_print(
 /// a fabric JSON with the fitted BTDF and the fabric's BRDF (reflection is not measured here).
 fn optics_stage(fabric: &Fabric, dir: &Path) -> anyhow::Result<PathBuf> {
     let truth = demo::write_truth(fabric, dir)?;
-    let measurement = optics_file(dir, "gonio.csv");
-    measure::run(measure::Args {
-        command: measure::Command::Synth(measure::SynthArgs {
-            model: Some(truth),
-            truth: measure::Truth::Lace,
-            seed: 1,
-            noise: 0.02,
-            output: measurement.clone(),
-        }),
-    })?;
+    let measure_options = measure::MeasureOptions {
+        model: Some(truth),
+        truth: measure::BuiltinTruth::Lace,
+        seed: 1,
+        noise: 0.02,
+        output: optics_file(dir, "gonio.csv"),
+    };
+    let measured = measure::synth(&measure_options)?;
+    cli_measure::print_outcome(&measure_options, &measured);
+    let measurement = measure_options.output;
     let fitted = optics_file(dir, "fit.json");
     fit::run(fit::Args {
         data: measurement,
@@ -246,13 +251,15 @@ fn optics_stage(fabric: &Fabric, dir: &Path) -> anyhow::Result<PathBuf> {
         aperture_deg: 0.0,
         direct: fit::DirectArg::Auto,
     })?;
-    lut::run(lut::Args {
+    let lut_options = lut::LutOptions {
         fabric: fitted.clone(),
         size: 128,
         output: optics_file(dir, "lut.png"),
-        directions: 20_000,
+        n_directions: 20_000,
         seed: 1,
         sweep: false,
-    })?;
+    };
+    let report = lut::bake_lut(&lut_options)?;
+    cli_lut::print_report(&lut_options, &report);
     demo::write_fitted_optics(fabric, &fitted, dir)
 }

@@ -1,11 +1,10 @@
 //! `lacelab lut FABRIC.json --size N -o FILE`: bake a fitted woven BTDF into the 2D table the
 //! real-time renderer reads, and report how far the table is from the analytic model.
 
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::path::PathBuf;
 
-use anyhow::Context;
-use lacelab_btdf::{BtdfLut, DirectionSet, WovenModel, measure_lut_error};
+use lacelab_btdf::DirectionSet;
+use lacelab_pipeline::lut;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -30,49 +29,48 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let model = read_model(&args.fabric)?;
-    model
-        .validate()
-        .with_context(|| format!("{}: fitted parameters", args.fabric.display()))?;
-
-    let start = Instant::now();
-    let lut = BtdfLut::bake(&model, args.size)?;
-    let bake_ms = start.elapsed().as_secs_f64() * 1e3;
-    lut.write(&args.output)?;
-    // Measure what the renderer will get: the table as read back from the file.
-    let written = BtdfLut::read(&args.output)?;
-    let format = if args.output.extension().is_some_and(|e| e == "png") {
-        "16-bit PNG"
-    } else {
-        "raw f32"
+    let options = lut::LutOptions {
+        fabric: args.fabric,
+        size: args.size,
+        output: args.output,
+        n_directions: args.directions,
+        seed: args.seed,
+        sweep: args.sweep,
     };
-    println!(
-        "wrote {} ({}×{} {format}, lobe width w = {:.4}); bake {bake_ms:.2} ms",
-        args.output.display(),
-        lut.width,
-        lut.height,
-        lut.lobe_width
-    );
-    print_accuracy(&model, &written, args.directions, args.seed);
-
-    if args.sweep {
-        println!("resolution sweep (f32 tables, not written):");
-        for size in [32, 64, 128, 256, 512] {
-            let start = Instant::now();
-            let lut = BtdfLut::bake(&model, size)?;
-            let ms = start.elapsed().as_secs_f64() * 1e3;
-            print!("  N = {size:3}  bake {ms:8.2} ms  ");
-            print_accuracy(&model, &lut, args.directions, args.seed);
-        }
-    }
+    let report = lut::bake_lut(&options)?;
+    print_report(&options, &report);
     Ok(())
 }
 
-fn print_accuracy(model: &WovenModel, lut: &BtdfLut, n: usize, seed: u64) {
-    let line = [DirectionSet::CurtainScene, DirectionSet::Uniform]
-        .into_iter()
-        .map(|set| {
-            let acc = measure_lut_error(model, lut, set, n, seed);
+/// What `lacelab lut` prints (the demo prints it too).
+pub fn print_report(options: &lut::LutOptions, report: &lut::LutReport) {
+    let format = match report.format {
+        lut::LutFormat::Png16 => "16-bit PNG",
+        lut::LutFormat::RawF32 => "raw f32",
+    };
+    println!(
+        "wrote {} ({}×{} {format}, lobe width w = {:.4}); bake {:.2} ms",
+        options.output.display(),
+        report.width,
+        report.height,
+        report.lobe_width,
+        report.bake_ms
+    );
+    print_accuracy(&report.accuracy);
+    if options.sweep {
+        println!("resolution sweep (f32 tables, not written):");
+        for row in &report.sweep {
+            print!("  N = {:3}  bake {:8.2} ms  ", row.size, row.bake_ms);
+            print_accuracy(&row.accuracy);
+        }
+    }
+}
+
+fn print_accuracy(accuracy: &lut::Accuracy) {
+    let line = accuracy
+        .by_set
+        .iter()
+        .map(|(set, acc)| {
             let below = if acc.n_below_range > 0 {
                 format!(
                     " ({} pairs below the table's range skipped)",
@@ -93,46 +91,8 @@ fn print_accuracy(model: &WovenModel, lut: &BtdfLut, n: usize, seed: u64) {
         })
         .collect::<Vec<_>>()
         .join("; ");
-    println!("relative error vs analytic model over {n} pairs — {line}");
-}
-
-/// The woven model in a fabric JSON: `{"model": WovenModel}`, `{"btdf": WovenModel or
-/// WovenBtdfParams}`, or either object bare. `lacelab measure synth --model` reads the same.
-pub fn read_model(path: &Path) -> anyhow::Result<WovenModel> {
-    Ok(lacelab_btdf::read_fabric_json(path)?.btdf)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use lacelab_btdf::{GapModel, PathLength};
-
-    const PARAMS: &str = r#"{"gap_transmittance": 0.02, "k_d": 0.3, "k_s": 0.5, "tau": 0.4,
-        "rho": 0.8, "g_diff": 0.2, "g_spec": 0.9}"#;
-
-    fn read(text: &str) -> anyhow::Result<WovenModel> {
-        let dir = tempfile::tempdir().expect("tempdir");
-        let path = dir.path().join("fabric.json");
-        std::fs::write(&path, text).expect("write");
-        read_model(&path)
-    }
-
-    #[test]
-    fn fabric_json_variants_are_read() {
-        let bare = read(PARAMS).expect("bare params");
-        assert_eq!(bare.gap, GapModel::Uniform);
-        assert_eq!(
-            read(&format!(r#"{{"btdf": {PARAMS}}}"#)).expect("btdf key"),
-            bare
-        );
-        let fit_output = format!(
-            r#"{{"btdf": {PARAMS}, "model": {{"params": {PARAMS},
-                "gap": {{"kind": "occluded", "aspect": 0.2}}, "path_length": "secant"}}}}"#
-        );
-        let m = read(&fit_output).expect("model key");
-        assert_eq!(m.gap, GapModel::Occluded { aspect: 0.2 });
-        assert_eq!(m.path_length, PathLength::Secant);
-        let err = read(r#"{"btdf": {"k_d": 1}}"#).expect_err("incomplete");
-        assert!(format!("{err:#}").contains("gap_transmittance"), "{err:#}");
-    }
+    println!(
+        "relative error vs analytic model over {} pairs — {line}",
+        accuracy.n_directions
+    );
 }

@@ -3,10 +3,8 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
-use lacelab_btdf::{
-    SynthOptions, lace_like_truth, shade_like_truth, synth_measurement, write_gonio_csv,
-};
+use anyhow::bail;
+use lacelab_pipeline::measure;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -60,30 +58,28 @@ fn synth(args: SynthArgs) -> anyhow::Result<()> {
     if !(args.noise.is_finite() && args.noise >= 0.0) {
         bail!("--noise must be a finite number ≥ 0 (got {})", args.noise);
     }
-    let model = match &args.model {
-        Some(path) => super::lut::read_model(path)?,
-        None => match args.truth {
-            Truth::Lace => lace_like_truth(),
-            Truth::Shade => shade_like_truth(),
+    let options = measure::MeasureOptions {
+        model: args.model,
+        truth: match args.truth {
+            Truth::Lace => measure::BuiltinTruth::Lace,
+            Truth::Shade => measure::BuiltinTruth::Shade,
         },
-    };
-    model
-        .params
-        .validate()
-        .context("the model's parameters are out of range")?;
-    let options = SynthOptions {
-        relative_noise: args.noise,
         seed: args.seed,
-        ..SynthOptions::default()
+        noise: args.noise,
+        output: args.output,
     };
-    let samples = synth_measurement(&model, &options);
-    write_gonio_csv(&args.output, &samples)?;
+    let outcome = measure::synth(&options)?;
+    print_outcome(&options, &outcome);
+    Ok(())
+}
+
+/// The line `lacelab measure synth` prints (the demo prints it too).
+pub fn print_outcome(options: &measure::MeasureOptions, outcome: &measure::MeasureOutcome) {
     println!(
         "wrote {} samples to {} (relative noise {}, seed {})",
-        samples.len(),
-        args.output.display(),
-        args.noise,
-        args.seed
+        outcome.n_samples,
+        options.output.display(),
+        options.noise,
+        options.seed
     );
-    Ok(())
 }

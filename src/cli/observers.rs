@@ -1,15 +1,17 @@
-//! `lacelab observers simulate`: simulated observers with known latent impressions write the
-//! responses CSV a real session writes (same schedules), and the truth beside it as JSON.
+//! `lacelab observers simulate|power`: simulated observers with known latent impressions write the
+//! responses CSV a real session writes (same schedules), and the truth beside it as JSON
+//! (lacelab-pipeline's `observers`); and the power of each factor's test by simulation.
 
-use std::io::Write as _;
 use std::path::PathBuf;
 
 use anyhow::Context as _;
 use lacelab_analysis::{
     AnalysisOptions, PowerOptions, ReadOptions, Scale, factor_power, parse_responses_csv,
 };
+use lacelab_pipeline::observers;
 use lacelab_session::{
-    FEATURES, ObserverConfig, SpecularReading, simulate_observers, write_responses_csv,
+    Experiment, FEATURES, ObserverConfig, SpecularReading, simulate_observers,
+    write_responses_csv,
 };
 
 #[derive(Debug, clap::Args)]
@@ -90,38 +92,41 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
     let experiment = super::session::load_experiment(args.experiment.as_deref())?;
-    let mut config = ObserverConfig::new(args.n, args.seed);
-    config.specular_reading = args.specular_reading;
-    let sim = simulate_observers(&experiment, &config)?;
-    let truth_path = args
-        .truth
-        .unwrap_or_else(|| args.output.with_extension("truth.json"));
-    if let Some(dir) = args.output.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let options = simulate_options(args);
+    let outcome = observers::simulate(&experiment, &options)?;
+    print_simulated(&experiment, &options, &outcome);
+    Ok(())
+}
+
+/// The library's options for `observers simulate`'s arguments (the experiment is loaded apart).
+fn simulate_options(args: SimulateArgs) -> observers::SimulateOptions {
+    observers::SimulateOptions {
+        n_observers: args.n,
+        seed: args.seed,
+        output: args.output,
+        truth: args.truth,
+        specular_reading: args.specular_reading,
     }
-    let file = std::fs::File::create(&args.output)
-        .with_context(|| format!("creating {}", args.output.display()))?;
-    let mut out = std::io::BufWriter::new(file);
-    write_responses_csv(&sim.rows, &mut out)
-        .and_then(|()| out.flush())
-        .with_context(|| format!("writing {}", args.output.display()))?;
-    let mut json = serde_json::to_string_pretty(&sim.truth)?;
-    json.push('\n');
-    std::fs::write(&truth_path, json)
-        .with_context(|| format!("writing {}", truth_path.display()))?;
-    if !sim.truth.design_balanced {
-        eprintln!("warning: {}", sim.truth.design_note);
+}
+
+/// What `observers simulate` prints, to stderr (the demo prints it too).
+pub fn print_simulated(
+    experiment: &Experiment,
+    options: &observers::SimulateOptions,
+    outcome: &observers::SimulateOutcome,
+) {
+    if let Some(note) = &outcome.unbalanced_note {
+        eprintln!("warning: {note}");
     }
     eprintln!(
         "{} observers, {} judgements ({}, {}) → {}; truth → {}",
-        args.n,
-        sim.rows.len(),
+        options.n_observers,
+        outcome.n_judgements,
         experiment.id(),
         experiment.method(),
-        args.output.display(),
-        truth_path.display()
+        options.output.display(),
+        outcome.truth_path.display()
     );
-    Ok(())
 }
 
 /// The analysis name of an observer feature: the observers respond to ln B and ln G, which in

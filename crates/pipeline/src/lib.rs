@@ -1,6 +1,8 @@
 //! lacelab-pipeline: what spans the stages of an experiment. The orchestration the `lacelab`
 //! binary and the app call: baking an experiment's stimuli ([`bake`]), the curtain catalogue
-//! ([`catalog`]), the demo's own steps ([`demo`]), the trade-off measurements of every stage's
+//! ([`catalog`]), the demo's own steps ([`demo`]), the stages a researcher also runs one by one
+//! (the synthetic measurement [`measure`], the LUT bake [`lut`], simulated observers
+//! [`observers`]), the trade-off measurements of every stage's
 //! quality knob ([`tradeoff`]) and the planner that chooses settings from them ([`plan`] on a
 //! report, [`planner`] on this machine's cached one); the static HTML pages that show a run's
 //! results ([`html`], [`demo_page`], [`catalog_page`]); and writing outputs so that a killed run
@@ -16,6 +18,9 @@ pub mod demo;
 pub mod demo_page;
 pub mod features;
 pub mod html;
+pub mod lut;
+pub mod measure;
+pub mod observers;
 pub mod plan;
 pub mod planner;
 pub mod tradeoff;
