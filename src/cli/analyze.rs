@@ -1,17 +1,9 @@
-//! `lacelab analyze`: Scheffé analysis of a responses CSV (a thin layer over lacelab-analysis).
+//! `lacelab analyze`: Scheffé analysis of a responses CSV (lacelab-pipeline's `analyze`).
 
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::{Context, bail};
-use lacelab_analysis::{
-    AnalysisOptions, BootstrapOptions, DEFAULT_IMPRESSION_PREDICTORS, DuplicatePolicy,
-    FeatureTable, MOTION_FEATURES, Method, ModelChoice, OPTICAL_FEATURES, OpticMotionModel,
-    ReadOptions, Scale, WordPairBootstrap, analyse, bootstrap_scale_values,
-    choose_impression_models, read_feature_table, read_model_json, read_responses_csv,
-    write_analysis_json, write_outputs,
-};
-use lacelab_session::Experiment;
+use lacelab_analysis::{DuplicatePolicy, Method, ModelChoice};
+use lacelab_pipeline::analyze;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -76,192 +68,8 @@ fn parse_duplicates(s: &str) -> Result<DuplicatePolicy, String> {
     }
 }
 
-/// What the experiment file contributes.
-struct FromExperiment {
-    method: Method,
-    scale: Scale,
-    stimuli: Vec<String>,
-    attributes: StimulusAttributes,
-}
-
-/// Per-stimulus attributes computed from an experiment: a value is absent where it cannot be
-/// computed, and a note says which and why.
-pub(crate) struct StimulusAttributes {
-    pub source: String,
-    /// (stimulus id, attribute → value), in the experiment's stimulus order.
-    pub rows: Vec<(String, BTreeMap<String, f64>)>,
-    pub notes: Vec<String>,
-}
-
-/// Every attribute name an experiment supplies: motion, then optics.
-pub(crate) fn experiment_attribute_names() -> Vec<String> {
-    MOTION_FEATURES
-        .iter()
-        .chain(OPTICAL_FEATURES.iter())
-        .map(|s| (*s).to_owned())
-        .collect()
-}
-
-/// Bend and shear (KES, or from `model` where the experiment says `"model"`) and the optical
-/// summary (`lacelab_btdf::optical_summary` of the fabric's BTDF and BRDF) of every stimulus.
-pub(crate) fn stimulus_attributes(
-    experiment: &Experiment,
-    source: &str,
-    model: Option<&OpticMotionModel>,
-) -> StimulusAttributes {
-    let mut rows = Vec::new();
-    let mut notes = Vec::new();
-    for (i, stimulus) in experiment.stimuli().iter().enumerate() {
-        let mut values = BTreeMap::new();
-        match experiment.fabric(&stimulus.fabric) {
-            Some(fabric) => {
-                let s =
-                    lacelab_btdf::optical_summary(&fabric.optics.btdf, Some(&fabric.optics.brdf));
-                let optics = [
-                    s.specular_reflectance,
-                    s.diffuse_reflectance,
-                    s.directional_transmittance,
-                    s.diffuse_transmittance,
-                ];
-                for (name, v) in OPTICAL_FEATURES.iter().zip(optics) {
-                    if v.is_finite() {
-                        values.insert((*name).to_owned(), v);
-                    } else {
-                        notes.push(format!(
-                            "stimulus {}: fabric `{}` gives {name} = {v}: left out",
-                            stimulus.id, stimulus.fabric
-                        ));
-                    }
-                }
-            }
-            None => notes.push(format!(
-                "stimulus {}: fabric `{}` has no optics here: its optical attributes are missing",
-                stimulus.id, stimulus.fabric
-            )),
-        }
-        let (bend, shear) = experiment.stimulus_kes(i);
-        for (column, value) in MOTION_FEATURES.iter().zip([bend, shear]) {
-            match value {
-                Some(v) => {
-                    values.insert((*column).to_owned(), v);
-                }
-                None => match model.map(|m| predict_motion(m, column, &values)) {
-                    Some(Ok((v, warnings))) => {
-                        for w in warnings {
-                            notes.push(format!(
-                                "stimulus {}: {column} from the optic→motion model: {w}",
-                                stimulus.id
-                            ));
-                        }
-                        values.insert((*column).to_owned(), v);
-                    }
-                    Some(Err(e)) => notes.push(format!(
-                        "stimulus {}: {column} is \"model\" and the model cannot predict it ({e}): missing",
-                        stimulus.id
-                    )),
-                    None => notes.push(format!(
-                        "stimulus {}: {column} is \"model\" in the experiment and no --model was given: missing",
-                        stimulus.id
-                    )),
-                },
-            }
-        }
-        rows.push((stimulus.id.clone(), values));
-    }
-    StimulusAttributes {
-        source: source.to_owned(),
-        rows,
-        notes,
-    }
-}
-
-/// The model's prediction of the output fitted to table column `column`.
-fn predict_motion(
-    model: &OpticMotionModel,
-    column: &str,
-    features: &BTreeMap<String, f64>,
-) -> anyhow::Result<(f64, Vec<String>)> {
-    let output = model
-        .outputs
-        .iter()
-        .find(|o| o.column == column)
-        .with_context(|| format!("the model has no output for `{column}`"))?;
-    Ok(output.predict(features)?)
-}
-
-impl StimulusAttributes {
-    /// The table of the stimuli that have every one of `names`; a stimulus missing one is left
-    /// out and named in the returned notes (never filled with a made-up value).
-    pub(crate) fn table(&self, names: &[String]) -> (FeatureTable, Vec<String>) {
-        let mut table = FeatureTable {
-            source: self.source.clone(),
-            ids: Vec::new(),
-            names: names.to_vec(),
-            columns: vec![Vec::new(); names.len()],
-        };
-        let mut notes = Vec::new();
-        for (id, values) in &self.rows {
-            let missing: Vec<&str> = names
-                .iter()
-                .filter(|n| !values.contains_key(*n))
-                .map(String::as_str)
-                .collect();
-            if !missing.is_empty() {
-                notes.push(format!(
-                    "stimulus {id} is left out of the impression models: no {}",
-                    missing.join(", ")
-                ));
-                continue;
-            }
-            table.ids.push(id.clone());
-            for (k, n) in names.iter().enumerate() {
-                table.columns[k].push(values[n]);
-            }
-        }
-        (table, notes)
-    }
-}
-
-fn load_experiment(dir: &Path, model: Option<&OpticMotionModel>) -> anyhow::Result<FromExperiment> {
-    let experiment = Experiment::load_dir(dir)
-        .with_context(|| format!("reading experiment {}", dir.display()))?;
-    let method: Method = experiment.method().name().parse()?;
-    let stimuli: Vec<String> = experiment.stimuli().iter().map(|s| s.id.clone()).collect();
-    Ok(FromExperiment {
-        method,
-        scale: Scale {
-            half_width: experiment.scale().max(),
-        },
-        attributes: stimulus_attributes(&experiment, &dir.display().to_string(), model),
-        stimuli,
-    })
-}
-
-/// The candidate predictors: `requested` (`all` = every available name), checked against
-/// `available`; `default` when none are requested.
-pub(crate) fn candidate_predictors(
-    requested: &[String],
-    available: &[String],
-    default: &[String],
-) -> anyhow::Result<Vec<String>> {
-    let list = match requested {
-        [] => default.to_vec(),
-        [all] if all == "all" => available.to_vec(),
-        list => list.to_vec(),
-    };
-    for name in &list {
-        if !available.contains(name) {
-            bail!(
-                "unknown predictor `{name}` (available: {})",
-                available.join(", ")
-            );
-        }
-    }
-    Ok(list)
-}
-
 /// Prints the model choice: aliasing and VIF once, then one line per word pair.
-pub(crate) fn print_model_choice(choices: &[ModelChoice]) {
+pub fn print_model_choice(choices: &[ModelChoice]) {
     let Some(first) = choices.first() else {
         return;
     };
@@ -347,78 +155,29 @@ pub(crate) fn print_model_choice(choices: &[ModelChoice]) {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let model = args.model.as_deref().map(read_model_json).transpose()?;
-    let experiment = args
-        .experiment
-        .as_deref()
-        .map(|dir| load_experiment(dir, model.as_ref()))
-        .transpose()?;
-    let scale = args
-        .scale
-        .map(|h| Scale { half_width: h })
-        .or(experiment.as_ref().map(|e| e.scale));
-    let read = ReadOptions {
-        scale,
+    let options = analyze::AnalyzeOptions {
+        responses: args.responses,
+        method: args.method,
+        experiment: args.experiment,
+        model: args.model,
+        scale: args.scale,
         duplicates: args.duplicates,
+        stimulus_attributes: args.stimulus_attributes,
+        predictors: args.predictors,
+        max_predictors: args.max_predictors,
+        bootstrap: args.bootstrap,
+        seed: args.seed,
+        json: args.json,
+        out: args.out,
     };
-    let responses = read_responses_csv(&args.responses, &read)?;
-    let options = AnalysisOptions {
-        method: args.method.or(experiment.as_ref().map(|e| e.method)),
-        stimuli: experiment.as_ref().map(|e| e.stimuli.clone()),
-        force_least_squares: false,
-    };
-    let mut analysis = analyse(&responses, &options)?;
-    if args.bootstrap > 0 {
-        let boot = BootstrapOptions {
-            n_resamples: args.bootstrap,
-            seed: args.seed,
-            level: 0.95,
-        };
-        let fixed = AnalysisOptions {
-            method: Some(analysis.method),
-            ..options.clone()
-        };
-        analysis.bootstrap = bootstrap_scale_values(&responses, &fixed, &boot)?
-            .into_iter()
-            .map(|(word_pair, intervals)| WordPairBootstrap {
-                word_pair,
-                level: boot.level,
-                n_resamples: boot.n_resamples,
-                seed: boot.seed,
-                intervals,
-            })
-            .collect();
-    }
-    let attributes = match (&args.stimulus_attributes, &experiment) {
-        (Some(path), _) => {
-            let table = read_feature_table(path)?;
-            let predictors = candidate_predictors(&args.predictors, &table.names, &table.names)?;
-            Some((table, predictors))
-        }
-        (None, Some(e)) => {
-            let available = experiment_attribute_names();
-            let default: Vec<String> = DEFAULT_IMPRESSION_PREDICTORS
-                .iter()
-                .map(|s| (*s).to_owned())
-                .collect();
-            let predictors = candidate_predictors(&args.predictors, &available, &default)?;
-            analysis.notes.extend(e.attributes.notes.iter().cloned());
-            let (table, notes) = e.attributes.table(&predictors);
-            analysis.notes.extend(notes);
-            Some((table, predictors))
-        }
-        (None, None) => None,
-    };
-    if let Some((table, predictors)) = attributes {
-        match choose_impression_models(&analysis, &table, &predictors, args.max_predictors) {
-            Ok((_, choices)) => {
-                analysis.regressions = choices.iter().map(|c| c.chosen.clone()).collect();
-                analysis.model_choice = choices;
-            }
-            Err(e) => analysis.notes.push(format!("no impression models: {e}")),
-        }
-    }
+    let outcome = analyze::analyze(&options)?;
+    print_outcome(&options, &outcome);
+    Ok(())
+}
 
+/// What `lacelab analyze` prints (the demo prints it too).
+pub fn print_outcome(options: &analyze::AnalyzeOptions, outcome: &analyze::AnalyzeOutcome) {
+    let analysis = &outcome.analysis;
     for note in &analysis.notes {
         println!("note: {note}");
     }
@@ -468,13 +227,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             println!("  note ({}): {note}", c.response);
         }
     }
-    if let Some(path) = &args.json {
-        write_analysis_json(&analysis, path)?;
+    if let Some(path) = &options.json {
         println!("wrote {}", path.display());
     }
-    if let Some(dir) = &args.out {
-        let files = write_outputs(&analysis, dir)?;
-        println!("wrote {} files into {}", files.len(), dir.display());
+    if let (Some(dir), Some(n)) = (&options.out, outcome.n_output_files) {
+        println!("wrote {n} files into {}", dir.display());
     }
-    Ok(())
 }

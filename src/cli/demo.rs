@@ -19,10 +19,10 @@
 //!
 //! `index.html` then shows all of it (lacelab-pipeline's demo page). The demo's own steps (its
 //! settings, the files it writes between stages, the page's facts) and the bakes are
-//! lacelab-pipeline's, and so are the measurement, LUT and observers stages (each called as its
-//! subcommand calls it, its result printed by that subcommand's printer, so the demo shows what a
-//! researcher running them by hand sees); the fit, analysis and model stages run through their
-//! subcommands' `run`.
+//! lacelab-pipeline's, and so are the measurement, LUT, observers, analysis and model stages
+//! (each called as its subcommand calls it, its result printed by that subcommand's printer, so
+//! the demo shows what a researcher running them by hand sees); the fit runs through its
+//! subcommand's `run`.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -33,15 +33,17 @@ use lacelab_pipeline::demo::{
     self, DemoSettings, MEASURED_FABRIC, known_mechanics, measured_fabric, optics_file,
 };
 use lacelab_pipeline::demo_page::write_demo_index;
-use lacelab_pipeline::{lut, measure, observers};
+use lacelab_pipeline::{analyze, lut, measure, model, observers};
 use lacelab_session::{Experiment, Fabric, bundled};
 use lacelab_stimuli::{BakeOutcome, BakeScope, BakeSettings};
 
 use super::bake::{BakeBar, print_outcome};
+use super::analyze as cli_analyze;
+use super::fit;
 use super::lut as cli_lut;
 use super::measure as cli_measure;
+use super::model as cli_model;
 use super::observers as cli_observers;
-use super::{analyze, fit, model};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -121,7 +123,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
     println!("\n[4/6] analysis");
     let analysis_dir = dir("analysis")?;
-    analyze::run(analyze::Args {
+    let analyze_options = analyze::AnalyzeOptions {
         responses,
         method: None,
         experiment: Some(experiment_dir.clone()),
@@ -135,37 +137,40 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: 1,
         json: None,
         out: Some(analysis_dir.clone()),
-    })?;
+    };
+    let analyzed = analyze::analyze(&analyze_options)?;
+    cli_analyze::print_outcome(&analyze_options, &analyzed);
     lap("analysis");
 
     println!("\n[5/6] optic→motion model");
     let model_dir = dir("model")?;
     let model_json = model_dir.join("model.json");
-    model::run(model::Args {
-        command: model::Command::Export(model::ExportArgs {
-            fabrics: experiment_dir.join("fabric-catalog.csv"),
-            inputs: Vec::new(),
-            impressions: Some(analysis_dir.join("analysis.json")),
-            experiment: Some(experiment_dir.clone()),
-            stimulus_attributes: None,
+    let export_options = model::ExportOptions {
+        fabrics: experiment_dir.join("fabric-catalog.csv"),
+        inputs: Vec::new(),
+        impressions: Some(model::ImpressionOptions {
+            source: analysis_dir.join("analysis.json"),
+            attributes: model::ImpressionAttributes::Experiment(experiment_dir.clone()),
             predictors: Vec::new(),
             max_predictors: None,
-            out: model_json.clone(),
-            plots: Some(model_dir.clone()),
         }),
-    })?;
+        out: model_json.clone(),
+        plots: Some(model_dir.clone()),
+    };
+    let exported = model::export(&export_options)?;
+    cli_model::print_export(&export_options, &exported);
     let (known_bend, known_shear) = known_mechanics(&measured_fabric);
     println!(
         "predicting the `{MEASURED_FABRIC}` fabric, which the catalogue does not contain, from its fitted BTDF + its BRDF; its bundled KES values are B = {known_bend:.4} gf·cm²/cm (warp/weft mean), G = {known_shear:.3} gf/(cm·deg):"
     );
     let prediction_json = model_dir.join("prediction.json");
-    model::run(model::Args {
-        command: model::Command::Predict(model::PredictArgs {
-            model: model_json,
-            optics: fabric_optics,
-            json: Some(prediction_json.clone()),
-        }),
-    })?;
+    let predict_options = model::PredictOptions {
+        model: model_json,
+        optics: fabric_optics,
+        json: Some(prediction_json.clone()),
+    };
+    let predicted = model::predict(&predict_options)?;
+    cli_model::print_prediction(&predict_options, &predicted);
     lap("model (export, predict)");
 
     println!("\n[6/6] the held-out fabric's curtain: KES values vs predicted from its optics");

@@ -1,18 +1,12 @@
-//! `lacelab model export|predict`: the optic→motion model (a thin layer over lacelab-analysis;
-//! optical features of a fabric come from `lacelab_btdf::optical_summary`).
+//! `lacelab model export|predict`: the optic→motion model (lacelab-pipeline's `model`; optical
+//! features of a fabric come from `lacelab_btdf::optical_summary`).
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
-use lacelab_analysis::{
-    AnalysisOptions, DEFAULT_IMPRESSION_PREDICTORS, ModelSpec, ReadOptions, analyse,
-    choose_impression_models_from_values, fit_motion_model, read_feature_table, read_model_json,
-    read_scale_values_json, write_model_json, write_regression_plot,
-};
+use anyhow::bail;
+use lacelab_pipeline::model;
 
-use super::analyze::{
-    candidate_predictors, experiment_attribute_names, print_model_choice, stimulus_attributes,
-};
+use super::analyze::print_model_choice;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -79,74 +73,60 @@ pub struct PredictArgs {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
-        Command::Export(a) => export(a),
-        Command::Predict(a) => predict(a),
+        Command::Export(a) => {
+            let options = export_options(a)?;
+            let outcome = model::export(&options)?;
+            print_export(&options, &outcome);
+            Ok(())
+        }
+        Command::Predict(a) => {
+            let options = model::PredictOptions {
+                model: a.model,
+                optics: a.optics,
+                json: a.json,
+            };
+            let outcome = model::predict(&options)?;
+            print_prediction(&options, &outcome);
+            Ok(())
+        }
     }
 }
 
-fn export(args: ExportArgs) -> anyhow::Result<()> {
-    let table = read_feature_table(&args.fabrics)?;
-    let mut spec = ModelSpec::default();
-    if !args.inputs.is_empty() {
-        spec.inputs = args.inputs.clone();
-    }
-    let (mut model, mut regressions) = fit_motion_model(&table, &spec)?;
-    if let Some(source) = &args.impressions {
-        let values: lacelab_analysis::ScaleValues =
-            if source.extension().is_some_and(|e| e == "json") {
-                read_scale_values_json(source)?
-            } else {
-                let responses =
-                    lacelab_analysis::read_responses_csv(source, &ReadOptions::default())?;
-                let analysis = analyse(&responses, &AnalysisOptions::default())?;
-                analysis
-                    .scales
-                    .into_iter()
-                    .map(|w| (w.word_pair, w.scale_values))
-                    .collect()
+fn export_options(args: ExportArgs) -> anyhow::Result<model::ExportOptions> {
+    let impressions = match args.impressions {
+        None => None,
+        Some(source) => {
+            let attributes = match (args.stimulus_attributes, args.experiment) {
+                (Some(path), _) => model::ImpressionAttributes::Table(path),
+                (None, Some(dir)) => model::ImpressionAttributes::Experiment(dir),
+                (None, None) => {
+                    bail!("--impressions needs --experiment or --stimulus-attributes")
+                }
             };
-        let (attributes, candidates, notes) = match (&args.stimulus_attributes, &args.experiment) {
-            (Some(path), _) => {
-                let table = read_feature_table(path)?;
-                let candidates =
-                    candidate_predictors(&args.predictors, &table.names, &table.names)?;
-                (table, candidates, Vec::new())
-            }
-            (None, Some(dir)) => {
-                let experiment = lacelab_session::Experiment::load_dir(dir)
-                    .with_context(|| format!("reading experiment {}", dir.display()))?;
-                let default: Vec<String> = DEFAULT_IMPRESSION_PREDICTORS
-                    .iter()
-                    .map(|s| (*s).to_owned())
-                    .collect();
-                let candidates = candidate_predictors(
-                    &args.predictors,
-                    &experiment_attribute_names(),
-                    &default,
-                )?;
-                let attributes =
-                    stimulus_attributes(&experiment, &dir.display().to_string(), Some(&model));
-                let (table, mut notes) = attributes.table(&candidates);
-                notes.splice(0..0, attributes.notes);
-                (table, candidates, notes)
-            }
-            (None, None) => bail!("--impressions needs --experiment or --stimulus-attributes"),
-        };
-        for note in &notes {
-            println!("note: {note}");
+            Some(model::ImpressionOptions {
+                source,
+                attributes,
+                predictors: args.predictors,
+                max_predictors: args.max_predictors,
+            })
         }
-        let (impressions, choices) = choose_impression_models_from_values(
-            &values,
-            &attributes,
-            &candidates,
-            args.max_predictors,
-        )?;
-        print_model_choice(&choices);
-        model.impressions = impressions;
-        regressions.extend(choices.into_iter().map(|c| c.chosen));
+    };
+    Ok(model::ExportOptions {
+        fabrics: args.fabrics,
+        inputs: args.inputs,
+        impressions,
+        out: args.out,
+        plots: args.plots,
+    })
+}
+
+/// What `lacelab model export` prints (the demo prints it too).
+pub fn print_export(options: &model::ExportOptions, outcome: &model::ExportOutcome) {
+    for note in &outcome.notes {
+        println!("note: {note}");
     }
-    write_model_json(&model, &args.out)?;
-    for o in &model.outputs {
+    print_model_choice(&outcome.choices);
+    for o in &outcome.model.outputs {
         let r2 = o.r_squared.map_or("null".to_owned(), |v| format!("{v:.3}"));
         let sd = o
             .residual_sd
@@ -165,30 +145,21 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
             o.n
         );
     }
-    println!("wrote {}", args.out.display());
-    if let Some(dir) = &args.plots {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        for r in &regressions {
-            write_regression_plot(r, dir)?;
-        }
-        println!(
-            "wrote {} plots into {}",
-            2 * regressions.len(),
-            dir.display()
-        );
+    println!("wrote {}", options.out.display());
+    if let (Some(dir), Some(n)) = (&options.plots, outcome.n_plots) {
+        println!("wrote {n} plots into {}", dir.display());
     }
-    Ok(())
 }
 
-fn predict(args: PredictArgs) -> anyhow::Result<()> {
-    let model = read_model_json(&args.model)?;
-    let features = lacelab_pipeline::features::fabric_features(&args.optics)?;
-    let listed: Vec<String> = features
+/// What `lacelab model predict` prints (the demo prints it too).
+pub fn print_prediction(options: &model::PredictOptions, outcome: &model::PredictOutcome) {
+    let listed: Vec<String> = outcome
+        .features
         .iter()
         .map(|(k, v)| format!("{k}={v:.5}"))
         .collect();
     println!("features: {}", listed.join(" "));
-    let prediction = model.predict(&features)?;
+    let prediction = &outcome.prediction;
     for w in &prediction.warnings {
         eprintln!("warning: {w}");
     }
@@ -209,17 +180,7 @@ fn predict(args: PredictArgs) -> anyhow::Result<()> {
         };
         println!("impression {} = {:+.3}{band}{from}", m.word_pair, m.value);
     }
-    if let Some(path) = &args.json {
-        let text = serde_json::to_string_pretty(&serde_json::json!({
-            "model": args.model.display().to_string(),
-            "optics": args.optics.display().to_string(),
-            "features": features,
-            "outputs": prediction.outputs,
-            "impressions": prediction.impressions,
-            "warnings": prediction.warnings,
-        }))?;
-        lacelab_pipeline::write_atomic(path, text.as_bytes())?;
+    if let Some(path) = &options.json {
         println!("wrote {}", path.display());
     }
-    Ok(())
 }

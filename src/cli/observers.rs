@@ -8,6 +8,9 @@ use anyhow::Context as _;
 use lacelab_analysis::{
     AnalysisOptions, PowerOptions, ReadOptions, Scale, factor_power, parse_responses_csv,
 };
+use lacelab_pipeline::attributes::{
+    candidate_predictors, experiment_attribute_names, stimulus_attributes,
+};
 use lacelab_pipeline::observers;
 use lacelab_session::{
     Experiment, FEATURES, ObserverConfig, SpecularReading, simulate_observers,
@@ -147,14 +150,14 @@ fn power(args: PowerArgs) -> anyhow::Result<()> {
         .map_or("bundled lace-curtain".to_owned(), |p| {
             p.display().to_string()
         });
-    let attributes = super::analyze::stimulus_attributes(&experiment, &source, None);
+    let attributes = stimulus_attributes(&experiment, &source, None);
     let default: Vec<String> = FEATURES
         .iter()
         .map(|f| analysis_name(f).to_owned())
         .collect();
-    let candidates = super::analyze::candidate_predictors(
+    let candidates = candidate_predictors(
         &args.predictors,
-        &super::analyze::experiment_attribute_names(),
+        &experiment_attribute_names(),
         &default,
     )?;
     let (table, notes) = attributes.table(&candidates);

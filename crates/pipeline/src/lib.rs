@@ -2,7 +2,8 @@
 //! binary and the app call: baking an experiment's stimuli ([`bake`]), the curtain catalogue
 //! ([`catalog`]), the demo's own steps ([`demo`]), the stages a researcher also runs one by one
 //! (the synthetic measurement [`measure`], the LUT bake [`lut`], simulated observers
-//! [`observers`]), the trade-off measurements of every stage's
+//! [`observers`], the analysis of ratings [`analyze`] on the stimuli's [`attributes`], the
+//! optic→motion [`model`]), the trade-off measurements of every stage's
 //! quality knob ([`tradeoff`]) and the planner that chooses settings from them ([`plan`] on a
 //! report, [`planner`] on this machine's cached one); the static HTML pages that show a run's
 //! results ([`html`], [`demo_page`], [`catalog_page`]); and writing outputs so that a killed run
@@ -11,6 +12,8 @@
 //! Nothing here prints or draws progress: long runs report through a callback, results come
 //! back as values, and the binary shows them.
 
+pub mod analyze;
+pub mod attributes;
 pub mod bake;
 pub mod catalog;
 pub mod catalog_page;
@@ -20,6 +23,7 @@ pub mod features;
 pub mod html;
 pub mod lut;
 pub mod measure;
+pub mod model;
 pub mod observers;
 pub mod plan;
 pub mod planner;
