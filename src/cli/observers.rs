@@ -13,8 +13,7 @@ use lacelab_pipeline::attributes::{
 };
 use lacelab_pipeline::observers;
 use lacelab_session::{
-    Experiment, FEATURES, ObserverConfig, SpecularReading, simulate_observers,
-    write_responses_csv,
+    Experiment, FEATURES, ObserverConfig, SpecularReading, simulate_observers, write_responses_csv,
 };
 
 #[derive(Debug, clap::Args)]
@@ -155,11 +154,8 @@ fn power(args: PowerArgs) -> anyhow::Result<()> {
         .iter()
         .map(|f| analysis_name(f).to_owned())
         .collect();
-    let candidates = candidate_predictors(
-        &args.predictors,
-        &experiment_attribute_names(),
-        &default,
-    )?;
+    let candidates =
+        candidate_predictors(&args.predictors, &experiment_attribute_names(), &default)?;
     let (table, notes) = attributes.table(&candidates);
     for note in attributes.notes.iter().chain(&notes) {
         println!("note: {note}");

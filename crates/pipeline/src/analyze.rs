@@ -80,11 +80,7 @@ fn load_experiment(dir: &Path, model: Option<&OpticMotionModel>) -> anyhow::Resu
 
 /// Runs the analysis and writes the files asked for.
 pub fn analyze(options: &AnalyzeOptions) -> anyhow::Result<AnalyzeOutcome> {
-    let model = options
-        .model
-        .as_deref()
-        .map(read_model_json)
-        .transpose()?;
+    let model = options.model.as_deref().map(read_model_json).transpose()?;
     let experiment = options
         .experiment
         .as_deref()
@@ -129,8 +125,7 @@ pub fn analyze(options: &AnalyzeOptions) -> anyhow::Result<AnalyzeOutcome> {
     let attributes = match (&options.stimulus_attributes, &experiment) {
         (Some(path), _) => {
             let table = read_feature_table(path)?;
-            let predictors =
-                candidate_predictors(&options.predictors, &table.names, &table.names)?;
+            let predictors = candidate_predictors(&options.predictors, &table.names, &table.names)?;
             Some((table, predictors))
         }
         (None, Some(e)) => {
@@ -209,10 +204,7 @@ mod tests {
             out: None,
         })
         .expect("test");
-        assert_eq!(
-            outcome.analysis.scales.len(),
-            experiment.word_pairs().len()
-        );
+        assert_eq!(outcome.analysis.scales.len(), experiment.word_pairs().len());
         assert_eq!(
             outcome.analysis.model_choice.len(),
             experiment.word_pairs().len()

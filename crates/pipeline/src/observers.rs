@@ -47,7 +47,11 @@ pub fn simulate(
         .truth
         .clone()
         .unwrap_or_else(|| options.output.with_extension("truth.json"));
-    if let Some(dir) = options.output.parent().filter(|d| !d.as_os_str().is_empty()) {
+    if let Some(dir) = options
+        .output
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+    {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let mut csv = Vec::new();
