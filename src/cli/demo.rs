@@ -19,10 +19,9 @@
 //!
 //! `index.html` then shows all of it (lacelab-pipeline's demo page). The demo's own steps (its
 //! settings, the files it writes between stages, the page's facts) and the bakes are
-//! lacelab-pipeline's, and so are the measurement, LUT, observers, analysis and model stages
-//! (each called as its subcommand calls it, its result printed by that subcommand's printer, so
-//! the demo shows what a researcher running them by hand sees); the fit runs through its
-//! subcommand's `run`.
+//! lacelab-pipeline's, and so are the measurement, fit, LUT, observers, analysis and model
+//! stages: each is called as its subcommand calls it and its result printed by that
+//! subcommand's printer, so the demo shows what a researcher running them by hand sees.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -33,13 +32,13 @@ use lacelab_pipeline::demo::{
     self, DemoSettings, MEASURED_FABRIC, known_mechanics, measured_fabric, optics_file,
 };
 use lacelab_pipeline::demo_page::write_demo_index;
-use lacelab_pipeline::{analyze, lut, measure, model, observers};
+use lacelab_pipeline::{analyze, fit, lut, measure, model, observers};
 use lacelab_session::{Experiment, Fabric, bundled};
 use lacelab_stimuli::{BakeOutcome, BakeScope, BakeSettings};
 
-use super::bake::{BakeBar, print_outcome};
 use super::analyze as cli_analyze;
-use super::fit;
+use super::bake::{BakeBar, print_outcome};
+use super::fit as cli_fit;
 use super::lut as cli_lut;
 use super::measure as cli_measure;
 use super::model as cli_model;
@@ -242,20 +241,23 @@ fn optics_stage(fabric: &Fabric, dir: &Path) -> anyhow::Result<PathBuf> {
     cli_measure::print_outcome(&measure_options, &measured);
     let measurement = measure_options.output;
     let fitted = optics_file(dir, "fit.json");
-    fit::run(fit::Args {
+    let fit_options = fit::FitFileOptions {
         data: measurement,
         points: "all".to_owned(),
         output: Some(fitted.clone()),
-        model: fit::ModelArg::Baseline,
+        models: vec![lacelab_btdf::FitModel::Baseline],
         tau: 0.0,
         rho: 1.0,
         wavelength: None,
-        no_plot: false,
-        side: fit::SideArg::Transmission,
+        plot: true,
+        side: fit::FitSide::Transmission,
         klems_observation: fit::KlemsObservation::Patch,
         aperture_deg: 0.0,
-        direct: fit::DirectArg::Auto,
-    })?;
+        direct: lacelab_btdf::DirectFit::Auto,
+    };
+    let fit_outcome = fit::fit_file(&fit_options)?;
+    cli_fit::print_outcome(&fit_options, &fit_outcome);
+    fit_outcome.convergence_error()?;
     let lut_options = lut::LutOptions {
         fabric: fitted.clone(),
         size: 128,

@@ -1,7 +1,8 @@
 //! lacelab-pipeline: what spans the stages of an experiment. The orchestration the `lacelab`
 //! binary and the app call: baking an experiment's stimuli ([`bake`]), the curtain catalogue
 //! ([`catalog`]), the demo's own steps ([`demo`]), the stages a researcher also runs one by one
-//! (the synthetic measurement [`measure`], the LUT bake [`lut`], simulated observers
+//! (the synthetic measurement [`measure`], the BTDF / BRDF [`fit`] with its plots, the LUT bake
+//! [`lut`], simulated observers
 //! [`observers`], the analysis of ratings [`analyze`] on the stimuli's [`attributes`], the
 //! optic→motion [`model`]), the trade-off measurements of every stage's
 //! quality knob ([`tradeoff`]) and the planner that chooses settings from them ([`plan`] on a
@@ -20,6 +21,8 @@ pub mod catalog_page;
 pub mod demo;
 pub mod demo_page;
 pub mod features;
+pub mod fit;
+mod fit_plot;
 pub mod html;
 pub mod lut;
 pub mod measure;

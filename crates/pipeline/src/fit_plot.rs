@@ -44,7 +44,35 @@ fn in_plane_angle(s: &GonioSample, kind: SampleKind) -> Option<f64> {
     }
 }
 
-pub fn plot_fit(
+/// Draws the plot into `path` (PNG) through a temporary file in the same folder, renamed over
+/// `path` once complete.
+pub(crate) fn plot_fit(
+    path: &Path,
+    all: &[GonioSample],
+    fitted: &[GonioSample],
+    kind: SampleKind,
+    model: &dyn Fn(&GonioSample) -> f64,
+    caption: &str,
+) -> anyhow::Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path.file_name().map_or_else(
+        || "plot.png".to_owned(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    // The temporary keeps the `.png` extension: the backend picks the format by it.
+    let tmp = dir.join(format!(".partial-{}-{name}", std::process::id()));
+    let result = draw(&tmp, all, fitted, kind, model, caption)
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(anyhow::Error::from));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+fn draw(
     path: &Path,
     all: &[GonioSample],
     fitted: &[GonioSample],
