@@ -109,15 +109,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         settings.n_observers
     );
     let responses = dir("ratings")?.join("responses.csv");
-    let options = observers::SimulateOptions {
+    let observer_options = observers::SimulateOptions {
         n_observers: settings.n_observers,
         seed: 1,
         output: responses.clone(),
         truth: None,
         specular_reading: lacelab_session::SpecularReading::Text,
     };
-    let simulated = observers::simulate(&experiment, &options)?;
-    cli_observers::print_simulated(&experiment, &options, &simulated);
+    let simulated = observers::simulate(&experiment, &observer_options)?;
+    cli_observers::print_simulated(&experiment, &observer_options, &simulated);
     lap("ratings");
 
     println!("\n[4/6] analysis");

@@ -1,14 +1,13 @@
 //! lacelab-pipeline: what spans the stages of an experiment. The orchestration the `lacelab`
-//! binary and the app call: baking an experiment's stimuli ([`bake`]), the curtain catalogue
-//! ([`catalog`]), the demo's own steps ([`demo`]), the stages a researcher also runs one by one
-//! (the synthetic measurement [`measure`], the BTDF / BRDF [`fit`] with its plots, the LUT bake
-//! [`lut`], simulated observers
-//! [`observers`], the analysis of ratings [`analyze`] on the stimuli's [`attributes`], the
-//! optic→motion [`model`]), the trade-off measurements of every stage's
-//! quality knob ([`tradeoff`]) and the planner that chooses settings from them ([`plan`] on a
-//! report, [`planner`] on this machine's cached one); the static HTML pages that show a run's
-//! results ([`html`], [`demo_page`], [`catalog_page`]); and writing outputs so that a killed run
-//! never leaves a file that looks complete ([`write_atomic`]).
+//! binary and the app call: the stages a researcher also runs one by one (the synthetic
+//! measurement [`measure`], the BTDF / BRDF [`fit`] with its plots, the LUT bake [`lut`],
+//! simulated observers [`observers`], the analysis of ratings [`analyze`] on the stimuli's
+//! [`attributes`], the optic→motion [`model`]), baking an experiment's stimuli ([`bake`]), the
+//! curtain catalogue ([`catalog`]), the demo's own steps ([`demo`]), the trade-off measurements
+//! of every stage's quality knob ([`tradeoff`]) and the planner that chooses settings from them
+//! ([`plan`] on a report, [`planner`] on this machine's cached one); the static HTML pages that
+//! show a run's results ([`html`], [`demo_page`], [`catalog_page`]); and writing outputs so that
+//! a killed run never leaves a file that looks complete ([`write_atomic`]).
 //!
 //! Nothing here prints or draws progress: long runs report through a callback, results come
 //! back as values, and the binary shows them.
