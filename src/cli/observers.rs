@@ -1,20 +1,11 @@
 //! `lacelab observers simulate|power`: simulated observers with known latent impressions write the
 //! responses CSV a real session writes (same schedules), and the truth beside it as JSON
-//! (lacelab-pipeline's `observers`); and the power of each factor's test by simulation.
+//! and the power of each factor's test by simulation (both lacelab-pipeline's `observers`).
 
 use std::path::PathBuf;
 
-use anyhow::Context as _;
-use lacelab_analysis::{
-    AnalysisOptions, PowerOptions, ReadOptions, Scale, factor_power, parse_responses_csv,
-};
-use lacelab_pipeline::attributes::{
-    candidate_predictors, experiment_attribute_names, stimulus_attributes,
-};
 use lacelab_pipeline::observers;
-use lacelab_session::{
-    Experiment, FEATURES, ObserverConfig, SpecularReading, simulate_observers, write_responses_csv,
-};
+use lacelab_session::{Experiment, SpecularReading};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -131,16 +122,6 @@ pub fn print_simulated(
     );
 }
 
-/// The analysis name of an observer feature: the observers respond to ln B and ln G, which in
-/// both bundled designs (two levels each) are affine in the B and G the analysis uses.
-fn analysis_name(feature: &str) -> &str {
-    match feature {
-        "log_bend" => "bend_gf_cm2_per_cm",
-        "log_shear" => "shear_gf_per_cm_deg",
-        other => other,
-    }
-}
-
 fn power(args: PowerArgs) -> anyhow::Result<()> {
     let experiment = super::session::load_experiment(args.experiment.as_deref())?;
     let source = args
@@ -149,59 +130,26 @@ fn power(args: PowerArgs) -> anyhow::Result<()> {
         .map_or("bundled lace-curtain".to_owned(), |p| {
             p.display().to_string()
         });
-    let attributes = stimulus_attributes(&experiment, &source, None);
-    let default: Vec<String> = FEATURES
-        .iter()
-        .map(|f| analysis_name(f).to_owned())
-        .collect();
-    let candidates =
-        candidate_predictors(&args.predictors, &experiment_attribute_names(), &default)?;
-    let (table, notes) = attributes.table(&candidates);
-    for note in attributes.notes.iter().chain(&notes) {
-        println!("note: {note}");
-    }
-    let mut config = ObserverConfig::new(1, args.seed);
-    config.specular_reading = args.specular_reading;
-    let truth = simulate_observers(&experiment, &config)?.truth;
-    let read = ReadOptions {
-        scale: Some(Scale {
-            half_width: experiment.scale().max(),
-        }),
-        ..ReadOptions::default()
-    };
-    let options = AnalysisOptions {
-        method: Some(experiment.method().name().parse()?),
-        stimuli: Some(experiment.stimuli().iter().map(|s| s.id.clone()).collect()),
-        force_least_squares: false,
-    };
-    let settings = PowerOptions {
-        participants: args.observers.clone(),
+    let options = observers::PowerStudyOptions {
+        observers: args.observers.clone(),
         n_replications: args.replications,
+        seed: args.seed,
+        specular_reading: args.specular_reading,
+        predictors: args.predictors.clone(),
         alpha: args.alpha,
         target: args.target,
+        json: args.json.clone(),
     };
-    let mut last = 0;
-    let study = factor_power(&table, &candidates, &settings, &options, |n, r| {
-        if n != last {
-            eprintln!(
-                "simulating {} experiments of {n} observers",
-                args.replications
-            );
-            last = n;
-        }
-        let mut c = config;
-        c.n_observers = n;
-        c.seed = args.seed.wrapping_add(r as u64);
-        let sim = simulate_observers(&experiment, &c).map_err(|e| {
-            lacelab_analysis::AnalysisError::Invalid {
-                name: "simulated observers".into(),
-                message: e.to_string(),
-            }
-        })?;
-        let mut csv = Vec::new();
-        write_responses_csv(&sim.rows, &mut csv).expect("writing to memory cannot fail");
-        parse_responses_csv(csv.as_slice(), "simulated observers", &read)
+    let outcome = observers::power(&experiment, &source, &options, &mut |p| {
+        eprintln!(
+            "simulating {} experiments of {} observers",
+            p.n_replications, p.n_observers
+        );
     })?;
+    for note in &outcome.notes {
+        println!("note: {note}");
+    }
+    let study = &outcome.study;
     println!(
         "{}: {} replications per number of observers, {} observers' specular reading; t-test of each coefficient in the regression on {} (α = {}), power wanted {}",
         experiment.id(),
@@ -222,31 +170,9 @@ fn power(args: PowerArgs) -> anyhow::Result<()> {
         "truth β",
         grid.join("")
     );
-    for f in &study.factors {
-        let coefficient = |name: &str| {
-            let k = truth
-                .features
-                .iter()
-                .position(|f| analysis_name(f) == name)?;
-            let w = truth.word_pairs.iter().find(|w| w.id == f.word_pair)?;
-            Some(w.coefficients[k])
-        };
-        // A predictor that stands for features aliased with it: the truth's β of the group. A
-        // feature affine in this one alone has z = ±z of this one (the observers standardise
-        // each feature), so its β adds with the sign of the relation.
-        let mut beta = coefficient(&f.predictor);
-        let mut group = false;
-        for a in study.aliasing.aliased.iter() {
-            if let [term] = a.combination.as_slice()
-                && term.name == f.predictor
-                && let (Some(b), Some(own)) = (coefficient(&a.name), beta.as_mut())
-            {
-                *own += b * term.coefficient.signum();
-                group = true;
-            }
-        }
-        let beta = beta.map_or("–".to_owned(), |b| {
-            format!("{b:+.2}{}", if group { "*" } else { "" })
+    for (f, truth) in study.factors.iter().zip(&outcome.truth_betas) {
+        let beta = truth.map_or("–".to_owned(), |t| {
+            format!("{:+.2}{}", t.beta, if t.group { "*" } else { "" })
         });
         let curve: Vec<String> = f.power.iter().map(|(_, p)| format!("{p:>5.2}")).collect();
         println!(
@@ -266,9 +192,6 @@ fn power(args: PowerArgs) -> anyhow::Result<()> {
         );
     }
     if let Some(path) = &args.json {
-        let mut json = serde_json::to_string_pretty(&study)?;
-        json.push('\n');
-        std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
         println!("wrote {}", path.display());
     }
     Ok(())
