@@ -19,8 +19,9 @@
 //!
 //! `index.html` then shows all of it (lacelab-pipeline's demo page). The demo's own steps (its
 //! settings, the files it writes between stages, the page's facts) and the bakes are
-//! lacelab-pipeline's; the measurement, fit, LUT, observers, analysis and model stages run
-//! through their subcommands' `run`.
+//! lacelab-pipeline's, and so are the measurement, fit, LUT, observers, analysis and model
+//! stages: each is called as its subcommand calls it and its result printed by that
+//! subcommand's printer, so the demo shows what a researcher running them by hand sees.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -31,11 +32,17 @@ use lacelab_pipeline::demo::{
     self, DemoSettings, MEASURED_FABRIC, known_mechanics, measured_fabric, optics_file,
 };
 use lacelab_pipeline::demo_page::write_demo_index;
+use lacelab_pipeline::{analyze, fit, lut, measure, model, observers};
 use lacelab_session::{Experiment, Fabric, bundled};
 use lacelab_stimuli::{BakeOutcome, BakeScope, BakeSettings};
 
+use super::analyze as cli_analyze;
 use super::bake::{BakeBar, print_outcome};
-use super::{analyze, fit, lut, measure, model, observers};
+use super::fit as cli_fit;
+use super::lut as cli_lut;
+use super::measure as cli_measure;
+use super::model as cli_model;
+use super::observers as cli_observers;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -102,21 +109,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         settings.n_observers
     );
     let responses = dir("ratings")?.join("responses.csv");
-    observers::run(observers::Args {
-        command: observers::Command::Simulate(observers::SimulateArgs {
-            experiment: Some(experiment_dir.clone()),
-            n: settings.n_observers,
-            seed: 1,
-            output: responses.clone(),
-            truth: None,
-            specular_reading: lacelab_session::SpecularReading::Text,
-        }),
-    })?;
+    let observer_options = observers::SimulateOptions {
+        n_observers: settings.n_observers,
+        seed: 1,
+        output: responses.clone(),
+        truth: None,
+        specular_reading: lacelab_session::SpecularReading::Text,
+    };
+    let simulated = observers::simulate(&experiment, &observer_options)?;
+    cli_observers::print_simulated(&experiment, &observer_options, &simulated);
     lap("ratings");
 
     println!("\n[4/6] analysis");
     let analysis_dir = dir("analysis")?;
-    analyze::run(analyze::Args {
+    let analyze_options = analyze::AnalyzeOptions {
         responses,
         method: None,
         experiment: Some(experiment_dir.clone()),
@@ -130,37 +136,40 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: 1,
         json: None,
         out: Some(analysis_dir.clone()),
-    })?;
+    };
+    let analyzed = analyze::analyze(&analyze_options)?;
+    cli_analyze::print_outcome(&analyze_options, &analyzed);
     lap("analysis");
 
     println!("\n[5/6] optic→motion model");
     let model_dir = dir("model")?;
     let model_json = model_dir.join("model.json");
-    model::run(model::Args {
-        command: model::Command::Export(model::ExportArgs {
-            fabrics: experiment_dir.join("fabric-catalog.csv"),
-            inputs: Vec::new(),
-            impressions: Some(analysis_dir.join("analysis.json")),
-            experiment: Some(experiment_dir.clone()),
-            stimulus_attributes: None,
+    let export_options = model::ExportOptions {
+        fabrics: experiment_dir.join("fabric-catalog.csv"),
+        inputs: Vec::new(),
+        impressions: Some(model::ImpressionOptions {
+            source: analysis_dir.join("analysis.json"),
+            attributes: model::ImpressionAttributes::Experiment(experiment_dir.clone()),
             predictors: Vec::new(),
             max_predictors: None,
-            out: model_json.clone(),
-            plots: Some(model_dir.clone()),
         }),
-    })?;
+        out: model_json.clone(),
+        plots: Some(model_dir.clone()),
+    };
+    let exported = model::export(&export_options)?;
+    cli_model::print_export(&export_options, &exported);
     let (known_bend, known_shear) = known_mechanics(&measured_fabric);
     println!(
         "predicting the `{MEASURED_FABRIC}` fabric, which the catalogue does not contain, from its fitted BTDF + its BRDF; its bundled KES values are B = {known_bend:.4} gf·cm²/cm (warp/weft mean), G = {known_shear:.3} gf/(cm·deg):"
     );
     let prediction_json = model_dir.join("prediction.json");
-    model::run(model::Args {
-        command: model::Command::Predict(model::PredictArgs {
-            model: model_json,
-            optics: fabric_optics,
-            json: Some(prediction_json.clone()),
-        }),
-    })?;
+    let predict_options = model::PredictOptions {
+        model: model_json,
+        optics: fabric_optics,
+        json: Some(prediction_json.clone()),
+    };
+    let predicted = model::predict(&predict_options)?;
+    cli_model::print_prediction(&predict_options, &predicted);
     lap("model (export, predict)");
 
     println!("\n[6/6] the held-out fabric's curtain: KES values vs predicted from its optics");
@@ -221,38 +230,43 @@ fn bake_and_print(
 /// a fabric JSON with the fitted BTDF and the fabric's BRDF (reflection is not measured here).
 fn optics_stage(fabric: &Fabric, dir: &Path) -> anyhow::Result<PathBuf> {
     let truth = demo::write_truth(fabric, dir)?;
-    let measurement = optics_file(dir, "gonio.csv");
-    measure::run(measure::Args {
-        command: measure::Command::Synth(measure::SynthArgs {
-            model: Some(truth),
-            truth: measure::Truth::Lace,
-            seed: 1,
-            noise: 0.02,
-            output: measurement.clone(),
-        }),
-    })?;
+    let measure_options = measure::MeasureOptions {
+        model: Some(truth),
+        truth: measure::BuiltinTruth::Lace,
+        seed: 1,
+        noise: 0.02,
+        output: optics_file(dir, "gonio.csv"),
+    };
+    let measured = measure::synth(&measure_options)?;
+    cli_measure::print_outcome(&measure_options, &measured);
+    let measurement = measure_options.output;
     let fitted = optics_file(dir, "fit.json");
-    fit::run(fit::Args {
+    let fit_options = fit::FitFileOptions {
         data: measurement,
         points: "all".to_owned(),
         output: Some(fitted.clone()),
-        model: fit::ModelArg::Baseline,
+        models: vec![lacelab_btdf::FitModel::Baseline],
         tau: 0.0,
         rho: 1.0,
         wavelength: None,
-        no_plot: false,
-        side: fit::SideArg::Transmission,
+        plot: true,
+        side: fit::FitSide::Transmission,
         klems_observation: fit::KlemsObservation::Patch,
         aperture_deg: 0.0,
-        direct: fit::DirectArg::Auto,
-    })?;
-    lut::run(lut::Args {
+        direct: lacelab_btdf::DirectFit::Auto,
+    };
+    let fit_outcome = fit::fit_file(&fit_options)?;
+    cli_fit::print_outcome(&fit_options, &fit_outcome);
+    fit_outcome.convergence_error()?;
+    let lut_options = lut::LutOptions {
         fabric: fitted.clone(),
         size: 128,
         output: optics_file(dir, "lut.png"),
-        directions: 20_000,
+        n_directions: 20_000,
         seed: 1,
         sweep: false,
-    })?;
+    };
+    let report = lut::bake_lut(&lut_options)?;
+    cli_lut::print_report(&lut_options, &report);
     demo::write_fitted_optics(fabric, &fitted, dir)
 }
