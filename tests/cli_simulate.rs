@@ -47,6 +47,13 @@ fn simulate_writes_cache_and_obj_for_the_bundled_curtain() {
     );
     let obj_text = std::fs::read_to_string(&obj).expect("obj");
     assert_eq!(obj_text.lines().filter(|l| l.starts_with("v ")).count(), n);
+    // Both were written under temporary names and renamed: only the two files are left.
+    let mut names: Vec<_> = std::fs::read_dir(dir.path())
+        .expect("lists")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["curtain.anim", "last.obj"]);
     assert_eq!(
         obj_text.lines().filter(|l| l.starts_with("f ")).count(),
         cache.header.triangles.len()

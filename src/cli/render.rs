@@ -280,11 +280,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         frame_s: frame_s.clone(),
     };
     let manifest_path = args.output.join("manifest.json");
-    std::fs::write(
+    lacelab_pipeline::write_atomic(
         &manifest_path,
-        serde_json::to_string_pretty(&manifest)? + "\n",
-    )
-    .with_context(|| format!("writing {}", manifest_path.display()))?;
+        (serde_json::to_string_pretty(&manifest)? + "\n").as_bytes(),
+    )?;
     let mean = frame_s.iter().sum::<f64>() / frame_s.len().max(1) as f64;
     println!(
         "{} frames {}×{} on the {} path ({}) in {:.2} s (setup {setup_s:.2} s, {:.0} ms per frame) → {}",

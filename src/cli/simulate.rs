@@ -5,7 +5,7 @@
 //! printing how settled it is.
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -92,10 +92,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
 
-    let mut cache = match &args.output {
-        Some(path) => {
+    // The cache is written under a temporary name beside its place and renamed there only when
+    // complete, so a killed run never leaves a cache that looks whole.
+    let partial = args.output.as_ref().map(|path| partial_path(path));
+    let mut cache = match (&args.output, &partial) {
+        (Some(path), Some(partial)) => {
             let file =
-                File::create(path).with_context(|| format!("creating {}", path.display()))?;
+                File::create(partial).with_context(|| format!("creating {}", partial.display()))?;
             let header = CacheHeader {
                 n_across: r.n_across as u32,
                 n_along: r.n_along as u32,
@@ -108,7 +111,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             w.write_frame(0.0, &built.state.positions, &normals)?;
             Some(w)
         }
-        None => None,
+        _ => None,
     };
 
     let bar = indicatif::ProgressBar::new(n_frames);
@@ -142,29 +145,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    if let Some(w) = cache {
-        let mut out = w.finish()?;
-        out.flush()?;
-        println!(
-            "wrote {}",
-            args.output
-                .as_ref()
-                .expect("cache implies a path")
-                .display()
-        );
+    if let (Some(w), Some(path), Some(partial)) = (cache, &args.output, &partial) {
+        let out = w.finish()?;
+        out.into_inner()
+            .map_err(|e| e.into_error())
+            .and_then(|f| f.sync_all())
+            .with_context(|| format!("writing {}", partial.display()))?;
+        std::fs::rename(partial, path)
+            .with_context(|| format!("renaming {} to {}", partial.display(), path.display()))?;
+        println!("wrote {}", path.display());
     }
     anyhow::ensure!(
         built.state.positions.iter().all(|p| p.is_finite()),
         "the simulation produced non-finite positions"
     );
     if let Some(path) = &args.obj_last {
-        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let mut obj = Vec::new();
         write_obj(
-            BufWriter::new(file),
+            &mut obj,
             &built.state.positions,
             &built.params.model.triangles,
         )
         .with_context(|| format!("writing {}", path.display()))?;
+        lacelab_pipeline::write_atomic(path, &obj)?;
         println!("wrote {}", path.display());
     }
     let residual = stretch_residual(&built.state, &built.params.model);
@@ -208,4 +211,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if step_s > 0.0 { substeps / step_s } else { 0.0 },
     );
     Ok(())
+}
+
+/// `DIR/.NAME.partial-PID` for `DIR/NAME`.
+fn partial_path(path: &std::path::Path) -> std::path::PathBuf {
+    let name = path
+        .file_name()
+        .map_or_else(|| "cache".into(), |n| n.to_string_lossy().into_owned());
+    path.with_file_name(format!(".{name}.partial-{}", std::process::id()))
 }
