@@ -39,10 +39,22 @@ impl Frames {
 /// have the size the entry states. Errors name the file.
 pub fn load_frames(baked_dir: &Path, entry: &StimulusEntry) -> Result<Frames, String> {
     let dir = baked_dir.join(&entry.id);
-    let mut rgba = Vec::with_capacity(entry.frames);
+    // Grown frame by frame: the count comes from a file, so it sizes nothing before the
+    // frames are there.
+    let mut rgba = Vec::new();
     for k in 0..entry.frames {
         let path = dir.join(format!("frame-{k:04}.png"));
-        let image = image::open(&path)
+        // The decoder refuses a frame larger than the entry states from its header, before
+        // decoding it.
+        let mut limits = image::Limits::default();
+        limits.max_image_width = Some(entry.width);
+        limits.max_image_height = Some(entry.height);
+        let mut reader = image::ImageReader::open(&path)
+            .and_then(image::ImageReader::with_guessed_format)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        reader.limits(limits);
+        let image = reader
+            .decode()
             .map_err(|e| format!("{}: {e}", path.display()))?
             .to_rgba8();
         if image.width() != entry.width || image.height() != entry.height {
@@ -195,5 +207,55 @@ impl FrameCache {
     /// Bytes of decoded frames held.
     pub fn bytes(&self) -> usize {
         self.ready.values().map(|f| f.bytes()).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn entry(frames: usize) -> StimulusEntry {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/lace-curtain");
+        let experiment = lacelab_session::Experiment::load_dir(&dir).expect("bundled");
+        StimulusEntry {
+            id: "S1".into(),
+            content_key: String::new(),
+            fabric: "middle".into(),
+            bend_kes: None,
+            shear_kes: None,
+            seed: 1,
+            frames,
+            frame_rate_hz: 30.0,
+            width: 4,
+            height: 3,
+            path: lacelab_render::RenderPath::Accurate,
+            adapter: "cpu".into(),
+            settings: lacelab_stimuli::BakeSettings::quick(&experiment),
+        }
+    }
+
+    #[test]
+    fn a_declared_frame_count_allocates_nothing_before_the_frames_are_read() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        std::fs::create_dir_all(tmp.path().join("S1")).expect("mkdir");
+        let err = load_frames(tmp.path(), &entry(usize::MAX)).expect_err("no frames");
+        assert!(err.contains("frame-0000.png"), "{err}");
+    }
+
+    #[test]
+    fn a_frame_larger_than_its_entry_is_refused_from_its_header() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let dir = tmp.path().join("S1");
+        std::fs::create_dir_all(&dir).expect("mkdir");
+        image::RgbaImage::new(5, 3)
+            .save(dir.join("frame-0000.png"))
+            .expect("png");
+        let err = load_frames(tmp.path(), &entry(1)).expect_err("too wide");
+        assert!(err.contains("frame-0000.png"), "{err}");
+        image::RgbaImage::new(4, 3)
+            .save(dir.join("frame-0000.png"))
+            .expect("png");
+        let frames = load_frames(tmp.path(), &entry(1)).expect("fits");
+        assert_eq!((frames.len(), frames.bytes()), (1, 4 * 3 * 4));
     }
 }
