@@ -1,60 +1,14 @@
 //! Step cost: a 64×64-vertex sheet (stretch 8064 + shear 7938 + bending 7936 ≈ 24k
-//! constraints), 1/60 s frames at 10 substeps × 1 iteration, on 1 and on 2 threads (the same
-//! frames). Criterion's time per frame t gives 10/t substeps/s.
+//! constraints), 1/60 s frames at 10 substeps × 1 iteration with the presets' chain solves,
+//! on 1 and on 2 threads (the same frames). Criterion's time per frame t gives 10/t substeps/s.
 //! `cargo bench -p lacelab-cloth --bench step`
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use lacelab_cloth::{
-    ClothModel, ClothParams, ClothState, Environment, Grid, Material, SolverSettings, Wind, step,
-};
+use lacelab_cloth::step;
 
-fn sheet_64(threads: u32) -> (ClothParams, ClothState) {
-    let grid = Grid {
-        n_across: 64,
-        n_along: 64,
-        width_m: 1.0,
-        length_m: 1.0,
-    };
-    let material = Material {
-        bend_along_nm: 2e-6,
-        bend_across_nm: 2e-6,
-        shear_n_m: 20.0,
-        areal_density_kg_m2: 0.08,
-        tensile_n_m: Material::DEFAULT_TENSILE_N_M,
-    };
-    let mut pinned = vec![false; grid.n_vertices()];
-    pinned[..grid.n_across].fill(true);
-    let model = ClothModel::new(grid.clone(), material, &pinned);
-    let positions = (0..grid.n_vertices())
-        .map(|i| {
-            let (u, v) = grid.material_uv(i);
-            glam::DVec3::new(u - 0.5, 1.5 - v, 0.02 * (7.0 * u).sin())
-        })
-        .collect();
-    let state = ClothState::at_rest(positions, &model);
-    let environment = Environment {
-        drag_coefficient: 1.0,
-        wind: Some(Wind::new(glam::DVec3::Z, 1.5, 0.5, 2.0, None, 1)),
-        ..Environment::default()
-    };
-    let solver = SolverSettings {
-        substeps_per_s: 600.0,
-        iterations: 1,
-        stretch_sweeps: 0,
-        along_solves: 2,
-        across_solves: 1,
-        bend_solves: 0,
-        threads,
-    };
-    (
-        ClothParams {
-            model,
-            environment,
-            solver,
-        },
-        state,
-    )
-}
+#[path = "common/sheet_64.rs"]
+mod sheet;
+use sheet::sheet_64;
 
 fn bench_step(c: &mut Criterion) {
     for threads in [1, 2] {

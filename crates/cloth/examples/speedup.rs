@@ -8,56 +8,11 @@
 
 use std::time::Instant;
 
-use lacelab_cloth::{
-    ClothModel, ClothParams, ClothState, Environment, Grid, Material, Preset, Scene,
-    SolverSettings, Wind, n_substeps, step,
-};
+use lacelab_cloth::{ClothParams, ClothState, Preset, Scene, SolverSettings, n_substeps, step};
 
-fn sheet_64() -> (ClothParams, ClothState) {
-    let grid = Grid {
-        n_across: 64,
-        n_along: 64,
-        width_m: 1.0,
-        length_m: 1.0,
-    };
-    let material = Material {
-        bend_along_nm: 2e-6,
-        bend_across_nm: 2e-6,
-        shear_n_m: 20.0,
-        areal_density_kg_m2: 0.08,
-        tensile_n_m: Material::DEFAULT_TENSILE_N_M,
-    };
-    let mut pinned = vec![false; grid.n_vertices()];
-    pinned[..grid.n_across].fill(true);
-    let model = ClothModel::new(grid.clone(), material, &pinned);
-    let positions = (0..grid.n_vertices())
-        .map(|i| {
-            let (u, v) = grid.material_uv(i);
-            glam::DVec3::new(u - 0.5, 1.5 - v, 0.02 * (7.0 * u).sin())
-        })
-        .collect();
-    let state = ClothState::at_rest(positions, &model);
-    let environment = Environment {
-        drag_coefficient: 1.0,
-        wind: Some(Wind::new(glam::DVec3::Z, 1.5, 0.5, 2.0, None, 1)),
-        ..Environment::default()
-    };
-    let solver = SolverSettings {
-        substeps_per_s: 600.0,
-        iterations: 1,
-        stretch_sweeps: 0,
-        along_solves: 2,
-        across_solves: 1,
-        bend_solves: 0,
-        threads: 1,
-    };
-    let params = ClothParams {
-        model,
-        environment,
-        solver,
-    };
-    (params, state)
-}
+#[path = "../benches/common/sheet_64.rs"]
+mod sheet;
+use sheet::sheet_64;
 
 fn curtain() -> (ClothParams, ClothState, f64) {
     let path = concat!(
@@ -122,7 +77,7 @@ fn main() {
         |a| a.parse().expect("thread count"),
     );
     let frames: usize = args.get(1).map_or(300, |a| a.parse().expect("frames"));
-    let (params, state) = sheet_64();
+    let (params, state) = sheet_64(1);
     measure("64×64 sheet", params, state, 1.0 / 60.0, n, frames);
     let (params, state, dt) = curtain();
     measure("bundled curtain (standard)", params, state, dt, n, frames);

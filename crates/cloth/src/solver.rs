@@ -265,68 +265,54 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
     // Chunks of whole rows, so that each row's solve across the width stays within one.
     let n_across = model.grid.n_across.max(1);
     let chunk = n_across * (VERTEX_CHUNK / n_across).max(1);
-    let across_solves = params.solver.across_solves;
-    let bend_solves = params.solver.bend_solves;
-    let (schedule, xs) = (&state.schedule, &state.sweep_positions);
-    let finish = |first: usize,
-                  x: &mut [DVec3],
-                  v: &mut [DVec3],
-                  previous: &[DVec3],
-                  scatter: bool,
-                  tethers_here: bool| {
-        if scatter {
-            for (x, &slot) in x.iter_mut().zip(&schedule.slot_of[first..]) {
-                *x = xs[slot as usize];
-            }
-        }
-        if tethers_here {
-            let lo = tethers.partition_point(|t| (t.vertex as usize) < first);
-            let hi = tethers.partition_point(|t| (t.vertex as usize) < first + x.len());
-            for t in &tethers[lo..hi] {
-                let p = &mut x[t.vertex as usize - first];
-                let d = *p - previous[t.anchor as usize];
-                let len = d.length();
-                if len > t.max_m {
-                    *p -= d * ((len - t.max_m) / len);
-                }
-            }
-        }
-        for (k, x) in x.iter_mut().enumerate() {
-            if inv_mass[first + k] != 0.0 {
-                resolve_collisions(env, x, previous[first + k]);
-            }
-        }
-        solve_rows(
-            x,
-            first,
-            schedule,
-            inv_mass,
-            n_across,
-            across_solves,
-            bend_solves,
-        );
-        for (k, (x, v)) in x.iter_mut().zip(v.iter_mut()).enumerate() {
-            let i = first + k;
-            if inv_mass[i] != 0.0 {
-                *v = (*x - previous[i]) * (1.0 / h);
-            }
+    let solves = (params.solver.across_solves, bend_solves);
+    let inv_h = 1.0 / h;
+    let (schedule, xs, previous) = (&state.schedule, &state.sweep_positions, &state.previous);
+    let scatter = |first: usize, x: &mut [DVec3]| {
+        for (x, &slot) in x.iter_mut().zip(&schedule.slot_of[first..]) {
+            *x = xs[slot as usize];
         }
     };
-    let previous = &state.previous;
+    let finish =
+        |first: usize, x: &mut [DVec3], v: &mut [DVec3], scatter_here: bool, tethers_here: bool| {
+            if scatter_here {
+                scatter(first, x);
+            }
+            if tethers_here {
+                let lo = tethers.partition_point(|t| (t.vertex as usize) < first);
+                let hi = tethers.partition_point(|t| (t.vertex as usize) < first + x.len());
+                for t in &tethers[lo..hi] {
+                    let p = &mut x[t.vertex as usize - first];
+                    let d = *p - previous[t.anchor as usize];
+                    let len = d.length();
+                    if len > t.max_m {
+                        *p -= d * ((len - t.max_m) / len);
+                    }
+                }
+            }
+            for (k, x) in x.iter_mut().enumerate() {
+                if inv_mass[first + k] != 0.0 {
+                    resolve_collisions(env, x, previous[first + k]);
+                }
+            }
+            solve_rows(x, first, schedule, inv_mass, n_across, solves);
+            for (k, (x, v)) in x.iter_mut().zip(v.iter_mut()).enumerate() {
+                let i = first + k;
+                if inv_mass[i] != 0.0 {
+                    *v = (*x - previous[i]) * inv_h;
+                }
+            }
+        };
     if tethers_in_pass || tethers.is_empty() {
         for_chunks2_of(
             chunk,
             parallel,
             &mut state.positions,
             &mut state.velocities,
-            |first, x, v| finish(first, x, v, previous, true, tethers_in_pass),
+            |first, x, v| finish(first, x, v, true, tethers_in_pass),
         );
     } else {
-        for_chunks(parallel, &mut state.positions, |first, x| {
-            for (x, &slot) in x.iter_mut().zip(&schedule.slot_of[first..]) {
-                *x = xs[slot as usize];
-            }
-        });
+        for_chunks(parallel, &mut state.positions, scatter);
         for t in tethers {
             let (i, a) = (t.vertex as usize, t.anchor as usize);
             let d = state.positions[i] - state.positions[a];
@@ -340,7 +326,7 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
             parallel,
             &mut state.positions,
             &mut state.velocities,
-            |first, x, v| finish(first, x, v, previous, false, false),
+            |first, x, v| finish(first, x, v, false, false),
         );
     }
 }
@@ -433,11 +419,11 @@ struct Schedule {
     /// The edge along the length below each slot of the sweep order (none below a column's
     /// last slot) and the inverse mass at each slot: the columns' chains.
     column_edges: Vec<ChainEdge>,
+    slot_inv_mass: Vec<f64>,
     /// α̃ of the bending stencil starting at each slot along its column, and at each vertex
     /// along its row (−1: none; filled only when the chain solves take the bending).
     column_bends: Vec<f64>,
     row_bends: Vec<f64>,
-    slot_inv_mass: Vec<f64>,
     /// The edge across the width right of each vertex (row-major; none right of a row's last
     /// vertex): the rows' chains.
     row_edges: Vec<ChainEdge>,
@@ -483,8 +469,8 @@ struct BandWork<'a> {
     lambda_bend: &'a mut [DVec3],
 }
 
-/// Which stretch edges the chain solves take out of the sweeps: those along the length
-/// (columns) and those across the width (rows).
+/// What the chain solves take out of the sweeps: the stretch edges along the length (columns),
+/// those across the width (rows), and the bending stencils (both).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Chains {
     along: bool,
@@ -621,7 +607,7 @@ impl Schedule {
             {
                 continue;
             }
-            band_distance[band_of(&[c.i, c.j])].push((*c, k < model.stretch.len()));
+            band_distance[band_of(&[c.i, c.j])].push((*c, is_stretch));
         }
         for c in &model.bend {
             let [a, b, d] = c.vertices.map(|k| inv_mass[k as usize]);
@@ -1198,36 +1184,44 @@ fn solve_chain_bending(
     }
 }
 
-/// One chain's direct solves in a substep: `bend_solves` times its bending, each followed by
-/// its stretch when `stretch_in_chain` (the stretch is then in no sweep), then the stretch
-/// alone up to `solves` stretch solves in all.
-#[allow(clippy::too_many_arguments)]
-fn chain_solves(
+/// The direct solves of consecutive chains of `len` vertices each (the sweep order's columns,
+/// or the rows): `x`, `edges`, `bends` and `w` hold the same run of vertices. Per chain,
+/// `bend_solves` times its bending, each followed by its stretch, then the stretch alone up to
+/// `solves` stretch solves in all; without stretch solves the chain's stretch stays in the
+/// sweep, and the bending solves run alone.
+fn solve_chain_run(
     x: &mut [DVec3],
+    len: usize,
     edges: &[ChainEdge],
     bends: &[f64],
     w: &[f64],
-    (lambda, bend_lambda): (&mut [f64], &mut [DVec3]),
-    (rows, bend_rows): (&mut Vec<ChainRow>, &mut Vec<BendRow>),
     (solves, bend_solves): (u32, u32),
-    stretch_in_chain: bool,
 ) {
-    for _ in 0..bend_solves {
-        solve_chain_bending(x, bends, w, bend_lambda, bend_rows);
-        if stretch_in_chain {
-            solve_chain(x, edges, w, lambda, rows);
+    let stretch_in_chain = solves > 0;
+    let (mut rows, mut bend_rows) = (Vec::with_capacity(len), Vec::with_capacity(len));
+    let (mut lambda, mut bend_lambda) = (vec![0.0; len], vec![DVec3::ZERO; len]);
+    for (k, x) in x.chunks_mut(len).enumerate() {
+        let chain = k * len..(k + 1) * len;
+        let (edges, bends, w) = (&edges[chain.clone()], &bends[chain.clone()], &w[chain]);
+        lambda.fill(0.0);
+        bend_lambda.fill(DVec3::ZERO);
+        for _ in 0..bend_solves {
+            solve_chain_bending(x, bends, w, &mut bend_lambda, &mut bend_rows);
+            if stretch_in_chain {
+                solve_chain(x, edges, w, &mut lambda, &mut rows);
+            }
         }
-    }
-    if stretch_in_chain {
-        for _ in bend_solves..solves {
-            solve_chain(x, edges, w, lambda, rows);
+        if stretch_in_chain {
+            for _ in bend_solves..solves {
+                solve_chain(x, edges, w, &mut lambda, &mut rows);
+            }
         }
     }
 }
 
-/// `solves` chain solves of every column's edges along the length, on the sweep-ordered
-/// positions (each column one contiguous run), in groups of whole columns. Columns share no
-/// along edge, so the groups are independent and the thread count cannot change a bit.
+/// The chain solves of every column along the length, on the sweep-ordered positions (each
+/// column one contiguous run), in groups of whole columns. Columns share no along edge or
+/// stencil, so the groups are independent and the thread count cannot change a bit.
 fn solve_columns(
     xs: &mut [DVec3],
     schedule: &Schedule,
@@ -1235,38 +1229,21 @@ fn solve_columns(
     bend_solves: u32,
     parallel: bool,
 ) {
-    // Without along solves the stretch stays in the sweep, and the bending solves run alone.
-    let along_in_chain = solves > 0;
     let n_along = schedule.n_along;
     if n_along < 2 {
         return;
     }
     let group = n_along * (VERTEX_CHUNK / n_along).max(1);
-    let work = |(first, x): (usize, &mut [DVec3])| {
-        let first = first * group;
-        let mut rows = Vec::with_capacity(n_along);
-        let mut bend_rows = Vec::with_capacity(n_along);
-        let mut lambda = vec![0.0; n_along];
-        let mut bend_lambda = vec![DVec3::ZERO; n_along];
-        for (c, x) in x.chunks_mut(n_along).enumerate() {
-            lambda.fill(0.0);
-            bend_lambda.fill(DVec3::ZERO);
-            let s = first + c * n_along;
-            let (edges, w) = (
-                &schedule.column_edges[s..s + n_along],
-                &schedule.slot_inv_mass[s..s + n_along],
-            );
-            chain_solves(
-                x,
-                edges,
-                &schedule.column_bends[s..s + n_along],
-                w,
-                (&mut lambda, &mut bend_lambda),
-                (&mut rows, &mut bend_rows),
-                (solves, bend_solves),
-                along_in_chain,
-            );
-        }
+    let work = |(k, x): (usize, &mut [DVec3])| {
+        let run = k * group..k * group + x.len();
+        solve_chain_run(
+            x,
+            n_along,
+            &schedule.column_edges[run.clone()],
+            &schedule.column_bends[run.clone()],
+            &schedule.slot_inv_mass[run],
+            (solves, bend_solves),
+        );
     };
     if parallel {
         xs.par_chunks_mut(group).enumerate().for_each(work);
@@ -1275,47 +1252,32 @@ fn solve_columns(
     }
 }
 
-/// `solves` chain solves of each row's edges across the width, in a chunk of whole rows
-/// starting at vertex `first` (row-major).
-#[allow(clippy::too_many_arguments)]
+/// The chain solves of each row across the width, in a chunk of whole rows starting at vertex
+/// `first` (row-major).
 fn solve_rows(
     x: &mut [DVec3],
     first: usize,
     schedule: &Schedule,
     inv_mass: &[f64],
     n_across: usize,
-    solves: u32,
-    bend_solves: u32,
+    (solves, bend_solves): (u32, u32),
 ) {
     if (solves == 0 && bend_solves == 0) || n_across < 2 {
         return;
     }
-    let mut rows = Vec::with_capacity(n_across);
-    let mut bend_rows = Vec::with_capacity(n_across);
-    let mut lambda = vec![0.0; n_across];
-    let mut bend_lambda = vec![DVec3::ZERO; n_across];
-    for (r, x) in x.chunks_mut(n_across).enumerate() {
-        lambda.fill(0.0);
-        bend_lambda.fill(DVec3::ZERO);
-        let i = first + r * n_across;
-        let (edges, w) = (
-            &schedule.row_edges[i..i + n_across],
-            &inv_mass[i..i + n_across],
-        );
-        chain_solves(
-            x,
-            edges,
-            &schedule.row_bends[i..i + n_across],
-            w,
-            (&mut lambda, &mut bend_lambda),
-            (&mut rows, &mut bend_rows),
-            (solves, bend_solves),
-            solves > 0,
-        );
-    }
+    let run = first..first + x.len();
+    solve_chain_run(
+        x,
+        n_across,
+        &schedule.row_edges[run.clone()],
+        &schedule.row_bends[run.clone()],
+        &inv_mass[run],
+        (solves, bend_solves),
+    );
 }
 
-/// [`for_chunks`] over two slices at once, in chunks of `chunk` items (a multiple of a row, so a row never spans two).
+/// [`for_chunks`] over two slices at once, in chunks of `chunk` items (a multiple of a row,
+/// so that a row never spans two).
 fn for_chunks2_of<A: Send, B: Send>(
     chunk: usize,
     parallel: bool,

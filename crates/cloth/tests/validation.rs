@@ -109,22 +109,37 @@ fn bessel_zeros_are_zeros() {
     assert!((bessel_j0(1.0) - 0.765_197_686_557_966_6).abs() < 1e-14);
 }
 
+/// The bending-free hanging strip (1 m, 41 vertices) at `preset`: the first swing frequency
+/// within 0.5 % of its exact value and f₂/f₁ within 1 % of 2.295. Returns both swings.
+fn assert_chain_frequencies(
+    preset: Preset,
+) -> (
+    lacelab_cloth::validation::ChainSwing,
+    lacelab_cloth::validation::ChainSwing,
+) {
+    let first = chain_swing(1, 41, preset);
+    let second = chain_swing(2, 41, preset);
+    assert!(
+        (first.frequency_hz - first.exact_hz).abs() < 0.005 * first.exact_hz,
+        "{preset}: f1 {:.5} Hz vs {:.5}",
+        first.frequency_hz,
+        first.exact_hz
+    );
+    let ratio = second.frequency_hz / first.frequency_hz;
+    assert!(
+        (ratio - 2.2954).abs() < 0.01 * 2.2954,
+        "{preset}: f2/f1 = {ratio:.4}"
+    );
+    (first, second)
+}
+
 /// Bending-free hanging strip, 1 m, 41 vertices: the first swing frequency within 0.5 % of
 /// f₁ = 0.5993 Hz and f₂/f₁ within 1 % of 2.295 at the reference preset; its numerical
 /// damping (log decrement) below 0.02 per period.
 #[test]
 fn hanging_chain_swings_at_chain_frequencies_at_reference() {
-    let first = chain_swing(1, 41, Preset::Reference);
-    let second = chain_swing(2, 41, Preset::Reference);
+    let (first, second) = assert_chain_frequencies(Preset::Reference);
     assert!((first.exact_hz - 0.5993).abs() < 1e-4);
-    assert!(
-        (first.frequency_hz - first.exact_hz).abs() < 0.005 * first.exact_hz,
-        "f1 {:.5} Hz vs {:.5}",
-        first.frequency_hz,
-        first.exact_hz
-    );
-    let ratio = second.frequency_hz / first.frequency_hz;
-    assert!((ratio - 2.2954).abs() < 0.01 * 2.2954, "f2/f1 = {ratio:.4}");
     assert!(
         first.log_decrement >= -1e-3 && first.log_decrement < 0.02,
         "{first:?}"
@@ -138,19 +153,7 @@ fn hanging_chain_swings_at_chain_frequencies_at_reference() {
 #[test]
 fn hanging_chain_frequencies_hold_at_the_coarse_presets() {
     for preset in [Preset::Draft, Preset::Standard] {
-        let first = chain_swing(1, 41, preset);
-        let second = chain_swing(2, 41, preset);
-        assert!(
-            (first.frequency_hz - first.exact_hz).abs() < 0.005 * first.exact_hz,
-            "{preset}: f1 {:.5} Hz vs {:.5}",
-            first.frequency_hz,
-            first.exact_hz
-        );
-        let ratio = second.frequency_hz / first.frequency_hz;
-        assert!(
-            (ratio - 2.2954).abs() < 0.01 * 2.2954,
-            "{preset}: f2/f1 = {ratio:.4}"
-        );
+        assert_chain_frequencies(preset);
     }
 }
 
