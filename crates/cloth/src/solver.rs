@@ -177,85 +177,75 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
     let model = &params.model;
     let env = &params.environment;
     let parallel = state.parallel_vertices();
-    // Each pass over the vertices below is one hand-over to the pool's threads, so the
-    // per-vertex work between two sweeps is done in one pass: (1) air, gravity, damping and
-    // the prediction; (2) after the sweeps, the scatter back, tethers, collisions and the new
-    // velocities. Every vertex's operations are the same, in the same order, as in separate
-    // passes: only the number of hand-overs changes.
+    // Each pass below is one hand-over to the pool's threads, so the per-vertex work rides
+    // on the passes that must be there: (1) the air's shares per triangle; (2) the first
+    // sweep's even bands, each of which first predicts the positions of its window (air,
+    // gravity, damping), straight into the sweep's order; (3) the last sweep's odd bands,
+    // which then solve their finished columns along the length; (4) the scatter back,
+    // tethers, collisions, the row solves and the new velocities. Every vertex's operations
+    // are the same, in the same order, as in one pass each: only the number of hand-overs
+    // changes.
     let air = air_shares(state, params, h, parallel);
     let damping = (-env.damping_per_s * h).exp();
     let g = env.gravity_m_s2 * h;
     let inv_mass = &model.inv_mass;
+    // `previous` takes the positions at the start of the substep; `positions` is written
+    // whole by the scatter at the end.
+    let n = state.positions.len();
+    state.previous.resize(n, DVec3::ZERO);
+    std::mem::swap(&mut state.positions, &mut state.previous);
+    state.sweep_positions.resize(n, DVec3::ZERO);
+    let (along, bend_solves) = (params.solver.along_solves, params.solver.bend_solves);
     {
         let shares = &state.triangle_share;
         let schedule = &state.schedule;
-        for_chunks3(
-            parallel,
-            &mut state.positions,
-            &mut state.velocities,
-            &mut state.previous,
-            |first, x, v, previous| {
-                for (k, ((x, v), previous)) in
-                    x.iter_mut().zip(v.iter_mut()).zip(previous).enumerate()
-                {
-                    let i = first + k;
-                    *previous = *x;
-                    if inv_mass[i] == 0.0 {
-                        *v = DVec3::ZERO;
-                        continue;
-                    }
-                    if air {
-                        *v += air_impulse(schedule, shares, i) * inv_mass[i];
-                    }
-                    *v = (*v + g) * damping;
-                    *x += *v * h;
+        let (x, v) = (&state.previous, &state.velocities);
+        let predict = |first: usize, xs: &mut [DVec3]| {
+            for (xs, &i) in xs.iter_mut().zip(&schedule.order[first..]) {
+                let i = i as usize;
+                if inv_mass[i] == 0.0 {
+                    *xs = x[i];
+                    continue;
                 }
-            },
-        );
-    }
-
-    // The sweeps work on the positions in the schedule's column order.
-    let order = &state.schedule.order;
-    let x = &state.positions;
-    state.sweep_positions.resize(x.len(), DVec3::ZERO);
-    for_chunks(parallel, &mut state.sweep_positions, |first, xs| {
-        for (xs, &v) in xs.iter_mut().zip(&order[first..]) {
-            *xs = x[v as usize];
-        }
-    });
-    // The multipliers start each substep at zero: the first sweep writes them without reading.
-    for iteration in 0..params.solver.iterations {
-        let sweep_fn = if iteration == 0 {
-            sweep::<true>
-        } else {
-            sweep::<false>
+                let mut v = v[i];
+                if air {
+                    v += air_impulse(schedule, shares, i) * inv_mass[i];
+                }
+                v = (v + g) * damping;
+                *xs = x[i] + v * h;
+            }
         };
-        sweep_fn(
-            &mut state.sweep_positions,
-            &state.schedule,
-            &mut state.lambda_distance,
-            &mut state.lambda_bend,
-        );
-    }
-
-    for _ in 0..params.solver.stretch_sweeps {
-        stretch_sweep(
-            &mut state.sweep_positions,
-            &state.schedule,
-            &mut state.lambda_distance,
-            &mut state.lambda_bend,
-        );
-    }
-
-    let bend_solves = params.solver.bend_solves;
-    if params.solver.along_solves > 0 || bend_solves > 0 {
-        solve_columns(
-            &mut state.sweep_positions,
-            &state.schedule,
-            params.solver.along_solves,
-            bend_solves,
-            parallel,
-        );
+        let columns = |first: usize, xs: &mut [DVec3]| {
+            solve_column_run(xs, first, schedule, along, bend_solves);
+        };
+        let columns = (along > 0 || bend_solves > 0).then_some(&columns as &SlotHook);
+        let passes = params.solver.iterations + params.solver.stretch_sweeps;
+        if passes == 0 {
+            for_chunks(parallel, &mut state.sweep_positions, predict);
+            if let Some(columns) = columns {
+                solve_columns(&mut state.sweep_positions, schedule, columns, parallel);
+            }
+        }
+        // The multipliers start each substep at zero: the first sweep writes them without
+        // reading.
+        for pass in 0..passes {
+            let hooks = BandHooks {
+                before_even: (pass == 0).then_some(&predict as &SlotHook),
+                after: if pass + 1 == passes { columns } else { None },
+            };
+            let (xs, ld, lb) = (
+                &mut state.sweep_positions,
+                &mut state.lambda_distance,
+                &mut state.lambda_bend,
+            );
+            if pass >= params.solver.iterations {
+                stretch_sweep(xs, schedule, ld, lb, hooks);
+            } else if pass == 0 {
+                sweep::<true>(xs, schedule, ld, lb, hooks);
+            } else {
+                sweep::<false>(xs, schedule, ld, lb, hooks);
+            }
+        }
     }
 
     let tethers = &model.tethers;
@@ -298,9 +288,11 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
             solve_rows(x, first, schedule, inv_mass, n_across, solves);
             for (k, (x, v)) in x.iter_mut().zip(v.iter_mut()).enumerate() {
                 let i = first + k;
-                if inv_mass[i] != 0.0 {
-                    *v = (*x - previous[i]) * inv_h;
-                }
+                *v = if inv_mass[i] != 0.0 {
+                    (*x - previous[i]) * inv_h
+                } else {
+                    DVec3::ZERO
+                };
             }
         };
     if tethers_in_pass || tethers.is_empty() {
@@ -467,6 +459,17 @@ struct BandWork<'a> {
     stretch_slots: &'a [u32],
     lambda_distance: &'a mut [f64],
     lambda_bend: &'a mut [DVec3],
+}
+
+/// Work on a run of the sweep-ordered positions starting at a slot.
+type SlotHook<'a> = dyn Fn(usize, &mut [DVec3]) + Sync + 'a;
+
+/// Per-slot work that a sweep's band jobs do besides their constraints (see
+/// [`Schedule::for_each_band`]), so that it costs no hand-over of its own.
+#[derive(Clone, Copy, Default)]
+struct BandHooks<'a> {
+    before_even: Option<&'a SlotHook<'a>>,
+    after: Option<&'a SlotHook<'a>>,
 }
 
 /// What the chain solves take out of the sweeps: the stretch edges along the length (columns),
@@ -813,10 +816,21 @@ impl Schedule {
     }
 
     /// Runs `work` on every band: the even bands (at once, on the current rayon pool's
-    /// threads, when the schedule is big enough), then the odd bands.
-    fn for_each_band<F>(&self, x: &mut [DVec3], ld: &mut [f64], lb: &mut [DVec3], work: F)
-    where
-        F: Fn(BandWork<'_>) + Sync,
+    /// threads, when the schedule is big enough), then the odd bands. `hooks.before_even`
+    /// runs in each even band's job before its work, on the band's whole window: the even
+    /// windows cover every slot once, and nothing else in that phase touches them.
+    /// `hooks.after` runs on every slot once, after the last work that touches it, in the
+    /// same jobs: on an odd band's window after its work (no later job reaches into it), and
+    /// on the first band's own columns after its work (no odd window reaches them).
+    fn for_each_band<F>(
+        &self,
+        x: &mut [DVec3],
+        ld: &mut [f64],
+        lb: &mut [DVec3],
+        hooks: BandHooks<'_>,
+        work: F,
+    ) where
+        F: Fn(&mut BandWork<'_>) + Sync,
     {
         let n = x.len();
         let parallel = self.parallel && rayon::current_num_threads() > 1;
@@ -853,10 +867,27 @@ impl Schedule {
                     lambda_bend,
                 });
             }
+            let first_band_end = self.bands.get(1).map_or(n, |b| b.first_vertex as usize);
+            let job = |mut w: BandWork<'_>| {
+                let first = w.band.first_vertex as usize;
+                if parity == 0
+                    && let Some(before) = hooks.before_even
+                {
+                    before(first, w.x);
+                }
+                work(&mut w);
+                if let Some(after) = hooks.after {
+                    if parity == 1 {
+                        after(first, w.x);
+                    } else if first == 0 {
+                        after(0, &mut w.x[..first_band_end]);
+                    }
+                }
+            };
             if parallel {
-                jobs.into_par_iter().for_each(&work);
+                jobs.into_par_iter().for_each(job);
             } else {
-                jobs.into_iter().for_each(&work);
+                jobs.into_iter().for_each(job);
             }
         }
     }
@@ -869,8 +900,9 @@ fn sweep<const FIRST: bool>(
     schedule: &Schedule,
     lambda_distance: &mut [f64],
     lambda_bend: &mut [DVec3],
+    hooks: BandHooks<'_>,
 ) {
-    schedule.for_each_band(x, lambda_distance, lambda_bend, |w| {
+    schedule.for_each_band(x, lambda_distance, lambda_bend, hooks, |w| {
         let (mut d0, mut b0) = (0, 0);
         for &(d1, b1) in &w.band.level_ends {
             let (d1, b1) = (d1 as usize - w.distance_start, b1 as usize - w.bend_start);
@@ -888,8 +920,9 @@ fn stretch_sweep(
     schedule: &Schedule,
     lambda_distance: &mut [f64],
     lambda_bend: &mut [DVec3],
+    hooks: BandHooks<'_>,
 ) {
-    schedule.for_each_band(x, lambda_distance, lambda_bend, |w| {
+    schedule.for_each_band(x, lambda_distance, lambda_bend, hooks, |w| {
         project_distance_slots(w.x, w.distance, w.stretch_slots, w.lambda_distance);
     });
 }
@@ -1219,36 +1252,43 @@ fn solve_chain_run(
     }
 }
 
-/// The chain solves of every column along the length, on the sweep-ordered positions (each
-/// column one contiguous run), in groups of whole columns. Columns share no along edge or
-/// stencil, so the groups are independent and the thread count cannot change a bit.
-fn solve_columns(
+/// The chain solves of the columns along the length in a run of the sweep-ordered positions
+/// (whole columns, each one contiguous run) starting at slot `first`. Columns share no along
+/// edge or stencil, so how the columns are grouped into runs cannot change a bit.
+fn solve_column_run(
     xs: &mut [DVec3],
+    first: usize,
     schedule: &Schedule,
     solves: u32,
     bend_solves: u32,
-    parallel: bool,
 ) {
     let n_along = schedule.n_along;
     if n_along < 2 {
         return;
     }
-    let group = n_along * (VERTEX_CHUNK / n_along).max(1);
-    let work = |(k, x): (usize, &mut [DVec3])| {
-        let run = k * group..k * group + x.len();
-        solve_chain_run(
-            x,
-            n_along,
-            &schedule.column_edges[run.clone()],
-            &schedule.column_bends[run.clone()],
-            &schedule.slot_inv_mass[run],
-            (solves, bend_solves),
-        );
-    };
+    let run = first..first + xs.len();
+    solve_chain_run(
+        xs,
+        n_along,
+        &schedule.column_edges[run.clone()],
+        &schedule.column_bends[run.clone()],
+        &schedule.slot_inv_mass[run],
+        (solves, bend_solves),
+    );
+}
+
+/// `columns` over all the sweep-ordered positions in groups of whole columns (for a substep
+/// without sweeps, whose band jobs would otherwise do it).
+fn solve_columns(xs: &mut [DVec3], schedule: &Schedule, columns: &SlotHook<'_>, parallel: bool) {
+    let group = schedule.n_along.max(1) * (VERTEX_CHUNK / schedule.n_along.max(1)).max(1);
     if parallel {
-        xs.par_chunks_mut(group).enumerate().for_each(work);
+        xs.par_chunks_mut(group)
+            .enumerate()
+            .for_each(|(k, x)| columns(k * group, x));
     } else {
-        xs.chunks_mut(group).enumerate().for_each(work);
+        xs.chunks_mut(group)
+            .enumerate()
+            .for_each(|(k, x)| columns(k * group, x));
     }
 }
 
@@ -1295,29 +1335,6 @@ fn for_chunks2_of<A: Send, B: Send>(
             .zip(b.chunks_mut(chunk))
             .enumerate()
             .for_each(|(k, (a, b))| f(k * chunk, a, b));
-    }
-}
-
-/// [`for_chunks`] over three slices of the same length at once.
-fn for_chunks3<A: Send, B: Send, C: Send>(
-    parallel: bool,
-    a: &mut [A],
-    b: &mut [B],
-    c: &mut [C],
-    f: impl Fn(usize, &mut [A], &mut [B], &mut [C]) + Sync,
-) {
-    if parallel {
-        a.par_chunks_mut(VERTEX_CHUNK)
-            .zip(b.par_chunks_mut(VERTEX_CHUNK))
-            .zip(c.par_chunks_mut(VERTEX_CHUNK))
-            .enumerate()
-            .for_each(|(k, ((a, b), c))| f(k * VERTEX_CHUNK, a, b, c));
-    } else {
-        a.chunks_mut(VERTEX_CHUNK)
-            .zip(b.chunks_mut(VERTEX_CHUNK))
-            .zip(c.chunks_mut(VERTEX_CHUNK))
-            .enumerate()
-            .for_each(|(k, ((a, b), c))| f(k * VERTEX_CHUNK, a, b, c));
     }
 }
 
@@ -1646,12 +1663,124 @@ mod tests {
         let mut x: Vec<DVec3> = schedule.order.iter().map(|&v| x0[v as usize]).collect();
         let mut lambda_distance = vec![0.0; schedule.distance.len()];
         let mut lambda_bend = vec![DVec3::ZERO; schedule.bend.len()];
-        sweep::<true>(&mut x, &schedule, &mut lambda_distance, &mut lambda_bend);
+        sweep::<true>(
+            &mut x,
+            &schedule,
+            &mut lambda_distance,
+            &mut lambda_bend,
+            BandHooks::default(),
+        );
         assert_ne!(expected, x0);
         let x: Vec<DVec3> = schedule.slot_of.iter().map(|&s| x[s as usize]).collect();
         for (a, b) in x.iter().zip(&expected) {
             for k in 0..3 {
                 assert_eq!(a[k].to_bits(), b[k].to_bits());
+            }
+        }
+    }
+
+    /// The work a sweep's band jobs do besides their constraints gives bitwise what it gives
+    /// as passes of its own (one before the sweep, one after), for one band and for odd and
+    /// even numbers of bands, on one thread and on two; each hook sees every slot once.
+    #[test]
+    fn band_hooks_do_bitwise_the_passes_they_replace() {
+        use std::sync::atomic::{AtomicU32, Ordering};
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .expect("pool");
+        for n_across in [2, 4, 6, 9, 33] {
+            let grid = Grid {
+                n_across,
+                n_along: 5,
+                width_m: 0.8,
+                length_m: 0.5,
+            };
+            let material = Material {
+                bend_along_nm: 3e-6,
+                bend_across_nm: 1e-6,
+                shear_n_m: 5.0,
+                areal_density_kg_m2: 0.06,
+                tensile_n_m: Material::DEFAULT_TENSILE_N_M,
+            };
+            let mut pinned = vec![false; grid.n_vertices()];
+            pinned[..n_across].fill(true);
+            let model = ClothModel::new(grid.clone(), material, &pinned);
+            let mut schedule = Schedule::default();
+            schedule.update(&model, 600.0f64 * 600.0, Chains::NONE);
+            let n = grid.n_vertices();
+            let x0: Vec<DVec3> = (0..n)
+                .map(|i| {
+                    let (u, v) = grid.material_uv(i);
+                    let s = i as f64;
+                    DVec3::new(u + 0.01 * (3.1 * s).sin(), -v, 0.02 * (0.9 * s).cos())
+                })
+                .collect();
+            let x0: Vec<DVec3> = schedule.order.iter().map(|&v| x0[v as usize]).collect();
+            let visits = [(); 2].map(|_| (0..n).map(|_| AtomicU32::new(0)).collect::<Vec<_>>());
+            // Depends on the slot (so `first` must be right) and, along a column, on the
+            // slots before it (so the runs must be whole columns and the sweep finished).
+            let before = |first: usize, xs: &mut [DVec3]| {
+                for (k, x) in xs.iter_mut().enumerate() {
+                    visits[0][first + k].fetch_add(1, Ordering::Relaxed);
+                    *x = *x * 1.5 + DVec3::splat((first + k) as f64 * 1e-3);
+                }
+            };
+            let after = |first: usize, xs: &mut [DVec3]| {
+                assert_eq!(first % 5, 0);
+                for visit in &visits[1][first..first + xs.len()] {
+                    visit.fetch_add(1, Ordering::Relaxed);
+                }
+                for column in xs.chunks_mut(5) {
+                    for j in 1..column.len() {
+                        column[j] += column[j - 1] * 0.25;
+                    }
+                }
+            };
+            let lambdas = || {
+                (
+                    vec![0.0; schedule.distance.len()],
+                    vec![DVec3::ZERO; schedule.bend.len()],
+                )
+            };
+            let mut expected = x0.clone();
+            before(0, &mut expected);
+            let (mut ld, mut lb) = lambdas();
+            sweep::<true>(
+                &mut expected,
+                &schedule,
+                &mut ld,
+                &mut lb,
+                BandHooks::default(),
+            );
+            after(0, &mut expected);
+            for two_threads in [false, true] {
+                for v in visits.iter().flatten() {
+                    v.store(0, Ordering::Relaxed);
+                }
+                let mut schedule = schedule.clone();
+                schedule.parallel = two_threads;
+                let mut x = x0.clone();
+                let (mut ld, mut lb) = lambdas();
+                let hooks = BandHooks {
+                    before_even: Some(&before),
+                    after: Some(&after),
+                };
+                let mut run = || sweep::<true>(&mut x, &schedule, &mut ld, &mut lb, hooks);
+                if two_threads {
+                    pool.install(run);
+                } else {
+                    run();
+                }
+                for (a, b) in x.iter().zip(&expected) {
+                    assert_eq!(
+                        a.to_array().map(f64::to_bits),
+                        b.to_array().map(f64::to_bits)
+                    );
+                }
+                for v in visits.iter().flatten() {
+                    assert_eq!(v.load(Ordering::Relaxed), 1, "{n_across} across");
+                }
             }
         }
     }
