@@ -276,8 +276,8 @@ pub struct BuiltScene {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WorkEstimate {
     pub mode: SimMode,
-    /// Dynamic: vertices × substeps × iterations over the run; static: multiply-adds of the
-    /// banded factorisations over the expected Newton iterations.
+    /// Dynamic: vertices × substeps over the run; static: multiply-adds of the banded
+    /// factorisations over the expected Newton iterations.
     pub units: f64,
     /// Estimated wall time on one core, s.
     pub estimated_s: f64,
@@ -298,9 +298,9 @@ pub struct OverBudget {
 fn describe_units(e: &WorkEstimate) -> String {
     match e.mode {
         SimMode::Dynamic => format!(
-            "{:.2e} vertex-substep-iterations at {:.0} ns each",
+            "{:.2e} vertex-substeps at {:.0} ns each",
             e.units,
-            WorkEstimate::DYNAMIC_S_PER_UNIT * 1e9
+            e.estimated_s / e.units.max(1.0) * 1e9
         ),
         SimMode::Static => format!(
             "{:.2e} multiply-adds of banded factorisation at {:.1} ns each",
@@ -311,9 +311,28 @@ fn describe_units(e: &WorkEstimate) -> String {
 }
 
 impl WorkEstimate {
-    /// Seconds per vertex, substep and iteration of the XPBD stepping on one core (measured:
-    /// 114 ns on the 64×64 bench, 122 ns on the bundled curtain at the standard preset).
-    pub const DYNAMIC_S_PER_UNIT: f64 = 120e-9;
+    /// Seconds per vertex and substep on one core of a substep with one sweep and no chain
+    /// solves (air, prediction, collisions, tethers and the scatter included), and what each
+    /// further sweep, stretch-only sweep, chain solve of the stretch (along or across) and
+    /// chain solve of the bending adds. Measured with `--example costs` (the fastest of 7
+    /// interleaved rounds of 30 frames): on the bundled curtain at the standard preset 104,
+    /// +49, +22, +12 / +10 and +21 ns; on the 64×64 bench sheet 98, +44, +22, +10 / +11 and
+    /// +24 ns.
+    pub const DYNAMIC_S_BASE: f64 = 104e-9;
+    pub const DYNAMIC_S_PER_SWEEP: f64 = 48e-9;
+    pub const DYNAMIC_S_PER_STRETCH_SWEEP: f64 = 22e-9;
+    pub const DYNAMIC_S_PER_CHAIN_SOLVE: f64 = 11e-9;
+    pub const DYNAMIC_S_PER_BEND_SOLVE: f64 = 23e-9;
+
+    /// Seconds per vertex and substep of stepping with `solver` on one core.
+    pub fn dynamic_s_per_vertex_substep(solver: &SolverSettings) -> f64 {
+        Self::DYNAMIC_S_BASE
+            + Self::DYNAMIC_S_PER_SWEEP * f64::from(solver.iterations.saturating_sub(1))
+            + Self::DYNAMIC_S_PER_STRETCH_SWEEP * f64::from(solver.stretch_sweeps)
+            + Self::DYNAMIC_S_PER_CHAIN_SOLVE
+                * f64::from(solver.along_solves.saturating_add(solver.across_solves))
+            + Self::DYNAMIC_S_PER_BEND_SOLVE * f64::from(solver.bend_solves)
+    }
     /// Seconds per multiply-add of the banded Cholesky factorisation, assembly included
     /// (measured: 2.0 ns of user CPU time over the whole static refinement study).
     pub const STATIC_S_PER_UNIT: f64 = 2.0e-9;
@@ -365,12 +384,12 @@ impl BuiltScene {
             SimMode::Dynamic => {
                 let frames = (duration_s / frame_dt_s).round().max(0.0);
                 let substeps = crate::solver::n_substeps(&self.params, frame_dt_s) as f64;
-                let units =
-                    n_vertices * substeps * frames * f64::from(self.params.solver.iterations);
+                let units = n_vertices * substeps * frames;
                 WorkEstimate {
                     mode,
                     units,
-                    estimated_s: units * WorkEstimate::DYNAMIC_S_PER_UNIT,
+                    estimated_s: units
+                        * WorkEstimate::dynamic_s_per_vertex_substep(&self.params.solver),
                 }
             }
             SimMode::Static => {

@@ -1,7 +1,7 @@
 //! The work budget: a run is costed before it starts and refused, with its estimate, when the
 //! estimate exceeds the budget.
 
-use lacelab_cloth::{OverBudget, Preset, Scene, SimMode};
+use lacelab_cloth::{OverBudget, Preset, Scene, SimMode, WorkEstimate};
 
 fn sheet(resolution: &str) -> Scene {
     let toml = format!(
@@ -47,6 +47,19 @@ fn the_estimate_follows_the_work_and_a_small_run_is_accepted() {
     let substeps = lacelab_cloth::n_substeps(&small.params, 1.0 / 30.0) as f64;
     assert_eq!(one.units, 81.0 * substeps * 30.0);
     assert!(one.check(1.0).is_ok());
+    // Each solver knob adds its measured cost per vertex-substep: the draft preset has one
+    // sweep, 2 chain solves along and 1 across.
+    let per_unit = |e: lacelab_cloth::WorkEstimate| e.estimated_s / e.units;
+    let draft = WorkEstimate::DYNAMIC_S_BASE + 3.0 * WorkEstimate::DYNAMIC_S_PER_CHAIN_SOLVE;
+    assert!((per_unit(one) / draft - 1.0).abs() < 1e-12);
+    let mut heavier = small;
+    heavier.params.solver.iterations = 3;
+    heavier.params.solver.bend_solves = 1;
+    let more = heavier.work_estimate(SimMode::Dynamic, 1.0, 1.0 / 30.0);
+    assert_eq!(more.units, one.units);
+    let expected =
+        draft + 2.0 * WorkEstimate::DYNAMIC_S_PER_SWEEP + WorkEstimate::DYNAMIC_S_PER_BEND_SOLVE;
+    assert!((per_unit(more) / expected - 1.0).abs() < 1e-12);
 }
 
 /// The cantilever strip of the refinement study (B = 0.02 gf·cm²/cm, W = 60 g/m², 2 cm wide,
