@@ -10,11 +10,15 @@
 
 use std::time::Instant;
 
-use lacelab_cloth::{ClothParams, ClothState, Preset, Scene, SolverSettings, n_substeps, step};
+use lacelab_cloth::{ClothParams, ClothState, SolverSettings, n_substeps, step};
 
 #[path = "../benches/common/sheet_64.rs"]
 mod sheet;
 use sheet::sheet_64;
+
+#[path = "common/curtain.rs"]
+mod curtain;
+use curtain::curtain;
 
 /// A variant: its name and its change to the sweep-alone settings.
 type Variant = (&'static str, fn(&mut SolverSettings));
@@ -27,16 +31,6 @@ const VARIANTS: [Variant; 6] = [
     ("+1 across solve", |s| s.across_solves += 1),
     ("+1 bend solve", |s| s.bend_solves += 1),
 ];
-
-fn curtain() -> (ClothParams, ClothState, f64) {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../experiments/lace-curtain/scenes/curtain.toml"
-    );
-    let scene = Scene::load(std::path::Path::new(path)).expect("bundled scene");
-    let built = scene.build(Preset::Standard).expect("build");
-    (built.params, built.state, 1.0 / scene.frame_rate_hz)
-}
 
 fn measure(
     name: &str,

@@ -8,21 +8,15 @@
 
 use std::time::Instant;
 
-use lacelab_cloth::{ClothParams, ClothState, Preset, Scene, SolverSettings, n_substeps, step};
+use lacelab_cloth::{ClothParams, ClothState, SolverSettings, n_substeps, step};
 
 #[path = "../benches/common/sheet_64.rs"]
 mod sheet;
 use sheet::sheet_64;
 
-fn curtain() -> (ClothParams, ClothState, f64) {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../experiments/lace-curtain/scenes/curtain.toml"
-    );
-    let scene = Scene::load(std::path::Path::new(path)).expect("bundled scene");
-    let built = scene.build(Preset::Standard).expect("build");
-    (built.params, built.state, 1.0 / scene.frame_rate_hz)
-}
+#[path = "common/curtain.rs"]
+mod curtain;
+use curtain::curtain;
 
 fn measure(name: &str, params: ClothParams, state: ClothState, dt: f64, n: u32, frames: usize) {
     let one = ClothParams {

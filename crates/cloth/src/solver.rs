@@ -1590,11 +1590,12 @@ mod tests {
         }
     }
 
-    #[test]
-    fn wavefront_sweep_is_bitwise_the_plain_sweep() {
+    /// A sheet of `n_across` × `n_along` vertices pinned along its top, and a crumpled
+    /// placement of it (vertex order), so that every constraint is violated.
+    fn crumpled_sheet(n_across: usize, n_along: usize) -> (ClothModel, Vec<DVec3>) {
         let grid = Grid {
-            n_across: 9,
-            n_along: 7,
+            n_across,
+            n_along,
             width_m: 0.8,
             length_m: 0.6,
         };
@@ -1607,9 +1608,7 @@ mod tests {
         };
         let mut pinned = vec![false; grid.n_vertices()];
         pinned[..grid.n_across].fill(true);
-        let model = ClothModel::new(grid.clone(), material, &pinned);
-        // A crumpled placement, so every constraint is violated.
-        let x0: Vec<DVec3> = (0..grid.n_vertices())
+        let x0 = (0..grid.n_vertices())
             .map(|i| {
                 let (u, v) = grid.material_uv(i);
                 let s = i as f64;
@@ -1620,6 +1619,13 @@ mod tests {
                 )
             })
             .collect();
+        (ClothModel::new(grid, material, &pinned), x0)
+    }
+
+    #[test]
+    fn wavefront_sweep_is_bitwise_the_plain_sweep() {
+        let (model, x0) = crumpled_sheet(9, 7);
+        let grid = &model.grid;
         let inv_h2 = 600.0f64 * 600.0;
         let mut expected = x0.clone();
         plain_sweep(&mut expected, &model, inv_h2);
@@ -1690,32 +1696,10 @@ mod tests {
             .build()
             .expect("pool");
         for n_across in [2, 4, 6, 9, 33] {
-            let grid = Grid {
-                n_across,
-                n_along: 5,
-                width_m: 0.8,
-                length_m: 0.5,
-            };
-            let material = Material {
-                bend_along_nm: 3e-6,
-                bend_across_nm: 1e-6,
-                shear_n_m: 5.0,
-                areal_density_kg_m2: 0.06,
-                tensile_n_m: Material::DEFAULT_TENSILE_N_M,
-            };
-            let mut pinned = vec![false; grid.n_vertices()];
-            pinned[..n_across].fill(true);
-            let model = ClothModel::new(grid.clone(), material, &pinned);
+            let (model, x0) = crumpled_sheet(n_across, 5);
             let mut schedule = Schedule::default();
             schedule.update(&model, 600.0f64 * 600.0, Chains::NONE);
-            let n = grid.n_vertices();
-            let x0: Vec<DVec3> = (0..n)
-                .map(|i| {
-                    let (u, v) = grid.material_uv(i);
-                    let s = i as f64;
-                    DVec3::new(u + 0.01 * (3.1 * s).sin(), -v, 0.02 * (0.9 * s).cos())
-                })
-                .collect();
+            let n = model.grid.n_vertices();
             let x0: Vec<DVec3> = schedule.order.iter().map(|&v| x0[v as usize]).collect();
             let visits = [(); 2].map(|_| (0..n).map(|_| AtomicU32::new(0)).collect::<Vec<_>>());
             // Depends on the slot (so `first` must be right) and, along a column, on the
