@@ -11,7 +11,15 @@ e = 0.4c / 0.2c / 0.1c for l/c = 2; the crate: +1.632° / +0.443° / +0.117°), 
 is the discretisation's. `--angle` uses the hinge energy B/(2e)·Δθ² instead: +1.235° at 0.4c,
 still above 1°.
 
-    python3 crates/cloth/scripts/cantilever_chain.py [--angle]
+`--linear` gives the small-deflection limit of the same stencils (a banded solve, exact to
+rounding): the tip deflects too far by exactly (e/l)² under self-weight and (e/l)²/2 under a
+tip load (so 4 % at 0.4c for l = 2c, where the chord angle is 3.9 % high). Under a tip load the
+stencils give every curvature exactly; the whole error is the first free vertex, which misses
+the κ′(0)·e³/6 of the clamp's Taylor series: a clamp rotation of V·e²/(6B), V the shear force
+at the clamp. The clamp stiffness that would cancel it, 2/(1 − e·V/(3M)), depends on the
+load's ratio V/M there (2.31 for self-weight at e = l/5), so no fixed stiffness does.
+
+    python3 crates/cloth/scripts/cantilever_chain.py [--angle | --linear]
 """
 import sys
 
@@ -51,7 +59,34 @@ def chord_angle_deg(n, l_over_c=2.0, angle_energy=False):
     return np.degrees(np.arctan2(-d[1], d[0]))
 
 
+def linear_tip_error(n, tip_load=False):
+    """Relative tip-deflection error of the small-deflection chain (l = B = 1, load 1)."""
+    e = 1.0 / n
+    m = n + 2  # the row behind the clamp, the clamp, n free vertices
+    stiffness = np.zeros((m, m))
+    for k in range(1, n + 1):
+        s = np.zeros(m)
+        s[k - 1 : k + 2] = (1.0, -2.0, 1.0)
+        stiffness += (2.0 if k == 1 else 1.0) / e**3 * np.outer(s, s)
+    load = np.zeros(m)
+    if tip_load:
+        load[-1] = 1.0
+    else:
+        load[2:] = e
+        load[-1] = e / 2
+    w = np.linalg.solve(stiffness[2:, 2:], load[2:])
+    exact = 1.0 / 3.0 if tip_load else 1.0 / 8.0
+    return w[-1] / exact - 1.0
+
+
 if __name__ == "__main__":
+    if "--linear" in sys.argv:
+        for n in [2, 3, 5, 10, 20]:
+            print(
+                f"{n} links: tip deflection {linear_tip_error(n):+.6f} (self-weight), "
+                f"{linear_tip_error(n, True):+.6f} (tip load); (e/l)² = {1 / n**2:.6f}"
+            )
+        sys.exit()
     angle = "--angle" in sys.argv
     for l_over_c, exact in EXACT_DEG.items():
         for edge in [0.4, 0.2, 0.1, 0.05]:
