@@ -19,7 +19,12 @@ the κ′(0)·e³/6 of the clamp's Taylor series: a clamp rotation of V·e²/(6B
 at the clamp. The clamp stiffness that would cancel it, 2/(1 − e·V/(3M)), depends on the
 load's ratio V/M there (2.31 for self-weight at e = l/5), so no fixed stiffness does.
 
-    python3 crates/cloth/scripts/cantilever_chain.py [--angle | --linear]
+`--clamp-law` raises the clamp stencil's factor from 2 to the crate's clamp law f = 3 − ρ/2
+(ρ = v_next·v/|v|², bounded to [0, 2]; `ClothModel::clamp_compliance_scale`), iterated to its
+fixed point: −0.159 / −0.095 / −0.039° at 0.4c for l/c = 1.5 / 2 / 3 (the crate's static
+solve, 5 mm strip: −0.164 / −0.102 / −0.041°), and within 0.06° from 0.2c down.
+
+    python3 crates/cloth/scripts/cantilever_chain.py [--angle | --linear | --clamp-law]
 """
 import sys
 
@@ -29,7 +34,7 @@ from scipy.optimize import minimize
 EXACT_DEG = {1.5: 22.176, 2.0: 41.487, 3.0: 66.959}
 
 
-def chord_angle_deg(n, l_over_c=2.0, angle_energy=False):
+def chord_angle_deg(n, l_over_c=2.0, angle_energy=False, clamp_law=False):
     e = l_over_c / n
 
     def positions(theta):
@@ -39,11 +44,11 @@ def chord_angle_deg(n, l_over_c=2.0, angle_energy=False):
             x[k + 2] = x[k + 1] + e * np.array([np.cos(theta[k]), -np.sin(theta[k])])
         return x
 
-    def energy(theta):
+    def energy(theta, clamp_factor):
         x = positions(theta)
         bend = 0.0
         for k in range(n):
-            clamp = 2.0 if k == 0 else 1.0
+            clamp = clamp_factor if k == 0 else 1.0
             if angle_energy:
                 d_theta = theta[k] - (0.0 if k == 0 else theta[k - 1])
                 bend += 0.5 * clamp / e * d_theta**2
@@ -54,8 +59,19 @@ def chord_angle_deg(n, l_over_c=2.0, angle_energy=False):
         mass[-1] *= 0.5
         return bend + np.sum(mass * x[2:, 1])
 
-    r = minimize(energy, np.linspace(0.1, 0.8, n), method="BFGS", options={"gtol": 1e-12})
-    d = positions(r.x)[-1] - positions(r.x)[1]
+    theta, f = np.linspace(0.1, 0.8, n), 2.0
+    # The clamp law, iterated to its fixed point: f = 3 − ρ/2 from the two first stencils.
+    for _ in range(50 if clamp_law and n >= 2 else 1):
+        theta = minimize(
+            energy, theta, args=(f,), method="BFGS", options={"gtol": 1e-12}
+        ).x
+        x = positions(theta)
+        v, v_next = x[0] - 2 * x[1] + x[2], x[1] - 2 * x[2] + x[3]
+        f_new = 3.0 - 0.5 * np.clip(v_next @ v / (v @ v), 0.0, 2.0)
+        if abs(f_new - f) < 1e-10:
+            break
+        f = f_new
+    d = positions(theta)[-1] - positions(theta)[1]
     return np.degrees(np.arctan2(-d[1], d[0]))
 
 
@@ -88,8 +104,9 @@ if __name__ == "__main__":
             )
         sys.exit()
     angle = "--angle" in sys.argv
+    law = "--clamp-law" in sys.argv
     for l_over_c, exact in EXACT_DEG.items():
         for edge in [0.4, 0.2, 0.1, 0.05]:
             n = max(1, round(l_over_c / edge))
-            err = chord_angle_deg(n, l_over_c, angle) - exact
+            err = chord_angle_deg(n, l_over_c, angle, law) - exact
             print(f"l/c {l_over_c}: e = {l_over_c / n:.3f} c, {n} links: {err:+.3f}°")

@@ -34,7 +34,7 @@ pub use kes::{
 };
 pub use mesh::{BendConstraint, DistanceConstraint, Grid};
 pub use model::{
-    BENDING_SCALE, ClothModel, ClothParams, Environment, Material, Plane, SolverSettings,
+    BENDING_SCALE, Clamp, ClothModel, ClothParams, Environment, Material, Plane, SolverSettings,
 };
 pub use preset::{Preset, PresetSettings, UnknownPreset};
 pub use scene::{

@@ -61,6 +61,19 @@ pub struct ClothModel {
     pub tethers: Vec<Tether>,
 }
 
+/// A bending stencil at a clamp (two pinned vertices on one side, the middle one the clamp's
+/// edge) and the next stencil along the same line, whose curvature the clamp's stiffness
+/// follows (see [`ClothModel::clamp_compliance_scale`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Clamp {
+    /// The clamp's stencil, an index into [`ClothModel::bend`].
+    pub stencil: usize,
+    /// The next stencil along the line, away from the clamp (an index into `bend`).
+    pub next: usize,
+    /// The next stencil's stiffness over the clamp's plain (unscaled) stiffness.
+    pub stiffness_ratio: f64,
+}
+
 /// A unilateral distance limit |x_i − x_anchor| ≤ max_m to a pinned anchor.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tether {
@@ -197,6 +210,8 @@ impl ClothModel {
         // (ghost-node) second difference 2·v/l²: energy ½·B·(2v/l²)²·(l/2) = 2 × the plain
         // stencil's. Without this the clamp acts half a cell further back (measured: a 5-segment
         // cantilever droops 1.44× the exact linear deflection, ≈ ((l + l/2)/l)⁴ at 5 segments).
+        // The stepping and the static solve raise it further by the state's clamp law
+        // (`clamp_compliance_scale`).
         for c in &mut bend {
             let [a, b, d] = c.vertices.map(|k| pinned[k as usize]);
             if b && (a ^ d) {
@@ -217,6 +232,70 @@ impl ClothModel {
             bend,
             tethers: Vec::new(),
         }
+    }
+
+    /// The bending stencils at clamps that have a next stencil along their line, in the order
+    /// of `bend`. A clamp stencil [p, c, q] has p and c pinned and q free (or the reverse);
+    /// its next stencil is the one centred on q with c at one end.
+    pub fn clamps(&self) -> Vec<Clamp> {
+        let pinned = |v: u32| self.inv_mass[v as usize] == 0.0;
+        // Stencils by middle vertex (at most one along and one across each vertex).
+        let mut by_middle: Vec<Vec<usize>> = vec![Vec::new(); self.inv_mass.len()];
+        for (k, c) in self.bend.iter().enumerate() {
+            by_middle[c.vertices[1] as usize].push(k);
+        }
+        let mut clamps = Vec::new();
+        for (k, c) in self.bend.iter().enumerate() {
+            let [a, b, d] = c.vertices;
+            if !pinned(b) || pinned(a) == pinned(d) {
+                continue;
+            }
+            let free = if pinned(a) { d } else { a };
+            let next = by_middle[free as usize].iter().copied().find(|&n| {
+                let [na, _, nd] = self.bend[n].vertices;
+                na == b || nd == b
+            });
+            if let Some(next) = next {
+                // The stored clamp compliance is the plain one halved (see `new`).
+                let stiffness_ratio = 2.0 * c.compliance / self.bend[next].compliance;
+                if stiffness_ratio.is_finite() && stiffness_ratio > 0.0 {
+                    clamps.push(Clamp {
+                        stencil: k,
+                        next,
+                        stiffness_ratio,
+                    });
+                }
+            }
+        }
+        clamps
+    }
+
+    /// The factor on a clamp stencil's stored compliance at positions `x`, in [2/3, 1]: the
+    /// clamp's stiffness is f times the plain stencil's, f = 3 − ρ/2 with ρ the next stencil's
+    /// bending moment over the clamp's plain one, (k_next/k)·(v_next·v)/|v|² for the stencils'
+    /// second differences v, bounded to [0, 2] (so f ∈ [2, 3]; f = 2 for a straight strip).
+    ///
+    /// Why: with the plain mirrored clamp (f = 2) the first free vertex misses the κ′(0)·l³/6
+    /// term of its Taylor series, a clamp rotation of V·l²/(6B) for the shear force V there,
+    /// which makes a coarse cantilever droop too far (the tip by (l/L)² under its own weight,
+    /// 4 % at five edges). The clamp stiffness that cancels it is f = 2/(1 − l·V/(3M)), and
+    /// l·V/M ≈ 1 − M_next/M_clamp from the two stencils, which gives f = 3 − ρ/2; under a tip
+    /// load it makes the linear cantilever exact (`scripts/cantilever_chain.py`). The law
+    /// depends on the state, so the dynamic step evaluates it at the start of each substep
+    /// and the static solve at each Newton iterate.
+    pub fn clamp_compliance_scale(&self, clamp: &Clamp, x: &[DVec3]) -> f64 {
+        let second_difference = |k: usize| {
+            let [a, b, d] = self.bend[k].vertices.map(|v| x[v as usize]);
+            a - b * 2.0 + d
+        };
+        let v = second_difference(clamp.stencil);
+        let v_next = second_difference(clamp.next);
+        let vv = v.length_squared();
+        let rho = clamp.stiffness_ratio * v_next.dot(v) / vv;
+        if !(vv > 0.0 && rho.is_finite()) {
+            return 1.0;
+        }
+        2.0 / (3.0 - 0.5 * rho.clamp(0.0, 2.0))
     }
 
     /// Slack of the long-range attachments: a vertex may be 1 % farther from its anchor than in
@@ -355,7 +434,7 @@ pub struct SolverSettings {
     pub bend_solves: u32,
     /// Threads that step the cloth: 0 = the current rayon pool (one per core unless the
     /// program set it otherwise). The result is bitwise the same for any number: the sweep
-    /// runs over a fixed partition of the grid into bands of rows, not over the threads.
+    /// runs over a fixed partition of the grid into bands of columns, not over the threads.
     pub threads: u32,
 }
 
@@ -365,4 +444,90 @@ pub struct ClothParams {
     pub model: ClothModel,
     pub environment: Environment,
     pub solver: SolverSettings,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A strip 3 vertices wide and 6 long, clamped by its first two rows.
+    fn clamped_strip() -> ClothModel {
+        let grid = Grid {
+            n_across: 3,
+            n_along: 6,
+            width_m: 0.02,
+            length_m: 0.05,
+        };
+        let material = Material {
+            bend_along_nm: 2e-6,
+            bend_across_nm: 1e-6,
+            shear_n_m: 5.0,
+            areal_density_kg_m2: 0.06,
+            tensile_n_m: Material::DEFAULT_TENSILE_N_M,
+        };
+        let mut pinned = vec![false; grid.n_vertices()];
+        pinned[..6].fill(true);
+        ClothModel::new(grid, material, &pinned)
+    }
+
+    /// Positions of the strip bent along its length by `turn(k)` radians at row k.
+    fn bent(model: &ClothModel, turn: impl Fn(usize) -> f64) -> Vec<DVec3> {
+        let grid = &model.grid;
+        let e = grid.length_m / (grid.n_along - 1) as f64;
+        let mut x = vec![DVec3::ZERO; grid.n_vertices()];
+        let (mut p, mut angle) = (DVec3::ZERO, 0.0);
+        for row in 0..grid.n_along {
+            if row >= 2 {
+                angle += turn(row - 1);
+            }
+            if row >= 1 {
+                p += DVec3::new(angle.cos(), -angle.sin(), 0.0) * e;
+            }
+            for col in 0..grid.n_across {
+                x[grid.index(row, col)] = p + DVec3::Z * (col as f64 * 0.01);
+            }
+        }
+        x
+    }
+
+    #[test]
+    fn the_clamp_law_follows_the_next_stencils_curvature() {
+        let model = clamped_strip();
+        let clamps = model.clamps();
+        // One clamp per column, the along stencil over rows 0–2; its next one is rows 1–3.
+        assert_eq!(clamps.len(), 3);
+        for c in &clamps {
+            let [a, b, d] = model.bend[c.stencil].vertices.map(|v| v as usize / 3);
+            assert_eq!((a, b, d), (0, 1, 2));
+            let [a, b, d] = model.bend[c.next].vertices.map(|v| v as usize / 3);
+            assert_eq!((a, b, d), (1, 2, 3));
+            assert!((c.stiffness_ratio - 1.0).abs() < 1e-12, "{c:?}");
+        }
+        let scale = |x: &[DVec3]| model.clamp_compliance_scale(&clamps[1], x);
+        // Straight: the mirrored clamp alone (f = 2).
+        assert_eq!(scale(&bent(&model, |_| 0.0)), 1.0);
+        // Turns t₁ at the clamp and t₂ next: the second differences are 2e·sin(t/2) long and
+        // (t₁ + t₂)/2 apart, so ρ = sin(t₂/2)/sin(t₁/2)·cos((t₁ + t₂)/2) and f = 3 − ρ/2.
+        let expected = |t1: f64, t2: f64| {
+            let rho = (0.5 * t2).sin() / (0.5 * t1).sin() * (0.5 * (t1 + t2)).cos();
+            2.0 / (3.0 - 0.5 * rho)
+        };
+        // An arc (equal turns): ρ ≈ 1, f ≈ 2.5.
+        let arc = scale(&bent(&model, |_| 0.1));
+        assert!((arc - expected(0.1, 0.1)).abs() < 1e-12, "{arc}");
+        assert!((arc - 0.8).abs() < 2e-3);
+        // A moment falling off from the clamp, as under a tip load: ρ ≈ 0.8, f ≈ 2.6.
+        let falling = scale(&bent(&model, |k| if k == 1 { 0.1 } else { 0.08 }));
+        assert!((falling - expected(0.1, 0.08)).abs() < 1e-12, "{falling}");
+        // Curvature of the other sign beyond the clamp, or none at the clamp: bounded.
+        assert!(
+            (scale(&bent(&model, |k| if k == 1 { 0.1 } else { -0.1 })) - 2.0 / 3.0).abs() < 1e-12
+        );
+        assert_eq!(
+            scale(&bent(&model, |k| if k == 1 { 0.0 } else { 0.1 })),
+            1.0
+        );
+        // Never NaN: positions that coincide give the plain clamp.
+        assert_eq!(scale(&vec![DVec3::ZERO; 18]), 1.0);
+    }
 }

@@ -18,7 +18,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::mesh::{BendConstraint, DistanceConstraint};
-use crate::model::{ClothModel, ClothParams, Environment, Tether};
+use crate::model::{Clamp, ClothModel, ClothParams, Environment, Tether};
 
 /// The changing part of a simulation: plain data, stepped by [`step`].
 #[derive(Debug, Clone, PartialEq)]
@@ -185,6 +185,7 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
     // tethers, collisions, the row solves and the new velocities. Every vertex's operations
     // are the same, in the same order, as in one pass each: only the number of hand-overs
     // changes.
+    state.schedule.apply_clamps(model, &state.positions);
     let air = air_shares(state, params, h, parallel);
     let damping = (-env.damping_per_s * h).exp();
     let g = env.gravity_m_s2 * h;
@@ -428,6 +429,29 @@ struct Schedule {
     parallel_tethers: bool,
     /// What the schedule was built from, so a step with the same model and substep reuses it.
     built_from: Option<ScheduleSource>,
+    /// The clamp stencils, whose compliance follows the state (see
+    /// [`ClothModel::clamp_compliance_scale`]): set at the start of every substep.
+    clamps: Vec<ClampSlot>,
+}
+
+/// A clamp stencil's place in the schedule and its constants at the stored compliance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ClampSlot {
+    clamp: Clamp,
+    /// α̃ at the stored compliance.
+    alpha: f64,
+    /// w₀ + 4w₁ + w₂.
+    weights: f64,
+    at: ClampAt,
+}
+
+/// Where a clamp stencil's α̃ is: a packed stencil of the sweep, or the chain solves' α̃ at a
+/// slot of a column or a vertex of a row.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ClampAt {
+    Sweep(usize),
+    Column(usize),
+    Row(usize),
 }
 
 /// A band of columns: its slices of the schedule's arrays end where the next band's begin.
@@ -591,6 +615,17 @@ impl Schedule {
             band_of_column[band_first_column(k)..band_first_column(k + 1)].fill(k);
         }
         let band_of = |vs: &[u32]| band_of_column[span(vs).0];
+        // The clamp stencils, by their first two vertices (which name a stencil).
+        let clamps = model.clamps();
+        let clamp_at: std::collections::HashMap<(u32, u32), usize> = clamps
+            .iter()
+            .enumerate()
+            .map(|(k, c)| {
+                let [a, b, _] = model.bend[c.stencil].vertices;
+                ((a, b), k)
+            })
+            .collect();
+        let mut clamp_place = vec![None; clamps.len()];
         let slot_of_vertex = std::mem::take(&mut self.slot_of);
         let slot_of = |v: u32| slot_of_vertex[v as usize];
 
@@ -713,6 +748,9 @@ impl Schedule {
                 let slot = &mut bend_start[l as usize];
                 let [wa, wb, wd] = c.vertices.map(|v| inv_mass[v as usize]);
                 let alpha = c.compliance * inv_h2;
+                if let Some(&k) = clamp_at.get(&(c.vertices[0], c.vertices[1])) {
+                    clamp_place[k] = Some(ClampAt::Sweep(b_base + *slot));
+                }
                 // Gradient weights (1, −2, 1): Σ wᵢKᵢ² = w₀ + 4w₁ + w₂.
                 packed_bend[*slot] = Some(PackedBend {
                     vertices: c.vertices.map(|v| slot_of(v) - first),
@@ -749,10 +787,17 @@ impl Schedule {
             for c in &model.bend {
                 let [a, b, d] = c.vertices.map(|v| v as usize);
                 let alpha = c.compliance * inv_h2;
-                if b == a + n_across && d == b + n_across {
+                let place = if b == a + n_across && d == b + n_across {
                     self.column_bends[slot_of_vertex[a] as usize] = alpha;
+                    ClampAt::Column(slot_of_vertex[a] as usize)
                 } else if b == a + 1 && d == b + 1 {
                     self.row_bends[a] = alpha;
+                    ClampAt::Row(a)
+                } else {
+                    continue;
+                };
+                if let Some(&k) = clamp_at.get(&(c.vertices[0], c.vertices[1])) {
+                    clamp_place[k] = Some(place);
                 }
             }
         }
@@ -768,6 +813,18 @@ impl Schedule {
             }
         }
         self.slot_of = slot_of_vertex;
+        self.clamps.clear();
+        for (clamp, place) in clamps.into_iter().zip(clamp_place) {
+            let Some(at) = place else { continue };
+            let c = &model.bend[clamp.stencil];
+            let [wa, wb, wd] = c.vertices.map(|v| inv_mass[v as usize]);
+            self.clamps.push(ClampSlot {
+                clamp,
+                alpha: c.compliance * inv_h2,
+                weights: wa + 4.0 * wb + wd,
+                at,
+            });
+        }
         self.parallel =
             self.distance.len() + self.bend.len() >= PARALLEL_MIN_CONSTRAINTS && n_bands >= 4;
 
@@ -800,6 +857,22 @@ impl Schedule {
                 .tethers
                 .iter()
                 .all(|t| inv_mass[t.anchor as usize] == 0.0);
+    }
+
+    /// Sets each clamp stencil's α̃ by the clamp law at positions `x` (vertex order).
+    fn apply_clamps(&mut self, model: &ClothModel, x: &[DVec3]) {
+        for slot in &self.clamps {
+            let alpha = slot.alpha * model.clamp_compliance_scale(&slot.clamp, x);
+            match slot.at {
+                ClampAt::Sweep(k) => {
+                    let c = &mut self.bend[k];
+                    c.alpha = alpha;
+                    c.inv_denom = 1.0 / (slot.weights + alpha);
+                }
+                ClampAt::Column(k) => self.column_bends[k] = alpha,
+                ClampAt::Row(k) => self.row_bends[k] = alpha,
+            }
+        }
     }
 
     /// The start of band `k`'s slices of the distance constraints, bending stencils and

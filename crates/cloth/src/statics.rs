@@ -20,7 +20,7 @@
 
 use glam::DVec3;
 
-use crate::model::ClothParams;
+use crate::model::{Clamp, ClothParams};
 use crate::solver::ClothState;
 
 /// How hard the static solve works and when it stops.
@@ -83,12 +83,46 @@ const ROUND_OFF_ULPS: f64 = 128.0;
 const STAGE_MAX_ITERATIONS: usize = 40;
 
 /// What the energy is made of in one stage of the solve.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct Terms {
     /// Collider penalty stiffness, N/m.
     contact_k: f64,
     /// Factor on the stretch and shear stiffness (1 = the model's).
     in_plane_scale: f64,
+    /// Each bending stencil's compliance: the model's, the clamps' by the clamp law at the
+    /// positions last given to [`Terms::set_clamps`].
+    bend_compliance: Vec<f64>,
+    clamps: Vec<Clamp>,
+}
+
+impl Terms {
+    /// The terms of `params` with the clamp law evaluated at `x`.
+    fn new(params: &ClothParams, x: &[DVec3], contact_k: f64, in_plane_scale: f64) -> Self {
+        let model = &params.model;
+        let mut terms = Self {
+            contact_k,
+            in_plane_scale,
+            bend_compliance: model.bend.iter().map(|c| c.compliance).collect(),
+            clamps: model.clamps(),
+        };
+        terms.set_clamps(params, x);
+        terms
+    }
+
+    /// Evaluates the clamp law at `x`; returns the largest relative change of a clamp's
+    /// compliance.
+    fn set_clamps(&mut self, params: &ClothParams, x: &[DVec3]) -> f64 {
+        let model = &params.model;
+        let mut change = 0.0f64;
+        for clamp in &self.clamps {
+            let compliance =
+                model.bend[clamp.stencil].compliance * model.clamp_compliance_scale(clamp, x);
+            let old = &mut self.bend_compliance[clamp.stencil];
+            change = change.max((compliance / *old - 1.0).abs());
+            *old = compliance;
+        }
+        change
+    }
 }
 
 /// Penalty stiffness of a collider, per metre of penetration, in units of the heaviest free
@@ -147,10 +181,7 @@ pub fn solve_static(
     }
     for (stage, &in_plane_scale) in stages.iter().enumerate() {
         let last = stage + 1 == stages.len();
-        let terms = Terms {
-            contact_k,
-            in_plane_scale,
-        };
+        let mut terms = Terms::new(params, &x, contact_k, in_plane_scale);
         // The softened stages only need to bring the shape close: a loose stop.
         let stage_tolerance = if last {
             tolerance_n
@@ -225,18 +256,14 @@ pub fn solve_static(
             } else {
                 mu = (mu * 10.0).max(1e-6);
             }
+            // The clamps' stiffness follows the state: the residual is that of the clamp law
+            // at the new iterate, so a converged solve is its fixed point.
+            terms.set_clamps(params, &x);
             residual = gradient_into(&x, params, &terms, &mut gradient);
             converged = residual <= stage_tolerance;
         }
     }
-    let energy_j = potential(
-        &x,
-        params,
-        &Terms {
-            contact_k,
-            in_plane_scale: 1.0,
-        },
-    );
+    let energy_j = potential(&x, params, &Terms::new(params, &x, contact_k, 1.0));
     state.positions = x;
     state.previous.copy_from_slice(&state.positions);
     state.velocities.fill(DVec3::ZERO);
@@ -281,10 +308,12 @@ pub fn max_residual_force_n(state: &ClothState, params: &ClothParams) -> f64 {
     gradient_into(
         &state.positions,
         params,
-        &Terms {
-            contact_k: CONTACT_STIFFNESS_PER_WEIGHT * force_scale,
-            in_plane_scale: 1.0,
-        },
+        &Terms::new(
+            params,
+            &state.positions,
+            CONTACT_STIFFNESS_PER_WEIGHT * force_scale,
+            1.0,
+        ),
         &mut gradient,
     )
 }
@@ -298,9 +327,9 @@ fn potential(x: &[DVec3], params: &ClothParams, terms: &Terms) -> f64 {
         let s = (x[c.i as usize] - x[c.j as usize]).length() - c.rest_m;
         e += 0.5 * s * s * terms.in_plane_scale / c.compliance;
     }
-    for c in &model.bend {
+    for (c, compliance) in model.bend.iter().zip(&terms.bend_compliance) {
         let [a, b, d] = c.vertices.map(|k| k as usize);
-        e += 0.5 * (x[a] - x[b] * 2.0 + x[d]).length_squared() / c.compliance;
+        e += 0.5 * (x[a] - x[b] * 2.0 + x[d]).length_squared() / compliance;
     }
     for (i, p) in x.iter().enumerate() {
         if model.is_pinned(i) {
@@ -336,11 +365,11 @@ fn potential_change(from: &[DVec3], to: &[DVec3], params: &ClothParams, terms: &
         };
         change += 0.5 * dl * (l1 + l0 - 2.0 * c.rest_m) * terms.in_plane_scale / c.compliance;
     }
-    for c in &model.bend {
+    for (c, compliance) in model.bend.iter().zip(&terms.bend_compliance) {
         let [a, b, d] = c.vertices.map(|k| k as usize);
         let v0 = from[a] - from[b] * 2.0 + from[d];
         let dv = (to[a] - from[a]) - (to[b] - from[b]) * 2.0 + (to[d] - from[d]);
-        change += 0.5 * dv.dot(v0 * 2.0 + dv) / c.compliance;
+        change += 0.5 * dv.dot(v0 * 2.0 + dv) / compliance;
     }
     for i in 0..from.len() {
         if model.is_pinned(i) {
@@ -375,9 +404,9 @@ fn gradient_into(x: &[DVec3], params: &ClothParams, terms: &Terms, gradient: &mu
         gradient[i] += f;
         gradient[j] -= f;
     }
-    for c in &model.bend {
+    for (c, compliance) in model.bend.iter().zip(&terms.bend_compliance) {
         let [a, b, d] = c.vertices.map(|k| k as usize);
-        let v = (x[a] - x[b] * 2.0 + x[d]) / c.compliance;
+        let v = (x[a] - x[b] * 2.0 + x[d]) / compliance;
         gradient[a] += v;
         gradient[b] -= v * 2.0;
         gradient[d] += v;
@@ -455,8 +484,8 @@ fn assemble(
         add_block(band, j, j, &h);
         add_block(band, i, j, &neg);
     }
-    for c in &model.bend {
-        let k = 1.0 / c.compliance;
+    for (c, compliance) in model.bend.iter().zip(&terms.bend_compliance) {
+        let k = 1.0 / compliance;
         let w = [1.0, -2.0, 1.0];
         for (p, &vp) in c.vertices.iter().enumerate() {
             for (q, &vq) in c.vertices.iter().enumerate().take(p + 1) {
@@ -694,10 +723,7 @@ mod tests {
     #[test]
     fn gradient_and_hessian_match_finite_differences_of_the_energy() {
         let (params, x) = small_params();
-        let k_c = &Terms {
-            contact_k: 3.0,
-            in_plane_scale: 0.7,
-        };
+        let k_c = &Terms::new(&params, &x, 3.0, 0.7);
         let n = x.len();
         let mut g = vec![DVec3::ZERO; n];
         gradient_into(&x, &params, k_c, &mut g);

@@ -8,44 +8,49 @@ use lacelab_cloth::{
     Preset, Scene, SceneError, SimMode, StaticSettings, max_residual_force_n, solve_static,
 };
 
-/// Within 1° of the exact elastica at the reference preset's own edge (0.2c) and at the finest
-/// edge of the study (0.02c), l/c = 2, and the error shrinks as the grid is refined. A 2 mm
-/// strip keeps the finest grid cheap (the elastica is per unit width).
+/// Within 1° of the exact elastica (in fact within 0.2°) from the coarsest edge of the study
+/// (0.4c) to the finest (0.02c), l/c = 2, and the error does not grow as the grid is refined:
+/// each grid's error is at most the coarser one's, or below 0.005° — the exact angle is
+/// tabulated to 0.001°, so smaller differences are not resolved. A 2 mm strip keeps the finest
+/// grid cheap (the elastica is per unit width).
 #[test]
 fn static_cantilever_error_shrinks_under_refinement_and_stays_within_one_degree() {
     let exact = cantilever_exact_deg(2.0).expect("tabulated");
     let mut previous = f64::INFINITY;
-    for edge in [0.2, 0.1, 0.05, 0.02] {
+    for edge in [0.4, 0.2, 0.1, 0.05, 0.02] {
         let r = cantilever_static(2.0, edge, 0.002);
         assert!(r.report.converged, "edge {edge}c: {:?}", r.report);
         let error = (r.chord_angle_deg - exact).abs();
         assert!(
-            error < 1.0,
+            error < 0.2,
             "edge {edge}c: {:.3}° vs {exact}°",
             r.chord_angle_deg
         );
         assert!(
-            error < previous,
-            "edge {edge}c: error {error:.4}° did not shrink from {previous:.4}°"
+            error <= previous.max(0.005),
+            "edge {edge}c: error {error:.4}° grew from {previous:.4}°"
         );
         previous = error;
     }
-    // Second order: the finest grid is within 0.02°.
-    assert!(previous < 0.02, "{previous}");
+    // The finest grid is at the table's precision.
+    assert!(previous < 0.005, "{previous}");
 }
 
-/// The other tabulated overhangs at the reference preset's edge, and their solves settle.
+/// The other tabulated overhangs at the coarsest edge of the study (0.4c) and the reference
+/// preset's (0.2c), and their solves settle.
 #[test]
 fn static_cantilever_matches_the_elastica_at_other_overhangs() {
     for l_over_c in [1.5, 3.0] {
         let exact = cantilever_exact_deg(l_over_c).expect("tabulated");
-        let r = cantilever_static(l_over_c, 0.2, 0.01);
-        assert!(r.report.converged, "{:?}", r.report);
-        assert!(
-            (r.chord_angle_deg - exact).abs() < 0.5,
-            "l/c = {l_over_c}: {:.3}° vs {exact}°",
-            r.chord_angle_deg
-        );
+        for edge in [0.4, 0.2] {
+            let r = cantilever_static(l_over_c, edge, 0.01);
+            assert!(r.report.converged, "{:?}", r.report);
+            assert!(
+                (r.chord_angle_deg - exact).abs() < 0.25,
+                "l/c = {l_over_c}, edge {edge}c: {:.3}° vs {exact}°",
+                r.chord_angle_deg
+            );
+        }
     }
 }
 
