@@ -31,6 +31,13 @@ pub struct PresetSettings {
     /// `SolverSettings::along_solves`).
     pub along_solves: u32,
     pub across_solves: u32,
+    /// Direct bending solves per substep (see `SolverSettings::bend_solves`) wherever the
+    /// substep resolves the bending too; where it does not, a scene gets one at any preset.
+    /// The reference preset solves its bending directly everywhere: one sweep per substep at
+    /// its aim h·ω = 0.1 leaves the bending slightly soft (a cantilever +0.08° at edge 0.1c
+    /// against +0.005° at 0.2c, so the error grew under refinement; with the solve −0.004°
+    /// and −0.030°), for ≈ 17 % more work per substep.
+    pub bend_solves: u32,
     pub edge_per_bending_length: f64,
     pub max_vertices: usize,
 }
@@ -48,6 +55,7 @@ impl Preset {
                 stretch_sweeps: 0,
                 along_solves: 2,
                 across_solves: 1,
+                bend_solves: 0,
                 edge_per_bending_length: 1.0,
                 max_vertices: 2_500,
             },
@@ -59,6 +67,7 @@ impl Preset {
                 stretch_sweeps: 0,
                 along_solves: 2,
                 across_solves: 1,
+                bend_solves: 0,
                 edge_per_bending_length: 0.5,
                 max_vertices: 6_000,
             },
@@ -70,6 +79,7 @@ impl Preset {
                 stretch_sweeps: 0,
                 along_solves: 2,
                 across_solves: 1,
+                bend_solves: 1,
                 edge_per_bending_length: 0.2,
                 max_vertices: 40_000,
             },

@@ -227,7 +227,8 @@ pub struct Scene {
     pub along_solves: Option<u32>,
     pub across_solves: Option<u32>,
     /// Direct bending solves per substep (`None`: 1 where the preset's substep cap leaves the
-    /// stiffest bending stencil unresolved, else 0; see `SolverSettings::bend_solves`).
+    /// stiffest bending stencil unresolved, else the preset's; see
+    /// `SolverSettings::bend_solves`).
     pub bend_solves: Option<u32>,
     /// Threads that step the cloth (0, the default: one per core); results do not depend on it.
     pub threads: u32,
@@ -1004,9 +1005,11 @@ impl Scene {
         });
         // Where the substep does not resolve the stiffest bending stencil (the cap binds, or a
         // scene sets fewer substeps), the bending is solved directly instead of swept.
-        let bend_solves = self
-            .bend_solves
-            .unwrap_or(u32::from(substeps_per_s < resolving / 1.01));
+        let bend_solves = self.bend_solves.unwrap_or(
+            settings
+                .bend_solves
+                .max(u32::from(substeps_per_s < resolving / 1.01)),
+        );
         let solver = SolverSettings {
             substeps_per_s,
             iterations: self.iterations.unwrap_or(settings.iterations),

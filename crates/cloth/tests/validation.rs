@@ -157,23 +157,30 @@ fn hanging_chain_frequencies_hold_at_the_coarse_presets() {
     }
 }
 
-/// Dynamic refinement at the reference preset (2 mm strip, l/c = 2, settled under heavy
-/// damping): at 0.05·c the substep cap (100 000/s) leaves the bending unresolved, so the
-/// preset solves it directly, and the error shrinks with the grid (measured +0.52° at 0.2·c,
-/// +0.05° at 0.05·c) instead of drooping like a chain (+4° at 0.033·c with the sweep alone).
+/// Dynamic refinement at the reference preset (2 mm strip, l/c = 2, 1 s under heavy damping):
+/// within 0.2° from the study's coarsest edge (0.4c) to 0.05c, where the substep cap (100 000/s)
+/// binds, and no finer grid is off by more than 0.01° beyond the coarser one (measured −0.159°,
+/// −0.014°, +0.019°, +0.020°; a dynamic run settles 0.02–0.03° from the static solve's angle).
+/// The preset solves the bending directly at every grid; the sweep alone drooped like a chain
+/// at 0.033c (+4°).
 #[test]
 fn dynamic_cantilever_error_shrinks_under_refinement_where_the_substep_cap_binds() {
     use lacelab_cloth::validation::cantilever_dynamic;
     let exact = exact_angle(2.0);
-    let (coarse, coarse_solver) = cantilever_dynamic(2.0, 0.2, 0.002, 1.0);
-    let (fine, fine_solver) = cantilever_dynamic(2.0, 0.05, 0.002, 1.0);
-    assert_eq!(coarse_solver.bend_solves, 0);
-    assert_eq!(fine_solver.bend_solves, 1);
-    assert!(fine_solver.substeps_per_s >= 99_999.0);
-    let (coarse_err, fine_err) = ((coarse - exact).abs(), (fine - exact).abs());
-    assert!(coarse_err < 1.0, "0.2c: {coarse:.3}° vs {exact}°");
-    assert!(
-        fine_err < 0.5 * coarse_err && fine_err < 0.2,
-        "0.05c: {fine:.3}° (error {fine_err:.3}°) vs 0.2c error {coarse_err:.3}°"
-    );
+    let mut previous = f64::INFINITY;
+    for edge in [0.4, 0.2, 0.1, 0.05] {
+        let (angle, solver) = cantilever_dynamic(2.0, edge, 0.002, 1.0);
+        assert_eq!(solver.bend_solves, 1, "edge {edge}c");
+        if edge == 0.05 {
+            assert!(solver.substeps_per_s >= 99_999.0);
+        }
+        let error = (angle - exact).abs();
+        assert!(error < 0.2, "edge {edge}c: {angle:.3}° vs {exact}°");
+        assert!(
+            error <= previous + 0.01,
+            "edge {edge}c: error {error:.4}° grew from {previous:.4}°"
+        );
+        previous = error;
+    }
+    assert!(previous < 0.05, "0.05c: error {previous:.4}°");
 }

@@ -63,39 +63,48 @@ fn the_estimate_follows_the_work_and_a_small_run_is_accepted() {
 }
 
 /// The cantilever strip of the refinement study (B = 0.02 gf·cm²/cm, W = 60 g/m², 2 cm wide,
-/// overhang 2c beyond two clamped rows) with `n_along` vertices along.
-fn cantilever(n_along: usize, sim: &str) -> lacelab_cloth::BuiltScene {
+/// overhang 2c beyond two clamped rows) with `n_along` vertices along, at `preset`.
+fn cantilever(n_along: usize, sim: &str, preset: Preset) -> lacelab_cloth::BuiltScene {
     let c = 0.014_9;
     let dv = 2.0 * c / (n_along - 2) as f64;
     let toml = format!(
         "[cloth]\nwidth_m = 0.02\nlength_m = {}\nresolution = [5, {n_along}]\n\
          orientation = \"horizontal\"\n[material]\nbend_rigidity_kes = 0.02\n\
          shear_rigidity_kes = 0.3\nareal_density_gsm = 60.0\n[pin]\nrows = [0, 1]\n\
-         [sim]\npreset = \"reference\"\n{sim}\n[air]\ndrag_coefficient = 0.0\n",
+         [sim]\npreset = \"{preset}\"\n{sim}\n[air]\ndrag_coefficient = 0.0\n",
         2.0 * c + dv
     );
     Scene::from_toml_str(&toml, "cantilever.toml")
         .expect("valid")
-        .build(Preset::Reference)
+        .build(preset)
         .expect("builds")
 }
 
 /// Where the substep cap leaves the bending unresolved, the scene solves the bending directly
-/// by default; a scene that asks for the sweep there (`bend_solves = 0`) is flagged.
+/// by default even at a preset that sweeps it; a scene that asks for the sweep there
+/// (`bend_solves = 0`) is flagged. The reference preset solves the bending directly at any
+/// grid.
 #[test]
 fn a_grid_whose_bending_the_substep_cap_cannot_resolve_is_flagged() {
     let dt = 1.0 / 30.0;
-    // 21 vertices along: the reference preset's substeps resolve the bending (aim h·ω ≤ 0.1).
-    let coarse = cantilever(21, "");
+    // 11 vertices along: the standard preset's substeps resolve the bending (aim h·ω ≤ 0.5).
+    let coarse = cantilever(11, "", Preset::Standard);
     assert_eq!(coarse.unresolved_bending(dt), None);
-    assert!(coarse.bending_h_omega(dt) <= 0.101);
+    assert!(coarse.bending_h_omega(dt) <= 0.501);
     assert_eq!(coarse.params.solver.bend_solves, 0);
-    // 61 along: capped at 100 000 substeps/s; ω grows as 1/edge², so h·ω is about 0.8.
-    let fine = cantilever(61, "");
+    // 41 along: capped at 5000 substeps/s; ω grows as 1/edge², so h·ω is well above the aim.
+    let fine = cantilever(41, "", Preset::Standard);
     assert_eq!(fine.params.solver.bend_solves, 1);
     assert_eq!(fine.unresolved_bending(dt), None);
-    let swept = cantilever(61, "bend_solves = 0");
+    let swept = cantilever(41, "bend_solves = 0", Preset::Standard);
+    let h_omega = swept.unresolved_bending(dt).expect("flagged");
+    assert!(h_omega > 1.0, "{h_omega}");
+    assert!(swept.params.solver.substeps_per_s >= 4_999.0);
+    // The reference preset: direct bending solves where its substeps resolve the bending too.
+    let reference = cantilever(21, "", Preset::Reference);
+    assert!(reference.bending_h_omega(dt) <= 0.101);
+    assert_eq!(reference.params.solver.bend_solves, 1);
+    let swept = cantilever(61, "bend_solves = 0", Preset::Reference);
     let h_omega = swept.unresolved_bending(dt).expect("flagged");
     assert!((0.4..1.5).contains(&h_omega), "{h_omega}");
-    assert!(swept.params.solver.substeps_per_s >= 99_999.0);
 }
