@@ -85,7 +85,7 @@ fn main() {
     }
     let s = built.params.solver;
     println!(
-        "{preset} {}×{} {} substeps/s × {} iteration(s) + {} stretch sweep(s) + {} along / {} across solve(s), tethers {}: worst edge strain {:.2} % (frame {worst_frame} of {frames}, {worst_at}), worst stretch {:.2} % (frame {}), worst shortening {:.2} % (frame {}), mean rms {:.3} %, stepping {step_s:.2} s",
+        "{preset} {}×{} {} substeps/s × {} iteration(s) + {} stretch sweep(s) + {} along / {} across / {} bending solve(s), tethers {}: worst edge strain {:.2} % (frame {worst_frame} of {frames}, {worst_at}), worst stretch {:.2} % (frame {}), worst shortening {:.2} % (frame {}), mean rms {:.3} %, stepping {step_s:.2} s",
         built.resolution.n_across,
         built.resolution.n_along,
         s.substeps_per_s,
@@ -93,6 +93,7 @@ fn main() {
         s.stretch_sweeps,
         s.along_solves,
         s.across_solves,
+        s.bend_solves,
         if built.params.model.tethers.is_empty() {
             "off"
         } else {
