@@ -1520,6 +1520,8 @@ impl Energy {
 }
 
 /// The energy stored in `state` under `params` (gravity counted, wind not: it is forcing).
+/// With the clamp law the clamps' stiffness depends on the state, so at a clamp this is the
+/// stencils' energy at the present stiffness, not a conserved quantity.
 pub fn energy(state: &ClothState, params: &ClothParams) -> Energy {
     let model = &params.model;
     let x = &state.positions;
@@ -1539,13 +1541,19 @@ pub fn energy(state: &ClothState, params: &ClothParams) -> Energy {
             })
             .sum()
     };
+    // The clamp stencils at the clamp law's stiffness for this state (as the step uses it).
+    let mut bend_compliance: Vec<f64> = model.bend.iter().map(|c| c.compliance).collect();
+    for clamp in model.clamps() {
+        bend_compliance[clamp.stencil] *= model.clamp_compliance_scale(&clamp, x);
+    }
     let bend_j = model
         .bend
         .iter()
-        .map(|c| {
+        .zip(&bend_compliance)
+        .map(|(c, compliance)| {
             let [a, b, d] = c.vertices.map(|k| k as usize);
             let v = x[a] - x[b] * 2.0 + x[d];
-            0.5 * v.length_squared() / c.compliance
+            0.5 * v.length_squared() / compliance
         })
         .sum();
     Energy {
