@@ -36,7 +36,8 @@ impl Frames {
 }
 
 /// Reads and decodes every frame of `entry` from `dir/<id>/frame-NNNN.png`; each frame must
-/// have the size the entry states. Errors name the file.
+/// have the size the entry states (`lacelab_stimuli::read_frame`, which refuses a larger one
+/// from its header). Errors name the file.
 pub fn load_frames(baked_dir: &Path, entry: &StimulusEntry) -> Result<Frames, String> {
     let dir = baked_dir.join(&entry.id);
     // Grown frame by frame: the count comes from a file, so it sizes nothing before the
@@ -44,30 +45,11 @@ pub fn load_frames(baked_dir: &Path, entry: &StimulusEntry) -> Result<Frames, St
     let mut rgba = Vec::new();
     for k in 0..entry.frames {
         let path = dir.join(format!("frame-{k:04}.png"));
-        // The decoder refuses a frame larger than the entry states from its header, before
-        // decoding it.
-        let mut limits = image::Limits::default();
-        limits.max_image_width = Some(entry.width);
-        limits.max_image_height = Some(entry.height);
-        let mut reader = image::ImageReader::open(&path)
-            .and_then(image::ImageReader::with_guessed_format)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        reader.limits(limits);
-        let image = reader
-            .decode()
-            .map_err(|e| format!("{}: {e}", path.display()))?
-            .to_rgba8();
-        if image.width() != entry.width || image.height() != entry.height {
-            return Err(format!(
-                "{}: {}×{} pixels, but stimulus.json says {}×{}",
-                path.display(),
-                image.width(),
-                image.height(),
-                entry.width,
-                entry.height
-            ));
-        }
-        rgba.push(image.into_raw());
+        rgba.push(lacelab_stimuli::read_frame(
+            &path,
+            entry.width,
+            entry.height,
+        )?);
     }
     if rgba.is_empty() {
         return Err(format!("{}: the stimulus has no frames", dir.display()));

@@ -12,12 +12,18 @@
 //! [`stimulus_scene`] is the one place where a stimulus's mechanics override its cloth scene
 //! (bend with the fabric's warp/weft ratio kept, shear, the fabric's weight, the seed).
 //!
+//! [`read_frame`] reads one frame back (the app's decode), refusing one larger than its entry
+//! states before decoding it.
+//!
 //! Nothing here prints: progress goes to a callback.
+
+mod frame;
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+pub use frame::{decode_frame, read_frame};
 use lacelab_btdf::WovenModel;
 use lacelab_cloth::{
     AnimationCache, BEND_KES_TO_NM, CacheFrame, CacheHeader, CacheWriter, Preset,
