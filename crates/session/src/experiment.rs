@@ -202,6 +202,24 @@ impl Experiment {
     pub fn font(&self) -> Option<&str> {
         self.font.as_deref()
     }
+    /// Every text the participant reads, as (where it comes from, text): the title, the
+    /// instructions and consent, the scale labels and the adjectives of the word pairs. The
+    /// font check looks for characters no font draws in these.
+    pub fn participant_texts(&self) -> Vec<(String, &str)> {
+        let mut texts = vec![
+            ("title".to_owned(), self.title.as_str()),
+            ("text.instructions".to_owned(), self.instructions.as_str()),
+            ("text.consent".to_owned(), self.consent.as_str()),
+        ];
+        for (i, label) in self.scale.labels.iter().enumerate() {
+            texts.push((format!("scale.labels[{i}]"), label.as_str()));
+        }
+        for (i, wp) in self.word_pairs.iter().enumerate() {
+            texts.push((format!("word_pairs[{i}].positive"), wp.positive.as_str()));
+            texts.push((format!("word_pairs[{i}].negative"), wp.negative.as_str()));
+        }
+        texts
+    }
     pub fn method(&self) -> Method {
         self.method
     }

@@ -15,6 +15,7 @@ mod design;
 mod error;
 mod experiment;
 mod fabric;
+pub mod font;
 mod log;
 mod log_fs;
 mod observers;
