@@ -223,22 +223,42 @@ fn start_bake(
     }
 }
 
-/// Installs the experiment's font (if any) as a fallback after egui's own, for both families.
-fn install_font(ctx: &egui::Context, experiment: &Experiment, dir: &Path) -> Result<(), String> {
-    let Some(font) = experiment.font() else {
-        return Ok(());
+/// The experiment's `[text] font`, read and checked as egui will install it (egui panics on a
+/// font it cannot parse), with the characters of the participant's texts that neither egui's
+/// own fonts nor it has. `None` when the experiment names no font.
+pub fn check_experiment_font(
+    experiment: &Experiment,
+    dir: &Path,
+) -> Result<Option<lacelab_session::font::ExperimentFont>, String> {
+    let defs = egui::FontDefinitions::default();
+    // egui tries its own fonts of the family first; the experiment's comes after them.
+    let own: Vec<&[u8]> = defs
+        .families
+        .get(&egui::FontFamily::Proportional)
+        .into_iter()
+        .flatten()
+        .filter_map(|name| defs.font_data.get(name))
+        .map(|data| AsRef::<[u8]>::as_ref(data.font.as_ref()))
+        .collect();
+    lacelab_session::font::experiment_font(experiment, dir, &own)
+}
+
+/// Installs the experiment's font (if any) as a fallback after egui's own, for both families,
+/// once it has passed [`check_experiment_font`]. `Ok(Some(warning))` names characters no font
+/// has (egui draws a box for each).
+fn install_font(
+    ctx: &egui::Context,
+    experiment: &Experiment,
+    dir: &Path,
+) -> Result<Option<String>, String> {
+    let Some(font) = check_experiment_font(experiment, dir)? else {
+        return Ok(None);
     };
-    let path = dir.join(font);
-    let bytes = std::fs::read(&path).map_err(|e| {
-        format!(
-            "{}: {e} (named by [text] font in experiment.toml)",
-            path.display()
-        )
-    })?;
+    let warning = font.missing_warning();
     let mut defs = egui::FontDefinitions::default();
     defs.font_data.insert(
         "experiment".into(),
-        Arc::new(egui::FontData::from_owned(bytes)),
+        Arc::new(egui::FontData::from_owned(font.bytes)),
     );
     for family in [egui::FontFamily::Proportional, egui::FontFamily::Monospace] {
         defs.families
@@ -247,7 +267,7 @@ fn install_font(ctx: &egui::Context, experiment: &Experiment, dir: &Path) -> Res
             .push("experiment".into());
     }
     ctx.set_fonts(defs);
-    Ok(())
+    Ok(warning)
 }
 
 /// A rating row's choice label for AccessKit and tests: "<positive>–<negative>: <label>".
@@ -362,10 +382,11 @@ impl RatingApp {
         }
         if !self.fonts_done {
             self.fonts_done = true;
-            if let Ok(experiment) = &self.config.experiment
-                && let Err(e) = install_font(&ctx, experiment, &self.config.experiment_dir)
-            {
-                self.font_error = Some(e);
+            if let Ok(experiment) = &self.config.experiment {
+                // A font that does not read is reported here and egui keeps its own fonts;
+                // missing characters are reported with the font installed.
+                self.font_error = install_font(&ctx, experiment, &self.config.experiment_dir)
+                    .unwrap_or_else(Some);
             }
         }
         self.poll_bake();

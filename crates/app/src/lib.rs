@@ -8,7 +8,7 @@ pub mod flow;
 pub mod frames;
 pub mod playback;
 
-pub use app::{AppConfig, BakeQuality, RatingApp, choice_label};
+pub use app::{AppConfig, BakeQuality, RatingApp, check_experiment_font, choice_label};
 
 /// Opens the window and runs until it is closed.
 pub fn run(config: AppConfig) -> anyhow::Result<()> {

@@ -537,6 +537,56 @@ fn japanese_texts_render_with_the_experiment_font() {
 }
 
 #[test]
+fn a_font_file_egui_cannot_read_is_shown_in_the_window_instead_of_a_panic() {
+    // egui panics on a font it cannot parse; the app checks the file first.
+    let f = fixture(|t| t.replace("[text]\n", "[text]\nfont = \"broken.ttf\"\n"));
+    let ubuntu = egui::FontDefinitions::default().font_data["Ubuntu-Light"].clone();
+    let bytes = AsRef::<[u8]>::as_ref(ubuntu.font.as_ref());
+    for broken in [&b"not a font"[..], &bytes[..bytes.len() / 2]] {
+        std::fs::write(f.config.experiment_dir.join("broken.ttf"), broken).expect("write");
+        let mut h = harness(f.config.clone());
+        h.run_steps(2);
+        let shown = h.query_all_by_label_contains("broken.ttf").any(|n| {
+            // A text label's words are its AccessKit value.
+            n.accesskit_node()
+                .value()
+                .is_some_and(|v| v.contains("[text] font"))
+        });
+        assert!(
+            shown,
+            "no error naming broken.ttf and [text] font in the window"
+        );
+        assert!(h.state().fatal().is_none());
+    }
+}
+
+#[test]
+fn characters_no_font_has_are_named_in_the_window() {
+    let f = fixture(|t| {
+        t.replace("[text]\n", "[text]\nfont = \"latin.ttf\"\n")
+            .replace(
+                "adjectives = [\"pliable\", \"stiff\"]\npositive = \"pliable\"",
+                "adjectives = [\"柔らかい\", \"stiff\"]\npositive = \"柔らかい\"",
+            )
+    });
+    // A real font without kana: it installs, and the kana have no glyph in any font.
+    let ubuntu = egui::FontDefinitions::default().font_data["Ubuntu-Light"].clone();
+    let bytes = AsRef::<[u8]>::as_ref(ubuntu.font.as_ref());
+    std::fs::write(f.config.experiment_dir.join("latin.ttf"), bytes).expect("write");
+    let app = RatingApp::new(f.config, || {});
+    let mut h = Harness::builder()
+        .with_size([1400.0, 1100.0])
+        .allow_missing_glyphs()
+        .build_ui_state(|ui, app: &mut RatingApp| app.show(ui), app);
+    wait_ready(&mut h);
+    let shown = h
+        .query_by_label_contains("'柔' (U+67D4) in word_pairs[0].positive")
+        .is_some();
+    assert!(shown, "no warning naming the missing kana in the window");
+    assert!(h.state().fatal().is_none());
+}
+
+#[test]
 #[allow(clippy::print_stderr)] // a skipped test says why
 fn the_trial_screen_renders_two_views_above_the_rating_rows() {
     if lacelab_render::GpuContext::new().ok().flatten().is_none() {
