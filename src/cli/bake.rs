@@ -54,6 +54,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let experiment = Experiment::load_dir(&args.experiment)?;
+    super::session::warn_about_font(&experiment, &args.experiment);
     let mut settings = base_settings(&experiment, args.quick);
     if let Some(tolerance) = &args.tolerance {
         let plan = super::plan::plan(&super::plan::Args {

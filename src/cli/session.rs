@@ -118,11 +118,28 @@ pub fn load_experiment(dir: Option<&Path>) -> anyhow::Result<Experiment> {
     }
 }
 
+/// Prints what the rating window would report about the experiment's `[text] font` (a file
+/// egui cannot read, characters no font has), so that headless runs and bakes show it before
+/// a participant's window does. Warnings only: no text is drawn here.
+pub fn warn_about_font(experiment: &Experiment, dir: &Path) {
+    match lacelab_app::check_experiment_font(experiment, dir) {
+        Err(e) => eprintln!("warning: {e}; the rating window will show this and use egui's fonts"),
+        Ok(font) => {
+            if let Some(warning) = font.and_then(|f| f.missing_warning()) {
+                eprintln!("warning: {warning}");
+            }
+        }
+    }
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     let Some(answers_path) = args.answers.as_deref() else {
         return run_window(args);
     };
     let experiment = load_experiment(args.experiment.as_deref())?;
+    if let Some(dir) = args.experiment.as_deref() {
+        warn_about_font(&experiment, dir);
+    }
     let participant_arg = args
         .participant
         .as_deref()
