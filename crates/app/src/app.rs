@@ -256,9 +256,15 @@ fn install_font(
     };
     let warning = font.missing_warning();
     let mut defs = egui::FontDefinitions::default();
+    // Unhinted: the check bounds each glyph's outline as stored, and TrueType hinting runs the
+    // font's own programs, which may move points anywhere at each size.
+    let unhinted = egui::FontTweak {
+        hinting: Some(false),
+        ..egui::FontTweak::default()
+    };
     defs.font_data.insert(
         "experiment".into(),
-        Arc::new(egui::FontData::from_owned(font.bytes)),
+        Arc::new(egui::FontData::from_owned(font.bytes).tweak(unhinted)),
     );
     for family in [egui::FontFamily::Proportional, egui::FontFamily::Monospace] {
         defs.families

@@ -13,7 +13,7 @@ use std::io::Read as _;
 use std::path::{Path, PathBuf};
 
 use skrifa::instance::{LocationRef, Size};
-use skrifa::outline::{DrawSettings, OutlineGlyphFormat, OutlinePen};
+use skrifa::outline::{DrawSettings, OutlineGlyphCollection, OutlineGlyphFormat, OutlinePen};
 use skrifa::{FontRef, GlyphId, MetadataProvider as _};
 
 use crate::Experiment;
@@ -30,9 +30,29 @@ pub struct FontInfo {
     pub outlines: &'static str,
 }
 
-/// Checks that `bytes` are a font egui installs without panicking and can draw from: face 0
-/// parses (`skrifa::FontRef::from_index`, as epaint), it has a Unicode character map, glyph
-/// outlines and a non-zero `unitsPerEm`. The error says what is wrong, without a file name.
+/// Largest glyph outline accepted, in ems, across and up. epaint rasterises a glyph's whole
+/// control box into a bitmap before its atlas refuses one over 1024 pixels, so a glyph of
+/// 65 536 font units on a 16-unit em would take gigabytes at a text size; real glyphs span a
+/// few ems at most. At 16 em, the window's largest text (tens of pixels, a few pixels per
+/// point) stays near the atlas's 1024.
+pub const MAX_GLYPH_EMS: f32 = 16.0;
+
+/// Checks that `bytes` are a font egui installs and draws from without panicking, hanging or
+/// running out of memory, as the window installs it (unhinted, see below): face 0 parses
+/// (`skrifa::FontRef::from_index`, as epaint), it has a Unicode character map, glyph outlines
+/// and a non-zero `unitsPerEm`, and every glyph draws without a panic in the parser and spans
+/// at most [`MAX_GLYPH_EMS`]. The error says what is wrong, without a file name.
+///
+/// The size check holds for the outline as stored. TrueType hinting runs programs in the font
+/// that may move points anywhere, differently at each size, so the window installs the font
+/// with hinting off (`FontTweak::hinting`), and one outline per glyph is all there is to check.
+///
+/// The parser panics on some damaged glyph data (read-fonts 0.41, the version skrifa 0.44
+/// uses, indexes past the point flags of a simple glyph with no contours but bytes after its
+/// instructions; later read-fonts return early there), at the moment egui first draws that
+/// glyph, possibly long into a session. Drawing all of them here, under
+/// `catch_unwind`, finds such a font before it is installed; the panic's message still goes
+/// to stderr through the panic hook.
 pub fn check_font(bytes: &[u8]) -> Result<FontInfo, String> {
     let font = FontRef::from_index(bytes, 0)
         .map_err(|e| format!("not a TrueType/OpenType font egui can read ({e})"))?;
@@ -52,11 +72,100 @@ pub fn check_font(bytes: &[u8]) -> Result<FontInfo, String> {
     if metrics.units_per_em == 0 {
         return Err("the font's unitsPerEm is 0 (head table missing or damaged)".into());
     }
+    let glyphs = font.outline_glyphs();
+    let limit = MAX_GLYPH_EMS * f32::from(metrics.units_per_em);
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        oversized_glyph(&glyphs, limit)
+    })) {
+        Ok(None) => {}
+        Ok(Some((id, width, height))) => {
+            return Err(format!(
+                "glyph {id} spans {width}×{height} font units, more than {MAX_GLYPH_EMS} ems of \
+                 {} units (the font is damaged)",
+                metrics.units_per_em
+            ));
+        }
+        Err(_) => {
+            return Err(
+                "the font's glyph data is damaged: drawing its glyphs panics in the font parser"
+                    .into(),
+            );
+        }
+    }
     Ok(FontInfo {
         glyph_count: metrics.glyph_count,
         units_per_em: metrics.units_per_em,
         outlines,
     })
+}
+
+/// Draws every glyph of the font unhinted in font units, as epaint draws it (scaled) with
+/// hinting off, and returns the first whose control box spans more than `limit` units (or is
+/// not finite), with its width and height. Every 16-bit glyph id is tried, not only `maxp`'s
+/// count: the character map may point anywhere, and the outline tables answer for ids past the
+/// count. Draw errors are fine (epaint skips such a glyph); a panic is the caller's to catch.
+fn oversized_glyph(glyphs: &OutlineGlyphCollection<'_>, limit: f32) -> Option<(u32, f32, f32)> {
+    for id in 0..=u32::from(u16::MAX) {
+        let Some(outline) = glyphs.get(GlyphId::new(id)) else {
+            continue;
+        };
+        let mut bounds = Bounds::default();
+        let settings = DrawSettings::unhinted(Size::unscaled(), LocationRef::default());
+        if outline.draw(settings, &mut bounds).is_err() {
+            continue;
+        }
+        if let Some((width, height)) = bounds.size()
+            && !(width <= limit && height <= limit)
+        {
+            return Some((id, width, height));
+        }
+    }
+    None
+}
+
+/// Pen that records the control box of an outline (every point, on or off the curve, as
+/// kurbo's `control_box` in epaint).
+#[derive(Default)]
+struct Bounds {
+    /// x min, y min, x max, y max.
+    extent: Option<[f32; 4]>,
+    nan: bool,
+}
+
+impl Bounds {
+    fn point(&mut self, x: f32, y: f32) {
+        self.nan |= x.is_nan() || y.is_nan();
+        let e = self.extent.get_or_insert([x, y, x, y]);
+        *e = [e[0].min(x), e[1].min(y), e[2].max(x), e[3].max(y)];
+    }
+
+    /// Width and height (NaN after a NaN point); `None` for an empty outline.
+    fn size(&self) -> Option<(f32, f32)> {
+        let e = self.extent?;
+        if self.nan {
+            return Some((f32::NAN, f32::NAN));
+        }
+        Some((e[2] - e[0], e[3] - e[1]))
+    }
+}
+
+impl OutlinePen for Bounds {
+    fn move_to(&mut self, x: f32, y: f32) {
+        self.point(x, y);
+    }
+    fn line_to(&mut self, x: f32, y: f32) {
+        self.point(x, y);
+    }
+    fn quad_to(&mut self, cx: f32, cy: f32, x: f32, y: f32) {
+        self.point(cx, cy);
+        self.point(x, y);
+    }
+    fn curve_to(&mut self, c0x: f32, c0y: f32, c1x: f32, c1y: f32, x: f32, y: f32) {
+        self.point(c0x, c0y);
+        self.point(c1x, c1y);
+        self.point(x, y);
+    }
+    fn close(&mut self) {}
 }
 
 /// Whether epaint draws nothing for `c` and wants no glyph for it: control characters, the
@@ -87,14 +196,17 @@ impl OutlinePen for Discard {
 }
 
 /// Whether `font` maps `c` to a glyph other than `.notdef` (epaint's test for a face having a
-/// character) whose outline draws.
+/// character) whose outline draws (a parser panic counts as not drawing: see [`check_font`]).
 fn draws(font: &FontRef<'_>, c: char) -> bool {
     let Some(glyph) = font.charmap().map(c).filter(|g| *g != GlyphId::NOTDEF) else {
         return false;
     };
     font.outline_glyphs().get(glyph).is_some_and(|outline| {
         let settings = DrawSettings::unhinted(Size::unscaled(), LocationRef::default());
-        outline.draw(settings, &mut Discard).is_ok()
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            outline.draw(settings, &mut Discard).is_ok()
+        }))
+        .unwrap_or(false)
     })
 }
 
@@ -253,6 +365,28 @@ mod tests {
         for bytes in cases {
             check_font(bytes).expect_err("not a usable font");
         }
+    }
+
+    #[test]
+    fn a_font_whose_glyph_data_panics_the_parser_is_refused() {
+        // Glyph 0 is a simple glyph with no contours and bytes after its instructions: drawing
+        // it panics inside read-fonts 0.41 (egui draws glyph 0 as the box for a missing
+        // character). The file has no maxp table, so only trying every glyph id reaches it.
+        let bytes = include_bytes!("../tests/fonts/glyph-parser-panic.ttf");
+        let err = check_font(bytes).expect_err("damaged");
+        assert!(err.contains("glyph data is damaged"), "{err}");
+        // The glyph check treats it as drawing nothing rather than panicking.
+        let text = [("t".to_owned(), "Soft 柔")];
+        assert!(missing_glyphs(text, &[bytes]).len() <= 5);
+    }
+
+    #[test]
+    fn a_font_with_a_glyph_past_the_size_cap_is_refused() {
+        // A glyph whose outline spans far more than its em: epaint would rasterise its whole
+        // box (gigabytes at 14 px) before its atlas refuses it.
+        let bytes = include_bytes!("../tests/fonts/glyph-too-large.ttf");
+        let err = check_font(bytes).expect_err("too large");
+        assert!(err.contains("font units, more than 16 ems"), "{err}");
     }
 
     #[test]
