@@ -75,7 +75,7 @@ pub fn check_font(bytes: &[u8]) -> Result<FontInfo, String> {
     let glyphs = font.outline_glyphs();
     let limit = MAX_GLYPH_EMS * f32::from(metrics.units_per_em);
     match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        oversized_glyph(&glyphs, limit)
+        oversized_glyph(&glyphs, glyph_ids(&font), limit)
     })) {
         Ok(None) => {}
         Ok(Some((id, width, height))) => {
@@ -99,13 +99,30 @@ pub fn check_font(bytes: &[u8]) -> Result<FontInfo, String> {
     })
 }
 
-/// Draws every glyph of the font unhinted in font units, as epaint draws it (scaled) with
-/// hinting off, and returns the first whose control box spans more than `limit` units (or is
-/// not finite), with its width and height. Every 16-bit glyph id is tried, not only `maxp`'s
-/// count: the character map may point anywhere, and the outline tables answer for ids past the
-/// count. Draw errors are fine (epaint skips such a glyph); a panic is the caller's to catch.
-fn oversized_glyph(glyphs: &OutlineGlyphCollection<'_>, limit: f32) -> Option<(u32, f32, f32)> {
-    for id in 0..=u32::from(u16::MAX) {
+/// The glyph ids that can have an outline: those `loca` has an entry for in a TrueType font
+/// (the outlines answer for no other), every 16-bit id otherwise. Not `maxp`'s count: the
+/// character map may point past it, and the outline tables answer for ids past it.
+fn glyph_ids(font: &FontRef<'_>) -> u32 {
+    use skrifa::raw::TableProvider as _;
+    let all = u32::from(u16::MAX) + 1;
+    match font.outline_glyphs().format() {
+        Some(OutlineGlyphFormat::Glyf) => font
+            .loca(None)
+            .map_or(0, |loca| u32::try_from(loca.len()).unwrap_or(all).min(all)),
+        _ => all,
+    }
+}
+
+/// Draws glyphs `0..ids` unhinted in font units, as epaint draws them (scaled) with hinting
+/// off, and returns the first whose control box spans more than `limit` units (or is not
+/// finite), with its width and height. Draw errors are fine (epaint skips such a glyph); a
+/// panic is the caller's to catch.
+fn oversized_glyph(
+    glyphs: &OutlineGlyphCollection<'_>,
+    ids: u32,
+    limit: f32,
+) -> Option<(u32, f32, f32)> {
+    for id in 0..ids {
         let Some(outline) = glyphs.get(GlyphId::new(id)) else {
             continue;
         };
