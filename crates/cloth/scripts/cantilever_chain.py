@@ -17,7 +17,10 @@ tip load (so 4 % at 0.4c for l = 2c, where the chord angle is 3.9 % high). Under
 stencils give every curvature exactly; the whole error is the first free vertex, which misses
 the κ′(0)·e³/6 of the clamp's Taylor series: a clamp rotation of V·e²/(6B), V the shear force
 at the clamp. The clamp stiffness that would cancel it, 2/(1 − e·V/(3M)), depends on the
-load's ratio V/M there (2.31 for self-weight at e = l/5), so no fixed stiffness does.
+load's ratio V/M there (2.31 for self-weight at e = l/5), so no fixed stiffness does; the
+clamp law (`--clamp-law` below) makes the tip-loaded chain exact to rounding and leaves
+−0.8 % under self-weight at five links, tending to the interior stencils' own −(e/l)²/3 on
+finer grids.
 
 `--clamp-law` raises the clamp stencil's factor from 2 to the crate's clamp law f = 3 − ρ/2
 (ρ = v_next·v/|v|², bounded to [0, 2]; `ClothModel::clamp_compliance_scale`), iterated to its
@@ -75,22 +78,32 @@ def chord_angle_deg(n, l_over_c=2.0, angle_energy=False, clamp_law=False):
     return np.degrees(np.arctan2(-d[1], d[0]))
 
 
-def linear_tip_error(n, tip_load=False):
-    """Relative tip-deflection error of the small-deflection chain (l = B = 1, load 1)."""
+def linear_tip_error(n, tip_load=False, clamp_law=False):
+    """Relative tip-deflection error of the small-deflection chain (l = B = 1, load 1), with
+    the mirrored clamp (f = 2) or the clamp law iterated to its fixed point."""
     e = 1.0 / n
     m = n + 2  # the row behind the clamp, the clamp, n free vertices
-    stiffness = np.zeros((m, m))
-    for k in range(1, n + 1):
-        s = np.zeros(m)
-        s[k - 1 : k + 2] = (1.0, -2.0, 1.0)
-        stiffness += (2.0 if k == 1 else 1.0) / e**3 * np.outer(s, s)
+    stencils = np.zeros((n, m))
+    for k in range(n):
+        stencils[k, k : k + 3] = (1.0, -2.0, 1.0)
     load = np.zeros(m)
     if tip_load:
         load[-1] = 1.0
     else:
         load[2:] = e
         load[-1] = e / 2
-    w = np.linalg.solve(stiffness[2:, 2:], load[2:])
+    f = 2.0
+    for _ in range(100 if clamp_law else 1):
+        weights = np.ones(n)
+        weights[0] = f
+        stiffness = stencils.T @ (weights[:, None] / e**3 * stencils)
+        w = np.zeros(m)
+        w[2:] = np.linalg.solve(stiffness[2:, 2:], load[2:])
+        v = stencils @ w
+        f_new = 3.0 - 0.5 * np.clip(v[1] / v[0], 0.0, 2.0) if n >= 2 else 2.0
+        if abs(f_new - f) < 1e-14:
+            break
+        f = f_new
     exact = 1.0 / 3.0 if tip_load else 1.0 / 8.0
     return w[-1] / exact - 1.0
 
@@ -100,7 +113,9 @@ if __name__ == "__main__":
         for n in [2, 3, 5, 10, 20]:
             print(
                 f"{n} links: tip deflection {linear_tip_error(n):+.6f} (self-weight), "
-                f"{linear_tip_error(n, True):+.6f} (tip load); (e/l)² = {1 / n**2:.6f}"
+                f"{linear_tip_error(n, True):+.6f} (tip load); (e/l)² = {1 / n**2:.6f}; "
+                f"with the clamp law {linear_tip_error(n, False, True):+.6f} and "
+                f"{linear_tip_error(n, True, True):+.1e}"
             )
         sys.exit()
     angle = "--angle" in sys.argv
