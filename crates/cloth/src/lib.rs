@@ -21,6 +21,7 @@ mod preset;
 mod scene;
 mod solver;
 mod statics;
+mod team;
 pub mod validation;
 mod wind;
 

@@ -432,9 +432,9 @@ pub struct SolverSettings {
     /// resolves (h·ω < 1); where the substep cap binds, a fine strip droops like a chain
     /// without these.
     pub bend_solves: u32,
-    /// Threads that step the cloth: 0 = the current rayon pool (one per core unless the
-    /// program set it otherwise). The result is bitwise the same for any number: the sweep
-    /// runs over a fixed partition of the grid into bands of columns, not over the threads.
+    /// Threads that step the cloth: 0 = one per core. The result is bitwise the same for any
+    /// number: the sweep runs over a fixed partition of the grid into bands of columns, not
+    /// over the threads.
     pub threads: u32,
 }
 

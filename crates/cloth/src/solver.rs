@@ -8,17 +8,15 @@
 //! substep, then (optionally) extra sweeps over the stretch constraints alone; (4) collisions
 //! with the planes are resolved with Coulomb friction; (5) v = Δx/h.
 //! The sweeps run over a fixed partition of the grid into bands of columns (see `Schedule`),
-//! the other loops per vertex in fixed chunks, on the threads of the current rayon pool: the
-//! order of every floating-point operation depends on the grid alone, so the same input gives
-//! bitwise the same frames on any number of cores of any machine with IEEE f64.
-
-use std::sync::{Arc, Mutex, OnceLock};
+//! the other loops per vertex in fixed chunks, on the threads of a [`Team`]: the order of
+//! every floating-point operation depends on the grid alone, so the same input gives bitwise
+//! the same frames on any number of cores of any machine with IEEE f64.
 
 use glam::DVec3;
-use rayon::prelude::*;
 
 use crate::mesh::{BendConstraint, DistanceConstraint};
 use crate::model::{Clamp, ClothModel, ClothParams, Environment, Tether};
+use crate::team::{self, Team};
 
 /// The changing part of a simulation: plain data, stepped by [`step`].
 #[derive(Debug, Clone, PartialEq)]
@@ -42,9 +40,6 @@ pub struct ClothState {
     /// The constraints of one iteration in wavefront order with their per-step constants
     /// (scratch, rebuilt by `step` whenever the model or the substep changed).
     schedule: Schedule,
-    /// The wind averaged over each triangle's vertices for the current step (scratch; empty
-    /// in still air).
-    triangle_wind_m_s: Vec<DVec3>,
     /// The air's momentum change per triangle, shared among its vertices (scratch).
     triangle_share: Vec<DVec3>,
     /// The positions in the sweep's vertex order (scratch).
@@ -64,7 +59,6 @@ impl ClothState {
             lambda_bend: vec![DVec3::ZERO; model.bend.len()],
             wind_m_s: vec![DVec3::ZERO; n],
             schedule: Schedule::default(),
-            triangle_wind_m_s: Vec::new(),
             triangle_share: Vec::new(),
             sweep_positions: Vec::new(),
         }
@@ -84,43 +78,23 @@ pub fn n_substeps(params: &ClothParams, dt_s: f64) -> usize {
 
 /// Advances `state` by `dt_s` seconds. A zero (or negative) `dt_s` leaves the state untouched.
 ///
-/// Runs on `params.solver.threads` threads (0: the current rayon pool, by default one thread
-/// per core); the result is bitwise the same for every thread count.
+/// Runs on `params.solver.threads` threads (0: one per core); the result is bitwise the same
+/// for every thread count.
 pub fn step(state: &mut ClothState, params: &ClothParams, dt_s: f64) {
-    match thread_pool(params.solver.threads) {
-        Some(pool) => pool.install(|| step_here(state, params, dt_s)),
-        None => step_here(state, params, dt_s),
-    }
+    let threads = match params.solver.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n as usize,
+    };
+    // A grid too small to hand out does not take threads at all.
+    let lease = if state.positions.len() >= 2 * VERTEX_CHUNK {
+        team::lease(threads)
+    } else {
+        None
+    };
+    step_here(state, params, dt_s, lease.as_deref());
 }
 
-/// The thread pools made so far, by thread count.
-type Pools = Mutex<Vec<(u32, Arc<rayon::ThreadPool>)>>;
-
-/// A pool of `threads` threads, kept for reuse (`None` for 0: use the current pool, or when
-/// the system refuses new threads — the result is the same on any pool).
-fn thread_pool(threads: u32) -> Option<Arc<rayon::ThreadPool>> {
-    static POOLS: OnceLock<Pools> = OnceLock::new();
-    if threads == 0 {
-        return None;
-    }
-    let mut pools = POOLS
-        .get_or_init(|| Mutex::new(Vec::new()))
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner());
-    if let Some((_, pool)) = pools.iter().find(|(n, _)| *n == threads) {
-        return Some(Arc::clone(pool));
-    }
-    let pool = Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads as usize)
-            .build()
-            .ok()?,
-    );
-    pools.push((threads, Arc::clone(&pool)));
-    Some(pool)
-}
-
-fn step_here(state: &mut ClothState, params: &ClothParams, dt_s: f64) {
+fn step_here(state: &mut ClothState, params: &ClothParams, dt_s: f64, team: Option<&Team>) {
     let n_sub = n_substeps(params, dt_s);
     if n_sub == 0 {
         return;
@@ -131,53 +105,46 @@ fn step_here(state: &mut ClothState, params: &ClothParams, dt_s: f64) {
         across: params.solver.across_solves > 0,
         bend: params.solver.bend_solves > 0,
     };
-    state.schedule.update(&params.model, 1.0 / (h * h), chains);
+    state
+        .schedule
+        .update(&params.model, 1.0 / (h * h), chains, team);
     state
         .lambda_distance
         .resize(state.schedule.distance.len(), 0.0);
     state
         .lambda_bend
         .resize(state.schedule.bend.len(), DVec3::ZERO);
-    let parallel = state.parallel_vertices();
+    let parallel = state.parallel_vertices(team);
     if let Some(wind) = &params.environment.wind {
         let t_mid = state.time_s + 0.5 * dt_s;
         let x = &state.positions;
+        state.wind_m_s.resize(x.len(), DVec3::ZERO);
         for_chunks(parallel, &mut state.wind_m_s, |first, w| {
             for (w, x) in w.iter_mut().zip(&x[first..]) {
                 *w = wind.velocity(*x, t_mid);
             }
         });
-        let w = &state.wind_m_s;
-        let triangles = &params.model.triangles;
-        state.triangle_wind_m_s.resize(triangles.len(), DVec3::ZERO);
-        for_chunks(parallel, &mut state.triangle_wind_m_s, |first, tw| {
-            for (tw, &[a, b, c]) in tw.iter_mut().zip(&triangles[first..]) {
-                *tw = (w[a as usize] + w[b as usize] + w[c as usize]) * (1.0 / 3.0);
-            }
-        });
-    } else {
-        state.triangle_wind_m_s.clear();
     }
     for _ in 0..n_sub {
-        substep(state, params, h);
+        substep(state, params, h, team);
         state.time_s += h;
     }
 }
 
 impl ClothState {
-    /// Whether the per-vertex loops go to the current pool's threads.
-    fn parallel_vertices(&self) -> bool {
-        self.positions.len() >= 2 * VERTEX_CHUNK
-            && self.schedule.parallel
-            && rayon::current_num_threads() > 1
+    /// The team the per-vertex loops and the sweeps go to, if the grid is big enough.
+    fn parallel_vertices<'a>(&self, team: Option<&'a Team>) -> Option<&'a Team> {
+        team.filter(|t| {
+            t.size() > 1 && self.positions.len() >= 2 * VERTEX_CHUNK && self.schedule.parallel
+        })
     }
 }
 
-fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
+fn substep(state: &mut ClothState, params: &ClothParams, h: f64, team: Option<&Team>) {
     let model = &params.model;
     let env = &params.environment;
-    let parallel = state.parallel_vertices();
-    // Each pass below is one hand-over to the pool's threads, so the per-vertex work rides
+    let parallel = state.parallel_vertices(team);
+    // Each pass below is one hand-over to the team's threads, so the per-vertex work rides
     // on the passes that must be there: (1) the air's shares per triangle; (2) the first
     // sweep's even bands, each of which first predicts the positions of its window (air,
     // gravity, damping), straight into the sweep's order; (3) the last sweep's odd bands,
@@ -240,11 +207,11 @@ fn substep(state: &mut ClothState, params: &ClothParams, h: f64) {
                 &mut state.lambda_bend,
             );
             if pass >= params.solver.iterations {
-                stretch_sweep(xs, schedule, ld, lb, hooks);
+                stretch_sweep(xs, schedule, ld, lb, hooks, parallel);
             } else if pass == 0 {
-                sweep::<true>(xs, schedule, ld, lb, hooks);
+                sweep::<true>(xs, schedule, ld, lb, hooks, parallel);
             } else {
-                sweep::<false>(xs, schedule, ld, lb, hooks);
+                sweep::<false>(xs, schedule, ld, lb, hooks, parallel);
             }
         }
     }
@@ -529,27 +496,76 @@ struct ScheduleSource {
 }
 
 impl ScheduleSource {
-    fn matches(&self, model: &ClothModel, inv_h2: f64, chains: Chains) -> bool {
-        self.inv_h2 == inv_h2
-            && self.chains == chains
-            && self.n_across == model.grid.n_across
-            && self.inv_mass == model.inv_mass
-            && self.stretch == model.stretch
-            && self.shear == model.shear
-            && self.bend == model.bend
-            && self.triangles == model.triangles
-            && self.tethers == model.tethers
+    /// Whether `model` is what the schedule was built from. The lists are compared in pieces,
+    /// on `team` when there is one: the comparison runs at every step.
+    fn matches(
+        &self,
+        model: &ClothModel,
+        inv_h2: f64,
+        chains: Chains,
+        team: Option<&Team>,
+    ) -> bool {
+        let lists = [
+            (self.inv_mass.len(), model.inv_mass.len()),
+            (self.stretch.len(), model.stretch.len()),
+            (self.shear.len(), model.shear.len()),
+            (self.bend.len(), model.bend.len()),
+            (self.triangles.len(), model.triangles.len()),
+            (self.tethers.len(), model.tethers.len()),
+        ];
+        if self.inv_h2 != inv_h2
+            || self.chains != chains
+            || self.n_across != model.grid.n_across
+            || lists.iter().any(|(a, b)| a != b)
+        {
+            return false;
+        }
+        const PIECE: usize = 4096;
+        let pieces: Vec<(usize, std::ops::Range<usize>)> = lists
+            .iter()
+            .enumerate()
+            .flat_map(|(list, &(n, _))| {
+                (0..n.div_ceil(PIECE)).map(move |k| (list, k * PIECE..((k + 1) * PIECE).min(n)))
+            })
+            .collect();
+        let same = |(list, r): &(usize, std::ops::Range<usize>)| {
+            let r = r.clone();
+            match list {
+                0 => self.inv_mass[r.clone()] == model.inv_mass[r],
+                1 => self.stretch[r.clone()] == model.stretch[r],
+                2 => self.shear[r.clone()] == model.shear[r],
+                3 => self.bend[r.clone()] == model.bend[r],
+                4 => self.triangles[r.clone()] == model.triangles[r],
+                _ => self.tethers[r.clone()] == model.tethers[r],
+            }
+        };
+        match team {
+            Some(team) => {
+                let differs = std::sync::atomic::AtomicBool::new(false);
+                team.for_each(
+                    pieces,
+                    |(_, r)| r.len(),
+                    |piece| {
+                        if !same(&piece) {
+                            differs.store(true, std::sync::atomic::Ordering::Relaxed);
+                        }
+                    },
+                );
+                !differs.into_inner()
+            }
+            None => pieces.iter().all(same),
+        }
     }
 }
 
 impl Schedule {
     /// Makes the schedule for `model` at α̃ = α·`inv_h2`, reusing the last one when its
     /// inputs are unchanged.
-    fn update(&mut self, model: &ClothModel, inv_h2: f64, chains: Chains) {
+    fn update(&mut self, model: &ClothModel, inv_h2: f64, chains: Chains, team: Option<&Team>) {
         if self
             .built_from
             .as_ref()
-            .is_some_and(|s| s.matches(model, inv_h2, chains))
+            .is_some_and(|s| s.matches(model, inv_h2, chains, team))
         {
             return;
         }
@@ -888,8 +904,8 @@ impl Schedule {
         }
     }
 
-    /// Runs `work` on every band: the even bands (at once, on the current rayon pool's
-    /// threads, when the schedule is big enough), then the odd bands. `hooks.before_even`
+    /// Runs `work` on every band: the even bands (at once, on `team`'s threads, when the
+    /// schedule is big enough), then the odd bands. `hooks.before_even`
     /// runs in each even band's job before its work, on the band's whole window: the even
     /// windows cover every slot once, and nothing else in that phase touches them.
     /// `hooks.after` runs on every slot once, after the last work that touches it, in the
@@ -901,12 +917,13 @@ impl Schedule {
         ld: &mut [f64],
         lb: &mut [DVec3],
         hooks: BandHooks<'_>,
+        team: Option<&Team>,
         work: F,
     ) where
         F: Fn(&mut BandWork<'_>) + Sync,
     {
         let n = x.len();
-        let parallel = self.parallel && rayon::current_num_threads() > 1;
+        let team = team.filter(|_| self.parallel);
         for parity in 0..2 {
             let mut jobs = Vec::with_capacity(self.bands.len() / 2 + 1);
             let (mut x_rest, mut x_at) = (&mut *x, 0);
@@ -957,10 +974,12 @@ impl Schedule {
                     }
                 }
             };
-            if parallel {
-                jobs.into_par_iter().for_each(job);
-            } else {
-                jobs.into_iter().for_each(job);
+            match team {
+                // A band's work: its constraints and the slots its hooks visit.
+                Some(team) => {
+                    team.for_each(jobs, |w| w.distance.len() + w.bend.len() + w.x.len(), job)
+                }
+                None => jobs.into_iter().for_each(job),
             }
         }
     }
@@ -974,8 +993,9 @@ fn sweep<const FIRST: bool>(
     lambda_distance: &mut [f64],
     lambda_bend: &mut [DVec3],
     hooks: BandHooks<'_>,
+    team: Option<&Team>,
 ) {
-    schedule.for_each_band(x, lambda_distance, lambda_bend, hooks, |w| {
+    schedule.for_each_band(x, lambda_distance, lambda_bend, hooks, team, |w| {
         let (mut d0, mut b0) = (0, 0);
         for &(d1, b1) in &w.band.level_ends {
             let (d1, b1) = (d1 as usize - w.distance_start, b1 as usize - w.bend_start);
@@ -994,8 +1014,9 @@ fn stretch_sweep(
     lambda_distance: &mut [f64],
     lambda_bend: &mut [DVec3],
     hooks: BandHooks<'_>,
+    team: Option<&Team>,
 ) {
-    schedule.for_each_band(x, lambda_distance, lambda_bend, hooks, |w| {
+    schedule.for_each_band(x, lambda_distance, lambda_bend, hooks, team, |w| {
         project_distance_slots(w.x, w.distance, w.stretch_slots, w.lambda_distance);
     });
 }
@@ -1083,17 +1104,15 @@ fn project_bending<const FIRST: bool>(
     }
 }
 
-/// Runs `f(first index, chunk)` over `a` in chunks of [`VERTEX_CHUNK`], on the current rayon
-/// pool when `parallel`. Only for loops whose items are independent.
-fn for_chunks<A: Send>(parallel: bool, a: &mut [A], f: impl Fn(usize, &mut [A]) + Sync) {
-    if parallel {
-        a.par_chunks_mut(VERTEX_CHUNK)
+/// Runs `f(first index, chunk)` over `a` in chunks of [`VERTEX_CHUNK`], on `team` when there
+/// is one. Only for loops whose items are independent.
+fn for_chunks<A: Send>(team: Option<&Team>, a: &mut [A], f: impl Fn(usize, &mut [A]) + Sync) {
+    match team {
+        Some(team) => team.for_chunks(a, VERTEX_CHUNK, f),
+        None => a
+            .chunks_mut(VERTEX_CHUNK)
             .enumerate()
-            .for_each(|(k, a)| f(k * VERTEX_CHUNK, a));
-    } else {
-        a.chunks_mut(VERTEX_CHUNK)
-            .enumerate()
-            .for_each(|(k, a)| f(k * VERTEX_CHUNK, a));
+            .for_each(|(k, a)| f(k * VERTEX_CHUNK, a)),
     }
 }
 
@@ -1352,17 +1371,16 @@ fn solve_column_run(
 
 /// `columns` over all the sweep-ordered positions in groups of whole columns (for a substep
 /// without sweeps, whose band jobs would otherwise do it).
-fn solve_columns(xs: &mut [DVec3], schedule: &Schedule, columns: &SlotHook<'_>, parallel: bool) {
+fn solve_columns(
+    xs: &mut [DVec3],
+    schedule: &Schedule,
+    columns: &SlotHook<'_>,
+    team: Option<&Team>,
+) {
     let group = schedule.n_along.max(1) * (VERTEX_CHUNK / schedule.n_along.max(1)).max(1);
-    if parallel {
-        xs.par_chunks_mut(group)
-            .enumerate()
-            .for_each(|(k, x)| columns(k * group, x));
-    } else {
-        xs.chunks_mut(group)
-            .enumerate()
-            .for_each(|(k, x)| columns(k * group, x));
-    }
+    for_chunks2_of(group, team, xs, &mut vec![(); xs.len()], |first, x, _| {
+        columns(first, x)
+    });
 }
 
 /// The chain solves of each row across the width, in a chunk of whole rows starting at vertex
@@ -1393,21 +1411,18 @@ fn solve_rows(
 /// so that a row never spans two).
 fn for_chunks2_of<A: Send, B: Send>(
     chunk: usize,
-    parallel: bool,
+    team: Option<&Team>,
     a: &mut [A],
     b: &mut [B],
     f: impl Fn(usize, &mut [A], &mut [B]) + Sync,
 ) {
-    if parallel {
-        a.par_chunks_mut(chunk)
-            .zip(b.par_chunks_mut(chunk))
-            .enumerate()
-            .for_each(|(k, (a, b))| f(k * chunk, a, b));
-    } else {
-        a.chunks_mut(chunk)
+    match team {
+        Some(team) => team.for_chunks2(a, b, chunk, f),
+        None => a
+            .chunks_mut(chunk)
             .zip(b.chunks_mut(chunk))
             .enumerate()
-            .for_each(|(k, (a, b))| f(k * chunk, a, b));
+            .for_each(|(k, (a, b))| f(k * chunk, a, b)),
     }
 }
 
@@ -1417,7 +1432,12 @@ fn for_chunks2_of<A: Send, B: Send>(
 /// for any fabric weight and wind speed. This pass computes each triangle's momentum change
 /// into `triangle_share`; each vertex then receives a third of its triangles'
 /// ([`air_impulse`]). Returns whether there is air drag at all.
-fn air_shares(state: &mut ClothState, params: &ClothParams, h: f64, parallel: bool) -> bool {
+fn air_shares(
+    state: &mut ClothState,
+    params: &ClothParams,
+    h: f64,
+    parallel: Option<&Team>,
+) -> bool {
     let env = &params.environment;
     if env.drag_coefficient == 0.0 || env.air_density_kg_m3 == 0.0 {
         return false;
@@ -1430,7 +1450,8 @@ fn air_shares(state: &mut ClothState, params: &ClothParams, h: f64, parallel: bo
     let x = &state.positions;
     let v = &state.velocities;
     let triangles = &model.triangles;
-    let wind = &state.triangle_wind_m_s;
+    // The wind at a triangle is its vertices' mean (none in still air).
+    let wind = params.environment.wind.is_some().then_some(&state.wind_m_s);
     state.triangle_share.resize(triangles.len(), DVec3::ZERO);
     for_chunks(parallel, &mut state.triangle_share, |first, shares| {
         for (k, share) in shares.iter_mut().enumerate() {
@@ -1444,7 +1465,7 @@ fn air_shares(state: &mut ClothState, params: &ClothParams, h: f64, parallel: bo
             }
             let inv_twice_area = 1.0 / twice_area;
             let velocity = (v[a] + v[b] + v[c]) * (1.0 / 3.0);
-            let air = wind.get(t).copied().unwrap_or(DVec3::ZERO);
+            let air = wind.map_or(DVec3::ZERO, |w| (w[a] + w[b] + w[c]) * (1.0 / 3.0));
             let relative_n = (air - velocity).dot(cross) * inv_twice_area;
             let beta_h = rate_h * relative_n.abs();
             // dv = n·v_n·βh/(1+βh) and the share is dv·mass: n·(twice area) is the cross
@@ -1712,7 +1733,7 @@ mod tests {
         plain_sweep(&mut expected, &model, inv_h2);
 
         let mut schedule = Schedule::default();
-        schedule.update(&model, inv_h2, Chains::NONE);
+        schedule.update(&model, inv_h2, Chains::NONE, None);
         // The reordering is real: more than one constraint per level on average.
         let n_levels: usize = schedule.bands.iter().map(|b| b.level_ends.len()).sum();
         assert!(n_levels * 2 < schedule.distance.len() + schedule.bend.len());
@@ -1756,6 +1777,7 @@ mod tests {
             &mut lambda_distance,
             &mut lambda_bend,
             BandHooks::default(),
+            None,
         );
         assert_ne!(expected, x0);
         let x: Vec<DVec3> = schedule.slot_of.iter().map(|&s| x[s as usize]).collect();
@@ -1772,14 +1794,11 @@ mod tests {
     #[test]
     fn band_hooks_do_bitwise_the_passes_they_replace() {
         use std::sync::atomic::{AtomicU32, Ordering};
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .expect("pool");
+        let team = Team::new(2).expect("threads");
         for n_across in [2, 4, 6, 9, 33] {
             let (model, x0) = crumpled_sheet(n_across, 5);
             let mut schedule = Schedule::default();
-            schedule.update(&model, 600.0f64 * 600.0, Chains::NONE);
+            schedule.update(&model, 600.0f64 * 600.0, Chains::NONE, None);
             let n = model.grid.n_vertices();
             let x0: Vec<DVec3> = schedule.order.iter().map(|&v| x0[v as usize]).collect();
             let visits = [(); 2].map(|_| (0..n).map(|_| AtomicU32::new(0)).collect::<Vec<_>>());
@@ -1817,6 +1836,7 @@ mod tests {
                 &mut ld,
                 &mut lb,
                 BandHooks::default(),
+                None,
             );
             after(0, &mut expected);
             for two_threads in [false, true] {
@@ -1831,12 +1851,8 @@ mod tests {
                     before_even: Some(&before),
                     after: Some(&after),
                 };
-                let mut run = || sweep::<true>(&mut x, &schedule, &mut ld, &mut lb, hooks);
-                if two_threads {
-                    pool.install(run);
-                } else {
-                    run();
-                }
+                let team = two_threads.then_some(&team);
+                sweep::<true>(&mut x, &schedule, &mut ld, &mut lb, hooks, team);
                 for (a, b) in x.iter().zip(&expected) {
                     assert_eq!(
                         a.to_array().map(f64::to_bits),
@@ -1867,19 +1883,67 @@ mod tests {
         };
         let mut model = ClothModel::new(grid, material, &[false; 16]);
         let mut schedule = Schedule::default();
-        schedule.update(&model, 1.0, Chains::NONE);
+        schedule.update(&model, 1.0, Chains::NONE, None);
         let before = schedule.distance.clone();
-        schedule.update(&model, 1.0, Chains::NONE);
+        schedule.update(&model, 1.0, Chains::NONE, None);
         assert_eq!(schedule.distance, before);
         model.stretch[0].compliance *= 2.0;
-        schedule.update(&model, 1.0, Chains::NONE);
+        schedule.update(&model, 1.0, Chains::NONE, None);
         assert_ne!(schedule.distance, before);
-        schedule.update(&model, 4.0, Chains::NONE);
+        schedule.update(&model, 4.0, Chains::NONE, None);
         assert!(
             schedule
                 .built_from
                 .as_ref()
                 .is_some_and(|s| s.inv_h2 == 4.0)
         );
+    }
+
+    /// The comparison in pieces finds a change in any list, in the first and the last piece,
+    /// alone and on a team.
+    #[test]
+    fn a_change_anywhere_in_a_big_model_is_seen_on_any_team() {
+        let (model, _) = crumpled_sheet(70, 70);
+        let mut schedule = Schedule::default();
+        schedule.update(&model, 1.0, Chains::NONE, None);
+        let team = Team::new(2).expect("threads");
+        let source = schedule.built_from.clone().expect("built");
+        for team in [None, Some(&team)] {
+            assert!(source.matches(&model, 1.0, Chains::NONE, team));
+            for list in 0..5 {
+                for at_end in [false, true] {
+                    let mut changed = model.clone();
+                    let pick = |n: usize| if at_end { n - 1 } else { 0 };
+                    match list {
+                        0 => {
+                            let k = pick(changed.inv_mass.len());
+                            changed.inv_mass[k] += 1.0;
+                        }
+                        1 => {
+                            let k = pick(changed.stretch.len());
+                            changed.stretch[k].rest_m *= 1.01;
+                        }
+                        2 => {
+                            let k = pick(changed.shear.len());
+                            changed.shear[k].compliance *= 2.0;
+                        }
+                        3 => {
+                            let k = pick(changed.bend.len());
+                            changed.bend[k].compliance *= 2.0;
+                        }
+                        _ => {
+                            let k = pick(changed.triangles.len());
+                            changed.triangles[k].swap(0, 1);
+                        }
+                    }
+                    assert!(
+                        !source.matches(&changed, 1.0, Chains::NONE, team),
+                        "list {list}, at the end {at_end}, on a team {}",
+                        team.is_some()
+                    );
+                }
+            }
+        }
+        assert!(model.stretch.len() > 4096, "more than one piece");
     }
 }
