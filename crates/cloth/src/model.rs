@@ -298,6 +298,16 @@ impl ClothModel {
         2.0 / (3.0 - 0.5 * rho.clamp(0.0, 2.0))
     }
 
+    /// Sets the compliance of each of `clamps`' stencils in `compliance` (one per stencil of
+    /// `bend`) to its stored one scaled by the clamp law at `x`; the others are left as they
+    /// are.
+    pub fn apply_clamp_law(&self, clamps: &[Clamp], x: &[DVec3], compliance: &mut [f64]) {
+        for clamp in clamps {
+            compliance[clamp.stencil] =
+                self.bend[clamp.stencil].compliance * self.clamp_compliance_scale(clamp, x);
+        }
+    }
+
     /// Slack of the long-range attachments: a vertex may be 1 % farther from its anchor than in
     /// the flat material. Tight tethers (0 %) project every vertex of a swinging strip radially
     /// and shift a chain's first frequency by 6 % (measured); with 1 % slack they stay inactive

@@ -1107,12 +1107,22 @@ fn project_bending<const FIRST: bool>(
 /// Runs `f(first index, chunk)` over `a` in chunks of [`VERTEX_CHUNK`], on `team` when there
 /// is one. Only for loops whose items are independent.
 fn for_chunks<A: Send>(team: Option<&Team>, a: &mut [A], f: impl Fn(usize, &mut [A]) + Sync) {
+    for_chunks_of(VERTEX_CHUNK, team, a, f);
+}
+
+/// [`for_chunks`] in chunks of `chunk` items.
+fn for_chunks_of<A: Send>(
+    chunk: usize,
+    team: Option<&Team>,
+    a: &mut [A],
+    f: impl Fn(usize, &mut [A]) + Sync,
+) {
     match team {
-        Some(team) => team.for_chunks(a, VERTEX_CHUNK, f),
+        Some(team) => team.for_chunks(a, chunk, f),
         None => a
-            .chunks_mut(VERTEX_CHUNK)
+            .chunks_mut(chunk)
             .enumerate()
-            .for_each(|(k, a)| f(k * VERTEX_CHUNK, a)),
+            .for_each(|(k, a)| f(k * chunk, a)),
     }
 }
 
@@ -1378,9 +1388,7 @@ fn solve_columns(
     team: Option<&Team>,
 ) {
     let group = schedule.n_along.max(1) * (VERTEX_CHUNK / schedule.n_along.max(1)).max(1);
-    for_chunks2_of(group, team, xs, &mut vec![(); xs.len()], |first, x, _| {
-        columns(first, x)
-    });
+    for_chunks_of(group, team, xs, columns);
 }
 
 /// The chain solves of each row across the width, in a chunk of whole rows starting at vertex
@@ -1432,12 +1440,7 @@ fn for_chunks2_of<A: Send, B: Send>(
 /// for any fabric weight and wind speed. This pass computes each triangle's momentum change
 /// into `triangle_share`; each vertex then receives a third of its triangles'
 /// ([`air_impulse`]). Returns whether there is air drag at all.
-fn air_shares(
-    state: &mut ClothState,
-    params: &ClothParams,
-    h: f64,
-    parallel: Option<&Team>,
-) -> bool {
+fn air_shares(state: &mut ClothState, params: &ClothParams, h: f64, team: Option<&Team>) -> bool {
     let env = &params.environment;
     if env.drag_coefficient == 0.0 || env.air_density_kg_m3 == 0.0 {
         return false;
@@ -1453,7 +1456,7 @@ fn air_shares(
     // The wind at a triangle is its vertices' mean (none in still air).
     let wind = params.environment.wind.is_some().then_some(&state.wind_m_s);
     state.triangle_share.resize(triangles.len(), DVec3::ZERO);
-    for_chunks(parallel, &mut state.triangle_share, |first, shares| {
+    for_chunks(team, &mut state.triangle_share, |first, shares| {
         for (k, share) in shares.iter_mut().enumerate() {
             let t = first + k;
             let [a, b, c] = triangles[t].map(|k| k as usize);
@@ -1564,9 +1567,7 @@ pub fn energy(state: &ClothState, params: &ClothParams) -> Energy {
     };
     // The clamp stencils at the clamp law's stiffness for this state (as the step uses it).
     let mut bend_compliance: Vec<f64> = model.bend.iter().map(|c| c.compliance).collect();
-    for clamp in model.clamps() {
-        bend_compliance[clamp.stencil] *= model.clamp_compliance_scale(&clamp, x);
-    }
+    model.apply_clamp_law(&model.clamps(), x, &mut bend_compliance);
     let bend_j = model
         .bend
         .iter()

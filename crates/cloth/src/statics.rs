@@ -109,19 +109,11 @@ impl Terms {
         terms
     }
 
-    /// Evaluates the clamp law at `x`; returns the largest relative change of a clamp's
-    /// compliance.
-    fn set_clamps(&mut self, params: &ClothParams, x: &[DVec3]) -> f64 {
-        let model = &params.model;
-        let mut change = 0.0f64;
-        for clamp in &self.clamps {
-            let compliance =
-                model.bend[clamp.stencil].compliance * model.clamp_compliance_scale(clamp, x);
-            let old = &mut self.bend_compliance[clamp.stencil];
-            change = change.max((compliance / *old - 1.0).abs());
-            *old = compliance;
-        }
-        change
+    /// Evaluates the clamp law at `x`.
+    fn set_clamps(&mut self, params: &ClothParams, x: &[DVec3]) {
+        params
+            .model
+            .apply_clamp_law(&self.clamps, x, &mut self.bend_compliance);
     }
 }
 
