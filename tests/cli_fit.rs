@@ -371,3 +371,68 @@ fn fit_rejects_a_bad_csv_naming_line_and_field() {
         "{err}"
     );
 }
+
+/// The shared real Klems files, or None (with a message) when the folder is absent and
+/// `LACELAB_REQUIRE_SHARED` is not 1.
+#[allow(clippy::print_stderr)]
+fn shared_klems_files() -> Option<Vec<std::path::PathBuf>> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/klems");
+    if !dir.is_dir() {
+        assert!(
+            std::env::var("LACELAB_REQUIRE_SHARED").as_deref() != Ok("1"),
+            "LACELAB_REQUIRE_SHARED=1 but {} is absent (the real Klems files)",
+            dir.display()
+        );
+        eprintln!(
+            "skipped: {} is absent (the real Klems files; LACELAB_REQUIRE_SHARED=1 fails instead)",
+            dir.display()
+        );
+        return None;
+    }
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .expect("read the shared folder")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.to_string_lossy().ends_with(".xml.gz"))
+        .collect();
+    files.sort();
+    assert!(!files.is_empty(), "no .xml.gz in {}", dir.display());
+    Some(files)
+}
+
+#[test]
+fn default_fit_of_every_real_klems_file_exits_0_on_every_side() {
+    let Some(files) = shared_klems_files() else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    for file in &files {
+        let data = file.to_string_lossy().into_owned();
+        for side in ["transmission", "reflection", "both"] {
+            let (ok, out, err) = lacelab(
+                &["fit", &data, "--side", side, "--no-plot", "-o", "f.json"],
+                dir.path(),
+            );
+            assert!(ok, "{data} --side {side} failed:\n{err}\n{out}");
+            let doc = read_json(&dir.path().join("f.json"));
+            for key in ["fit", "brdf_fit"] {
+                let j = &doc[key];
+                if j.is_null() {
+                    continue;
+                }
+                // Both relative error measures are there, each under its own name.
+                assert!(j["rmse_rel"].is_f64(), "{data} {side}: {key}.rmse_rel: {j}");
+                assert!(
+                    j["rms_rel_floored"].is_f64(),
+                    "{data} {side}: {key}.rms_rel_floored: {j}"
+                );
+                assert!(j["optimality"]["predicted_reduction"].is_f64(), "{j}");
+            }
+            assert_eq!(doc["fit"].is_null(), side == "reflection", "{data} {side}");
+            assert_eq!(
+                doc["brdf_fit"].is_null(),
+                side == "transmission",
+                "{data} {side}"
+            );
+        }
+    }
+}

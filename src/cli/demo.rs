@@ -254,6 +254,7 @@ fn optics_stage(fabric: &Fabric, dir: &Path) -> anyhow::Result<PathBuf> {
         klems_observation: fit::KlemsObservation::Patch,
         aperture_deg: 0.0,
         direct: lacelab_btdf::DirectFit::Auto,
+        below_floor: lacelab_btdf::BelowFloor::Floored,
     };
     let fit_outcome = fit::fit_file(&fit_options)?;
     cli_fit::print_outcome(&fit_options, &fit_outcome);

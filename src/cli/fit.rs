@@ -5,7 +5,7 @@
 
 use std::path::PathBuf;
 
-use lacelab_btdf::{DirectFit, FitModel};
+use lacelab_btdf::{BelowFloor, DirectFit, FitModel};
 use lacelab_pipeline::fit;
 
 #[derive(Debug, clap::Args)]
@@ -55,6 +55,21 @@ pub struct Args {
     /// `fit` insists (an error for point samples), `off` leaves it out (the paper's model).
     #[arg(long, value_enum, default_value_t = DirectArg::Auto)]
     pub direct: DirectArg,
+    /// Values at or below 10⁻³ of the largest: weight them at that floor (`floored`, their
+    /// absolute error counts) or leave them out (`excluded`: the fit then minimises the
+    /// floored relative RMS it reports).
+    #[arg(long, value_enum, default_value_t = BelowFloorArg::Floored)]
+    pub below_floor: BelowFloorArg,
+    /// Fail (exit 1) also when a fit only stopped near an optimum (by default that is a
+    /// warning and the exit status is 0).
+    #[arg(long)]
+    pub strict: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BelowFloorArg {
+    Floored,
+    Excluded,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -84,6 +99,18 @@ pub enum ModelArg {
     SecantPath,
     OccludedSecant,
     Auto,
+}
+
+fn print_optimality(report: &lacelab_btdf::LmReport) {
+    if let Some(o) = &report.optimality {
+        println!(
+            "  optimality: {:?} (a Gauss–Newton step would remove {:.2e} of the RSS; projected gradient {:.2e}; {} parameters held on a bound)",
+            o.status(),
+            o.predicted_reduction,
+            o.projected_gradient,
+            o.n_active_bounds
+        );
+    }
 }
 
 fn print_values(values: &[&lacelab_btdf::FittedValue]) {
@@ -168,10 +195,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             DirectArg::Fit => DirectFit::Fit,
             DirectArg::Off => DirectFit::Off,
         },
+        below_floor: match args.below_floor {
+            BelowFloorArg::Floored => BelowFloor::Floored,
+            BelowFloorArg::Excluded => BelowFloor::Excluded,
+        },
     };
     let outcome = fit::fit_file(&options)?;
     print_outcome(&options, &outcome);
-    outcome.convergence_error()
+    for w in outcome.warnings() {
+        eprintln!("{w}");
+    }
+    outcome.check(args.strict)
 }
 
 /// What `lacelab fit` prints (the demo prints it too): each side's fit, then the files written.
@@ -198,9 +232,10 @@ pub fn print_outcome(options: &fit::FitFileOptions, outcome: &fit::FitOutcome) {
             println!("  covariance unavailable: {reason}");
         }
         println!(
-            "  RSS {:.6e}, relative RMSE {:.4} (fitted points), {:.4} (all samples), BIC {:.1}",
-            best.report.rss, best.rmse_rel, t.rmse_rel_all, best.bic
+            "  RSS {:.6e}, relative RMSE {:.4} (fitted points), {:.4} (all samples), floored relative RMS {:.4} (values above 10⁻³ of the largest), BIC {:.1}",
+            best.report.rss, best.rmse_rel, t.rmse_rel_all, best.rms_rel_floored, best.bic
         );
+        print_optimality(&best.report);
         if t.fits.len() > 1 {
             for f in &t.fits {
                 println!(
@@ -235,9 +270,10 @@ pub fn print_outcome(options: &fit::FitFileOptions, outcome: &fit::FitOutcome) {
         let values: Vec<&lacelab_btdf::FittedValue> = fit.fitted.iter().collect();
         print_values(&values);
         println!(
-            "  RSS {:.6e}, relative RMSE {:.4}, BIC {:.1}",
-            fit.report.rss, fit.rmse_rel, fit.bic
+            "  RSS {:.6e}, relative RMSE {:.4}, floored relative RMS {:.4}, BIC {:.1}",
+            fit.report.rss, fit.rmse_rel, fit.rms_rel_floored, fit.bic
         );
+        print_optimality(&fit.report);
         let names: Vec<&str> = fit.fitted.iter().map(|v| v.name).collect();
         print_trust(
             fit.report.uncertainty.correlation(),

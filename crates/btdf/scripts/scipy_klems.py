@@ -12,7 +12,9 @@ paper's model evaluated at the patch centres, without a direct term:
 with wi the incident patch centre (azimuth φ + 180°, light side) and wo the outgoing patch
 centre (azimuth φ, the other side), as lacelab's Klems reader maps them.
 
-Residual (every entry): r = (f − y)/max(y, 10⁻³·max y).
+Residual: r = (f − y)/max(y, 10⁻³·max y), over the entries with y > 10⁻³·max y ("excluded",
+lacelab's `--below-floor excluded`; the objective of the reference table) or over every entry
+("floored", lacelab's default; the two differ only on files with values below the floor).
 Solver: scipy.optimize.least_squares(method="trf", x_scale="jac"), bounds I_D, a_d, a_s ∈ [0, 1],
 g_diff, g_spec ∈ [−0.99, 0.999], from four starts g_spec ∈ {0.5, 0.8, 0.95, 0.99} (g_diff = 0,
 amplitudes by linear least squares at those g, clipped into [10⁻⁶, 1]); the lowest RSS wins.
@@ -122,7 +124,12 @@ def dhg(g, omc):
     return (-2 * g * d - 1.5 * (1 - g * g) * (-2 * (1 - g) + 2 * omc)) / (4 * math.pi * d ** 2.5)
 
 
-def fit(omc, y):
+def fit(omc, y, exclude):
+    keep = y > FLOOR * y.max()
+    metric_keep = keep
+    if exclude:
+        omc, y = omc[keep], y[keep]
+        metric_keep = np.ones(len(y), bool)
     w = 1.0 / np.maximum(y, FLOOR * y.max())
 
     def res(x):
@@ -146,8 +153,7 @@ def fit(omc, y):
         if best is None or rss < best[0]:
             best = (rss, r.x, r)
     rss, x, _ = best
-    keep = y > FLOOR * y.max()
-    metric = float(np.sqrt(np.mean(res(x)[keep] ** 2)))
+    metric = float(np.sqrt(np.mean(res(x)[metric_keep] ** 2)))
     return metric, rss, x
 
 
@@ -162,15 +168,18 @@ def main():
     if not files:
         print(f"no Klems files in {args.folder}", file=sys.stderr)
         sys.exit(1)
-    print(f"{'file':<46} {'metric':>8} {'RSS':>12} {'time s':>7}  I_D a_d a_s g_diff g_spec")
+    print(f"{'file':<46} {'below floor':<11} {'metric':>8} {'RSS':>12} {'time s':>7}  "
+          "I_D a_d a_s g_diff g_spec")
     for path in files:
         omc, y = samples(path)
-        t = time.perf_counter()
-        metric, rss, x = fit(omc, y)
-        dt = time.perf_counter() - t
         name = os.path.basename(path).removesuffix(".gz").removesuffix(".xml")
-        xs = " ".join(f"{v:.6g}" for v in x)
-        print(f"{name:<46} {metric:>8.4f} {rss:>12.6g} {dt:>7.2f}  {xs}")
+        for exclude in (True, False):
+            t = time.perf_counter()
+            metric, rss, x = fit(omc, y, exclude)
+            dt = time.perf_counter() - t
+            xs = " ".join(f"{v:.6g}" for v in x)
+            label = "excluded" if exclude else "floored"
+            print(f"{name:<46} {label:<11} {metric:>8.4f} {rss:>12.6g} {dt:>7.2f}  {xs}")
 
 
 if __name__ == "__main__":

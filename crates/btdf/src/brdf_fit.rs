@@ -11,7 +11,9 @@
 use serde::Serialize;
 
 use crate::fit::{FitError, FittedValue, Weighting};
-use crate::fit_common::{FitQuality, ObservationData, better, reweight_by_fit, weights};
+use crate::fit_common::{
+    FitQuality, ObservationData, better, reweight_by_fit, weights, weights_floored,
+};
 use crate::gonio::{GonioSample, SampleKind};
 use crate::lm::{self, Bound, LeastSquares, LmOptions, LmReport, Termination};
 use crate::observe::Observation;
@@ -66,6 +68,8 @@ pub struct BrdfFit {
     pub rmse_abs: f64,
     /// √(mean of ((f − y)/y)²) over y > 0.
     pub rmse_rel: f64,
+    /// √(mean of ((f − y)/y)²) over y > 10⁻³·max y.
+    pub rms_rel_floored: f64,
     pub bic: f64,
     pub per_incidence: Vec<IncidenceResiduals>,
     pub at_bounds: Vec<BoundWarning>,
@@ -137,7 +141,7 @@ impl BrdfProblem {
             .map(|k| self.predict(brdf, k))
             .collect();
         Self {
-            weight: weights(&f, Weighting::Relative),
+            weight: weights_floored(&f, &self.data.y),
             ..self.clone()
         }
     }
@@ -205,6 +209,17 @@ impl LeastSquares for BrdfProblem {
     }
     fn n_residuals(&self) -> usize {
         self.data.y.len()
+    }
+    fn data_norm(&self) -> Option<f64> {
+        Some(
+            self.data
+                .y
+                .iter()
+                .zip(&self.weight)
+                .map(|(y, w)| (y * w).powi(2))
+                .sum::<f64>()
+                .sqrt(),
+        )
     }
     fn residuals(&self, x: &[f64], r: &mut [f64]) -> Option<()> {
         if x.iter().any(|v| !v.is_finite()) {
@@ -300,6 +315,10 @@ fn fit_one(
         &lm_options,
         |p, x| p.weighted_by(&p.params(x)),
     );
+    let weighting = match (options.weighting, &reweighted) {
+        (Weighting::RelativeToFit, None) => Weighting::Relative,
+        (w, _) => w,
+    };
     let problem = reweighted.as_ref().unwrap_or(&problem);
     if options.lm.uncertainty {
         report.uncertainty = lm::uncertainty_at(problem, &report.params, Some(&bounds()));
@@ -323,10 +342,11 @@ fn fit_one(
         fitted,
         per_incidence: residuals_by_incidence(&problem.data.theta_i_deg, y, &predicted),
         at_bounds: bound_warnings(&NAMES, &report.params, &bounds()),
-        weighting: options.weighting,
+        weighting,
         n_points: y.len(),
         rmse_abs: quality.rmse_abs,
         rmse_rel: quality.rmse_rel,
+        rms_rel_floored: quality.rms_rel_floored,
         bic: quality.bic,
         report,
         compared: Vec::new(),
@@ -418,7 +438,13 @@ mod tests {
             |wi, wo| truth.eval(wi, wo),
         );
         let f = fit_brdf(&m.to_gonio_samples(), &BrdfFitOptions::default()).expect("fit");
-        assert!(f.converged(), "{:?}", f.report.termination);
+        assert!(
+            f.converged(),
+            "{:?} {:?} rss {}",
+            f.report.termination,
+            f.report.optimality,
+            f.report.rss
+        );
         assert!(f.rmse_rel < 1e-6, "{}", f.rmse_rel);
         assert!((f.params.roughness - 0.35).abs() < 1e-6);
         assert!((f.params.specular_rate - 0.3).abs() < 1e-6);

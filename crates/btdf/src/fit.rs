@@ -47,7 +47,9 @@
 
 use serde::Serialize;
 
-use crate::fit_common::{FitQuality, ObservationData, better, reweight_by_fit, weights};
+use crate::fit_common::{
+    FitQuality, ObservationData, better, reweight_by_fit, weights, weights_floored,
+};
 use crate::gonio::{GonioSample, SampleKind};
 use crate::hg::one_minus_cos;
 use crate::lm::{self, Bound, LeastSquares, LmOptions, LmReport, Termination, Uncertainty};
@@ -133,6 +135,19 @@ pub enum Weighting {
     Absolute,
 }
 
+/// What the relative weightings do with the values at or below the floor 10⁻³·max y.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum BelowFloor {
+    /// Weighted 1/floor: their absolute error counts, at the scale of the floor.
+    #[default]
+    Floored,
+    /// Left out of the fit (weight 0): the fit minimises exactly the floored relative RMS
+    /// ([`BtdfFit::rms_rel_floored`]). Values that small are the noise floor of a dark
+    /// measurement (a dark screen's Klems file holds thousands at 10⁻⁴ of its peak).
+    Excluded,
+}
+
 /// Fit settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FitOptions {
@@ -150,6 +165,9 @@ pub struct FitOptions {
     pub scan_size: usize,
     /// The direct transmission term. Default [`DirectFit::Auto`].
     pub direct: DirectFit,
+    /// Values at or below the floor, with the relative weightings. Default
+    /// [`BelowFloor::Floored`].
+    pub below_floor: BelowFloor,
 }
 
 impl Default for FitOptions {
@@ -169,6 +187,7 @@ impl Default for FitOptions {
             n_full_starts: 2,
             scan_size: 48,
             direct: DirectFit::Auto,
+            below_floor: BelowFloor::Floored,
         }
     }
 }
@@ -221,11 +240,17 @@ pub struct BtdfFit {
     /// Report of the winning start (params = free parameters; RSS weighted as `weighting`).
     pub report: LmReport,
     pub weighting: Weighting,
+    /// What the relative weighting did with the values at or below the floor.
+    pub below_floor: BelowFloor,
     pub n_points: usize,
     /// √(mean of (f − y)²) in the data's units (1/sr), whatever the weighting.
     pub rmse_abs: f64,
     /// √(mean of ((f − y)/y)²) over samples with y > 0.
     pub rmse_rel: f64,
+    /// √(mean of ((f − y)/y)²) over the samples above the floor, y > 10⁻³·max y: the relative
+    /// error of the values that carry light, blind to the near-zero ones that dominate
+    /// `rmse_rel` on dark data.
+    pub rms_rel_floored: f64,
     /// Bayesian information criterion m·ln(RSS/m) + p·ln m of the weighted residuals: lower is
     /// better; compares models fitted to the same samples.
     pub bic: f64,
@@ -319,6 +344,8 @@ pub struct BtdfProblem {
     free: Vec<usize>,
     data: ObservationData,
     weight: Vec<f64>,
+    /// Whether each observation is fitted (false: a value below the floor, excluded).
+    fitted: Vec<bool>,
 }
 
 impl BtdfProblem {
@@ -409,12 +436,28 @@ impl BtdfProblem {
             free.len(),
             with_direct,
         )?;
-        let weight = weights(&data.y, options.weighting);
+        let ymax = data.y.iter().fold(0.0f64, |m, v| m.max(*v));
+        let fitted: Vec<bool> = data
+            .y
+            .iter()
+            .map(|&v| {
+                options.below_floor == BelowFloor::Floored
+                    || options.weighting == Weighting::Absolute
+                    || v > 1e-3 * ymax
+            })
+            .collect();
+        let mut weight = weights(&data.y, options.weighting);
+        for (w, &keep) in weight.iter_mut().zip(&fitted) {
+            if !keep {
+                *w = 0.0;
+            }
+        }
         Ok(Self {
             template,
             free,
             data,
             weight,
+            fitted,
         })
     }
 
@@ -496,8 +539,14 @@ impl BtdfProblem {
         let f: Vec<f64> = (0..self.data.y.len())
             .map(|k| self.predict(model, k))
             .collect();
+        let mut weight = weights_floored(&f, &self.data.y);
+        for (w, &keep) in weight.iter_mut().zip(&self.fitted) {
+            if !keep {
+                *w = 0.0;
+            }
+        }
         Self {
-            weight: weights(&f, Weighting::Relative),
+            weight,
             ..self.clone()
         }
     }
@@ -606,6 +655,17 @@ impl LeastSquares for BtdfProblem {
     }
     fn n_residuals(&self) -> usize {
         self.data.y.len()
+    }
+    fn data_norm(&self) -> Option<f64> {
+        Some(
+            self.data
+                .y
+                .iter()
+                .zip(&self.weight)
+                .map(|(y, w)| (y * w).powi(2))
+                .sum::<f64>()
+                .sqrt(),
+        )
     }
     fn residuals(&self, x: &[f64], r: &mut [f64]) -> Option<()> {
         if x.iter().any(|v| !v.is_finite()) {
@@ -716,8 +776,9 @@ fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, F
         ..lm_options.clone()
     };
     let mean_y = y.iter().map(|v| v.abs()).sum::<f64>() / y.len() as f64;
-    // Amplitudes the scan put exactly on 0 start just inside (LM under MINUIT bounds could not
-    // leave 0 otherwise); the floor is far below any amplitude that matters.
+    // Amplitudes the scan put exactly on 0 start just inside: a lobe of amplitude 0 has no
+    // gradient in its g, which could then not move; the floor is far below any amplitude that
+    // matters.
     let floor = 1e-6 * mean_y.max(f64::MIN_POSITIVE);
     let amp_positions: Vec<usize> = free_names
         .iter()
@@ -777,6 +838,12 @@ fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, F
         &start_options,
         |p, x| p.weighted_by_model(&p.model_at(x)),
     );
+    // The weighting the reported fit used: data weights when every reweighting pass was
+    // declined (see `reweight_by_fit`).
+    let weighting = match (options.weighting, &reweighted) {
+        (Weighting::RelativeToFit, None) => Weighting::Relative,
+        (w, _) => w,
+    };
     let problem = reweighted.as_ref().unwrap_or(problem);
     if options.lm.uncertainty {
         report.uncertainty =
@@ -839,8 +906,10 @@ fn fit_problem(problem: &BtdfProblem, options: &FitOptions) -> Result<BtdfFit, F
         n_points: y.len(),
         rmse_abs: quality.rmse_abs,
         rmse_rel: quality.rmse_rel,
+        rms_rel_floored: quality.rms_rel_floored,
         bic: quality.bic,
-        weighting: options.weighting,
+        weighting,
+        below_floor: options.below_floor,
         report,
         scan: scan_summary,
         starts,
@@ -1179,7 +1248,13 @@ mod tests {
         let samples = m.to_gonio_samples();
         assert_eq!(samples.len(), 41 * 41);
         let f = fit(&samples, FitModel::Baseline);
-        assert!(f.converged(), "{:?}", f.report.termination);
+        assert!(
+            f.converged(),
+            "{:?} {:?} rss {}",
+            f.report.termination,
+            f.report.optimality,
+            f.report.rss
+        );
         assert!(f.rmse_rel < 1e-6, "rmse_rel {}", f.rmse_rel);
         assert!((f.a_s.value - truth.params.a_s()).abs() < 1e-6);
         assert!((f.params().g_spec - truth.params.g_spec).abs() < 1e-6);

@@ -86,6 +86,15 @@ pub(crate) fn weights(values: &[f64], weighting: Weighting) -> Vec<f64> {
     }
 }
 
+/// Relative weights 1/max(|f|, 10⁻³·max|y|) of fitted values `f` with the floor of the data
+/// `y`. (A floor from the fitted values themselves would let a pass lower every weight by
+/// sharpening the model's peak.)
+pub(crate) fn weights_floored(f: &[f64], y: &[f64]) -> Vec<f64> {
+    let ymax = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let floor = (1e-3 * ymax).max(f64::MIN_POSITIVE);
+    f.iter().map(|v| 1.0 / v.abs().max(floor)).collect()
+}
+
 /// Whether the run `rep` beats the best so far: the lower RSS wins — a point that fits better
 /// is the better answer whether or not its run met a convergence test (its report says which);
 /// on a tie (within 10⁻¹² relative) a converged run beats one that did not converge. (Preferring
@@ -105,9 +114,22 @@ pub(crate) fn better(rep: &LmReport, best: Option<&LmReport>) -> bool {
     }
 }
 
-/// With [`Weighting::RelativeToFit`] and a converged `report`: two passes that re-solve from the
-/// optimum with the weights taken from the fitted values (`reweighted(problem, x)` builds the
-/// problem weighted by the model at x). Returns the problem of the last pass, if any ran.
+/// Largest relative rise of the data-weighted RSS a reweighting pass may cost and be kept.
+///
+/// The passes exist to remove a bias of order σ² (σ the relative noise) that dividing by noisy
+/// data puts on the amplitudes; when the model fits to the noise they move the data-weighted RSS
+/// by about that much (10⁻³ for σ = 2 %). When the model does not fit the data (a real fabric's
+/// Klems file under the paper's model: 6–60 % relative misfit), weights from the fitted values
+/// are another objective altogether, which can drift far from the data-weighted optimum (seen:
+/// a floored relative RMS of 0.415 became 0.547); that pass is then declined.
+pub(crate) const REWEIGHT_MAX_RISE: f64 = 1e-2;
+
+/// With [`Weighting::RelativeToFit`] and a converged `report`: up to two passes that re-solve
+/// from the optimum with the weights taken from the fitted values (`reweighted(problem, x)`
+/// builds the problem weighted by the model at x). A pass is kept only when the RSS of
+/// `problem` (the data weights) at its result stays within [`REWEIGHT_MAX_RISE`] of the
+/// data-weighted optimum; otherwise the passes stop and the last kept result stands. Returns
+/// the problem of the last kept pass, if any.
 pub(crate) fn reweight_by_fit<P: LeastSquares>(
     problem: &P,
     report: &mut LmReport,
@@ -119,11 +141,22 @@ pub(crate) fn reweight_by_fit<P: LeastSquares>(
     if weighting != Weighting::RelativeToFit || !report.converged() {
         return last;
     }
+    let data_rss = report.rss;
+    let mut r = vec![0.0; problem.n_residuals()];
     for _ in 0..2 {
         let p = last.as_ref().unwrap_or(problem);
         let next = reweighted(p, &report.params);
         let rep = lm::minimize(&next, &report.params, options);
         if rep.termination == Termination::InvalidStart {
+            break;
+        }
+        let rise = match problem.residuals(&rep.params, &mut r) {
+            Some(()) => r.iter().map(|v| v * v).sum::<f64>() / data_rss - 1.0,
+            None => f64::INFINITY,
+        };
+        // NaN (a zero data RSS over a zero RSS) counts as no rise only when both are zero.
+        let kept = rise <= REWEIGHT_MAX_RISE || (rise.is_nan() && data_rss == 0.0);
+        if !kept {
             break;
         }
         *report = rep;
@@ -132,12 +165,27 @@ pub(crate) fn reweight_by_fit<P: LeastSquares>(
     last
 }
 
-/// Fit statistics in the data's units: √(mean (f − y)²), √(mean ((f − y)/y)²) over y > 0, and
-/// the BIC m·ln(RSS/m) + p·ln m of the weighted RSS.
+/// Fit statistics in the data's units: √(mean (f − y)²), √(mean ((f − y)/y)²) over y > 0, the
+/// same over the values above the floor 10⁻³·max y only, and the BIC m·ln(RSS/m) + p·ln m of
+/// the weighted RSS.
 pub(crate) struct FitQuality {
     pub rmse_abs: f64,
     pub rmse_rel: f64,
+    pub rms_rel_floored: f64,
     pub bic: f64,
+}
+
+/// √(mean ((f − y)/y)²) over the values y > 10⁻³·max y (0 when there are none).
+pub(crate) fn rms_rel_floored(y: &[f64], predicted: &[f64]) -> f64 {
+    let floor = 1e-3 * y.iter().fold(0.0f64, |m, v| m.max(*v));
+    let (mut sq, mut n) = (0.0, 0usize);
+    for (&f, &yk) in predicted.iter().zip(y) {
+        if yk > floor {
+            sq += ((f - yk) / yk).powi(2);
+            n += 1;
+        }
+    }
+    if n > 0 { (sq / n as f64).sqrt() } else { 0.0 }
 }
 
 impl FitQuality {
@@ -159,6 +207,7 @@ impl FitQuality {
             } else {
                 0.0
             },
+            rms_rel_floored: rms_rel_floored(y, predicted),
             bic: m * (weighted_rss.max(f64::MIN_POSITIVE) / m).ln() + n_params as f64 * m.ln(),
         }
     }

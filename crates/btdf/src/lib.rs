@@ -67,8 +67,8 @@ pub use brdf_fit::{
 };
 pub use error::DataError;
 pub use fit::{
-    BtdfFit, BtdfProblem, DirectFit, FitError, FitModel, FitOptions, FittedValue, G_BOUND,
-    ScanSummary, StartOutcome, Weighting, fit_btdf, fit_btdf_observations,
+    BelowFloor, BtdfFit, BtdfProblem, DirectFit, FitError, FitModel, FitOptions, FittedValue,
+    G_BOUND, ScanSummary, StartOutcome, Weighting, fit_btdf, fit_btdf_observations,
 };
 pub use gonio::{
     GonioSample, SampleKind, parse_gonio_csv, read_gonio_csv, write_gonio_csv, write_gonio_csv_to,
@@ -78,7 +78,7 @@ pub use klems::{
     KlemsPatch, KlemsRing, KlemsSummary, MAX_KLEMS_XML_BYTES, parse_klems_xml, read_klems_xml,
     write_klems_xml,
 };
-pub use lm::{LmReport, Termination, Uncertainty};
+pub use lm::{LmReport, Optimality, OptimalityStatus, Termination, Uncertainty};
 pub use observe::{DirectProbe, Observation, Probe};
 pub use subset::{angle_from_straight_through_deg, select_subset};
 pub use synth::{

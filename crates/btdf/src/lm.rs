@@ -3,9 +3,14 @@
 //! Minimises F(x) = Σ_k r_k(x)² for any model implementing [`LeastSquares`]. The step solves
 //! the damped problem min ‖J h + r‖² + μ‖D h‖² by QR of the stacked matrix [J; √μ D] (no
 //! normal equations, so badly scaled problems keep their precision), with Moré's scaling
-//! D² = running maximum of diag(JᵀJ) and Nielsen's damping update. Box bounds are handled by
-//! MINUIT's reparameterisation (the solver walks an unbounded internal variable); the
-//! covariance is reported for the external parameters.
+//! D² = running maximum of diag(JᵀJ) and Nielsen's damping update. Box bounds are handled in
+//! the parameters themselves (projected LM with an active set): a parameter on a bound whose
+//! gradient points out of the box is held there for the step, the others take the damped step
+//! and the trial point is projected into the box. The gradient test is on the projected
+//! gradient (the free parameters' components), so a fit whose optimum lies on a bound
+//! converges there at the rate of an interior one. (A reparameterisation such as MINUIT's
+//! x = l − 1 + √(z²+1) has dx/dz → 0 on the bound, which makes the Gauss–Newton model of the
+//! curvature vanish there and the approach to a bound optimum only linear.)
 //!
 //! Termination is explicit ([`Termination`]): only the `Converged*` reasons count as success.
 //! A residual function that returns `None` marks parameters invalid: at the start that ends the
@@ -27,6 +32,12 @@ pub trait LeastSquares {
     /// `None` if there is no analytic Jacobian; the solver then uses forward differences.
     fn jacobian(&self, x: &[f64], jac: &mut [f64]) -> Option<()> {
         let _ = (x, jac);
+        None
+    }
+    /// The norm of the data as the residuals weight it (‖w·y‖ for r = w·(f − y)), if the
+    /// problem knows it: the scale of the residuals' rounding error, below which the data are
+    /// fitted exactly and the optimality tests mean nothing.
+    fn data_norm(&self) -> Option<f64> {
         None
     }
 }
@@ -88,52 +99,15 @@ impl Bound {
         Self { lower, upper }
     }
 
-    // MINUIT transforms: x = l − 1 + √(z²+1) (lower only), u + 1 − √(z²+1) (upper only),
-    // l + (u−l)(sin z + 1)/2 (both). Each maps ℝ onto the closed interval.
-    fn external(self, z: f64) -> f64 {
-        match (self.lower.is_finite(), self.upper.is_finite()) {
-            (false, false) => z,
-            (true, false) => self.lower - 1.0 + (z * z + 1.0).sqrt(),
-            (false, true) => self.upper + 1.0 - (z * z + 1.0).sqrt(),
-            (true, true) => self.lower + (self.upper - self.lower) * 0.5 * (z.sin() + 1.0),
-        }
-    }
-    fn d_external(self, z: f64) -> f64 {
-        match (self.lower.is_finite(), self.upper.is_finite()) {
-            (false, false) => 1.0,
-            (true, false) => z / (z * z + 1.0).sqrt(),
-            (false, true) => -z / (z * z + 1.0).sqrt(),
-            (true, true) => (self.upper - self.lower) * 0.5 * z.cos(),
-        }
-    }
-    /// `x` clamped into the interval and moved off a finite bound by a small margin.
-    fn nudge_inside(self, x: f64) -> f64 {
-        let x = x.clamp(self.lower, self.upper);
-        let margin = if self.lower.is_finite() && self.upper.is_finite() {
-            1e-6 * (self.upper - self.lower)
-        } else {
-            1e-6 * x.abs().max(1e-3)
-        };
-        if self.lower.is_finite() && x - self.lower < margin {
-            self.lower + margin
-        } else if self.upper.is_finite() && self.upper - x < margin {
-            self.upper - margin
-        } else {
-            x
-        }
+    /// `x` clamped into the interval.
+    fn clamp(self, x: f64) -> f64 {
+        x.max(self.lower).min(self.upper)
     }
 
-    fn internal(self, x: f64) -> f64 {
-        // Inverse transforms, with x clamped into the interval first.
-        let x = x.clamp(self.lower, self.upper);
-        match (self.lower.is_finite(), self.upper.is_finite()) {
-            (false, false) => x,
-            (true, false) => ((x - self.lower + 1.0).powi(2) - 1.0).max(0.0).sqrt(),
-            (false, true) => ((self.upper - x + 1.0).powi(2) - 1.0).max(0.0).sqrt(),
-            (true, true) => (2.0 * (x - self.lower) / (self.upper - self.lower) - 1.0)
-                .clamp(-1.0, 1.0)
-                .asin(),
-        }
+    /// Whether `x` sits on a bound that the descent direction −`grad` points out of (the
+    /// parameter is then held there for the step: its bound is active).
+    fn blocks(self, x: f64, grad: f64) -> bool {
+        (x <= self.lower && grad > 0.0) || (x >= self.upper && grad < 0.0)
     }
 }
 
@@ -222,6 +196,63 @@ impl Uncertainty {
     }
 }
 
+/// The first-order optimality of the bounded problem at a point, whatever stopping rule fired.
+///
+/// The free parameters are those not held on a bound by the gradient (a parameter on its lower
+/// bound whose gradient would push it lower is held, and so on). `projected_gradient` is the
+/// largest cosine between the residual vector r and a free Jacobian column (the projected
+/// gradient test, scale-free); `predicted_reduction` is the share of the RSS that the
+/// Gauss–Newton step of the bounded problem would remove, (‖r‖² − min ‖r + J h‖²)/‖r‖² over
+/// the steps h that stay in the box (the step test: at an optimum the best local step gains
+/// nothing, near one almost nothing).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Optimality {
+    pub projected_gradient: f64,
+    pub predicted_reduction: f64,
+    /// Parameters held on a bound.
+    pub n_active_bounds: usize,
+}
+
+/// How close to an optimum a point is, by [`Optimality::predicted_reduction`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OptimalityStatus {
+    /// A Gauss–Newton step would lower the RSS by at most [`Optimality::CONVERGED`] of itself.
+    Converged,
+    /// By at most [`Optimality::NEAR`]: close to an optimum, not at it.
+    Near,
+    /// By more: the point is not an optimum.
+    NotOptimal,
+}
+
+impl Optimality {
+    /// Largest predicted relative reduction of a converged point.
+    pub const CONVERGED: f64 = 1e-6;
+    /// Largest predicted relative reduction of a point near an optimum.
+    pub const NEAR: f64 = 1e-3;
+
+    /// Largest projected gradient (cosine) of a converged point.
+    pub const CONVERGED_GRADIENT: f64 = 1e-5;
+    /// Largest projected gradient of a point near an optimum.
+    pub const NEAR_GRADIENT: f64 = 1e-3;
+
+    /// Converged when both tests pass at the tight tolerances, near when both pass at the
+    /// loose ones, not optimal otherwise.
+    pub fn status(&self) -> OptimalityStatus {
+        if self.predicted_reduction <= Self::CONVERGED
+            && self.projected_gradient <= Self::CONVERGED_GRADIENT
+        {
+            OptimalityStatus::Converged
+        } else if self.predicted_reduction <= Self::NEAR
+            && self.projected_gradient <= Self::NEAR_GRADIENT
+        {
+            OptimalityStatus::Near
+        } else {
+            OptimalityStatus::NotOptimal
+        }
+    }
+}
+
 /// The outcome of a fit.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LmReport {
@@ -238,11 +269,23 @@ pub struct LmReport {
     pub rss: f64,
     pub n_residuals: usize,
     pub uncertainty: Uncertainty,
+    /// Optimality at `params` (None when it could not be evaluated).
+    pub optimality: Option<Optimality>,
 }
 
 impl LmReport {
+    /// Whether `params` is an optimum of the bounded problem: zero residuals, or the
+    /// optimality test ([`Optimality::status`]) passed, whichever stopping rule fired (a run
+    /// that reached the optimum and then ran out of evaluations is converged; one that stopped
+    /// on a small relative change away from it is not).
     pub fn converged(&self) -> bool {
-        self.termination.converged()
+        self.termination == Termination::ConvergedZeroResidual
+            || self.optimality_status() == Some(OptimalityStatus::Converged)
+    }
+
+    /// [`Optimality::status`], when the optimality was evaluated.
+    pub fn optimality_status(&self) -> Option<OptimalityStatus> {
+        self.optimality.map(|o| o.status())
     }
     /// √(RSS/m).
     pub fn rmse(&self) -> f64 {
@@ -250,7 +293,7 @@ impl LmReport {
     }
 }
 
-/// Internal view of a problem: internal variables z ↦ external x through the bounds.
+/// A problem with its bounds and an evaluation counter.
 struct Wrapped<'a, P: LeastSquares> {
     problem: &'a P,
     bounds: Vec<Bound>,
@@ -260,13 +303,6 @@ struct Wrapped<'a, P: LeastSquares> {
 }
 
 impl<P: LeastSquares> Wrapped<'_, P> {
-    fn external(&self, z: &[f64]) -> Vec<f64> {
-        z.iter()
-            .zip(&self.bounds)
-            .map(|(&z, b)| b.external(z))
-            .collect()
-    }
-
     fn residuals(&mut self, x: &[f64], r: &mut [f64]) -> Option<()> {
         self.evaluations += 1;
         self.problem.residuals(x, r)?;
@@ -286,7 +322,7 @@ impl<P: LeastSquares> Wrapped<'_, P> {
         for j in 0..n {
             let b = self.bounds[j];
             let mut h = f64::EPSILON.sqrt() * x[j].abs().max(1e-8);
-            if x[j] + h > b.upper {
+            if x[j] + h > b.upper && x[j] - h >= b.lower {
                 h = -h; // step inward from an upper bound
             }
             xp[j] = x[j] + h;
@@ -327,18 +363,8 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
         m,
         evaluations: 0,
     };
-    // A start on a bound has dx/dz = 0 there and could never leave it: move it inside.
-    let x0: Vec<f64> = x0
-        .iter()
-        .zip(&w.bounds)
-        .map(|(&x, b)| b.nudge_inside(x))
-        .collect();
-    let mut z: Vec<f64> = x0
-        .iter()
-        .zip(&w.bounds)
-        .map(|(&x, b)| b.internal(x))
-        .collect();
-    let mut x = w.external(&z);
+    let x0: Vec<f64> = x0.iter().zip(&w.bounds).map(|(&x, b)| b.clamp(x)).collect();
+    let mut x = x0.clone();
     let mut r = vec![0.0; m];
     let fail = |termination, x: Vec<f64>, w: &Wrapped<P>, rss| LmReport {
         params: x,
@@ -351,11 +377,13 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
         uncertainty: Uncertainty::Unavailable {
             reason: "no optimum".into(),
         },
+        optimality: None,
     };
     if w.residuals(&x, &mut r).is_none() {
         return fail(Termination::InvalidStart, x0, &w, f64::INFINITY);
     }
     let mut f = sum_sq(&r);
+    let f_start = f;
     let mut n_jacobians = 0;
     let mut n_iterations = 0;
     let mut mu = options.initial_damping;
@@ -367,29 +395,26 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
         if f == 0.0 {
             break Termination::ConvergedZeroResidual;
         }
-        // Jacobian in internal variables: J_z = J_x · diag(dx/dz).
-        let Some(mut jac) = w.jacobian_x(&x, &r) else {
+        let Some(jac) = w.jacobian_x(&x, &r) else {
             break Termination::Numerical;
         };
         n_jacobians += 1;
-        for j in 0..n {
-            let d = w.bounds[j].d_external(z[j]);
-            for k in 0..m {
-                jac[(k, j)] *= d;
-            }
-        }
         if jac.iter().any(|v| !v.is_finite()) {
             break Termination::Numerical;
         }
         let rv = DVector::from_column_slice(&r);
         let grad = jac.transpose() * &rv; // ½∇F
-        // Gradient test: cosine between r and every column of J.
+        // The free parameters: all but those held on a bound by the gradient.
+        let free: Vec<usize> = (0..n)
+            .filter(|&j| !w.bounds[j].blocks(x[j], grad[j]))
+            .collect();
+        // Gradient test on the projected gradient: cosine between r and every free column.
         let rnorm = f.sqrt();
         let mut gmax: f64 = 0.0;
         for j in 0..n {
             let cn = jac.column(j).norm();
             diag[j] = diag[j].max(cn * cn);
-            if cn > 0.0 {
+            if cn > 0.0 && free.contains(&j) {
                 gmax = gmax.max(grad[j].abs() / (cn * rnorm));
             }
         }
@@ -401,10 +426,13 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
                 *d = 1.0;
             }
         }
-        // QR of J once per Jacobian: ‖J h + r‖² = ‖R h + Qᵀr‖² + const, so each damping
-        // trial only needs the small stacked system [R; √μ D] h = [−Qᵀr; 0] (MINPACK's way).
-        let k_rows = m.min(n);
-        let qr = jac.clone().qr();
+        let nf = free.len();
+        let jf = jac.select_columns(&free);
+        // QR of the free columns once per Jacobian: ‖J h + r‖² = ‖R h + Qᵀr‖² + const, so each
+        // damping trial only needs the small stacked system [R; √μ D] h = [−Qᵀr; 0] (MINPACK's
+        // way).
+        let k_rows = m.min(nf);
+        let qr = jf.qr();
         let r_factor = qr.r();
         let mut qtr = rv.clone();
         qr.q_tr_mul(&mut qtr);
@@ -413,45 +441,37 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
             if w.evaluations >= max_evaluations {
                 break 'outer Termination::LostPatience;
             }
-            let mut a = DMatrix::zeros(k_rows + n, n);
-            a.view_mut((0, 0), (k_rows, n)).copy_from(&r_factor);
-            for j in 0..n {
-                a[(k_rows + j, j)] = (mu * diag[j]).sqrt();
+            let mut a = DMatrix::zeros(k_rows + nf, nf);
+            a.view_mut((0, 0), (k_rows, nf))
+                .copy_from(&r_factor.rows(0, k_rows));
+            for (c, &j) in free.iter().enumerate() {
+                a[(k_rows + c, c)] = (mu * diag[j]).sqrt();
             }
-            let mut b = DVector::zeros(k_rows + n);
+            let mut b = DVector::zeros(k_rows + nf);
             for k in 0..k_rows {
                 b[k] = -qtr[k];
             }
             let small = a.qr();
             let mut qtb = b;
             small.q_tr_mul(&mut qtb);
-            let Some(h) = small
+            let Some(hf) = small
                 .r()
-                .solve_upper_triangular(&qtb.rows(0, n).into_owned())
+                .solve_upper_triangular(&qtb.rows(0, nf).into_owned())
             else {
                 break 'outer Termination::Numerical;
             };
-            if h.iter().any(|v| !v.is_finite()) {
+            if hf.iter().any(|v| !v.is_finite()) {
                 break 'outer Termination::Numerical;
             }
-            // A two-sided bound maps z through sin: near the bound dx/dz → 0, so the step in
-            // z can be huge and wrap around to the far side. Limit it to 1 rad (scaling the
-            // whole step keeps it a descent direction).
-            let mut h = h;
-            let mut worst: f64 = 1.0;
-            for (hj, b) in h.iter().zip(&w.bounds) {
-                if b.lower.is_finite() && b.upper.is_finite() {
-                    worst = worst.max(hj.abs());
-                }
+            // The trial point projected into the box, and the step actually taken.
+            let mut x_trial = x.clone();
+            for (c, &j) in free.iter().enumerate() {
+                x_trial[j] = w.bounds[j].clamp(x[j] + hf[c]);
             }
-            if worst > 1.0 {
-                h /= worst;
-            }
+            let h = DVector::from_iterator(n, x_trial.iter().zip(&x).map(|(a, b)| a - b));
             // Predicted reduction of F = Σr²: ‖r‖² − ‖r + J h‖².
             let jh = &jac * &h;
             let predicted = -(2.0 * rv.dot(&jh) + jh.norm_squared());
-            let z_trial: Vec<f64> = z.iter().zip(h.iter()).map(|(a, b)| a + b).collect();
-            let x_trial = w.external(&z_trial);
             let f_trial = match w.residuals(&x_trial, &mut r_trial) {
                 Some(()) => sum_sq(&r_trial),
                 None => f64::INFINITY,
@@ -468,14 +488,13 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
                 .map(|(h, d)| h * h * d)
                 .sum::<f64>()
                 .sqrt();
-            let znorm = z
+            let xnorm = x
                 .iter()
                 .zip(&diag)
-                .map(|(z, d)| z * z * d)
+                .map(|(x, d)| x * x * d)
                 .sum::<f64>()
                 .sqrt();
             if rho > 1e-4 {
-                z = z_trial;
                 x = x_trial;
                 std::mem::swap(&mut r, &mut r_trial);
                 let f_old = f;
@@ -490,7 +509,7 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
                 {
                     break 'outer Termination::ConvergedFtol;
                 }
-                if dnorm <= options.xtol * (znorm + options.xtol) {
+                if dnorm <= options.xtol * (xnorm + options.xtol) {
                     break 'outer Termination::ConvergedXtol;
                 }
                 break;
@@ -501,7 +520,7 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
             {
                 break 'outer Termination::ConvergedFtol;
             }
-            if dnorm <= options.xtol * (znorm + options.xtol) {
+            if dnorm <= options.xtol * (xnorm + options.xtol) {
                 break 'outer Termination::ConvergedXtol;
             }
             mu *= nu;
@@ -522,6 +541,11 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
     } else {
         covariance(&mut w, &x, &r, f)
     };
+    let optimality = if termination == Termination::Numerical {
+        None
+    } else {
+        optimality_of(&mut w, &x, &r, Some(f_start))
+    };
     LmReport {
         params: x,
         termination,
@@ -531,7 +555,149 @@ pub fn minimize<P: LeastSquares>(problem: &P, x0: &[f64], options: &LmOptions) -
         rss: f,
         n_residuals: m,
         uncertainty,
+        optimality,
     }
+}
+
+/// [`Optimality`] of `problem` at `x` under `bounds` (None: free).
+pub fn optimality_at<P: LeastSquares>(
+    problem: &P,
+    x: &[f64],
+    bounds: Option<&[Bound]>,
+) -> Option<Optimality> {
+    let (n, m) = (problem.n_params(), problem.n_residuals());
+    let mut w = Wrapped {
+        problem,
+        bounds: bounds.map_or_else(|| vec![Bound::FREE; n], <[Bound]>::to_vec),
+        n,
+        m,
+        evaluations: 0,
+    };
+    let mut r = vec![0.0; m];
+    w.residuals(x, &mut r)?;
+    optimality_of(&mut w, x, &r, None)
+}
+
+/// The reduction ‖r‖² − min ‖r + J h‖² over the steps h that keep x + h in the box: the
+/// Gauss–Newton step of the bounded problem (a step along a direction the Jacobian barely
+/// determines would leave the box long before it paid off, and is not a step one can take).
+/// Solved on the column-normalised Gram matrix by projected coordinate descent (n is small;
+/// the sweeps only ever lower the objective, so the result never overstates the reduction by
+/// more than the sweeps leave unconverged).
+fn bounded_gauss_newton_reduction(
+    jac: &DMatrix<f64>,
+    r: &DVector<f64>,
+    x: &[f64],
+    bounds: &[Bound],
+) -> f64 {
+    let n = jac.ncols();
+    let norms: Vec<f64> = (0..n).map(|j| jac.column(j).norm()).collect();
+    let g = jac.transpose() * jac;
+    let b = jac.transpose() * r;
+    // Scaled variables s_j = h_j·‖J_j‖: G_s = D⁻¹GD⁻¹, b_s = D⁻¹b.
+    let mut s = vec![0.0; n];
+    let (lo, hi): (Vec<f64>, Vec<f64>) = (0..n)
+        .map(|j| {
+            if norms[j] == 0.0 {
+                (0.0, 0.0)
+            } else {
+                (
+                    (bounds[j].lower - x[j]) * norms[j],
+                    (bounds[j].upper - x[j]) * norms[j],
+                )
+            }
+        })
+        .unzip();
+    let gs = |i: usize, j: usize| {
+        if norms[i] == 0.0 || norms[j] == 0.0 {
+            0.0
+        } else {
+            g[(i, j)] / (norms[i] * norms[j])
+        }
+    };
+    for _ in 0..2000 {
+        let mut moved: f64 = 0.0;
+        for j in 0..n {
+            let d = gs(j, j);
+            if d <= 0.0 {
+                continue;
+            }
+            let bj = if norms[j] == 0.0 {
+                0.0
+            } else {
+                b[j] / norms[j]
+            };
+            let off: f64 = (0..n).filter(|&k| k != j).map(|k| gs(j, k) * s[k]).sum();
+            let next = (-(bj + off) / d).max(lo[j]).min(hi[j]);
+            moved = moved.max((next - s[j]).abs());
+            s[j] = next;
+        }
+        if moved <= 1e-15 * r.norm() {
+            break;
+        }
+    }
+    let h = DVector::from_iterator(
+        n,
+        (0..n).map(|j| {
+            if norms[j] == 0.0 {
+                0.0
+            } else {
+                s[j] / norms[j]
+            }
+        }),
+    );
+    let jh = jac * &h;
+    (-(2.0 * r.dot(&jh) + jh.norm_squared())).max(0.0)
+}
+
+/// Residual norm, relative to the start's or to [`LeastSquares::data_norm`], below which the
+/// residuals are rounding noise: the data are fitted exactly and the gradient's direction
+/// means nothing.
+const ROUNDING_RESIDUAL: f64 = 1e3 * f64::EPSILON;
+
+/// [`Optimality`] at `x` (residuals `r`); `f_start` is the RSS the solver started from, if
+/// known, to recognise an exact fit.
+fn optimality_of<P: LeastSquares>(
+    w: &mut Wrapped<P>,
+    x: &[f64],
+    r: &[f64],
+    f_start: Option<f64>,
+) -> Option<Optimality> {
+    let f = sum_sq(r);
+    let rounding = |scale: f64| f <= (ROUNDING_RESIDUAL * scale).powi(2);
+    let exact = f_start.is_some_and(|f0| rounding(f0.sqrt()))
+        || w.problem.data_norm().is_some_and(rounding);
+    if f == 0.0 || exact {
+        return Some(Optimality {
+            projected_gradient: 0.0,
+            predicted_reduction: 0.0,
+            n_active_bounds: 0,
+        });
+    }
+    let jac = w.jacobian_x(x, r)?;
+    if jac.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let rv = DVector::from_column_slice(r);
+    let grad = jac.transpose() * &rv;
+    let free: Vec<usize> = (0..w.n)
+        .filter(|&j| !w.bounds[j].blocks(x[j], grad[j]) && jac.column(j).norm() > 0.0)
+        .collect();
+    let rnorm = f.sqrt();
+    let projected_gradient = free
+        .iter()
+        .map(|&j| grad[j].abs() / (jac.column(j).norm() * rnorm))
+        .fold(0.0f64, f64::max);
+    let predicted_reduction = if free.is_empty() {
+        0.0
+    } else {
+        bounded_gauss_newton_reduction(&jac, &rv, x, &w.bounds) / f
+    };
+    Some(Optimality {
+        projected_gradient,
+        predicted_reduction,
+        n_active_bounds: w.n - free.len(),
+    })
 }
 
 /// The covariance [`minimize`] reports, computed at `x` (e.g. the winner of a multi-start run
@@ -902,24 +1068,5 @@ mod tests {
         );
         assert!((rep.params[1] - 0.25).abs() < 1e-5, "{rep:?}");
         assert!((rep.rss - 0.25).abs() < 1e-8, "{rep:?}");
-    }
-
-    #[test]
-    fn bound_transforms_round_trip() {
-        for b in [
-            Bound::FREE,
-            Bound::at_least(0.0),
-            Bound::between(-1.0, 1.0),
-            Bound {
-                lower: f64::NEG_INFINITY,
-                upper: 3.0,
-            },
-        ] {
-            for x in [-0.9f64, -0.3, 0.0, 0.2, 0.7] {
-                let x = x.clamp(b.lower, b.upper);
-                let back = b.external(b.internal(x));
-                assert!((back - x).abs() < 1e-12, "{b:?} {x} → {back}");
-            }
-        }
     }
 }

@@ -14,9 +14,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use lacelab_btdf::{
-    BrdfFit, BrdfFitOptions, BtdfFit, DirectFit, FitModel, FitOptions, GonioSample, KlemsDirection,
-    KlemsMatrix, Observation, SampleKind, fit_brdf_observations, fit_btdf_observations,
-    hemispherical_by_quadrature, read_gonio_csv, read_klems_xml, select_subset,
+    BelowFloor, BrdfFit, BrdfFitOptions, BtdfFit, DirectFit, FitModel, FitOptions, GonioSample,
+    KlemsDirection, KlemsMatrix, LmReport, Observation, OptimalityStatus, SampleKind,
+    fit_brdf_observations, fit_btdf_observations, hemispherical_by_quadrature, read_gonio_csv,
+    read_klems_xml, select_subset,
 };
 use serde_json::json;
 
@@ -68,6 +69,8 @@ pub struct FitFileOptions {
     pub aperture_deg: f64,
     /// The direct (unscattered) transmission through the holes.
     pub direct: DirectFit,
+    /// The values at or below 10⁻³ of the largest: weighted at that floor, or left out.
+    pub below_floor: BelowFloor,
 }
 
 /// The transmission side's fit.
@@ -105,14 +108,19 @@ pub struct FitOutcome {
     pub plots: Vec<PathBuf>,
     pub transmission: Option<TransmissionReport>,
     pub reflection: Option<ReflectionReport>,
-    /// The sides whose best fit did not converge, with the termination (the files are written
-    /// anyway, with the best parameters found).
+    /// The sides whose best fit is not at an optimum by the optimality test
+    /// ([`lacelab_btdf::Optimality`]), in words (the files are written anyway, with the best
+    /// parameters found).
     pub not_converged: Vec<String>,
+    /// The sides whose best fit stopped near an optimum but not at it (a Gauss–Newton step
+    /// would lower the RSS by more than 10⁻⁶ and at most 10⁻³ of itself), in words.
+    pub near_optimum: Vec<String>,
 }
 
 impl FitOutcome {
-    /// The error a run whose fit did not converge ends with, if it did not.
-    pub fn convergence_error(&self) -> anyhow::Result<()> {
+    /// The error a run ends with when a fit is not at an optimum (and, with `strict`, also
+    /// when one only stopped near it).
+    pub fn check(&self, strict: bool) -> anyhow::Result<()> {
         if !self.not_converged.is_empty() {
             bail!(
                 "the fit did not converge: {}; the parameters in {} are the best found, not an optimum",
@@ -120,7 +128,57 @@ impl FitOutcome {
                 self.output.display()
             );
         }
+        if strict && !self.near_optimum.is_empty() {
+            bail!(
+                "--strict: the fit stopped near an optimum, not at it: {}; the parameters are in {}",
+                self.near_optimum.join(", "),
+                self.output.display()
+            );
+        }
         Ok(())
+    }
+
+    /// [`FitOutcome::check`] without `strict`.
+    pub fn convergence_error(&self) -> anyhow::Result<()> {
+        self.check(false)
+    }
+
+    /// One line per side that stopped near an optimum, for a warning.
+    pub fn warnings(&self) -> Vec<String> {
+        self.near_optimum
+            .iter()
+            .map(|s| format!("warning: the fit stopped near an optimum, not at it: {s}"))
+            .collect()
+    }
+}
+
+/// How a side's fit ended, in words: the stopping rule and the optimality test.
+fn describe(side: &str, report: &LmReport) -> String {
+    match report.optimality {
+        Some(o) => format!(
+            "{side} ({:?}; a Gauss–Newton step would remove {:.1e} of the RSS, projected gradient {:.1e})",
+            report.termination, o.predicted_reduction, o.projected_gradient
+        ),
+        None => format!(
+            "{side} ({:?}; optimality not evaluable)",
+            report.termination
+        ),
+    }
+}
+
+/// Records `report`'s side in `not_converged` or `near_optimum` unless it converged.
+fn classify(
+    side: &str,
+    report: &LmReport,
+    not_converged: &mut Vec<String>,
+    near: &mut Vec<String>,
+) {
+    if report.converged() {
+        return;
+    }
+    match report.optimality_status() {
+        Some(OptimalityStatus::Near) => near.push(describe(side, report)),
+        _ => not_converged.push(describe(side, report)),
     }
 }
 
@@ -364,7 +422,10 @@ fn fitted_json(fit: &BtdfFit) -> serde_json::Value {
         "fit_model": fit.fit_model,
         "converged": fit.converged(),
         "termination": fit.report.termination,
+        "optimality": fit.report.optimality,
+        "optimality_status": fit.report.optimality_status(),
         "weighting": fit.weighting,
+        "below_floor": fit.below_floor,
         "n_points": fit.n_points,
         "parameters": fit.fitted,
         "direct_fitted": fit.model.direct != lacelab_btdf::DirectModel::None,
@@ -373,6 +434,7 @@ fn fitted_json(fit: &BtdfFit) -> serde_json::Value {
         "rmse": fit.report.rmse(),
         "rmse_abs_per_sr": fit.rmse_abs,
         "rmse_rel": fit.rmse_rel,
+        "rms_rel_floored": fit.rms_rel_floored,
         "bic": fit.bic,
         "iterations": fit.report.n_iterations,
         "evaluations": fit.report.n_evaluations,
@@ -445,6 +507,8 @@ fn brdf_json(fit: &BrdfFit) -> serde_json::Value {
     json!({
         "converged": fit.converged(),
         "termination": fit.report.termination,
+        "optimality": fit.report.optimality,
+        "optimality_status": fit.report.optimality_status(),
         "weighting": fit.weighting,
         "n_points": fit.n_points,
         "parameters": fit.fitted,
@@ -453,6 +517,7 @@ fn brdf_json(fit: &BrdfFit) -> serde_json::Value {
         "rss": fit.report.rss,
         "rmse_abs_per_sr": fit.rmse_abs,
         "rmse_rel": fit.rmse_rel,
+        "rms_rel_floored": fit.rms_rel_floored,
         "bic": fit.bic,
         "iterations": fit.report.n_iterations,
         "evaluations": fit.report.n_evaluations,
@@ -473,6 +538,7 @@ pub fn fit_file(options: &FitFileOptions) -> anyhow::Result<FitOutcome> {
         .unwrap_or_else(|| options.data.with_extension("fit.json"));
     let mut doc = json!({});
     let mut not_converged = Vec::new();
+    let mut near_optimum = Vec::new();
     let mut written = Vec::new();
     let mut transmission = None;
     let mut reflection = None;
@@ -489,6 +555,7 @@ pub fn fit_file(options: &FitFileOptions) -> anyhow::Result<FitOutcome> {
                 fixed_tau: options.tau,
                 fixed_rho: options.rho,
                 direct: options.direct,
+                below_floor: options.below_floor,
                 ..FitOptions::default()
             };
             let fit = fit_btdf_observations(&chosen_obs, &fit_options).with_context(|| {
@@ -576,9 +643,12 @@ pub fn fit_file(options: &FitFileOptions) -> anyhow::Result<FitOutcome> {
             written.push(plot_path);
         }
 
-        if !best.converged() {
-            not_converged.push(format!("transmission ({:?})", best.report.termination));
-        }
+        classify(
+            "transmission",
+            &best.report,
+            &mut not_converged,
+            &mut near_optimum,
+        );
         transmission = Some(TransmissionReport {
             source: side.source.clone(),
             n_samples: side.samples.len(),
@@ -637,9 +707,12 @@ pub fn fit_file(options: &FitFileOptions) -> anyhow::Result<FitOutcome> {
             doc["brdf_plot"] = json!(plot_path.display().to_string());
             written.push(plot_path);
         }
-        if !fit.converged() {
-            not_converged.push(format!("reflection ({:?})", fit.report.termination));
-        }
+        classify(
+            "reflection",
+            &fit.report,
+            &mut not_converged,
+            &mut near_optimum,
+        );
         reflection = Some(ReflectionReport {
             source: side.source.clone(),
             fit,
@@ -660,6 +733,7 @@ pub fn fit_file(options: &FitFileOptions) -> anyhow::Result<FitOutcome> {
         transmission,
         reflection,
         not_converged,
+        near_optimum,
     })
 }
 
@@ -682,6 +756,7 @@ mod tests {
             klems_observation: KlemsObservation::Patch,
             aperture_deg: 0.0,
             direct: DirectFit::Auto,
+            below_floor: BelowFloor::Floored,
         }
     }
 
