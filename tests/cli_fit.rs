@@ -405,9 +405,17 @@ fn default_fit_of_every_real_klems_file_exits_0_on_every_side() {
         return;
     };
     let dir = tempfile::tempdir().expect("tempdir");
-    for file in &files {
+    for (i, file) in files.iter().enumerate() {
         let data = file.to_string_lossy().into_owned();
-        for side in ["transmission", "reflection", "both"] {
+        // `both` runs the same two fits as `transmission` and `reflection` alone (and the
+        // reflection fit of 21 025 patch averages is most of the time), so `reflection` alone
+        // is run on the first file only.
+        let sides: &[&str] = if i == 0 {
+            &["transmission", "reflection", "both"]
+        } else {
+            &["transmission", "both"]
+        };
+        for &side in sides {
             let (ok, out, err) = lacelab(
                 &["fit", &data, "--side", side, "--no-plot", "-o", "f.json"],
                 dir.path(),
@@ -426,6 +434,7 @@ fn default_fit_of_every_real_klems_file_exits_0_on_every_side() {
                     "{data} {side}: {key}.rms_rel_floored: {j}"
                 );
                 assert!(j["optimality"]["predicted_reduction"].is_f64(), "{j}");
+                assert_ne!(j["optimality_status"], "not_optimal", "{data} {side}: {j}");
             }
             assert_eq!(doc["fit"].is_null(), side == "reflection", "{data} {side}");
             assert_eq!(

@@ -200,8 +200,9 @@ impl Uncertainty {
 ///
 /// The free parameters are those not held on a bound by the gradient (a parameter on its lower
 /// bound whose gradient would push it lower is held, and so on). `projected_gradient` is the
-/// largest cosine between the residual vector r and a free Jacobian column (the projected
-/// gradient test, scale-free); `predicted_reduction` is the share of the RSS that the
+/// largest component of the projected gradient P(x − ∇) − x in column-normalised variables,
+/// relative to ‖r‖ (the first-order test of the bounded problem, scale-free: away from the
+/// bounds it is the largest cosine between r and a Jacobian column); `predicted_reduction` is the share of the RSS that the
 /// Gauss–Newton step of the bounded problem would remove, (‖r‖² − min ‖r + J h‖²)/‖r‖² over
 /// the steps h that stay in the box (the step test: at an optimum the best local step gains
 /// nothing, near one almost nothing).
@@ -683,10 +684,23 @@ fn optimality_of<P: LeastSquares>(
     let free: Vec<usize> = (0..w.n)
         .filter(|&j| !w.bounds[j].blocks(x[j], grad[j]) && jac.column(j).norm() > 0.0)
         .collect();
+    // The projected gradient P(s − g) − s in the variables s_j = x_j·‖J_j‖ (where the
+    // Jacobian columns have unit norm), relative to ‖r‖: each component is the gradient's,
+    // |g_j|/‖J_j‖, cut off at the distance to the bound it points toward, so that a point
+    // just short of an optimum on a bound reads small.
     let rnorm = f.sqrt();
     let projected_gradient = free
         .iter()
-        .map(|&j| grad[j].abs() / (jac.column(j).norm() * rnorm))
+        .map(|&j| {
+            let norm = jac.column(j).norm();
+            let b = w.bounds[j];
+            let room = if grad[j] > 0.0 {
+                x[j] - b.lower
+            } else {
+                b.upper - x[j]
+            };
+            (grad[j].abs() / norm).min(room * norm) / rnorm
+        })
         .fold(0.0f64, f64::max);
     let predicted_reduction = if free.is_empty() {
         0.0
@@ -1068,5 +1082,94 @@ mod tests {
         );
         assert!((rep.params[1] - 0.25).abs() < 1e-5, "{rep:?}");
         assert!((rep.rss - 0.25).abs() < 1e-8, "{rep:?}");
+    }
+
+    #[test]
+    fn running_out_of_evaluations_at_the_optimum_is_converged() {
+        // Bounded Rosenbrock (x0 ≤ 0.5): the optimum (0.5, 0.25) is on the bound, RSS 0.25.
+        let p = Mgh {
+            problem: MghProblem::Rosenbrock,
+            analytic: true,
+        };
+        let bounded = LmOptions {
+            bounds: Some(vec![Bound::between(-2.0, 0.5), Bound::FREE]),
+            ..LmOptions::default()
+        };
+        let opt = minimize(&p, &[-1.2, 1.0], &bounded);
+        assert!(opt.converged(), "{opt:?}");
+        let o = opt.optimality.expect("evaluated");
+        assert_eq!(o.n_active_bounds, 1, "{o:?}");
+        // From the optimum with a budget of one evaluation: out of patience, yet converged.
+        let again = minimize(
+            &p,
+            &opt.params,
+            &LmOptions {
+                max_evaluations: 1,
+                ..bounded.clone()
+            },
+        );
+        assert_eq!(again.termination, Termination::LostPatience);
+        assert!(again.converged(), "{again:?}");
+        // A starved run far from it is neither converged nor near.
+        let starved = minimize(
+            &p,
+            &[-1.2, 1.0],
+            &LmOptions {
+                max_evaluations: 3,
+                ..bounded
+            },
+        );
+        assert!(!starved.converged());
+        assert_eq!(
+            starved.optimality_status(),
+            Some(OptimalityStatus::NotOptimal)
+        );
+    }
+
+    /// r = (x₀ − 1, x₁ − 2): linear, RSS minimum 0 at (1, 2).
+    struct Linear;
+    impl LeastSquares for Linear {
+        fn n_params(&self) -> usize {
+            2
+        }
+        fn n_residuals(&self) -> usize {
+            2
+        }
+        fn residuals(&self, x: &[f64], r: &mut [f64]) -> Option<()> {
+            r[0] = x[0] - 1.0;
+            r[1] = x[1] - 2.0;
+            Some(())
+        }
+        fn jacobian(&self, _x: &[f64], jac: &mut [f64]) -> Option<()> {
+            jac.copy_from_slice(&[1.0, 0.0, 0.0, 1.0]);
+            Some(())
+        }
+    }
+
+    #[test]
+    fn optimality_of_a_linear_problem_in_a_box_has_its_closed_form() {
+        // x₀ ≤ 0.5, x₁ ≤ 1.5: the bounded optimum is the corner (0.5, 1.5), RSS 0.5.
+        let bounds = [Bound::between(-5.0, 0.5), Bound::between(-5.0, 1.5)];
+        let at = |x: &[f64]| optimality_at(&Linear, x, Some(&bounds)).expect("evaluated");
+        let o = at(&[0.5, 1.5]);
+        assert_eq!(o.n_active_bounds, 2);
+        assert_eq!((o.projected_gradient, o.predicted_reduction), (0.0, 0.0));
+        assert_eq!(o.status(), OptimalityStatus::Converged);
+        // From (0, 1.5): RSS 1 + 0.25; the bounded step to the corner leaves 0.5, removing a
+        // share 0.6, where the unbounded step to (1, 2) would claim all of it.
+        let o = at(&[0.0, 1.5]);
+        assert_eq!(o.n_active_bounds, 1);
+        assert!((o.predicted_reduction - 0.6).abs() < 1e-12, "{o:?}");
+        // The gradient in x₀ is 1, the room to its bound 0.5: 0.5/‖r‖.
+        assert!(
+            (o.projected_gradient - 0.5 / 1.25f64.sqrt()).abs() < 1e-12,
+            "{o:?}"
+        );
+        assert_eq!(o.status(), OptimalityStatus::NotOptimal);
+        // 10⁻⁵ short of the corner in x₀: the step would remove 2·10⁻⁵ of the RSS, and the
+        // projected gradient is the room, 10⁻⁵/‖r‖: near, not converged.
+        let o = at(&[0.5 - 1e-5, 1.5]);
+        assert!((o.predicted_reduction - 2e-5).abs() < 1e-9, "{o:?}");
+        assert_eq!(o.status(), OptimalityStatus::Near, "{o:?}");
     }
 }

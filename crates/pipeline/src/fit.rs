@@ -798,4 +798,26 @@ mod tests {
         let e = fit_file(&options(measured(dir.path()), "zero")).expect_err("test");
         assert!(e.to_string().contains("`zero`"), "{e}");
     }
+
+    #[test]
+    fn a_fit_near_an_optimum_warns_fails_only_when_strict_and_one_not_at_it_fails() {
+        let outcome = |not: &[&str], near: &[&str]| FitOutcome {
+            output: PathBuf::from("f.json"),
+            plots: Vec::new(),
+            transmission: None,
+            reflection: None,
+            not_converged: not.iter().map(|s| (*s).to_owned()).collect(),
+            near_optimum: near.iter().map(|s| (*s).to_owned()).collect(),
+        };
+        let ok = outcome(&[], &[]);
+        assert!(ok.check(false).is_ok() && ok.check(true).is_ok());
+        assert!(ok.warnings().is_empty());
+        let near = outcome(&[], &["transmission"]);
+        assert!(near.check(false).is_ok());
+        let e = near.check(true).expect_err("strict");
+        assert!(e.to_string().contains("--strict"), "{e}");
+        assert_eq!(near.warnings().len(), 1);
+        let not = outcome(&["reflection"], &[]);
+        assert!(not.check(false).is_err() && not.check(true).is_err());
+    }
 }
