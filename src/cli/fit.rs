@@ -2,6 +2,10 @@
 //! fit the woven BTDF (the paper's eq. (3), optionally with its extensions) and/or the BRDF to a
 //! goniometric CSV or a Klems BSDF XML file (lacelab-pipeline's `fit`, which says what the
 //! fabric JSON holds), and print the parameters, their uncertainties and the fit statistics.
+//! Exit status: 0 when every fit is at an optimum of its bounded problem (the optimality test,
+//! whatever stopping rule fired), 0 with a warning on stderr when one only stopped near an
+//! optimum (1 with `--strict`), 1 when one is not at an optimum; the files are written in every
+//! case.
 
 use std::path::PathBuf;
 
