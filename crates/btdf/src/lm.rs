@@ -12,7 +12,8 @@
 //! x = l − 1 + √(z²+1) has dx/dz → 0 on the bound, which makes the Gauss–Newton model of the
 //! curvature vanish there and the approach to a bound optimum only linear.)
 //!
-//! Termination is explicit ([`Termination`]): only the `Converged*` reasons count as success.
+//! Termination is explicit ([`Termination`]), and success is not the stopping rule but the
+//! optimality test at the end point ([`Optimality`], [`LmReport::converged`]).
 //! A residual function that returns `None` marks parameters invalid: at the start that ends the
 //! fit with [`Termination::InvalidStart`]; during the fit the step is rejected and damped.
 
