@@ -56,6 +56,14 @@ pub struct Analysis {
     /// [`crate::bootstrap_scale_values`]); omitted from the JSON when empty.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub bootstrap: Vec<WordPairBootstrap>,
+    /// Ordinal scalings beside Scheffé's (see [`crate::fit_scaling`]), when requested; omitted
+    /// from the JSON when empty.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub scalings: Vec<crate::scaling::ScalingFit>,
+    /// Rank agreement between the scalings of each word pair (see
+    /// [`crate::compare_scalings`]); omitted from the JSON when empty.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub scaling_comparisons: Vec<crate::scaling::ScalingComparison>,
 }
 
 /// Bootstrap intervals of one word pair's scale values.
@@ -204,5 +212,7 @@ pub fn analyse(
         regressions: Vec::new(),
         model_choice: Vec::new(),
         bootstrap: Vec::new(),
+        scalings: Vec::new(),
+        scaling_comparisons: Vec::new(),
     })
 }

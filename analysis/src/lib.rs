@@ -17,10 +17,13 @@ mod consistency;
 mod error;
 mod extras;
 mod model;
+mod ordinal;
+mod ordinal_mixed;
 mod output;
 mod power;
 mod regression;
 mod responses;
+mod scaling;
 mod scheffe;
 mod selection;
 mod sequential;
@@ -41,6 +44,8 @@ pub use model::{
     fit_impression_models_from_values, fit_motion_model, parse_feature_table, read_feature_table,
     read_model_json, read_scale_values_json, synthetic_fabric_catalog_csv, write_model_json,
 };
+pub use ordinal::Link;
+pub use ordinal_mixed::{Quadrature, gauss_hermite};
 pub use output::{
     plot_file_stem, report_markdown, write_analysis_json, write_outputs, write_plots,
     write_regression_plot, write_report_markdown,
@@ -50,6 +55,11 @@ pub use regression::{Coefficient, INTERCEPT, Regression, fit_linear};
 pub use responses::{
     DuplicatePolicy, Judgement, ReadOptions, Responses, Scale, parse_responses_csv,
     read_responses_csv,
+};
+pub use scaling::{
+    Estimate, ParticipantEffect, Participants, Scaling, ScalingComparison, ScalingFit,
+    ScalingOptions, StimulusScale, Threshold, UNANIMOUS_PRIOR_SD, compare_scalings, fit_scaling,
+    kendall_tau_b,
 };
 pub use scheffe::{
     AnovaRow, Difference, Method, PerLevel, SolvePath, WordPairAnalysis, infer_method,
