@@ -218,3 +218,177 @@ fn analyze_takes_method_stimuli_and_kes_from_the_bundled_experiment() {
     assert_eq!(value["scales"][0]["path"], "closed_form");
     assert_eq!(value["regressions"][0]["response"], "pliable_stiff");
 }
+
+/// `--scaling all`: the ordinal, Thurstone and Bradley–Terry values beside Scheffé's, each with
+/// its documented JSON fields, the rank agreement per word pair, and the regression on the
+/// ordinal values; the default run's JSON keeps its shape (no scaling keys).
+#[test]
+fn analyze_scaling_all_reports_the_ordinal_models_beside_scheffe() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let csv = dir.path().join("responses.csv");
+    write_responses(&csv);
+    let json = dir.path().join("all.json");
+    let output = lacelab()
+        .args(["analyze", csv.to_str().expect("utf8"), "--scaling", "all"])
+        .args([
+            "--participants",
+            "location",
+            "--quadrature",
+            "agq:5",
+            "--json",
+        ])
+        .arg(&json)
+        .output()
+        .expect("runs");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(stdout.contains("Kendall τ(scheffe, ordinal)"), "{stdout}");
+    let value: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    let fits = value["scalings"].as_array().expect("scalings");
+    // Ordinal, Thurstone, Bradley–Terry for each of the two word pairs.
+    assert_eq!(fits.len(), 6);
+    for fit in fits {
+        for key in [
+            "word_pair",
+            "scaling",
+            "link",
+            "constraint",
+            "reference",
+            "scale_values",
+            "stimuli",
+            "thresholds",
+            "log_likelihood",
+            "aic",
+            "bic",
+            "participants",
+        ] {
+            assert!(fit.get(key).is_some(), "{key} in {fit}");
+        }
+        assert_eq!(fit["participants"]["quadrature"], "agq:5");
+        let sum: f64 = fit["stimuli"]
+            .as_array()
+            .expect("stimuli")
+            .iter()
+            .map(|s| s["value"].as_f64().expect("value"))
+            .sum();
+        assert!(sum.abs() < 1e-9, "{fit}");
+        if fit["word_pair"] == "stiff" {
+            let v = |s: &str| fit["scale_values"][s].as_f64().expect("number");
+            assert!(v("D") > v("A"), "{fit}");
+        }
+    }
+    let comparisons = value["scaling_comparisons"]
+        .as_array()
+        .expect("comparisons");
+    // Four scalings: six pairs per word pair.
+    assert_eq!(comparisons.len(), 12);
+    let tau = comparisons
+        .iter()
+        .find(|c| c["word_pair"] == "stiff" && c["a"] == "scheffe" && c["b"] == "ordinal")
+        .expect("scheffe vs ordinal")["kendall_tau"]
+        .as_f64()
+        .expect("tau");
+    assert!(tau > 0.6, "{tau}");
+
+    // The default JSON has none of it.
+    let plain = dir.path().join("plain.json");
+    let output = lacelab()
+        .args(["analyze", csv.to_str().expect("utf8"), "--json"])
+        .arg(&plain)
+        .output()
+        .expect("runs");
+    assert!(output.status.success());
+    let value: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&plain).expect("json")).expect("parses");
+    assert!(value.get("scalings").is_none());
+    assert!(value.get("scaling_comparisons").is_none());
+
+    // Bad option values are refused by name.
+    let output = lacelab()
+        .args([
+            "analyze",
+            csv.to_str().expect("utf8"),
+            "--quadrature",
+            "agq:0",
+        ])
+        .output()
+        .expect("runs");
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("agq:N"));
+}
+
+/// `--regress-on ordinal` with attributes regresses the ordinal model's values.
+#[test]
+fn analyze_regresses_on_the_chosen_scaling() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let csv = dir.path().join("responses.csv");
+    write_responses(&csv);
+    let attributes = dir.path().join("attributes.csv");
+    std::fs::write(
+        &attributes,
+        "stimulus,stiffness\nA,1\nB,2.2\nC,2.9\nD,4.1\n",
+    )
+    .expect("write");
+    let json = dir.path().join("r.json");
+    let output = lacelab()
+        .args([
+            "analyze",
+            csv.to_str().expect("utf8"),
+            "--regress-on",
+            "ordinal",
+        ])
+        .arg("--stimulus-attributes")
+        .arg(&attributes)
+        .args([
+            "--max-predictors",
+            "1",
+            "--predictors",
+            "stiffness",
+            "--json",
+        ])
+        .arg(&json)
+        .output()
+        .expect("runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let value: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    let fit = value["scalings"]
+        .as_array()
+        .expect("scalings")
+        .iter()
+        .find(|f| f["word_pair"] == "stiff")
+        .expect("stiff")
+        .clone();
+    let regression = value["regressions"]
+        .as_array()
+        .expect("regressions")
+        .iter()
+        .find(|r| r["response"] == "stiff")
+        .expect("stiff regression")
+        .clone();
+    assert!(value["notes"].as_array().expect("notes").iter().any(|n| {
+        n.as_str()
+            .is_some_and(|n| n.contains("ordinal scale values"))
+    }));
+    // The regression's response is the ordinal model's values, not Scheffé's.
+    let labels = regression["labels"].as_array().expect("labels");
+    let observed = regression["observed"].as_array().expect("observed");
+    assert_eq!(labels.len(), 4);
+    let scheffe = &value["scales"][0]["scale_values"];
+    for (label, y) in labels.iter().zip(observed) {
+        let s = label.as_str().expect("label");
+        let y = y.as_f64().expect("number");
+        let ordinal = fit["scale_values"][s].as_f64().expect("number");
+        assert!((y - ordinal).abs() < 1e-12, "{s}: {y} vs {ordinal}");
+        assert!((y - scheffe[s].as_f64().expect("number")).abs() > 1e-6);
+    }
+}

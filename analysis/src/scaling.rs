@@ -332,13 +332,15 @@ fn prepare(
 }
 
 /// Fits one scaling (not Scheffé) to every word pair of `responses`. `stimuli` is the analysis
-/// order (a stimulus not shown in a word pair gets null).
+/// order (a stimulus not shown in a word pair gets null). A word pair whose data cannot support
+/// the model (one rating only, stimuli never compared with each other) is left out; the second
+/// list says which and why.
 pub fn fit_scaling(
     responses: &Responses,
     stimuli: &[String],
     scaling: Scaling,
     options: &ScalingOptions,
-) -> Result<Vec<ScalingFit>, AnalysisError> {
+) -> Result<(Vec<ScalingFit>, Vec<String>), AnalysisError> {
     let (link, binary) = match scaling {
         Scaling::Scheffe => {
             return Err(AnalysisError::Invalid {
@@ -351,9 +353,18 @@ pub fn fit_scaling(
         Scaling::Thurstone => (Link::Probit, true),
         Scaling::BradleyTerry => (Link::Logit, true),
     };
-    (0..responses.word_pairs.len() as u32)
-        .map(|w| fit_word_pair(responses, w, stimuli, scaling, link, binary, options))
-        .collect()
+    let mut fits = Vec::new();
+    let mut left_out = Vec::new();
+    for w in 0..responses.word_pairs.len() as u32 {
+        match fit_word_pair(responses, w, stimuli, scaling, link, binary, options) {
+            Ok(fit) => fits.push(fit),
+            Err(e @ AnalysisError::Design { .. }) => {
+                left_out.push(format!("{scaling} scaling left out: {e}"));
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    Ok((fits, left_out))
 }
 
 fn fit_word_pair(

@@ -207,7 +207,9 @@ fn ordinal_scalings_match_r() {
             link,
             ..ScalingOptions::default()
         };
-        let fit = &fit_scaling(&responses, &stimuli, Scaling::Ordinal, &options).expect("fits")[0];
+        let fit = &fit_scaling(&responses, &stimuli, Scaling::Ordinal, &options)
+            .expect("fits")
+            .0[0];
         let tag = format!("clm_{link}");
         for (k, (ours, theirs)) in coefficients(fit)
             .iter()
@@ -267,8 +269,9 @@ fn ordinal_scalings_match_r() {
                 },
                 profile: false,
             };
-            let fit =
-                &fit_scaling(&responses, &stimuli, Scaling::Ordinal, &options).expect("fits")[0];
+            let fit = &fit_scaling(&responses, &stimuli, Scaling::Ordinal, &options)
+                .expect("fits")
+                .0[0];
             let tag = format!("clmm_{link}_{q}");
             for (k, (ours, theirs)) in coefficients(fit)
                 .iter()
@@ -298,7 +301,8 @@ fn ordinal_scalings_match_r() {
         (Scaling::BradleyTerry, "logit"),
     ] {
         let fit = &fit_scaling(&responses, &stimuli, scaling, &ScalingOptions::default())
-            .expect("fits")[0];
+            .expect("fits")
+            .0[0];
         let tag = format!("btm_{link}");
         let ours: Vec<f64> = fit.stimuli[1..]
             .iter()
@@ -360,7 +364,8 @@ fn unanimous_pairs_get_the_stated_prior() {
     let stimuli: Vec<String> = ids.iter().map(|s| (*s).to_owned()).collect();
     for scaling in [Scaling::Thurstone, Scaling::BradleyTerry, Scaling::Ordinal] {
         let fit = &fit_scaling(&responses, &stimuli, scaling, &ScalingOptions::default())
-            .expect("fits")[0];
+            .expect("fits")
+            .0[0];
         assert_eq!(fit.prior_sd, Some(lacelab_analysis::UNANIMOUS_PRIOR_SD));
         assert!(
             fit.notes.iter().any(|n| n.contains("unanimous")),

@@ -2,7 +2,9 @@
 
 use std::path::PathBuf;
 
-use lacelab_analysis::{DuplicatePolicy, Method, ModelChoice};
+use lacelab_analysis::{
+    DuplicatePolicy, Link, Method, ModelChoice, Participants, Quadrature, Scaling, ScalingOptions,
+};
 use lacelab_pipeline::analyze;
 
 #[derive(Debug, clap::Args)]
@@ -52,6 +54,40 @@ pub struct Args {
     /// Write report.md, analysis.json and plots (PNG + SVG) into this folder.
     #[arg(short = 'o', long = "out")]
     pub out: Option<PathBuf>,
+    /// Scalings: scheffe, ordinal (cumulative link model of the ratings), thurstone (Case V),
+    /// bradley-terry, comma-separated, or all; with two or more, their rank agreement (Kendall
+    /// τ) per word pair and the pairs they order oppositely beyond their uncertainty.
+    #[arg(long, value_delimiter = ',', default_value = "scheffe", value_parser = parse_scaling_list)]
+    pub scaling: Vec<Vec<Scaling>>,
+    /// Link of the ordinal model: probit or logit.
+    #[arg(long, default_value = "probit", value_parser = parse_from_str::<Link>)]
+    pub link: Link,
+    /// Participant effect of the ordinal models: none, or location (a random participant effect,
+    /// `(1 | participant)`).
+    #[arg(long, default_value = "none", value_parser = parse_from_str::<Participants>)]
+    pub participants: Participants,
+    /// Approximation of the random-effect integral: laplace or agq:N (adaptive Gauss–Hermite
+    /// with N nodes).
+    #[arg(long, default_value = "laplace", value_parser = parse_from_str::<Quadrature>)]
+    pub quadrature: Quadrature,
+    /// Regress the impression models on this scaling's values (default scheffe).
+    #[arg(long, value_parser = parse_from_str::<Scaling>)]
+    pub regress_on: Option<Scaling>,
+}
+
+fn parse_from_str<T>(s: &str) -> Result<T, String>
+where
+    T: std::str::FromStr<Err = lacelab_analysis::AnalysisError>,
+{
+    s.parse()
+        .map_err(|e: lacelab_analysis::AnalysisError| e.to_string())
+}
+
+fn parse_scaling_list(s: &str) -> Result<Vec<Scaling>, String> {
+    if s == "all" {
+        return Ok(Scaling::ALL.to_vec());
+    }
+    parse_from_str::<Scaling>(s).map(|k| vec![k])
 }
 
 fn parse_method(s: &str) -> Result<Method, String> {
@@ -169,10 +205,74 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         json: args.json,
         out: args.out,
+        scaling: analyze::ScalingRequest {
+            scalings: {
+                let mut list: Vec<Scaling> = Vec::new();
+                for k in args.scaling.into_iter().flatten() {
+                    if !list.contains(&k) {
+                        list.push(k);
+                    }
+                }
+                list
+            },
+            options: ScalingOptions {
+                link: args.link,
+                participants: args.participants,
+                quadrature: args.quadrature,
+                ..ScalingOptions::default()
+            },
+            regress_on: args.regress_on,
+        },
     };
     let outcome = analyze::analyze(&options)?;
     print_outcome(&options, &outcome);
     Ok(())
+}
+
+/// The ordinal scalings, one line per word pair, and their agreement with the others.
+fn print_scalings(analysis: &lacelab_analysis::Analysis) {
+    for fit in &analysis.scalings {
+        let mut rows: Vec<&lacelab_analysis::StimulusScale> =
+            fit.stimuli.iter().filter(|s| s.value.is_some()).collect();
+        rows.sort_by(|a, b| b.value.unwrap_or(0.0).total_cmp(&a.value.unwrap_or(0.0)));
+        let shown: Vec<String> = rows
+            .iter()
+            .map(|s| {
+                let se = s.se.map_or("null".to_owned(), |v| format!("{v:.3}"));
+                format!("{}={:+.3}±{se}", s.stimulus, s.value.unwrap_or(0.0))
+            })
+            .collect();
+        let effect = fit.participants.as_ref().map_or(String::new(), |p| {
+            format!(" σ_participant={:.3} ({})", p.sd, p.quadrature)
+        });
+        println!(
+            "{} ({}) {}: {}  logLik={:.3} AIC={:.2}{effect}",
+            fit.scaling,
+            fit.link,
+            fit.word_pair,
+            shown.join(" "),
+            fit.log_likelihood,
+            fit.aic
+        );
+        for note in &fit.notes {
+            println!("  note: {note}");
+        }
+    }
+    for c in &analysis.scaling_comparisons {
+        let tau = c
+            .kendall_tau
+            .map_or("undefined".to_owned(), |t| format!("{t:.3}"));
+        println!(
+            "{}: Kendall τ({}, {}) = {tau} over {} stimuli",
+            c.word_pair, c.a, c.b, c.n_stimuli
+        );
+        for [high, low] in &c.disagreements {
+            println!(
+                "warning: {}: {} puts {high} above {low}, {} below, both beyond their uncertainty",
+                c.word_pair, c.a, c.b
+            );
+        }
+    }
 }
 
 /// What `lacelab analyze` prints (the demo prints it too).
@@ -215,6 +315,7 @@ pub fn print_outcome(options: &analyze::AnalyzeOptions, outcome: &analyze::Analy
             );
         }
     }
+    print_scalings(analysis);
     print_model_choice(&analysis.model_choice);
     for c in &analysis.model_choice {
         // Aliasing notes are the same for every word pair and printed above.

@@ -136,6 +136,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: 1,
         json: None,
         out: Some(analysis_dir.clone()),
+        scaling: analyze::ScalingRequest::default(),
     };
     let analyzed = analyze::analyze(&analyze_options)?;
     cli_analyze::print_outcome(&analyze_options, &analyzed);

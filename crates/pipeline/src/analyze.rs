@@ -11,6 +11,10 @@ use lacelab_analysis::{
     bootstrap_scale_values, choose_impression_models, read_feature_table, read_model_json,
     read_responses_csv, write_analysis_json, write_outputs,
 };
+use lacelab_analysis::{
+    ScaleValues, Scaling, ScalingOptions, choose_impression_models_from_values, compare_scalings,
+    fit_scaling,
+};
 use lacelab_session::Experiment;
 
 use crate::attributes::{
@@ -45,6 +49,20 @@ pub struct AnalyzeOptions {
     pub json: Option<PathBuf>,
     /// Folder for report.md, analysis.json and plots.
     pub out: Option<PathBuf>,
+    /// Ordinal scalings beside Scheffé's and the values the impression models regress on.
+    pub scaling: ScalingRequest,
+}
+
+/// Which scalings to fit beside Scheffé's analysis, and how.
+#[derive(Debug, Clone, Default)]
+pub struct ScalingRequest {
+    /// Scalings wanted (Scheffé's analysis is always made); with two or more, their rank
+    /// agreement per word pair is reported too.
+    pub scalings: Vec<Scaling>,
+    /// Link, participant effect and quadrature of the ordinal models.
+    pub options: ScalingOptions,
+    /// The scaling whose values the impression models regress on (default Scheffé's).
+    pub regress_on: Option<Scaling>,
 }
 
 /// The analysis and what was written.
@@ -122,6 +140,26 @@ pub fn analyze(options: &AnalyzeOptions) -> anyhow::Result<AnalyzeOutcome> {
             })
             .collect();
     }
+    let request = &options.scaling;
+    let mut wanted: Vec<Scaling> = request.scalings.clone();
+    if let Some(s) = request.regress_on
+        && !wanted.contains(&s)
+    {
+        wanted.push(s);
+    }
+    let order: Vec<String> = analysis
+        .scales
+        .first()
+        .map(|w| w.stimuli.clone())
+        .unwrap_or_default();
+    for scaling in wanted.iter().filter(|s| **s != Scaling::Scheffe) {
+        let (fits, left_out) = fit_scaling(&responses, &order, *scaling, &request.options)?;
+        analysis.scalings.extend(fits);
+        analysis.notes.extend(left_out);
+    }
+    if request.scalings.len() > 1 {
+        analysis.scaling_comparisons = compare_scalings(&analysis);
+    }
     let attributes = match (&options.stimulus_attributes, &experiment) {
         (Some(path), _) => {
             let table = read_feature_table(path)?;
@@ -143,7 +181,29 @@ pub fn analyze(options: &AnalyzeOptions) -> anyhow::Result<AnalyzeOutcome> {
         (None, None) => None,
     };
     if let Some((table, predictors)) = attributes {
-        match choose_impression_models(&analysis, &table, &predictors, options.max_predictors) {
+        let chosen = match request.regress_on {
+            None | Some(Scaling::Scheffe) => {
+                choose_impression_models(&analysis, &table, &predictors, options.max_predictors)
+            }
+            Some(scaling) => {
+                let values: ScaleValues = analysis
+                    .scalings
+                    .iter()
+                    .filter(|f| f.scaling == scaling)
+                    .map(|f| (f.word_pair.clone(), f.scale_values.clone()))
+                    .collect();
+                analysis.notes.push(format!(
+                    "impression models regress the {scaling} scale values"
+                ));
+                choose_impression_models_from_values(
+                    &values,
+                    &table,
+                    &predictors,
+                    options.max_predictors,
+                )
+            }
+        };
+        match chosen {
             Ok((_, choices)) => {
                 analysis.regressions = choices.iter().map(|c| c.chosen.clone()).collect();
                 analysis.model_choice = choices;
@@ -202,6 +262,7 @@ mod tests {
             seed: 1,
             json: Some(json.clone()),
             out: None,
+            scaling: ScalingRequest::default(),
         })
         .expect("test");
         assert_eq!(outcome.analysis.scales.len(), experiment.word_pairs().len());
