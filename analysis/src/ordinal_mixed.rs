@@ -10,7 +10,8 @@
 //!   value at N = 1.
 //!
 //! The outer maximisation over (θ, α, log σ) is BFGS with central-difference gradients, then
-//! Newton steps on a central-difference Hessian, which also gives the standard errors.
+//! Newton steps on a central-difference Hessian, which also gives the standard errors (the
+//! Hessian of the point the polish started from when the steps after it were below 1e-4).
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
@@ -300,26 +301,34 @@ impl<'a> Mixed<'a> {
             value = v;
             grad = g_new;
         }
-        // Newton polish on the numerical Hessian (also the standard errors' Hessian).
+        // Newton polish on the numerical Hessian (also the standard errors' Hessian). The
+        // Hessian costs 4n² evaluations, so it is recomputed only after a step that was not
+        // already negligible.
         let mut hess = self.hessian(&x, &mut modes);
-        for _ in 0..5 {
-            let Some(ch) = (-hess.clone()).cholesky() else {
-                break;
-            };
-            let step = ch.solve(&grad);
-            let trial: Vec<f64> = x.iter().zip(step.iter()).map(|(a, d)| a + d).collect();
-            let v = self.loglik(&trial, &mut modes);
-            if !(v.is_finite() && v >= value - 1e-9) {
+        for round in 0..2 {
+            let mut moved = 0.0f64;
+            for _ in 0..4 {
+                let Some(ch) = (-hess.clone()).cholesky() else {
+                    break;
+                };
+                let step = ch.solve(&grad);
+                let trial: Vec<f64> = x.iter().zip(step.iter()).map(|(a, d)| a + d).collect();
+                let v = self.loglik(&trial, &mut modes);
+                if !(v.is_finite() && v >= value - 1e-9) {
+                    break;
+                }
+                moved = moved.max(step.amax());
+                x = trial;
+                value = v;
+                grad = self.gradient(&x, &mut modes);
+                if step.amax() < 1e-9 {
+                    break;
+                }
+            }
+            if moved < 1e-4 || round == 1 {
                 break;
             }
-            let small = step.amax() < 1e-9;
-            x = trial;
-            value = v;
-            grad = self.gradient(&x, &mut modes);
             hess = self.hessian(&x, &mut modes);
-            if small {
-                break;
-            }
         }
         value = self.loglik(&x, &mut modes);
         Ok((

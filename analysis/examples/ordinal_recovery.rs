@@ -1,0 +1,241 @@
+//! Recovery study of the scalings, and the speed of the random-effect ordinal model on a design of
+//! the bundled experiment's size (8 stimuli: 56 ordered pairs × 10 word pairs × 20 participants).
+//!
+//! Simulated truth per word pair: α evenly spread over −1..1 (latent units, noise sd 1) in a
+//! word-pair-specific order, a participant location effect b_p ~ N(0, 0.4²), and a judgement
+//! z = α_first − α_second + b_p + ε, ε ~ N(0, 1), cut into −2..+2 by the participant's own
+//! thresholds. Scale use `even`: every participant has the cuts ±0.5, ±1.5; `uneven`: each
+//! participant draws one of even, compressed (±1.0, ±3.0: the ends rarely used), extreme
+//! (±0.15, ±0.5: mostly the ends) or shifted (even + 0.6).
+//!
+//! Per model: RMSE of the centred values against the centred truth, and the coverage of the
+//! 95 % Wald intervals (value ± 1.96 se) of the centred values. Scheffé's values are in rating
+//! units, so its RMSE is after the least-squares rescaling onto the truth and it has no per-value
+//! interval; its Kendall τ with the truth is given beside the others'.
+//!
+//! `cargo run --release -p lacelab-analysis --example ordinal_recovery [SEEDS]`
+#![allow(clippy::print_stdout)]
+
+use std::time::Instant;
+
+use lacelab_analysis::{
+    AnalysisOptions, Link, Method, Participants, Quadrature, ReadOptions, Responses, Scale,
+    Scaling, ScalingOptions, analyse, fit_scaling, kendall_tau_b,
+};
+use rand::{Rng as _, SeedableRng as _};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution as _, Normal};
+
+const T: usize = 8;
+const PARTICIPANTS: usize = 20;
+const WORD_PAIRS: usize = 10;
+
+struct Data {
+    responses: Responses,
+    /// Centred truth per word pair, by stimulus index.
+    truth: Vec<Vec<f64>>,
+    stimuli: Vec<String>,
+}
+
+fn simulate(seed: u64, uneven: bool) -> Data {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let noise = Normal::new(0.0, 1.0).expect("valid");
+    let person = Normal::new(0.0, 0.4).expect("valid");
+    let stimuli: Vec<String> = (0..T).map(|i| format!("S{i}")).collect();
+    let word_pairs: Vec<String> = (0..WORD_PAIRS).map(|w| format!("W{w}")).collect();
+    let participants: Vec<String> = (0..PARTICIPANTS).map(|p| format!("P{p:02}")).collect();
+    let mut truth = Vec::new();
+    for _ in 0..WORD_PAIRS {
+        let mut order: Vec<usize> = (0..T).collect();
+        for i in (1..T).rev() {
+            order.swap(i, rng.random_range(0..=i));
+        }
+        let alpha: Vec<f64> = order
+            .iter()
+            .map(|&k| -1.0 + 2.0 * k as f64 / (T - 1) as f64)
+            .collect();
+        truth.push(alpha);
+    }
+    let even = [-1.5, -0.5, 0.5, 1.5];
+    let mut records = Vec::new();
+    for p in &participants {
+        let b: f64 = person.sample(&mut rng);
+        let cuts: [f64; 4] = if uneven {
+            match rng.random_range(0..4) {
+                0 => even,
+                1 => [-3.0, -1.0, 1.0, 3.0],
+                2 => [-0.5, -0.15, 0.15, 0.5],
+                _ => even.map(|c| c + 0.6),
+            }
+        } else {
+            even
+        };
+        for (w, wp) in word_pairs.iter().enumerate() {
+            for i in 0..T {
+                for j in 0..T {
+                    if i == j {
+                        continue;
+                    }
+                    let z = truth[w][i] - truth[w][j] + b + noise.sample(&mut rng);
+                    let rating = cuts.iter().filter(|&&c| z > c).count() as i32 - 2;
+                    records.push((
+                        p.clone(),
+                        stimuli[i].clone(),
+                        stimuli[j].clone(),
+                        wp.clone(),
+                        rating,
+                    ));
+                }
+            }
+        }
+    }
+    let responses = Responses::from_records(
+        "simulated",
+        records
+            .iter()
+            .map(|(p, a, b, w, r)| (p.as_str(), a.as_str(), b.as_str(), w.as_str(), *r)),
+        &ReadOptions {
+            scale: Some(Scale::FIVE_POINT),
+            ..ReadOptions::default()
+        },
+    )
+    .expect("valid responses");
+    Data {
+        responses,
+        truth,
+        stimuli,
+    }
+}
+
+#[derive(Default)]
+struct Tally {
+    squared: f64,
+    n: usize,
+    covered: usize,
+    n_intervals: usize,
+    tau: f64,
+    n_tau: usize,
+}
+
+impl Tally {
+    fn add(&mut self, values: &[f64], ses: Option<&[f64]>, truth: &[f64]) {
+        for (k, (v, t)) in values.iter().zip(truth).enumerate() {
+            self.squared += (v - t).powi(2);
+            self.n += 1;
+            if let Some(ses) = ses {
+                self.n_intervals += 1;
+                if (v - t).abs() <= 1.96 * ses[k] {
+                    self.covered += 1;
+                }
+            }
+        }
+        let pairs: Vec<(f64, f64)> = values.iter().copied().zip(truth.iter().copied()).collect();
+        if let Some(tau) = kendall_tau_b(&pairs) {
+            self.tau += tau;
+            self.n_tau += 1;
+        }
+    }
+
+    fn line(&self, name: &str) -> String {
+        let coverage = if self.n_intervals > 0 {
+            format!(
+                "{:.1} %",
+                100.0 * self.covered as f64 / self.n_intervals as f64
+            )
+        } else {
+            "—".to_owned()
+        };
+        format!(
+            "| {name} | {:.4} | {coverage} | {:.3} |",
+            (self.squared / self.n as f64).sqrt(),
+            self.tau / self.n_tau as f64
+        )
+    }
+}
+
+fn main() {
+    let seeds: u64 = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20);
+    let models = [
+        ("ordinal probit", Participants::None),
+        (
+            "ordinal probit + (1|participant), Laplace",
+            Participants::Location,
+        ),
+    ];
+    for uneven in [false, true] {
+        let mut scheffe = Tally::default();
+        let mut tallies: Vec<Tally> = models.iter().map(|_| Tally::default()).collect();
+        let mut seconds = vec![0.0; models.len()];
+        for seed in 0..seeds {
+            let data = simulate(seed, uneven);
+            let analysis = analyse(
+                &data.responses,
+                &AnalysisOptions {
+                    method: Some(Method::Ura),
+                    stimuli: Some(data.stimuli.clone()),
+                    force_least_squares: false,
+                },
+            )
+            .expect("Scheffé");
+            for (w, scale) in analysis.scales.iter().enumerate() {
+                let v: Vec<f64> = data
+                    .stimuli
+                    .iter()
+                    .map(|s| scale.scale_values[s].expect("shown"))
+                    .collect();
+                // Least-squares rescaling onto the (centred) truth.
+                let slope = v
+                    .iter()
+                    .zip(&data.truth[w])
+                    .map(|(a, b)| a * b)
+                    .sum::<f64>()
+                    / v.iter().map(|a| a * a).sum::<f64>();
+                let rescaled: Vec<f64> = v.iter().map(|a| a * slope).collect();
+                scheffe.add(&rescaled, None, &data.truth[w]);
+            }
+            for (m, (_, participants)) in models.iter().enumerate() {
+                let options = ScalingOptions {
+                    link: Link::Probit,
+                    participants: *participants,
+                    quadrature: Quadrature::Laplace,
+                    profile: false,
+                };
+                let start = Instant::now();
+                let (fits, left_out) =
+                    fit_scaling(&data.responses, &data.stimuli, Scaling::Ordinal, &options)
+                        .expect("fits");
+                seconds[m] += start.elapsed().as_secs_f64();
+                assert!(left_out.is_empty(), "{left_out:?}");
+                for (w, fit) in fits.iter().enumerate() {
+                    let v: Vec<f64> = fit
+                        .stimuli
+                        .iter()
+                        .map(|s| s.value.expect("shown"))
+                        .collect();
+                    let se: Vec<f64> = fit.stimuli.iter().map(|s| s.se.expect("se")).collect();
+                    tallies[m].add(&v, Some(&se), &data.truth[w]);
+                }
+            }
+        }
+        println!(
+            "\nscale use {}: {seeds} seeds × {WORD_PAIRS} word pairs × {T} stimuli, {PARTICIPANTS} participants",
+            if uneven { "uneven" } else { "even" }
+        );
+        println!("| model | RMSE | 95 % coverage | Kendall τ with truth |");
+        println!("|---|---|---|---|");
+        println!("{}", scheffe.line("Scheffé (Ura), rescaled"));
+        for (m, (name, _)) in models.iter().enumerate() {
+            println!("{}", tallies[m].line(name));
+        }
+        for (m, (name, _)) in models.iter().enumerate() {
+            println!(
+                "time {name}: {:.3} s per data set ({} judgements, {WORD_PAIRS} word pairs)",
+                seconds[m] / seeds as f64,
+                T * (T - 1) * WORD_PAIRS * PARTICIPANTS
+            );
+        }
+    }
+}
