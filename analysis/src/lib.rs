@@ -5,6 +5,13 @@
 //! values, the ANOVA table and yardsticks from the [`studentized_range`]. The analysis
 //! serialises to the JSON interface of docs/formats.md.
 //!
+//! Beside Scheffé's values, [`fit_scaling`] fits the ordinal models per word pair — the
+//! cumulative link model of the ratings ([`Scaling::Ordinal`], [`Link`] probit or logit,
+//! optionally with a random participant location effect, [`Participants`], by Laplace or
+//! adaptive Gauss–Hermite, [`Quadrature`]) and Thurstone Case V / Bradley–Terry of the
+//! preferences — and [`compare_scalings`] gives their rank agreement (Kendall τ_b) and the pairs
+//! they order oppositely beyond their uncertainty.
+//!
 //! Sign convention (docs/formats.md): a rating r > 0 of the ordered pair (first, second) means the
 //! first-presented stimulus shows more of the word pair's positive pole; so a stimulus that wins
 //! its comparisons gets a positive scale value.

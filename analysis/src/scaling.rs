@@ -12,7 +12,6 @@ use std::collections::BTreeMap;
 use nalgebra::DMatrix;
 use serde::Serialize;
 
-use crate::analysis::Analysis;
 use crate::error::AnalysisError;
 use crate::ordinal::{
     Layout, Link, NewtonFit, PairedData, PairedObs, fit_fixed, loglik_fixed, n_components, newton,
@@ -20,6 +19,7 @@ use crate::ordinal::{
 };
 use crate::ordinal_mixed::{Mixed, Quadrature};
 use crate::responses::Responses;
+use crate::scheffe::WordPairAnalysis;
 
 /// The standard deviation τ of the weak Gaussian prior on the centred scale values, used only
 /// when the judgements are unanimous somewhere and the maximum-likelihood estimate does not
@@ -653,13 +653,16 @@ struct Side<'a> {
     clear: Clear<'a>,
 }
 
-/// Compares every pair of the scalings in `analysis` (Scheffé's and those in `scalings`) per
-/// word pair: Kendall's τ_b of the orders and the pairs of stimuli both separate clearly in
+/// Compares every pair of the scalings of each word pair (Scheffé's `scales` and the ordinal
+/// `scalings`): Kendall's τ_b of the orders and the pairs of stimuli both separate clearly in
 /// opposite directions (Scheffé: |difference| > Y(0.05); ordinal models: |difference| > 1.96
 /// standard errors of the difference).
-pub fn compare_scalings(analysis: &Analysis) -> Vec<ScalingComparison> {
+pub fn compare_scalings(
+    scales: &[WordPairAnalysis],
+    scalings: &[ScalingFit],
+) -> Vec<ScalingComparison> {
     let mut out = Vec::new();
-    for w in &analysis.scales {
+    for w in scales {
         let mut sides: Vec<(Scaling, Side<'_>)> = Vec::new();
         let y05 = w.yardstick.at_05;
         sides.push((
@@ -676,11 +679,7 @@ pub fn compare_scalings(analysis: &Analysis) -> Vec<ScalingComparison> {
                 }),
             },
         ));
-        for fit in analysis
-            .scalings
-            .iter()
-            .filter(|f| f.word_pair == w.word_pair)
-        {
+        for fit in scalings.iter().filter(|f| f.word_pair == w.word_pair) {
             let index = |s: &str| fit.stimuli.iter().position(|r| r.stimulus == s);
             sides.push((
                 fit.scaling,

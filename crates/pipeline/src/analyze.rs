@@ -158,7 +158,7 @@ pub fn analyze(options: &AnalyzeOptions) -> anyhow::Result<AnalyzeOutcome> {
         analysis.notes.extend(left_out);
     }
     if request.scalings.len() > 1 {
-        analysis.scaling_comparisons = compare_scalings(&analysis);
+        analysis.scaling_comparisons = compare_scalings(&analysis.scales, &analysis.scalings);
     }
     let attributes = match (&options.stimulus_attributes, &experiment) {
         (Some(path), _) => {
