@@ -1,5 +1,6 @@
 //! End-to-end tests of `lacelab session` and `lacelab observers simulate` through the binary.
 
+use statrs::distribution::{ContinuousCDF as _, Normal};
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
@@ -503,32 +504,9 @@ fn agreement(a: &[f64], b: &[f64]) -> (f64, f64, f64) {
     (cov / (va * vb).sqrt(), cov / vb, rms)
 }
 
-/// erfc(x) (Numerical Recipes' Chebyshev fit, relative error below 1.2e-7: ample here).
-fn erfc(x: f64) -> f64 {
-    let z = x.abs();
-    let t = 1.0 / (1.0 + 0.5 * z);
-    let poly = [
-        -1.265_512_23,
-        1.000_023_68,
-        0.374_091_96,
-        0.096_784_18,
-        -0.186_288_06,
-        0.278_868_07,
-        -1.135_203_98,
-        1.488_515_87,
-        -0.822_152_23,
-        0.170_872_77,
-    ]
-    .iter()
-    .rev()
-    .fold(0.0, |acc, c| c + t * acc);
-    let r = t * (-z * z + poly).exp();
-    if x >= 0.0 { r } else { 2.0 - r }
-}
-
 /// E[clamp(round(μ + ε), −h, h)], ε ~ N(0, σ²): Σ_{k=1..h} P(μ + ε > k − ½) − P(μ + ε < ½ − k).
 fn expected_rating(mu: f64, sd: f64, h: i32) -> f64 {
-    let phi = |x: f64| 0.5 * erfc(-x / std::f64::consts::SQRT_2);
+    let phi = |x: f64| Normal::standard().cdf(x);
     (1..=h)
         .map(|k| {
             let c = f64::from(k) - 0.5;

@@ -487,6 +487,7 @@ fn stimulus_features(experiment: &Experiment) -> Result<Vec<StimulusTruth>, Simu
 mod tests {
     use super::*;
     use crate::bundled;
+    use statrs::distribution::{ContinuousCDF as _, Normal};
 
     /// Scheffé (Ura) scale value estimates α̂_i = (x_i.. − x_.i.)/(2tN), computed here from rows.
     fn ura_alpha(rows: &[ResponseRow], e: &Experiment, word_pair: &str, n: usize) -> Vec<f64> {
@@ -512,32 +513,9 @@ mod tests {
         (cov / (va * vb).sqrt(), cov / vb, rms)
     }
 
-    /// erfc(x) (Numerical Recipes' Chebyshev fit, relative error below 1.2e-7).
-    fn erfc(x: f64) -> f64 {
-        let z = x.abs();
-        let t = 1.0 / (1.0 + 0.5 * z);
-        let poly = [
-            -1.265_512_23,
-            1.000_023_68,
-            0.374_091_96,
-            0.096_784_18,
-            -0.186_288_06,
-            0.278_868_07,
-            -1.135_203_98,
-            1.488_515_87,
-            -0.822_152_23,
-            0.170_872_77,
-        ]
-        .iter()
-        .rev()
-        .fold(0.0, |acc, c| c + t * acc);
-        let r = t * (-z * z + poly).exp();
-        if x >= 0.0 { r } else { 2.0 - r }
-    }
-
     /// E[clamp(round(μ + ε), −h, h)] for ε ~ N(0, σ²), the thresholds of the module doc.
     fn expected_rating(mu: f64, sd: f64, h: i32) -> f64 {
-        let phi = |x: f64| 0.5 * erfc(-x / std::f64::consts::SQRT_2);
+        let phi = |x: f64| Normal::standard().cdf(x);
         (1..=h)
             .map(|k| {
                 let c = f64::from(k) - 0.5;
