@@ -238,6 +238,8 @@ fn analyze_scaling_all_reports_the_ordinal_models_beside_scheffe() {
             "--json",
         ])
         .arg(&json)
+        .arg("-o")
+        .arg(dir.path().join("out"))
         .output()
         .expect("runs");
     let stdout = String::from_utf8_lossy(&output.stdout);
@@ -294,6 +296,15 @@ fn analyze_scaling_all_reports_the_ordinal_models_beside_scheffe() {
         .as_f64()
         .expect("tau");
     assert!(tau > 0.6, "{tau}");
+    let report = std::fs::read_to_string(dir.path().join("out/report.md")).expect("report");
+    assert!(
+        report.contains("| stimulus | Scheffé | ordinal (probit) ± se |"),
+        "{report}"
+    );
+    assert!(
+        report.contains("Kendall τ(scheffe, bradley-terry)"),
+        "{report}"
+    );
 
     // The default JSON has none of it.
     let plain = dir.path().join("plain.json");

@@ -49,8 +49,91 @@ fn p_text(p: Option<f64>) -> String {
     }
 }
 
-/// Renders the Markdown report (scale values, ANOVA, yardsticks, significant pairs,
-/// regressions, notes).
+/// The ordinal scalings of one word pair beside Scheffé's values, with their agreement.
+fn write_scalings_markdown(s: &mut String, analysis: &Analysis, w: &crate::WordPairAnalysis) {
+    let fits: Vec<&crate::ScalingFit> = analysis
+        .scalings
+        .iter()
+        .filter(|f| f.word_pair == w.word_pair)
+        .collect();
+    if fits.is_empty() {
+        return;
+    }
+    let mut header = String::from("\n| stimulus | Scheffé |");
+    let mut rule = String::from("|---|---:|");
+    for f in &fits {
+        let _ = write!(header, " {} ({}) ± se |", f.scaling, f.link);
+        rule.push_str("---:|");
+    }
+    let _ = writeln!(s, "{header}\n{rule}");
+    for id in &w.stimuli {
+        let mut row = format!(
+            "| {id} | {} |",
+            opt(w.scale_values.get(id).copied().flatten(), 4)
+        );
+        for f in &fits {
+            let cell =
+                f.stimuli
+                    .iter()
+                    .find(|r| &r.stimulus == id)
+                    .map_or("null".to_owned(), |r| match r.value {
+                        Some(v) => format!("{v:.4} ± {}", opt(r.se, 4)),
+                        None => "null".to_owned(),
+                    });
+            let _ = write!(row, " {cell} |");
+        }
+        let _ = writeln!(s, "{row}");
+    }
+    let _ = writeln!(s);
+    for f in &fits {
+        let thresholds: Vec<String> = f
+            .thresholds
+            .iter()
+            .map(|t| format!("{}|{} {:.3}", t.below, t.above, t.value))
+            .collect();
+        let effect = f.participants.as_ref().map_or(String::new(), |p| {
+            format!(", participant σ {:.3} ({})", p.sd, p.quadrature)
+        });
+        let _ = writeln!(
+            s,
+            "- {} ({}): thresholds {}; log-likelihood {:.3}, AIC {:.2}, BIC {:.2}{effect}; \
+             values centred to sum to zero",
+            f.scaling,
+            f.link,
+            thresholds.join(", "),
+            f.log_likelihood,
+            f.aic,
+            f.bic
+        );
+        for note in &f.notes {
+            let _ = writeln!(s, "  - Note: {note}");
+        }
+    }
+    for c in analysis
+        .scaling_comparisons
+        .iter()
+        .filter(|c| c.word_pair == w.word_pair)
+    {
+        let _ = writeln!(
+            s,
+            "- Kendall τ({}, {}) = {} over {} stimuli",
+            c.a,
+            c.b,
+            opt(c.kendall_tau, 3),
+            c.n_stimuli
+        );
+        for [high, low] in &c.disagreements {
+            let _ = writeln!(
+                s,
+                "  - **Warning**: {} puts {high} above {low}, {} below, both beyond their uncertainty",
+                c.a, c.b
+            );
+        }
+    }
+}
+
+/// Renders the Markdown report (scale values, ANOVA, yardsticks, significant pairs, the ordinal
+/// scalings beside Scheffé's, regressions, notes).
 pub fn report_markdown(analysis: &Analysis) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Paired-comparison analysis\n");
@@ -158,6 +241,7 @@ pub fn report_markdown(analysis: &Analysis) -> String {
                 );
             }
         }
+        write_scalings_markdown(&mut s, analysis, w);
         if !w.participants.is_empty() {
             let _ = writeln!(
                 s,
