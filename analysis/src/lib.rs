@@ -5,6 +5,13 @@
 //! values, the ANOVA table and yardsticks from the [`studentized_range`]. The analysis
 //! serialises to the JSON interface of docs/formats.md.
 //!
+//! Beside Scheffé's values, [`fit_scaling`] fits the ordinal models per word pair — the
+//! cumulative link model of the ratings ([`Scaling::Ordinal`], [`Link`] probit or logit,
+//! optionally with a random participant location effect, [`Participants`], by Laplace or
+//! adaptive Gauss–Hermite, [`Quadrature`]) and Thurstone Case V / Bradley–Terry of the
+//! preferences — and [`compare_scalings`] gives their rank agreement (Kendall τ_b) and the pairs
+//! they order oppositely beyond their uncertainty.
+//!
 //! Sign convention (docs/formats.md): a rating r > 0 of the ordered pair (first, second) means the
 //! first-presented stimulus shows more of the word pair's positive pole; so a stimulus that wins
 //! its comparisons gets a positive scale value.
@@ -17,10 +24,13 @@ mod consistency;
 mod error;
 mod extras;
 mod model;
+mod ordinal;
+mod ordinal_mixed;
 mod output;
 mod power;
 mod regression;
 mod responses;
+mod scaling;
 mod scheffe;
 mod selection;
 mod sequential;
@@ -41,6 +51,8 @@ pub use model::{
     fit_impression_models_from_values, fit_motion_model, parse_feature_table, read_feature_table,
     read_model_json, read_scale_values_json, synthetic_fabric_catalog_csv, write_model_json,
 };
+pub use ordinal::Link;
+pub use ordinal_mixed::{Quadrature, gauss_hermite};
 pub use output::{
     plot_file_stem, report_markdown, write_analysis_json, write_outputs, write_plots,
     write_regression_plot, write_report_markdown,
@@ -50,6 +62,11 @@ pub use regression::{Coefficient, INTERCEPT, Regression, fit_linear};
 pub use responses::{
     DuplicatePolicy, Judgement, ReadOptions, Responses, Scale, parse_responses_csv,
     read_responses_csv,
+};
+pub use scaling::{
+    Estimate, ParticipantEffect, Participants, Scaling, ScalingComparison, ScalingFit,
+    ScalingOptions, StimulusScale, Threshold, UNANIMOUS_PRIOR_SD, compare_scalings, fit_scaling,
+    kendall_tau_b,
 };
 pub use scheffe::{
     AnovaRow, Difference, Method, PerLevel, SolvePath, WordPairAnalysis, infer_method,
