@@ -20,6 +20,7 @@ mod log;
 mod log_fs;
 mod observers;
 mod source;
+pub mod stored;
 
 pub use design::{
     ParticipantId, Schedule, Trial, adjacent_repeats, design_pairs, judges_per_replicate,

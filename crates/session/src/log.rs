@@ -44,7 +44,7 @@ use crate::log_fs::{FileIdentity, LogFile, LogFs, StdFs};
 pub const RESPONSES_HEADER: &str =
     "participant,trial,first,second,word_pair,rating,session,response_ms,timestamp";
 
-const METADATA_FORMAT: &str = "lacelab-session-v1";
+pub(crate) const METADATA_FORMAT: &str = "lacelab-session-v1";
 
 /// One judgement: one word pair of one trial.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
