@@ -36,6 +36,10 @@ enum Command {
     Bake(cli::bake::Args),
     /// Run a rating session (headless with --answers).
     Session(cli::session::Args),
+    /// Run the rating session in participants' browsers (responses in SQLite or PostgreSQL).
+    Serve(cli::serve::Args),
+    /// Write an online session store out as the window's CSV and metadata files.
+    Export(cli::export::Args),
     /// Simulated observers.
     Observers(cli::observers::Args),
     /// Analyse a responses CSV (Scheffé paired comparison).
@@ -62,6 +66,8 @@ fn main() -> std::process::ExitCode {
         Command::Render(args) => cli::render::run(args),
         Command::Bake(args) => cli::bake::run(args),
         Command::Session(args) => cli::session::run(args),
+        Command::Serve(args) => cli::serve::run(args),
+        Command::Export(args) => cli::export::run(args),
         Command::Observers(args) => cli::observers::run(args),
         Command::Analyze(args) => cli::analyze::run(args),
         Command::Catalog(args) => cli::catalog::run(args),

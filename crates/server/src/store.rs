@@ -1,0 +1,569 @@
+//! The response store: one schema, one code path for SQLite and PostgreSQL (sqlx's `Any`
+//! driver; every statement is plain SQL both accept, parameters written `$n`).
+//!
+//! Exactly once: a trial is stored by one transaction that inserts its row *only if* it is the
+//! participant's next expected trial (`INSERT … SELECT … WHERE next_trial = $n`), inserts its
+//! ratings and advances the position. The primary key (participant, trial) refuses a second
+//! copy even when two requests race; the loser finds the trial stored and answers as the
+//! winner did. The caller answers only after the commit returned.
+
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use lacelab_session::stored::{StoredTrial, rfc3339};
+use lacelab_session::{Experiment, ParticipantId, Schedule};
+use sqlx::any::{AnyPoolOptions, install_default_drivers};
+use sqlx::{AnyPool, Row};
+
+/// The migrations, in order: (version, SQL). Applied in one transaction each and recorded in
+/// `lacelab_schema`; a store newer than this build is refused.
+const MIGRATIONS: &[(i64, &str)] = &[(1, include_str!("../migrations/0001_responses.sql"))];
+
+/// What went wrong in the store (internal: never shown to participants).
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("database: {0}")]
+    Db(#[from] sqlx::Error),
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// Which database the URL named.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backend {
+    Sqlite,
+    Postgres,
+}
+
+/// The stored state of one participant.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ParticipantRow {
+    pub id: String,
+    pub experiment_hash: String,
+    pub schedule_seed: u64,
+    pub n_trials: usize,
+    pub next_trial: usize,
+    pub sitting: u32,
+    pub sitting_token: String,
+    pub age_band: Option<String>,
+    pub gender: Option<String>,
+    pub created_at: String,
+    pub last_seen_ms: i64,
+    pub completed_at: Option<String>,
+}
+
+/// One sitting as stored.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SittingRow {
+    pub sitting: u32,
+    pub started_at: String,
+    pub first_trial: usize,
+    /// JSON object: stimulus id → content key.
+    pub stimuli: String,
+}
+
+/// A trial to store: its index, ratings in word-pair order, what the browser measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NewTrial<'a> {
+    pub index: usize,
+    pub ratings: &'a [i32],
+    pub response_ms: Option<u32>,
+    pub presentation: &'a str,
+}
+
+/// What storing a trial did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Stored {
+    /// Committed now.
+    Accepted,
+    /// The same ratings were stored before (a retry or duplicate): nothing changed.
+    Duplicate,
+    /// The trial was answered before with other ratings: nothing changed.
+    ConflictingDuplicate,
+    /// Not the next expected trial: nothing changed.
+    WrongTrial { expected: usize },
+    /// The token is not that of the participant's current sitting: nothing changed.
+    StaleSitting,
+    /// No such participant: nothing changed.
+    UnknownParticipant,
+}
+
+pub fn now_ms() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_millis() as i64)
+        .unwrap_or(0)
+}
+
+/// The open store.
+#[derive(Debug, Clone)]
+pub struct Store {
+    pool: AnyPool,
+    backend: Backend,
+}
+
+impl Store {
+    /// Connects to `url` (`sqlite://FILE` — created when missing — or `postgres://…`) and
+    /// brings the schema up to date.
+    pub async fn open(url: &str) -> Result<Store, StoreError> {
+        install_default_drivers();
+        let backend = if url.starts_with("sqlite:") {
+            Backend::Sqlite
+        } else if url.starts_with("postgres:") || url.starts_with("postgresql:") {
+            Backend::Postgres
+        } else {
+            return Err(StoreError::Invalid(format!(
+                "database URL `{url}`: expected sqlite://FILE or postgres://…"
+            )));
+        };
+        let url = match backend {
+            // Create the file when missing; WAL and full fsync are sqlx's SQLite defaults.
+            Backend::Sqlite if !url.contains("mode=") => {
+                format!("{url}{}mode=rwc", if url.contains('?') { '&' } else { '?' })
+            }
+            _ => url.to_owned(),
+        };
+        let connections = match backend {
+            // SQLite has one writer at a time; a few connections serve the reads beside it.
+            Backend::Sqlite => 4,
+            Backend::Postgres => 16,
+        };
+        let pool = AnyPoolOptions::new()
+            .max_connections(connections)
+            .acquire_timeout(std::time::Duration::from_secs(10))
+            .connect(&url)
+            .await?;
+        let store = Store { pool, backend };
+        store.migrate().await?;
+        Ok(store)
+    }
+
+    pub fn backend(&self) -> Backend {
+        self.backend
+    }
+
+    /// The schema version this store is at.
+    pub async fn schema_version(&self) -> Result<i64, StoreError> {
+        let row = sqlx::query("SELECT COALESCE(MAX(version), 0) FROM lacelab_schema")
+            .fetch_one(&self.pool)
+            .await?;
+        Ok(row.try_get::<i64, _>(0)?)
+    }
+
+    async fn migrate(&self) -> Result<(), StoreError> {
+        sqlx::query(
+            "CREATE TABLE IF NOT EXISTS lacelab_schema (version BIGINT PRIMARY KEY, applied_at TEXT NOT NULL)",
+        )
+        .execute(&self.pool)
+        .await?;
+        let current = self.schema_version().await?;
+        let newest = MIGRATIONS.last().map_or(0, |m| m.0);
+        if current > newest {
+            return Err(StoreError::Invalid(format!(
+                "the store is at schema version {current}, this lacelab knows up to {newest}: \
+                 use a newer lacelab"
+            )));
+        }
+        for &(version, sql) in MIGRATIONS.iter().filter(|m| m.0 > current) {
+            let mut tx = self.pool.begin().await?;
+            sqlx::raw_sql(sql).execute(&mut *tx).await?;
+            sqlx::query("INSERT INTO lacelab_schema (version, applied_at) VALUES ($1, $2)")
+                .bind(version)
+                .bind(rfc3339(SystemTime::now()))
+                .execute(&mut *tx)
+                .await?;
+            tx.commit().await?;
+        }
+        Ok(())
+    }
+
+    /// Ties the store to `experiment` on first use; refuses a store of another experiment (or
+    /// of another version of it: the schedules would differ).
+    pub async fn bind_experiment(&self, experiment: &Experiment) -> Result<(), StoreError> {
+        sqlx::query(
+            "INSERT INTO store_experiment (singleton, experiment_id, experiment_hash) \
+             VALUES (1, $1, $2) ON CONFLICT (singleton) DO NOTHING",
+        )
+        .bind(experiment.id())
+        .bind(experiment.hash())
+        .execute(&self.pool)
+        .await?;
+        let row = sqlx::query(
+            "SELECT experiment_id, experiment_hash FROM store_experiment WHERE singleton = 1",
+        )
+        .fetch_one(&self.pool)
+        .await?;
+        let (id, hash): (String, String) = (row.try_get(0)?, row.try_get(1)?);
+        if hash != experiment.hash() {
+            return Err(StoreError::Invalid(format!(
+                "the store holds responses to experiment `{id}` (hash {hash}); this is `{}` \
+                 (hash {}). Nothing was changed: use another --db",
+                experiment.id(),
+                experiment.hash()
+            )));
+        }
+        Ok(())
+    }
+
+    /// The experiment (id, hash) the store holds, if it was bound.
+    pub async fn experiment(&self) -> Result<Option<(String, String)>, StoreError> {
+        let row = sqlx::query(
+            "SELECT experiment_id, experiment_hash FROM store_experiment WHERE singleton = 1",
+        )
+        .fetch_optional(&self.pool)
+        .await?;
+        Ok(match row {
+            Some(row) => Some((row.try_get(0)?, row.try_get(1)?)),
+            None => None,
+        })
+    }
+
+    pub async fn participant(&self, id: &str) -> Result<Option<ParticipantRow>, StoreError> {
+        let row = sqlx::query(
+            "SELECT id, experiment_hash, schedule_seed, n_trials, next_trial, sitting, \
+             sitting_token, age_band, gender, created_at, last_seen_ms, completed_at \
+             FROM participants WHERE id = $1",
+        )
+        .bind(id)
+        .fetch_optional(&self.pool)
+        .await?;
+        row.map(|row| participant_row(&row)).transpose()
+    }
+
+    pub async fn participants(&self) -> Result<Vec<ParticipantRow>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT id, experiment_hash, schedule_seed, n_trials, next_trial, sitting, \
+             sitting_token, age_band, gender, created_at, last_seen_ms, completed_at \
+             FROM participants ORDER BY id",
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter().map(participant_row).collect()
+    }
+
+    /// Enrols `schedule`'s participant (nothing happens when already enrolled) and returns the
+    /// stored row.
+    pub async fn enrol(
+        &self,
+        experiment: &Experiment,
+        schedule: &Schedule,
+        token: &str,
+        age_band: Option<&str>,
+        gender: Option<&str>,
+        stimuli: &str,
+    ) -> Result<ParticipantRow, StoreError> {
+        let now = SystemTime::now();
+        let id = schedule.participant().as_str();
+        let mut tx = self.pool.begin().await?;
+        let inserted = sqlx::query(
+            "INSERT INTO participants (id, experiment_hash, schedule_seed, n_trials, next_trial, \
+             sitting, sitting_token, age_band, gender, created_at, last_seen_ms, completed_at) \
+             VALUES ($1, $2, $3, $4, 0, 1, $5, $6, $7, $8, $9, NULL) ON CONFLICT (id) DO NOTHING",
+        )
+        .bind(id)
+        .bind(experiment.hash())
+        .bind(schedule.seed().to_string())
+        .bind(schedule.len() as i64)
+        .bind(token)
+        .bind(age_band.map(str::to_owned))
+        .bind(gender.map(str::to_owned))
+        .bind(rfc3339(now))
+        .bind(now_ms())
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+        if inserted == 1 {
+            sqlx::query(
+                "INSERT INTO sittings (participant, sitting, started_at, first_trial, stimuli) \
+                 VALUES ($1, 1, $2, 1, $3)",
+            )
+            .bind(id)
+            .bind(rfc3339(now))
+            .bind(stimuli)
+            .execute(&mut *tx)
+            .await?;
+        }
+        tx.commit().await?;
+        self.participant(id)
+            .await?
+            .ok_or_else(|| StoreError::Invalid(format!("participant {id} vanished")))
+    }
+
+    /// Starts a new sitting of `id` held by `token`, at its next unanswered trial.
+    pub async fn new_sitting(
+        &self,
+        id: &str,
+        token: &str,
+        stimuli: &str,
+    ) -> Result<ParticipantRow, StoreError> {
+        let now = SystemTime::now();
+        let mut tx = self.pool.begin().await?;
+        let row = sqlx::query(
+            "UPDATE participants SET sitting = sitting + 1, sitting_token = $2, last_seen_ms = $3 \
+             WHERE id = $1 RETURNING sitting, next_trial",
+        )
+        .bind(id)
+        .bind(token)
+        .bind(now_ms())
+        .fetch_one(&mut *tx)
+        .await?;
+        let (sitting, next): (i64, i64) = (row.try_get(0)?, row.try_get(1)?);
+        sqlx::query(
+            "INSERT INTO sittings (participant, sitting, started_at, first_trial, stimuli) \
+             VALUES ($1, $2, $3, $4, $5)",
+        )
+        .bind(id)
+        .bind(sitting)
+        .bind(rfc3339(now))
+        .bind(next + 1)
+        .bind(stimuli)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        self.participant(id)
+            .await?
+            .ok_or_else(|| StoreError::Invalid(format!("participant {id} vanished")))
+    }
+
+    /// Stores trial `trial.index` of `schedule`'s participant exactly once (see the module
+    /// docs). Returns only after the commit (or after finding that nothing may change).
+    pub async fn store_trial(
+        &self,
+        experiment: &Experiment,
+        schedule: &Schedule,
+        token: &str,
+        trial: &NewTrial<'_>,
+    ) -> Result<Stored, StoreError> {
+        let id = schedule.participant().as_str();
+        let Some(pair) = schedule.trials().get(trial.index).copied() else {
+            return Err(StoreError::Invalid(format!(
+                "trial index {} outside the schedule",
+                trial.index
+            )));
+        };
+        let stimuli = experiment.stimuli();
+        let word_pairs = experiment.word_pairs();
+        let n_trials = schedule.len();
+        let now = SystemTime::now();
+        let answered_at = rfc3339(now);
+        let index = trial.index as i64;
+
+        let attempt = async {
+            let mut tx = self.pool.begin().await?;
+            // The row goes in only when this is the next trial of the tab's current sitting.
+            let inserted = sqlx::query(
+                "INSERT INTO trials (participant, trial, sitting, first_stimulus, second_stimulus, \
+                 response_ms, answered_at, presentation) \
+                 SELECT id, $2, sitting, $3, $4, $5, $6, $7 FROM participants \
+                 WHERE id = $1 AND next_trial = $2 AND sitting_token = $8",
+            )
+            .bind(id)
+            .bind(index)
+            .bind(stimuli[pair.first].id.as_str())
+            .bind(stimuli[pair.second].id.as_str())
+            .bind(trial.response_ms.map(i64::from))
+            .bind(answered_at.as_str())
+            .bind(trial.presentation)
+            .bind(token)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+            if inserted == 0 {
+                tx.rollback().await?;
+                return Ok::<bool, sqlx::Error>(false);
+            }
+            let mut sql = String::from(
+                "INSERT INTO ratings (participant, trial, word_pair, word_pair_id, rating) VALUES ",
+            );
+            for k in 0..word_pairs.len() {
+                let b = 3 * k;
+                if k > 0 {
+                    sql.push_str(", ");
+                }
+                sql.push_str(&format!("($1, $2, ${}, ${}, ${})", b + 3, b + 4, b + 5));
+            }
+            let mut query = sqlx::query(&sql).bind(id).bind(index);
+            for (k, (w, &r)) in word_pairs.iter().zip(trial.ratings).enumerate() {
+                query = query.bind(k as i64).bind(w.id.as_str()).bind(i64::from(r));
+            }
+            query.execute(&mut *tx).await?;
+            let completed = (trial.index + 1 == n_trials).then(|| answered_at.clone());
+            sqlx::query(
+                "UPDATE participants SET next_trial = next_trial + 1, last_seen_ms = $3, \
+                 completed_at = COALESCE(completed_at, $4) WHERE id = $1 AND next_trial = $2",
+            )
+            .bind(id)
+            .bind(index)
+            .bind(now_ms())
+            .bind(completed)
+            .execute(&mut *tx)
+            .await?;
+            tx.commit().await?;
+            Ok(true)
+        };
+        match attempt.await {
+            Ok(true) => return Ok(Stored::Accepted),
+            Ok(false) => {}
+            // A concurrent copy of the same trial won the primary key.
+            Err(sqlx::Error::Database(e)) if e.is_unique_violation() => {}
+            Err(e) => return Err(e.into()),
+        }
+        self.classify(id, token, trial).await
+    }
+
+    /// Why a trial was not inserted (read after the transaction ended).
+    async fn classify(
+        &self,
+        id: &str,
+        token: &str,
+        trial: &NewTrial<'_>,
+    ) -> Result<Stored, StoreError> {
+        let Some(participant) = self.participant(id).await? else {
+            return Ok(Stored::UnknownParticipant);
+        };
+        if trial.index < participant.next_trial {
+            let stored = self.ratings_of(id, trial.index).await?;
+            return Ok(if stored == trial.ratings {
+                Stored::Duplicate
+            } else {
+                Stored::ConflictingDuplicate
+            });
+        }
+        if participant.sitting_token != token {
+            return Ok(Stored::StaleSitting);
+        }
+        Ok(Stored::WrongTrial {
+            expected: participant.next_trial,
+        })
+    }
+
+    async fn ratings_of(&self, id: &str, index: usize) -> Result<Vec<i32>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT rating FROM ratings WHERE participant = $1 AND trial = $2 ORDER BY word_pair",
+        )
+        .bind(id)
+        .bind(index as i64)
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter()
+            .map(|r| Ok(r.try_get::<i64, _>(0)? as i32))
+            .collect()
+    }
+
+    /// Every stored trial of `id`, in order, with its ratings in word-pair order.
+    pub async fn trials_of(&self, id: &str) -> Result<Vec<StoredTrial>, StoreError> {
+        let trials = sqlx::query(
+            "SELECT trial, sitting, response_ms, answered_at FROM trials WHERE participant = $1 \
+             ORDER BY trial",
+        )
+        .bind(id)
+        .fetch_all(&self.pool)
+        .await?;
+        let ratings = sqlx::query(
+            "SELECT trial, rating FROM ratings WHERE participant = $1 ORDER BY trial, word_pair",
+        )
+        .bind(id)
+        .fetch_all(&self.pool)
+        .await?;
+        let mut out: Vec<StoredTrial> = Vec::with_capacity(trials.len());
+        for row in &trials {
+            out.push(StoredTrial {
+                index: row.try_get::<i64, _>(0)? as usize,
+                ratings: Vec::new(),
+                session: row.try_get::<i64, _>(1)? as u32,
+                response_ms: row.try_get::<Option<i64>, _>(2)?.map(|v| v as u32),
+                timestamp: row.try_get(3)?,
+            });
+        }
+        let mut k = 0;
+        for row in &ratings {
+            let trial = row.try_get::<i64, _>(0)? as usize;
+            while k < out.len() && out[k].index < trial {
+                k += 1;
+            }
+            match out.get_mut(k) {
+                Some(t) if t.index == trial => t.ratings.push(row.try_get::<i64, _>(1)? as i32),
+                _ => {
+                    return Err(StoreError::Invalid(format!(
+                        "participant {id}: ratings of trial {} without its trial row",
+                        trial + 1
+                    )));
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// The presentation records of `id`'s trials, in order.
+    pub async fn presentations_of(&self, id: &str) -> Result<Vec<(usize, String)>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT trial, presentation FROM trials WHERE participant = $1 ORDER BY trial",
+        )
+        .bind(id)
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter()
+            .map(|r| Ok((r.try_get::<i64, _>(0)? as usize, r.try_get(1)?)))
+            .collect()
+    }
+
+    pub async fn sittings_of(&self, id: &str) -> Result<Vec<SittingRow>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT sitting, started_at, first_trial, stimuli FROM sittings WHERE participant = $1 \
+             ORDER BY sitting",
+        )
+        .bind(id)
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter()
+            .map(|r| {
+                Ok(SittingRow {
+                    sitting: r.try_get::<i64, _>(0)? as u32,
+                    started_at: r.try_get(1)?,
+                    first_trial: r.try_get::<i64, _>(2)? as usize,
+                    stimuli: r.try_get(3)?,
+                })
+            })
+            .collect()
+    }
+
+    /// Total judgements (rating rows) stored.
+    pub async fn count_ratings(&self) -> Result<i64, StoreError> {
+        let row = sqlx::query("SELECT COUNT(*) FROM ratings")
+            .fetch_one(&self.pool)
+            .await?;
+        Ok(row.try_get::<i64, _>(0)?)
+    }
+
+    pub async fn close(&self) {
+        self.pool.close().await;
+    }
+}
+
+fn participant_row(row: &sqlx::any::AnyRow) -> Result<ParticipantRow, StoreError> {
+    let seed: String = row.try_get(2)?;
+    Ok(ParticipantRow {
+        id: row.try_get(0)?,
+        experiment_hash: row.try_get(1)?,
+        schedule_seed: seed
+            .parse()
+            .map_err(|_| StoreError::Invalid(format!("schedule seed `{seed}` is not a number")))?,
+        n_trials: row.try_get::<i64, _>(3)? as usize,
+        next_trial: row.try_get::<i64, _>(4)? as usize,
+        sitting: row.try_get::<i64, _>(5)? as u32,
+        sitting_token: row.try_get(6)?,
+        age_band: row.try_get(7)?,
+        gender: row.try_get(8)?,
+        created_at: row.try_get(9)?,
+        last_seen_ms: row.try_get(10)?,
+        completed_at: row.try_get(11)?,
+    })
+}
+
+/// The participant's schedule as the session assigns it (by the id's judge number for the
+/// methods that deal pairs out).
+pub fn schedule_of(
+    experiment: &Experiment,
+    id: &ParticipantId,
+) -> Result<Schedule, lacelab_session::ScheduleError> {
+    Schedule::new(experiment, id)
+}

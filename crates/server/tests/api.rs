@@ -1,0 +1,423 @@
+//! The participant API on every store: the exactly-once rules, resume, each rejection (a 4xx
+//! with a message, nothing changed), security headers, the experimenter token, and the export
+//! read back by the response log.
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use common::*;
+use lacelab_server::OnlineSettings;
+use lacelab_server::settings::Returning;
+use serde_json::json;
+
+/// The whole store's content, to show that a refusal changed nothing.
+async fn snapshot(server: &TestServer) -> String {
+    let store = &server.state.store;
+    let mut out = String::new();
+    for p in store.participants().await.unwrap() {
+        out.push_str(&format!(
+            "{} next={} sitting={} done={:?}\n",
+            p.id, p.next_trial, p.sitting, p.completed_at
+        ));
+        for t in store.trials_of(&p.id).await.unwrap() {
+            out.push_str(&format!("  {} {:?} {}\n", t.index, t.ratings, t.session));
+        }
+    }
+    out.push_str(&format!(
+        "ratings={}\n",
+        store.count_ratings().await.unwrap()
+    ));
+    out
+}
+
+async fn start(server: &TestServer, id: &str, token: Option<&str>) -> Reply {
+    post_json(
+        server.addr,
+        "/api/start",
+        &json!({"participant": id, "token": token}),
+    )
+    .await
+}
+
+fn trial_body(
+    experiment: &lacelab_session::Experiment,
+    id: &str,
+    token: &str,
+    k: usize,
+) -> serde_json::Value {
+    json!({"participant": id, "token": token, "trial": k,
+           "ratings": intended(experiment, id, k), "response_ms": 1200 + k})
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn exactly_once_resume_and_every_rejection() {
+    for store in stores().await {
+        let dir = tempfile::tempdir().unwrap();
+        let experiment = experiment(dir.path(), Some(("original", Some(3))));
+        let server = server(experiment.clone(), OnlineSettings::default(), &store.url).await;
+        let label = store.label;
+        let addr = server.addr;
+
+        let s = start(&server, "P07", None).await;
+        assert_eq!(s.status, 200, "{label}: {}", s.body);
+        let s = s.json();
+        let token = s["token"].as_str().unwrap().to_owned();
+        assert_eq!(s["next_trial"], 0);
+        assert_eq!(s["n_trials"], 3);
+        assert!(
+            s["completion"].is_null(),
+            "{label}: no completion before the end"
+        );
+
+        let ok = post_json(
+            addr,
+            "/api/trial",
+            &trial_body(&experiment, "P07", &token, 0),
+        )
+        .await;
+        assert_eq!(ok.status, 200, "{label}: {}", ok.body);
+        assert_eq!(ok.json()["next_trial"], 1);
+        let before = snapshot(&server).await;
+
+        // A retry of the same trial: the same answer, nothing stored twice.
+        let again = post_json(
+            addr,
+            "/api/trial",
+            &trial_body(&experiment, "P07", &token, 0),
+        )
+        .await;
+        assert_eq!(
+            (again.status, again.body.clone()),
+            (200, ok.body.clone()),
+            "{label}"
+        );
+        assert_eq!(snapshot(&server).await, before, "{label}");
+
+        let wp = experiment.word_pairs()[0].id.clone();
+        let mut bad_rating = trial_body(&experiment, "P07", &token, 1);
+        bad_rating["ratings"][&wp] = json!(3);
+        let mut unknown_pair = trial_body(&experiment, "P07", &token, 1);
+        unknown_pair["ratings"]["not-a-pair"] = json!(0);
+        let mut missing_pair = trial_body(&experiment, "P07", &token, 1);
+        missing_pair["ratings"].as_object_mut().unwrap().remove(&wp);
+        let mut other_ratings = trial_body(&experiment, "P07", &token, 0);
+        let r0 = other_ratings["ratings"][&wp].as_i64().unwrap();
+        other_ratings["ratings"][&wp] = json!(if r0 == 0 { 1 } else { 0 });
+        let missing_message = format!("no rating for word pair `{wp}`");
+        let cases: Vec<(&str, serde_json::Value, u16, &str)> = vec![
+            ("off the scale", bad_rating, 400, "off the scale"),
+            (
+                "unknown word pair",
+                unknown_pair,
+                400,
+                "unknown word pair `not-a-pair`",
+            ),
+            ("missing word pair", missing_pair, 400, &missing_message),
+            (
+                "a skipped trial",
+                trial_body(&experiment, "P07", &token, 2),
+                409,
+                "the next trial is 2",
+            ),
+            (
+                "past the schedule",
+                trial_body(&experiment, "P07", &token, 3),
+                400,
+                "outside the schedule",
+            ),
+            (
+                "other ratings for a stored trial",
+                other_ratings,
+                409,
+                "already answered with other ratings",
+            ),
+            (
+                "an unknown participant",
+                trial_body(&experiment, "P99", &token, 0),
+                404,
+                "unknown participant `P99`",
+            ),
+            (
+                "a bad participant id",
+                trial_body(&experiment, "P/../1", &token, 0),
+                400,
+                "participant id",
+            ),
+            (
+                "a stale token",
+                trial_body(&experiment, "P07", "nope", 1),
+                409,
+                "another window",
+            ),
+        ];
+        for (what, body, status, message) in cases {
+            let r = post_json(addr, "/api/trial", &body).await;
+            assert_eq!(r.status, status, "{label}: {what}: {}", r.body);
+            let error = r.json()["error"].as_str().unwrap().to_owned();
+            assert!(error.contains(message), "{label}: {what}: {error}");
+            assert_eq!(
+                snapshot(&server).await,
+                before,
+                "{label}: {what} changed the store"
+            );
+        }
+        // Malformed JSON, unknown fields, an oversized body.
+        for (what, body, status, message) in [
+            (
+                "malformed JSON",
+                b"{\"participant\": ".to_vec(),
+                400,
+                "malformed JSON",
+            ),
+            (
+                "an unknown field",
+                br#"{"participant":"P07","token":"t","trial":1,"ratings":{},"admin":true}"#
+                    .to_vec(),
+                400,
+                "unknown field `admin`",
+            ),
+            (
+                "an oversized body",
+                vec![b' '; 20_000],
+                413,
+                "over the limit",
+            ),
+        ] {
+            let r = request(addr, "POST", "/api/trial", Some(&body), &[])
+                .await
+                .unwrap();
+            assert_eq!(r.status, status, "{label}: {what}: {}", r.body);
+            assert!(r.body.contains(message), "{label}: {what}: {}", r.body);
+            assert_eq!(
+                snapshot(&server).await,
+                before,
+                "{label}: {what} changed the store"
+            );
+        }
+
+        // A reload of the same tab continues its sitting; another browser starts a new one.
+        let same = start(&server, "P07", Some(&token)).await.json();
+        assert_eq!(
+            (same["next_trial"].clone(), same["sitting"].clone()),
+            (json!(1), json!(1))
+        );
+        let other = start(&server, "P07", None).await.json();
+        assert_eq!(
+            (other["next_trial"].clone(), other["sitting"].clone()),
+            (json!(1), json!(2))
+        );
+        let token2 = other["token"].as_str().unwrap().to_owned();
+        let stale = post_json(
+            addr,
+            "/api/trial",
+            &trial_body(&experiment, "P07", &token, 1),
+        )
+        .await;
+        assert_eq!(
+            stale.status, 409,
+            "{label}: the first tab's sitting is over"
+        );
+
+        for k in 1..3 {
+            let r = post_json(
+                addr,
+                "/api/trial",
+                &trial_body(&experiment, "P07", &token2, k),
+            )
+            .await;
+            assert_eq!(r.status, 200, "{label}: {}", r.body);
+            assert_eq!(r.json()["done"], k == 2);
+        }
+        let done = start(&server, "P07", None).await.json();
+        assert_eq!(done["done"], true, "{label}");
+
+        // The experimenter endpoint needs the token.
+        let r = request(addr, "GET", "/api/progress", None, &[])
+            .await
+            .unwrap();
+        assert_eq!(r.status, 401, "{label}");
+        let bearer = format!("Bearer {TOKEN}");
+        let r = request(
+            addr,
+            "GET",
+            "/api/progress",
+            None,
+            &[("Authorization", &bearer)],
+        )
+        .await
+        .unwrap();
+        assert_eq!(r.status, 200, "{label}: {}", r.body);
+        assert_eq!(r.json()["participants"][0]["answered"], 3);
+
+        // Export and read back with the response log: every line checks against the schedule.
+        let out = tempfile::tempdir().unwrap();
+        let exported = lacelab_server::export::export(&server.state.store, &experiment, out.path())
+            .await
+            .unwrap();
+        assert_eq!(exported.len(), 1);
+        let csv = std::fs::read_to_string(&exported[0].csv).unwrap();
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines[0], lacelab_session::RESPONSES_HEADER);
+        assert_eq!(
+            lines.len(),
+            1 + 3 * experiment.word_pairs().len(),
+            "{label}"
+        );
+        for k in 0..3 {
+            let want = intended(&experiment, "P07", k);
+            for (w, wp) in experiment.word_pairs().iter().enumerate() {
+                let fields: Vec<&str> = lines[1 + k * experiment.word_pairs().len() + w]
+                    .split(',')
+                    .collect();
+                assert_eq!(fields[0], "P07");
+                assert_eq!(fields[1], (k + 1).to_string());
+                assert_eq!(fields[4], wp.id);
+                assert_eq!(
+                    fields[5],
+                    want[&wp.id].to_string(),
+                    "{label}: trial {k} {}",
+                    wp.id
+                );
+                assert_eq!(
+                    fields[6],
+                    if k == 0 { "1" } else { "2" },
+                    "{label}: sitting"
+                );
+                assert_eq!(fields[7], (1200 + k).to_string());
+            }
+        }
+        // `lacelab analyze` reads it: every judgement, no duplicates, nothing noted as odd.
+        let read = lacelab_analysis::read_responses_csv(&exported[0].csv, &Default::default())
+            .unwrap_or_else(|e| panic!("{label}: analyze refuses the export: {e}"));
+        assert_eq!(
+            read.judgements.len(),
+            3 * experiment.word_pairs().len(),
+            "{label}"
+        );
+        let id = lacelab_session::ParticipantId::new("P07").unwrap();
+        let schedule = lacelab_session::Schedule::new(&experiment, &id).unwrap();
+        let (log, report) = lacelab_session::ResponseLog::open(
+            out.path(),
+            &experiment,
+            &schedule,
+            &lacelab_session::ParticipantInfo::default(),
+        )
+        .unwrap();
+        assert_eq!((report.resumed_at, report.n_trials), (3, 3), "{label}");
+        assert!(report.repair.is_none(), "{label}");
+        assert!(log.is_complete());
+        assert_eq!(
+            log.metadata().sessions.len(),
+            3,
+            "{label}: two online sittings + this open"
+        );
+        server.stop().await;
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ids_policy_headers_and_static_files() {
+    for store in stores().await {
+        let dir = tempfile::tempdir().unwrap();
+        let experiment = experiment(dir.path(), Some(("original", Some(3))));
+        let mut settings = OnlineSettings::default();
+        settings.resume.returning = Returning::Refuse;
+        settings.completion.code = Some("CODE42".into());
+        let server = server(experiment.clone(), settings, &store.url).await;
+        let label = store.label;
+        let addr = server.addr;
+
+        // An id without a judge number cannot get a schedule under a method that deals pairs.
+        let r = start(&server, "abc", None).await;
+        assert_eq!(r.status, 400, "{label}");
+        assert!(r.json()["error"].as_str().unwrap().contains("judge number"));
+        let r = start(&server, "", None).await;
+        assert_eq!(r.status, 400, "{label}");
+
+        let s = start(&server, "P02", None).await.json();
+        let token = s["token"].as_str().unwrap().to_owned();
+        // Nothing answered yet: a second browser may still start.
+        let s2 = start(&server, "P02", None).await.json();
+        let token = if s2["token"].is_string() {
+            s2["token"].as_str().unwrap().to_owned()
+        } else {
+            token
+        };
+        let r = post_json(
+            addr,
+            "/api/trial",
+            &trial_body(&experiment, "P02", &token, 0),
+        )
+        .await;
+        assert_eq!(r.status, 200, "{label}: {}", r.body);
+        assert!(r.json()["completion"].is_null(), "{label}");
+        // Refuse: a returning participant with answers is refused; the tab itself continues.
+        let r = start(&server, "P02", None).await;
+        assert_eq!(r.status, 409, "{label}: {}", r.body);
+        assert!(r.body.contains("may not start again"));
+        assert_eq!(start(&server, "P02", Some(&token)).await.status, 200);
+        for k in 1..3 {
+            let r = post_json(
+                addr,
+                "/api/trial",
+                &trial_body(&experiment, "P02", &token, k),
+            )
+            .await;
+            assert_eq!(r.status, 200, "{label}: {}", r.body);
+            if k == 2 {
+                assert_eq!(r.json()["completion"]["code"], "CODE42", "{label}");
+            } else {
+                assert!(r.json()["completion"].is_null());
+            }
+        }
+
+        // The page and its files, with the security headers; nothing else.
+        let page = request(addr, "GET", "/", None, &[]).await.unwrap();
+        assert_eq!(page.status, 200);
+        assert!(page.body.contains("/static/app.js"));
+        assert!(!page.body.contains("<script>"), "no inline script");
+        let csp = page.header("content-security-policy").unwrap();
+        assert!(csp.contains("script-src 'self'") && csp.contains("frame-ancestors 'none'"));
+        assert!(!csp.contains("unsafe-inline"));
+        assert_eq!(page.header("x-content-type-options"), Some("nosniff"));
+        for path in ["/static/app.js", "/static/style.css", "/experimenter"] {
+            assert_eq!(
+                request(addr, "GET", path, None, &[]).await.unwrap().status,
+                200,
+                "{path}"
+            );
+        }
+        for path in [
+            "/static/../Cargo.toml",
+            "/static/%2e%2e%2fCargo.toml",
+            "/static/Cargo.toml",
+            "/stimuli/S1/frame-0000.png",
+            "/stimuli/..%2f..%2fetc/passwd",
+            "/etc/passwd",
+        ] {
+            let r = request(addr, "GET", path, None, &[]).await.unwrap();
+            assert_eq!(r.status, 404, "{path}: {}", r.body);
+            assert!(!r.body.contains("[package]") && !r.body.contains("root:"));
+        }
+        server.stop().await;
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_store_of_another_experiment_is_refused() {
+    for store in stores().await {
+        let dir = tempfile::tempdir().unwrap();
+        let a = experiment(&dir.path().join("a"), Some(("original", Some(3))));
+        let b = experiment(&dir.path().join("b"), Some(("original", Some(4))));
+        let s = lacelab_server::Store::open(&store.url).await.unwrap();
+        s.bind_experiment(&a).await.unwrap();
+        let e = s.bind_experiment(&b).await.unwrap_err().to_string();
+        assert!(e.contains("Nothing was changed"), "{}: {e}", store.label);
+        assert_eq!(s.schema_version().await.unwrap(), 1);
+        s.close().await;
+        // Reopening migrates nothing twice.
+        let s = lacelab_server::Store::open(&store.url).await.unwrap();
+        assert_eq!(s.schema_version().await.unwrap(), 1);
+        s.close().await;
+    }
+}
