@@ -1,8 +1,10 @@
 //! Throughput and latency of the server at 200 concurrent participants, per store:
-//! `cargo run --release -p lacelab-server --example load [-- --chaos] [-- --trials-method ura]`.
+//! `cargo run --release -p lacelab-server --example load [-- [--chaos] [--think-ms MS]]`.
 //! SQLite always; PostgreSQL when LACELAB_TEST_POSTGRES_URL names a throw-away server. Each
 //! participant runs a whole session of the bundled experiment (Ura: 56 trials of 10 word pairs)
-//! over loopback; `--chaos` adds the test's duplicates, reloads and dropped connections.
+//! over loopback; `--chaos` adds the test's duplicates, reloads and dropped connections;
+//! `--think-ms` gives each participant that mean time per trial (0, the default, posts the
+//! next trial as soon as the last is acknowledged: the most the server can take).
 #![allow(clippy::unwrap_used, clippy::print_stdout, clippy::print_stderr)]
 
 #[path = "../tests/common/mod.rs"]
@@ -17,7 +19,16 @@ use lacelab_server::OnlineSettings;
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() {
-    let chaos = std::env::args().any(|a| a == "--chaos");
+    let args: Vec<String> = std::env::args().collect();
+    let chaos = args.iter().any(|a| a == "--chaos");
+    // Mean time a participant takes per trial (0: post the next trial at once, the most the
+    // server can take).
+    let think_ms: u64 = args
+        .iter()
+        .position(|a| a == "--think-ms")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
     let participants: usize = std::env::var("LOAD_PARTICIPANTS")
         .ok()
         .and_then(|v| v.parse().ok())
@@ -30,7 +41,15 @@ async fn main() {
         let report = Arc::new(Mutex::new(LoadReport::default()));
         let experiment = Arc::new(experiment);
         let t0 = Instant::now();
-        run(server.addr, experiment.clone(), &ids, chaos, report.clone()).await;
+        run(
+            server.addr,
+            experiment.clone(),
+            &ids,
+            chaos,
+            think_ms,
+            report.clone(),
+        )
+        .await;
         let wall = t0.elapsed().as_secs_f64();
         let judgements = check_exactly_once(&server.state.store, &experiment, &ids).await;
         let mut r = std::mem::take(&mut *report.lock().unwrap());
@@ -39,11 +58,11 @@ async fn main() {
         let p99 = percentile_ms(&mut r.latencies, 99.0);
         println!(
             "{:8} {participants} participants, {trials} trials, {judgements} judgements in {wall:.1} s: \
-             {:.0} judgements/s ({:.0} trials/s); trial POST p50 {p50:.1} ms, p99 {p99:.1} ms{}",
+             {:.0} judgements/s ({:.0} trials/s); trial POST p50 {p50:.1} ms, p99 {p99:.1} ms (think {think_ms} ms{})",
             store.label,
             judgements as f64 / wall,
             trials as f64 / wall,
-            if chaos { " (with chaos)" } else { "" }
+            if chaos { ", with chaos" } else { "" }
         );
         server.stop().await;
     }

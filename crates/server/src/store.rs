@@ -5,8 +5,10 @@
 //! participant's next expected trial (`INSERT … SELECT … WHERE next_trial = $n`), inserts its
 //! ratings and advances the position. The primary key (participant, trial) refuses a second
 //! copy even when two requests race; the loser finds the trial stored and answers as the
-//! winner did. The caller answers only after the commit returned.
+//! winner did. The caller answers only after the commit returned. Trials waiting at the same
+//! time are committed together (group commit, see [`writer`]), each in its own savepoint.
 
+use std::sync::Arc;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use lacelab_session::stored::{StoredTrial, rfc3339};
@@ -99,6 +101,8 @@ pub fn now_ms() -> i64 {
 pub struct Store {
     pool: AnyPool,
     backend: Backend,
+    /// Trials go to the group-commit writers (see [`writer`]).
+    writer: tokio::sync::mpsc::Sender<(TrialJob, Reply)>,
 }
 
 impl Store {
@@ -132,7 +136,23 @@ impl Store {
             .acquire_timeout(std::time::Duration::from_secs(10))
             .connect(&url)
             .await?;
-        let store = Store { pool, backend };
+        let (tx, rx) = tokio::sync::mpsc::channel(4 * MAX_BATCH);
+        let jobs: Jobs = Arc::new(tokio::sync::Mutex::new(rx));
+        // SQLite has one writer at a time anyway; PostgreSQL commits batches side by side.
+        // SQLite's batch takes the write lock at BEGIN (waiting up to the busy timeout there)
+        // rather than failing to upgrade a read later.
+        let (writers, begin) = match backend {
+            Backend::Sqlite => (1, "BEGIN IMMEDIATE"),
+            Backend::Postgres => (4, "BEGIN"),
+        };
+        for _ in 0..writers {
+            tokio::spawn(writer(pool.clone(), begin, jobs.clone()));
+        }
+        let store = Store {
+            pool,
+            backend,
+            writer: tx,
+        };
         store.migrate().await?;
         Ok(store)
     }
@@ -341,71 +361,34 @@ impl Store {
             )));
         };
         let stimuli = experiment.stimuli();
-        let word_pairs = experiment.word_pairs();
-        let n_trials = schedule.len();
-        let now = SystemTime::now();
-        let answered_at = rfc3339(now);
-        let index = trial.index as i64;
-
-        let attempt = async {
-            let mut tx = self.pool.begin().await?;
-            // The row goes in only when this is the next trial of the tab's current sitting.
-            let inserted = sqlx::query(
-                "INSERT INTO trials (participant, trial, sitting, first_stimulus, second_stimulus, \
-                 response_ms, answered_at, presentation) \
-                 SELECT id, $2, sitting, $3, $4, $5, $6, $7 FROM participants \
-                 WHERE id = $1 AND next_trial = $2 AND sitting_token = $8",
-            )
-            .bind(id)
-            .bind(index)
-            .bind(stimuli[pair.first].id.as_str())
-            .bind(stimuli[pair.second].id.as_str())
-            .bind(trial.response_ms.map(i64::from))
-            .bind(answered_at.as_str())
-            .bind(trial.presentation)
-            .bind(token)
-            .execute(&mut *tx)
-            .await?
-            .rows_affected();
-            if inserted == 0 {
-                tx.rollback().await?;
-                return Ok::<bool, sqlx::Error>(false);
-            }
-            let mut sql = String::from(
-                "INSERT INTO ratings (participant, trial, word_pair, word_pair_id, rating) VALUES ",
-            );
-            for k in 0..word_pairs.len() {
-                let b = 3 * k;
-                if k > 0 {
-                    sql.push_str(", ");
-                }
-                sql.push_str(&format!("($1, $2, ${}, ${}, ${})", b + 3, b + 4, b + 5));
-            }
-            let mut query = sqlx::query(&sql).bind(id).bind(index);
-            for (k, (w, &r)) in word_pairs.iter().zip(trial.ratings).enumerate() {
-                query = query.bind(k as i64).bind(w.id.as_str()).bind(i64::from(r));
-            }
-            query.execute(&mut *tx).await?;
-            let completed = (trial.index + 1 == n_trials).then(|| answered_at.clone());
-            sqlx::query(
-                "UPDATE participants SET next_trial = next_trial + 1, last_seen_ms = $3, \
-                 completed_at = COALESCE(completed_at, $4) WHERE id = $1 AND next_trial = $2",
-            )
-            .bind(id)
-            .bind(index)
-            .bind(now_ms())
-            .bind(completed)
-            .execute(&mut *tx)
-            .await?;
-            tx.commit().await?;
-            Ok(true)
+        let answered_at = rfc3339(SystemTime::now());
+        let job = TrialJob {
+            participant: id.to_owned(),
+            token: token.to_owned(),
+            index: trial.index as i64,
+            first: stimuli[pair.first].id.clone(),
+            second: stimuli[pair.second].id.clone(),
+            word_pairs: experiment
+                .word_pairs()
+                .iter()
+                .map(|w| w.id.clone())
+                .collect(),
+            ratings: trial.ratings.to_vec(),
+            response_ms: trial.response_ms.map(i64::from),
+            presentation: trial.presentation.to_owned(),
+            completed_at: (trial.index + 1 == schedule.len()).then(|| answered_at.clone()),
+            answered_at,
         };
-        match attempt.await {
-            Ok(true) => return Ok(Stored::Accepted),
-            Ok(false) => {}
-            // A concurrent copy of the same trial won the primary key.
-            Err(sqlx::Error::Database(e)) if e.is_unique_violation() => {}
-            Err(e) => return Err(e.into()),
+        let (reply, answer) = tokio::sync::oneshot::channel();
+        self.writer
+            .send((job, reply))
+            .await
+            .map_err(|_| StoreError::Invalid("the store's writer has stopped".into()))?;
+        let inserted = answer
+            .await
+            .map_err(|_| StoreError::Invalid("the store's writer has stopped".into()))??;
+        if inserted {
+            return Ok(Stored::Accepted);
         }
         self.classify(id, token, trial).await
     }
@@ -537,6 +520,163 @@ impl Store {
     pub async fn close(&self) {
         self.pool.close().await;
     }
+}
+
+/// A trial for the writer, owned.
+#[derive(Debug)]
+struct TrialJob {
+    participant: String,
+    token: String,
+    index: i64,
+    first: String,
+    second: String,
+    word_pairs: Vec<String>,
+    ratings: Vec<i32>,
+    response_ms: Option<i64>,
+    presentation: String,
+    answered_at: String,
+    completed_at: Option<String>,
+}
+
+type Reply = tokio::sync::oneshot::Sender<Result<bool, StoreError>>;
+type Jobs = Arc<tokio::sync::Mutex<tokio::sync::mpsc::Receiver<(TrialJob, Reply)>>>;
+
+/// Most trials committed together.
+const MAX_BATCH: usize = 128;
+
+/// Group commit: a writer takes every trial waiting (up to [`MAX_BATCH`]), stores each in its
+/// own savepoint of one transaction (a refused or failed trial is rolled back alone), commits
+/// once, and only then answers each. One fsync then covers many participants' trials, which
+/// is what lets a single SQLite file keep up; PostgreSQL runs several writers.
+async fn writer(pool: AnyPool, begin: &'static str, jobs: Jobs) {
+    loop {
+        let mut batch = Vec::new();
+        {
+            let mut rx = jobs.lock().await;
+            match rx.recv().await {
+                Some(job) => batch.push(job),
+                None => return,
+            }
+            while batch.len() < MAX_BATCH {
+                match rx.try_recv() {
+                    Ok(job) => batch.push(job),
+                    Err(_) => break,
+                }
+            }
+        }
+        let outcomes = commit_batch(&pool, begin, &batch).await;
+        for ((_, reply), outcome) in batch.into_iter().zip(outcomes) {
+            let _ = reply.send(outcome);
+        }
+    }
+}
+
+/// The outcome of each job: inserted or not, or why the store failed (then nothing of the
+/// job is stored).
+async fn commit_batch(
+    pool: &AnyPool,
+    begin: &'static str,
+    batch: &[(TrialJob, Reply)],
+) -> Vec<Result<bool, StoreError>> {
+    let failed = |e: &sqlx::Error| -> Vec<Result<bool, StoreError>> {
+        batch
+            .iter()
+            .map(|_| Err(StoreError::Invalid(format!("batch not committed: {e}"))))
+            .collect()
+    };
+    let mut tx = match pool.begin_with(begin).await {
+        Ok(tx) => tx,
+        Err(e) => return failed(&e),
+    };
+    let mut outcomes = Vec::with_capacity(batch.len());
+    for (job, _) in batch {
+        if let Err(e) = sqlx::query("SAVEPOINT trial").execute(&mut *tx).await {
+            return failed(&e);
+        }
+        let outcome = match insert_trial(&mut tx, job).await {
+            Ok(true) => Ok(true),
+            Ok(false) => Ok(false),
+            // A concurrent copy of the same trial holds the primary key.
+            Err(sqlx::Error::Database(e)) if e.is_unique_violation() => Ok(false),
+            Err(e) => Err(StoreError::Db(e)),
+        };
+        let end = if outcome.as_ref().is_ok_and(|&inserted| inserted) {
+            "RELEASE SAVEPOINT trial"
+        } else {
+            "ROLLBACK TO SAVEPOINT trial"
+        };
+        if let Err(e) = sqlx::query(end).execute(&mut *tx).await {
+            return failed(&e);
+        }
+        if end.starts_with("ROLLBACK")
+            && let Err(e) = sqlx::query("RELEASE SAVEPOINT trial")
+                .execute(&mut *tx)
+                .await
+        {
+            return failed(&e);
+        }
+        outcomes.push(outcome);
+    }
+    match tx.commit().await {
+        Ok(()) => outcomes,
+        Err(e) => failed(&e),
+    }
+}
+
+/// One trial inside the batch's transaction: its row goes in only when it is the next trial of
+/// the tab's current sitting; `false` when it did not.
+async fn insert_trial(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    job: &TrialJob,
+) -> Result<bool, sqlx::Error> {
+    let inserted = sqlx::query(
+        "INSERT INTO trials (participant, trial, sitting, first_stimulus, second_stimulus, \
+         response_ms, answered_at, presentation) \
+         SELECT id, $2, sitting, $3, $4, $5, $6, $7 FROM participants \
+         WHERE id = $1 AND next_trial = $2 AND sitting_token = $8",
+    )
+    .bind(job.participant.as_str())
+    .bind(job.index)
+    .bind(job.first.as_str())
+    .bind(job.second.as_str())
+    .bind(job.response_ms)
+    .bind(job.answered_at.as_str())
+    .bind(job.presentation.as_str())
+    .bind(job.token.as_str())
+    .execute(&mut **tx)
+    .await?
+    .rows_affected();
+    if inserted == 0 {
+        return Ok(false);
+    }
+    let mut sql = String::from(
+        "INSERT INTO ratings (participant, trial, word_pair, word_pair_id, rating) VALUES ",
+    );
+    for k in 0..job.word_pairs.len() {
+        let b = 3 * k;
+        if k > 0 {
+            sql.push_str(", ");
+        }
+        sql.push_str(&format!("($1, $2, ${}, ${}, ${})", b + 3, b + 4, b + 5));
+    }
+    let mut query = sqlx::query(&sql)
+        .bind(job.participant.as_str())
+        .bind(job.index);
+    for (k, (w, &r)) in job.word_pairs.iter().zip(&job.ratings).enumerate() {
+        query = query.bind(k as i64).bind(w.as_str()).bind(i64::from(r));
+    }
+    query.execute(&mut **tx).await?;
+    sqlx::query(
+        "UPDATE participants SET next_trial = next_trial + 1, last_seen_ms = $3, \
+         completed_at = COALESCE(completed_at, $4) WHERE id = $1 AND next_trial = $2",
+    )
+    .bind(job.participant.as_str())
+    .bind(job.index)
+    .bind(now_ms())
+    .bind(job.completed_at.as_deref())
+    .execute(&mut **tx)
+    .await?;
+    Ok(true)
 }
 
 fn participant_row(row: &sqlx::any::AnyRow) -> Result<ParticipantRow, StoreError> {

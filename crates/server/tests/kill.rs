@@ -95,7 +95,7 @@ async fn sigkill_mid_run_loses_no_acknowledged_trial() {
         let experiment = Arc::new(experiment);
         let clients = {
             let (experiment, ids, report) = (experiment.clone(), ids.clone(), report.clone());
-            tokio::spawn(async move { run(addr, experiment, &ids, true, report).await })
+            tokio::spawn(async move { run(addr, experiment, &ids, true, 0, report).await })
         };
         // Kill once a good part of the trials is in, with requests in flight.
         let store_view = Store::open(&store.url).await.unwrap();

@@ -23,7 +23,14 @@ async fn two_hundred_participants_every_judgement_exactly_once() {
         let experiment = Arc::new(experiment);
         tokio::time::timeout(
             Duration::from_secs(120),
-            run(server.addr, experiment.clone(), &ids, true, report.clone()),
+            run(
+                server.addr,
+                experiment.clone(),
+                &ids,
+                true,
+                0,
+                report.clone(),
+            ),
         )
         .await
         .unwrap_or_else(|_| panic!("{}: the sessions did not finish in 120 s", store.label));

@@ -54,6 +54,7 @@ pub async fn participant(
     id: String,
     seed: u64,
     chaos: bool,
+    think_ms: u64,
     report: Arc<Mutex<LoadReport>>,
 ) {
     let chaos = if chaos { 1.0 } else { 0.0 };
@@ -69,6 +70,12 @@ pub async fn participant(
     let n = s["n_trials"].as_u64().unwrap() as usize;
     let mut k = s["next_trial"].as_u64().unwrap() as usize;
     while k < n {
+        if think_ms > 0 {
+            // Time to look and answer: uniform in [think/2, 3 think/2], so the participants
+            // drift apart instead of posting in step.
+            let ms = rng.random_range(think_ms / 2..=think_ms * 3 / 2);
+            tokio::time::sleep(Duration::from_millis(ms)).await;
+        }
         let body = serde_json::to_vec(&json!({
             "participant": id, "token": token, "trial": k,
             "ratings": intended(&experiment, &id, k), "response_ms": 900 + k,
@@ -128,6 +135,7 @@ pub async fn run(
     experiment: Arc<Experiment>,
     ids: &[String],
     chaos: bool,
+    think_ms: u64,
     report: Arc<Mutex<LoadReport>>,
 ) {
     let tasks: Vec<_> = ids
@@ -140,6 +148,7 @@ pub async fn run(
                 id.clone(),
                 i as u64 * 7919 + 1,
                 chaos,
+                think_ms,
                 report.clone(),
             ))
         })
