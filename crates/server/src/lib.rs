@@ -6,12 +6,22 @@
 //! page and its JSON API, [`export`] writes the store out as the response log's files.
 //! All experiment rules (ids, schedules, ratings, the CSV) come from `lacelab-session`.
 
+//!
+//! Without the default `server` feature only [`body`] is built (the fuzz target's parser).
+
+#[cfg(feature = "server")]
 pub mod api;
 pub mod body;
+#[cfg(feature = "server")]
 pub mod export;
+#[cfg(feature = "server")]
 pub mod settings;
+#[cfg(feature = "server")]
 pub mod store;
 
+#[cfg(feature = "server")]
 pub use api::{AppState, FrameSet, StimulusSet, router, serve};
+#[cfg(feature = "server")]
 pub use settings::OnlineSettings;
+#[cfg(feature = "server")]
 pub use store::{Backend, Store, StoreError};

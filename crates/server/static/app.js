@@ -245,6 +245,11 @@
     };
     buildRows();
     refreshRows();
+    // Nothing of the previous pair stays on screen while this one loads.
+    for (let side = 0; side < 2; side++) {
+      const canvas = $("view-" + side);
+      canvas.getContext("2d").clearRect(0, 0, canvas.width, canvas.height);
+    }
     $("replay").disabled = true;
     $("preload").hidden = false;
     const t = trial;
