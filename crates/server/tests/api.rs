@@ -421,3 +421,66 @@ async fn a_store_of_another_experiment_is_refused() {
         s.close().await;
     }
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn rate_limit_and_resume_window() {
+    for store in stores().await {
+        let dir = tempfile::tempdir().unwrap();
+        let experiment = experiment(dir.path(), Some(("original", Some(3))));
+        let mut settings = OnlineSettings::default();
+        // 0.36 s: long enough for the first trial, short enough to wait out.
+        settings.resume.within_hours = 0.0001;
+        let server = server(experiment.clone(), settings, &store.url).await;
+        let label = store.label;
+        let addr = server.addr;
+
+        let s = start(&server, "P11", None).await.json();
+        let token = s["token"].as_str().unwrap().to_owned();
+        let r = post_json(
+            addr,
+            "/api/trial",
+            &trial_body(&experiment, "P11", &token, 0),
+        )
+        .await;
+        assert_eq!(r.status, 200, "{label}: {}", r.body);
+        // The tab itself may always continue; another browser only within the window.
+        tokio::time::sleep(std::time::Duration::from_millis(600)).await;
+        let before = snapshot(&server).await;
+        let late = start(&server, "P11", None).await;
+        assert_eq!(late.status, 410, "{label}: {}", late.body);
+        assert!(
+            late.body.contains("may be resumed within"),
+            "{label}: {}",
+            late.body
+        );
+        assert_eq!(
+            snapshot(&server).await,
+            before,
+            "{label}: a late return changed the store"
+        );
+        assert_eq!(
+            start(&server, "P11", Some(&token)).await.status,
+            200,
+            "{label}"
+        );
+
+        // A burst far over the per-participant rate is refused (429) and changes nothing;
+        // another participant is not affected.
+        let mut limited = 0;
+        for _ in 0..60 {
+            let r = start(&server, "P12", None).await;
+            if r.status == 429 {
+                assert!(r.body.contains("too many requests"), "{}", r.body);
+                limited += 1;
+            } else {
+                assert_eq!(r.status, 200, "{label}: {}", r.body);
+            }
+        }
+        assert!(
+            limited > 0,
+            "{label}: 60 starts at once were all let through"
+        );
+        assert_eq!(start(&server, "P13", None).await.status, 200, "{label}");
+        server.stop().await;
+    }
+}
