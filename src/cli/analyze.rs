@@ -8,7 +8,17 @@ use lacelab_pipeline::analyze;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Responses CSV (`participant,trial,first,second,word_pair,rating`, header required).
-    pub responses: PathBuf,
+    #[arg(required_unless_present = "db")]
+    pub responses: Option<PathBuf>,
+    /// Read every participant's responses from an online session store (`lacelab serve
+    /// --db URL`) instead of a CSV; needs --experiment.
+    #[arg(
+        long,
+        value_name = "URL",
+        requires = "experiment",
+        conflicts_with = "responses"
+    )]
+    pub db: Option<String>,
     /// Scheffé method; default: from --experiment, else inferred from the design.
     #[arg(long, value_parser = parse_method)]
     pub method: Option<Method>,
@@ -155,8 +165,17 @@ pub fn print_model_choice(choices: &[ModelChoice]) {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let scratch;
+    let responses = match (&args.db, &args.experiment, args.responses) {
+        (Some(url), Some(experiment), _) => {
+            scratch = super::export::Scratch::new()?;
+            super::export::combined_csv(experiment, url, &scratch.0)?
+        }
+        (_, _, Some(csv)) => csv,
+        _ => anyhow::bail!("give a responses CSV, or --db URL with --experiment DIR"),
+    };
     let options = analyze::AnalyzeOptions {
-        responses: args.responses,
+        responses,
         method: args.method,
         experiment: args.experiment,
         model: args.model,
