@@ -151,6 +151,14 @@ pub struct Presentation {
     pub synchronised: bool,
     /// How many times a participant may replay a trial (0 = none).
     pub replays: u32,
+    /// Optional keys, defaults and checks in `presentation.rs` (left out of the serialized
+    /// form when absent, so experiments without them keep their hash).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub isi_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_during: Option<bool>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_dropped: Option<f64>,
 }
 
 /// A parsed, valid experiment.
@@ -453,6 +461,8 @@ pub(crate) fn load(source: &dyn Source) -> Result<Experiment, ExperimentError> {
             ),
         ));
     }
+
+    crate::presentation::check_presentation(&presentation, f, t, raw.presentation.span())?;
 
     for (field, value) in [
         ("text.instructions", &raw.text.instructions),

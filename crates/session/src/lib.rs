@@ -19,6 +19,7 @@ pub mod font;
 mod log;
 mod log_fs;
 mod observers;
+mod presentation;
 mod source;
 
 pub use design::{
@@ -37,4 +38,8 @@ pub use log_fs::{FaultyFs, FileIdentity, LogFile, LogFs, ReadOnly, StdFs, WriteF
 pub use observers::{
     FEATURES, ObserverConfig, ObserverTruth, Simulation, SpecularReading, StimulusTruth, Truth,
     WordPairTruth, coefficients_for, coefficients_for_reading, design_balance, simulate_observers,
+};
+pub use presentation::{
+    DEFAULT_ISI_S, DEFAULT_MAX_DROPPED, PassTimes, TrialPresentation, ViewPresentation,
+    flagged_trials,
 };

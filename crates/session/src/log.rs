@@ -39,6 +39,7 @@ use crate::design::{ParticipantId, Schedule};
 use crate::error::{LogError, LogIdentity};
 use crate::experiment::Experiment;
 use crate::log_fs::{FileIdentity, LogFile, LogFs, StdFs};
+use crate::presentation::TrialPresentation;
 
 /// Header of every responses CSV lacelab writes.
 pub const RESPONSES_HEADER: &str =
@@ -145,6 +146,9 @@ pub struct SessionRun {
     /// (the bake manifest's), so every judgement traces to the exact pixels.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub stimuli: BTreeMap<String, String>,
+    /// What each trial of this sitting was shown, as the window measured it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub presentation: Vec<TrialPresentation>,
 }
 
 /// The files of one participant's log.
@@ -348,6 +352,7 @@ impl ResponseLog {
             first_trial: next + 1,
             repair: repair.as_ref().map(ToString::to_string),
             stimuli: BTreeMap::new(),
+            presentation: Vec::new(),
         });
         write_metadata(&*fs, &paths.metadata, &metadata)?;
 
@@ -497,6 +502,15 @@ impl ResponseLog {
     pub fn record_stimuli(&mut self, keys: BTreeMap<String, String>) -> Result<(), LogError> {
         if let Some(run) = self.metadata.sessions.last_mut() {
             run.stimuli = keys;
+        }
+        write_metadata(&*self.fs, &self.paths.metadata, &self.metadata)
+    }
+
+    /// Record what a logged trial was shown (its `trial` is the 1-based number in the CSV),
+    /// written to the metadata at once.
+    pub fn record_presentation(&mut self, record: TrialPresentation) -> Result<(), LogError> {
+        if let Some(run) = self.metadata.sessions.last_mut() {
+            run.presentation.push(record);
         }
         write_metadata(&*self.fs, &self.paths.metadata, &self.metadata)
     }
