@@ -4,13 +4,14 @@
 //! screens and keeps the unconfirmed ratings of the trial on screen. A trial counts as answered
 //! only once `ResponseLog::append` has returned (rows written and fsynced).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
 use lacelab_session::{
     Experiment, LogFs, ParticipantId, ParticipantInfo, ResponseLog, Schedule, StdFs, Trial,
+    TrialPresentation, flagged_trials,
 };
 
 /// The screen the participant sees.
@@ -57,6 +58,10 @@ pub struct Flow {
     csv_path: Option<PathBuf>,
     /// The file layer under the log (the real one; a fault-injecting one in tests).
     fs: Arc<dyn LogFs>,
+    /// What the trial on screen was shown, recorded with it when it is logged.
+    presentation: Option<TrialPresentation>,
+    /// Logged trials (1-based) whose presentation is flagged, over all sittings.
+    flagged: BTreeSet<usize>,
 }
 
 impl Flow {
@@ -81,6 +86,8 @@ impl Flow {
             write_failed: false,
             csv_path: None,
             fs: Arc::new(StdFs),
+            presentation: None,
+            flagged: BTreeSet::new(),
         }
     }
 
@@ -158,6 +165,7 @@ impl Flow {
             ));
         }
         self.csv_path = Some(log.paths().csv.clone());
+        self.flagged = flagged_trials(log.metadata());
         let complete = log.is_complete();
         self.log = Some(log);
         self.screen = if complete {
@@ -184,6 +192,7 @@ impl Flow {
     }
 
     fn show_current(&mut self) {
+        self.presentation = None;
         self.ratings = vec![None; self.experiment.word_pairs().len()];
         self.shown_at = Some(Instant::now());
         self.screen = if self.current.is_some() {
@@ -241,6 +250,39 @@ impl Flow {
         }
     }
 
+    /// What the trial on screen was shown so far; written into the metadata with the trial
+    /// when it is logged (practice trials are not recorded).
+    pub fn set_presentation(&mut self, record: TrialPresentation) {
+        self.presentation = Some(record);
+    }
+
+    /// Logged trials (1-based) whose presentation dropped more than `[presentation]
+    /// max_dropped` of their frames, over all of this participant's sittings.
+    pub fn flagged(&self) -> &BTreeSet<usize> {
+        &self.flagged
+    }
+
+    /// Writes the trial's presentation record (after its ratings were logged). A failure to
+    /// write the metadata loses no answer; it is said on the next screen.
+    fn record_presentation(&mut self, index: usize) {
+        let Some(mut record) = self.presentation.take() else {
+            return;
+        };
+        record.trial = index + 1;
+        let flagged = record.flagged;
+        if let Some(log) = self.log.as_mut()
+            && let Err(e) = log.record_presentation(record)
+        {
+            self.notices.push(format!(
+                "The presentation record of pair {} was not saved: {e}",
+                index + 1
+            ));
+        }
+        if flagged {
+            self.flagged.insert(index + 1);
+        }
+    }
+
     pub fn all_answered(&self) -> bool {
         self.ratings.iter().all(Option::is_some)
     }
@@ -277,6 +319,7 @@ impl Flow {
                 match log.append(&ratings, ms) {
                     Ok(_) => {
                         self.write_failed = false;
+                        self.record_presentation(index);
                         self.advance_after(index);
                         Ok(())
                     }
@@ -327,6 +370,7 @@ impl Flow {
         if next.is_none_or(|n| n > index) {
             // The rows reached the disk before the failure was reported.
             self.write_failed = false;
+            self.record_presentation(index);
             self.advance_after(index);
             return Ok(());
         }

@@ -7,6 +7,7 @@ pub mod app;
 pub mod flow;
 pub mod frames;
 pub mod playback;
+pub mod presentation;
 
 pub use app::{AppConfig, BakeQuality, RatingApp, check_experiment_font, choice_label};
 
@@ -18,6 +19,13 @@ pub fn run(config: AppConfig) -> anyhow::Result<()> {
             .with_title("lacelab — rating session")
             .with_inner_size([1400.0, 940.0])
             .with_fullscreen(fullscreen),
+        wgpu_options: eframe::WgpuConfiguration {
+            surface: eframe::SurfaceConfig {
+                present_mode: app::PRESENT_MODE,
+                ..eframe::SurfaceConfig::LOW_LATENCY
+            },
+            ..Default::default()
+        },
         ..Default::default()
     };
     eframe::run_native(

@@ -696,3 +696,369 @@ fn a_full_disk_is_shown_and_the_trial_is_saved_once_space_is_back() {
     assert!(rows[10..].iter().all(|r| r[1] == "2" && r[5] == "-2"));
     assert_eq!(h.state().flow().expect("flow").progress().0, "Pair 3 of 56");
 }
+
+/// Presses (and releases) `keys` within ONE pass, as a fast typist or key repeat delivers them
+/// when the window draws slower than the keys arrive.
+fn burst(h: &mut Harness<'_, RatingApp>, keys: &[egui::Key]) {
+    for &key in keys {
+        for pressed in [true, false] {
+            h.input_mut().events.push(egui::Event::Key {
+                key,
+                physical_key: None,
+                pressed,
+                repeat: false,
+                modifiers: egui::Modifiers::NONE,
+            });
+        }
+    }
+    h.step();
+}
+
+/// [`burst`] in a pass at egui time `t`.
+fn burst_at(h: &mut Harness<'_, RatingApp>, t: f64, keys: &[egui::Key]) {
+    h.input_mut().time = Some(t);
+    burst(h, keys);
+}
+
+fn digit_key(d: usize) -> egui::Key {
+    egui::Key::from_name(&d.to_string()).expect("digit key")
+}
+
+/// One trial typed: a digit per row with ↓ between, then Enter.
+fn trial_keys(digits: &[usize]) -> Vec<egui::Key> {
+    let mut keys = Vec::new();
+    for (k, &d) in digits.iter().enumerate() {
+        if k > 0 {
+            keys.push(egui::Key::ArrowDown);
+        }
+        keys.push(digit_key(d));
+    }
+    keys.push(egui::Key::Enter);
+    keys
+}
+
+fn logged_ratings(path: &Path) -> Vec<Vec<i32>> {
+    csv_rows(path)
+        .chunks(10)
+        .map(|t| t.iter().map(|r| r[5].parse().expect("rating")).collect())
+        .collect()
+}
+
+/// Four trials (the original method, four pairs per judge) with a break after two.
+fn four_trials(t: &str) -> String {
+    no_practice(
+        &t.replace(
+            "method = \"ura\"",
+            "method = \"original\"\npairs_per_judge = 4",
+        )
+        .replace("break_every = 14", "break_every = 2"),
+    )
+}
+
+#[test]
+fn bursts_typed_in_one_pass_land_exactly_as_typed_on_every_screen() {
+    use egui::Key;
+    let f = fixture(four_trials);
+    let data = f.config.data_dir.clone();
+    let mut h = harness(f.config);
+    // Setup by keyboard alone: Tab to the id field, type, Tab past age band and gender to the
+    // consent box, Space ticks it, Enter starts (the focused box is not toggled back).
+    burst(&mut h, &[Key::Tab]);
+    h.event(egui::Event::Text("P11".into()));
+    h.step();
+    // (egui moves the widget focus once per pass: one Tab each.)
+    for _ in 0..3 {
+        burst(&mut h, &[Key::Tab]);
+    }
+    burst(&mut h, &[Key::Space]);
+    assert_eq!(screen(&h), Screen::Setup);
+    burst(&mut h, &[Key::Enter]);
+    assert_eq!(
+        screen(&h),
+        Screen::Instructions,
+        "{:?}",
+        h.state().flow().map(|f| f.notices().to_vec())
+    );
+    burst(&mut h, &[Key::Enter]);
+    assert_eq!(screen(&h), Screen::Trial);
+    assert_eq!(h.state().flow().expect("flow").n_trials(), 4);
+    wait_loaded(&mut h);
+
+    let typed: [[usize; 10]; 4] = [
+        [4, 2, 5, 1, 3, 5, 5, 1, 2, 4],
+        [1, 1, 2, 3, 4, 5, 4, 3, 2, 1],
+        [3, 4, 5, 1, 2, 3, 4, 5, 1, 2],
+        [5, 4, 3, 2, 1, 1, 2, 3, 4, 5],
+    ];
+    let value = |d: usize| d as i32 - 3;
+    // Two trials and a stray Enter in one pass: both trials recorded once, then the break,
+    // which the stray Enter does not skip.
+    let mut keys = trial_keys(&typed[0]);
+    keys.extend(trial_keys(&typed[1]));
+    keys.push(Key::Enter);
+    burst(&mut h, &keys);
+    let csv = data.join("P11.csv");
+    let want: Vec<Vec<i32>> = typed
+        .iter()
+        .map(|t| t.iter().map(|&d| value(d)).collect())
+        .collect();
+    assert_eq!(logged_ratings(&csv), want[..2].to_vec());
+    assert_eq!(screen(&h), Screen::Break);
+    // Enter continues from the break.
+    burst(&mut h, &[Key::Enter]);
+    assert_eq!(screen(&h), Screen::Trial);
+    assert_eq!(h.state().flow().expect("flow").progress().0, "Pair 3 of 4");
+    wait_loaded(&mut h);
+    // A double Enter records one trial: the second finds the next trial unanswered.
+    let mut keys = trial_keys(&typed[2]);
+    keys.push(Key::Enter);
+    burst(&mut h, &keys);
+    assert_eq!(logged_ratings(&csv), want[..3].to_vec());
+    assert_eq!(h.state().flow().expect("flow").progress().0, "Pair 4 of 4");
+    // ↑ goes back within the burst: the last row typed as 5 is changed to 1 on the row above
+    // it, in the order typed; ← / → step from there.
+    let mut keys = trial_keys(&typed[3]);
+    keys.pop();
+    keys.extend([Key::ArrowUp, Key::Num1, Key::ArrowRight, Key::Enter]);
+    burst(&mut h, &keys);
+    let mut last = want[3].clone();
+    last[8] = value(1) + 1;
+    assert_eq!(logged_ratings(&csv)[3], last);
+    assert_eq!(logged_ratings(&csv).len(), 4);
+    assert_eq!(screen(&h), Screen::Done);
+    // Enter closes the done screen: the sitting is ended in the metadata.
+    burst(&mut h, &[Key::Enter]);
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data.join("P11.json")).expect("json"))
+            .expect("parse");
+    assert!(meta["sessions"][0]["ended_at"].is_string(), "{meta}");
+    assert!(meta["completed_at"].is_string(), "{meta}");
+}
+
+/// Frames per stimulus and frame rate of the shared baked set.
+fn baked_timing() -> (usize, f64) {
+    let (_, dir) = baked();
+    let manifest: lacelab_stimuli::Manifest = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("manifest.json")).expect("manifest"),
+    )
+    .expect("parse");
+    let e = &manifest.stimuli[0];
+    (e.frames, e.frame_rate_hz)
+}
+
+/// One pass at egui time `t` (seconds).
+fn step_at(h: &mut Harness<'_, RatingApp>, t: f64) {
+    h.input_mut().time = Some(t);
+    h.step();
+}
+
+/// Passes at time `t` until the trial's stimuli are in memory; returns the time their clock
+/// started (`t`, or the earlier pass in which they arrived).
+fn load_at(h: &mut Harness<'_, RatingApp>, t: f64) -> f64 {
+    let t0 = Instant::now();
+    while !h.state().stimuli_loaded() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "stimuli never loaded"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+        step_at(h, t);
+    }
+    h.state().view_clocks().expect("playing")[0].expect("started")
+}
+
+fn metadata(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).expect("json")).expect("parse")
+}
+
+#[test]
+fn every_logged_trial_records_its_presentation_and_a_trial_that_drops_frames_is_flagged() {
+    use egui::Key;
+    let (n, fps) = baked_timing();
+    assert!(n >= 6, "{n} frames");
+    let f = fixture(|t| four_trials(t).replace("replays = 2", "replays = 2\nmax_dropped = 0.1"));
+    let data = f.config.data_dir.clone();
+    let mut h = harness(f.config);
+    set_up(&mut h, "P12");
+    let mut t = 100.0;
+    burst_at(&mut h, t - 0.5, &[Key::Enter]);
+    // Trial 1: a pass at every frame (nothing dropped). Trial 2: a pass every third frame.
+    // Trials 3 and 4: answered at once, before their animations could play.
+    let mut last_interval = 0.0;
+    for (trial, stride) in [(1, 1usize), (2, 3)] {
+        let t0 = load_at(&mut h, t);
+        let mut last = t0;
+        for k in (stride..n).step_by(stride) {
+            last = t0 + (k as f64 + 1e-6) / fps;
+            step_at(&mut h, last);
+        }
+        t = t0 + n as f64 / fps + 1.0;
+        last_interval = t - last;
+        burst_at(&mut h, t, &trial_keys(&[3; 10]));
+        assert_eq!(csv_rows(&data.join("P12.csv")).len(), 10 * trial);
+        if trial == 1 {
+            let r1 = &metadata(&data.join("P12.json"))["sessions"][0]["presentation"][0];
+            let max = r1["pass_times"]["max_us"].as_f64().expect("max");
+            assert!(
+                (max - last_interval * 1e6).abs() <= 2.0,
+                "{max} vs {last_interval}: {r1}"
+            );
+        }
+        t += 1.0;
+        if trial == 2 {
+            burst_at(&mut h, t, &[Key::Enter]);
+        }
+    }
+    assert!(last_interval > 1.0);
+    for _ in 0..2 {
+        load_at(&mut h, t);
+        burst_at(&mut h, t, &trial_keys(&[1; 10]));
+        t += 1.0;
+    }
+    assert_eq!(screen(&h), Screen::Done);
+    let meta = metadata(&data.join("P12.json"));
+    let records = meta["sessions"][0]["presentation"]
+        .as_array()
+        .expect("records")
+        .clone();
+    assert_eq!(records.len(), 4, "{meta}");
+    let r1 = &records[0];
+    assert_eq!(r1["trial"], 1);
+    assert_eq!(r1["mode"], "side_by_side");
+    assert_eq!(r1["views"][0]["frames_due"], n as u64);
+    assert_eq!(r1["frames_due"], 2 * n as u64);
+    assert_eq!(r1["frames_shown"], 2 * n as u64, "{r1}");
+    assert_eq!(r1["frames_dropped"], 0);
+    assert_eq!(r1["flagged"], false);
+    let period_us = (1e6 / fps).round() as i64;
+    let gap = r1["largest_gap_us"].as_i64().expect("gap");
+    assert!((gap - period_us).abs() <= 1, "{gap} vs {period_us}");
+    assert_eq!(r1["onset_skew_us"], 0);
+    assert_eq!(r1["window_px"][0], 1400);
+    let r2 = &records[1];
+    let shown = n.div_ceil(3) as u64;
+    assert_eq!(r2["views"][1]["frames_shown"], shown);
+    assert_eq!(r2["frames_dropped"], 2 * (n as u64 - shown));
+    assert_eq!(r2["flagged"], true);
+    // Answered before any frame was due after the first: not a dropped-frame trial.
+    assert_eq!(records[2]["views"][0]["frames_due"], 1);
+    assert_eq!(records[2]["flagged"], false);
+    // The done screen counts the flagged trials. (Trial 4's stimuli were prefetched, so its
+    // clock ran from the pass that showed it: answered a second later with most of its frames
+    // due and undrawn, it is flagged too.)
+    let flagged = records.iter().filter(|r| r["flagged"] == true).count();
+    assert_eq!(flagged, 2, "{meta}");
+    assert_eq!(h.state().flow().expect("flow").flagged().len(), flagged);
+    assert!(
+        h.query_by_label_contains(&format!("{flagged} pair(s) dropped more than 10 %"))
+            .is_some(),
+        "no flagged count on the done screen"
+    );
+}
+
+#[test]
+fn sequential_presentation_shows_the_first_a_blank_then_the_second_and_the_rows_after() {
+    let (n, fps) = baked_timing();
+    let f = fixture(|t| {
+        four_trials(t).replace(
+            "side_by_side = true      # first stimulus on the left",
+            "side_by_side = false\nisi_s = 0.2",
+        )
+    });
+    let data = f.config.data_dir.clone();
+    let mut h = harness(f.config);
+    set_up(&mut h, "P13");
+    burst(&mut h, &[egui::Key::Enter]);
+    let t0 = load_at(&mut h, 50.0);
+    let d = n as f64 / fps;
+    let mid = (n / 2) as f64;
+    let at = |h: &mut Harness<'_, RatingApp>, t: f64| {
+        step_at(h, t);
+        h.state().last_drawn
+    };
+    assert_eq!(at(&mut h, t0 + (mid + 0.5) / fps), [Some(n / 2), None]);
+    assert!(h.query_by_label_contains("rating rows appear").is_some());
+    assert!(
+        h.query_by_label("Next").is_none(),
+        "rows before the showing"
+    );
+    // Digits typed now change nothing: the rows are not on screen.
+    burst_at(&mut h, t0 + (mid + 0.6) / fps, &trial_keys(&[5; 10]));
+    assert!(csv_rows(&data.join("P13.csv")).is_empty());
+    assert_eq!(at(&mut h, t0 + d + 0.1), [None, None], "the blank");
+    assert_eq!(at(&mut h, t0 + d + 0.2 + 0.5 / fps), [None, Some(0)]);
+    assert_eq!(
+        at(&mut h, t0 + d + 0.2 + (mid + 0.5) / fps),
+        [None, Some(n / 2)]
+    );
+    // After the showing: the second's last frame held, the rows there.
+    assert_eq!(at(&mut h, t0 + 2.0 * d + 0.3), [None, Some(n - 1)]);
+    step_at(&mut h, t0 + 2.0 * d + 0.35);
+    assert!(
+        h.query_by_label("Next").is_some(),
+        "no rows after the showing"
+    );
+    burst_at(&mut h, t0 + 2.0 * d + 0.4, &trial_keys(&[2; 10]));
+    assert_eq!(logged_ratings(&data.join("P13.csv")), vec![vec![-1; 10]]);
+    let meta = metadata(&data.join("P13.json"));
+    let r = &meta["sessions"][0]["presentation"][0];
+    assert_eq!(r["mode"], "sequential");
+    assert_eq!(r["views"][0]["frames_due"], n as u64);
+    assert_eq!(r["views"][1]["frames_due"], n as u64);
+}
+
+#[test]
+fn rate_during_shows_the_rows_of_a_sequential_trial_at_once() {
+    let f = fixture(|t| {
+        four_trials(t).replace(
+            "side_by_side = true      # first stimulus on the left",
+            "side_by_side = false\nrate_during = true",
+        )
+    });
+    let mut h = harness(f.config);
+    set_up(&mut h, "P14");
+    burst(&mut h, &[egui::Key::Enter]);
+    load_at(&mut h, 10.0);
+    step_at(&mut h, 10.01);
+    step_at(&mut h, 10.02);
+    assert!(h.query_by_label("Next").is_some());
+}
+
+#[test]
+fn unsynchronised_views_each_follow_their_own_clock() {
+    let (n, fps) = baked_timing();
+    let f = fixture(|t| {
+        four_trials(t).replace(
+            "synchronised = true      # both animations start together and loop in step",
+            "synchronised = false",
+        )
+    });
+    let mut h = harness(f.config);
+    set_up(&mut h, "P15");
+    burst(&mut h, &[egui::Key::Enter]);
+    // The views start when each one's frames arrive; step until both have.
+    let mut t = 20.0;
+    let t0 = Instant::now();
+    while !h.state().stimuli_loaded() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "stimuli never loaded"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+        t += 0.001;
+        step_at(&mut h, t);
+    }
+    let clocks = h.state().view_clocks().expect("clocks");
+    for dt in [0.0, 1.5 / fps, 3.5 / fps] {
+        let now = t + dt;
+        let drawn = {
+            step_at(&mut h, now);
+            h.state().last_drawn
+        };
+        for v in 0..2 {
+            let start = clocks[v].expect("started");
+            let want = (((now - start) * fps).floor() as usize).min(n - 1);
+            assert_eq!(drawn[v], Some(want), "view {v} at {now} (started {start})");
+        }
+    }
+}
