@@ -1,7 +1,9 @@
 //! `lacelab analyze`: Scheffé analysis of a responses CSV (lacelab-pipeline's `analyze`).
 
-use std::path::PathBuf;
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
 
+use anyhow::Context as _;
 use lacelab_analysis::{DuplicatePolicy, Method, ModelChoice};
 use lacelab_pipeline::analyze;
 
@@ -52,6 +54,10 @@ pub struct Args {
     /// Write report.md, analysis.json and plots (PNG + SVG) into this folder.
     #[arg(short = 'o', long = "out")]
     pub out: Option<PathBuf>,
+    /// Leave out the trials whose presentation the participants' metadata (`<id>.json` beside
+    /// the CSV) flags for dropped frames.
+    #[arg(long)]
+    pub drop_flagged: bool,
 }
 
 fn parse_method(s: &str) -> Result<Method, String> {
@@ -154,9 +160,85 @@ pub fn print_model_choice(choices: &[ModelChoice]) {
     }
 }
 
+/// Trials flagged for dropped frames: (participant, 1-based trial) from every participant
+/// metadata file (`*.json` that reads as one) in `dir`.
+fn flagged_in(dir: &Path) -> BTreeSet<(String, usize)> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return BTreeSet::new();
+    };
+    let mut flagged = BTreeSet::new();
+    for path in entries.flatten().map(|e| e.path()) {
+        if path.extension().is_none_or(|e| e != "json") {
+            continue;
+        }
+        let Some(meta) = std::fs::read_to_string(&path)
+            .ok()
+            .and_then(|t| serde_json::from_str::<lacelab_session::SessionMetadata>(&t).ok())
+        else {
+            continue;
+        };
+        for trial in lacelab_session::flagged_trials(&meta) {
+            flagged.insert((meta.participant.clone(), trial));
+        }
+    }
+    flagged
+}
+
+/// Counts the flagged trials the CSV holds and, with `drop`, writes the CSV without them to a
+/// temporary file (returned; the caller removes it). Participant and trial are the first two
+/// columns.
+fn flagged_trials(csv: &Path, drop: bool) -> anyhow::Result<Option<PathBuf>> {
+    let dir = csv
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let flagged = flagged_in(dir);
+    let text =
+        std::fs::read_to_string(csv).with_context(|| format!("reading {}", csv.display()))?;
+    let key = |line: &str| {
+        let mut cells = line.split(',').map(|c| c.trim().trim_matches('"'));
+        let participant = cells.next()?.to_owned();
+        let trial = cells.next()?.parse::<usize>().ok()?;
+        Some((participant, trial))
+    };
+    let mut kept = String::with_capacity(text.len());
+    let mut hit = BTreeSet::new();
+    for (k, line) in text.lines().enumerate() {
+        match key(line).filter(|t| k > 0 && flagged.contains(t)) {
+            Some(t) => {
+                hit.insert(t);
+            }
+            None => {
+                kept.push_str(line);
+                kept.push('\n');
+            }
+        }
+    }
+    println!(
+        "presentation: {} trial(s) flagged for dropped frames in the metadata beside {}{}",
+        hit.len(),
+        csv.display(),
+        if drop && !hit.is_empty() {
+            " (left out)"
+        } else {
+            ""
+        }
+    );
+    if !drop || hit.is_empty() {
+        return Ok(None);
+    }
+    let path = std::env::temp_dir().join(format!(
+        "lacelab-analyze-{}-unflagged.csv",
+        std::process::id()
+    ));
+    std::fs::write(&path, kept).with_context(|| format!("writing {}", path.display()))?;
+    Ok(Some(path))
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let filtered = flagged_trials(&args.responses, args.drop_flagged)?;
     let options = analyze::AnalyzeOptions {
-        responses: args.responses,
+        responses: filtered.clone().unwrap_or(args.responses),
         method: args.method,
         experiment: args.experiment,
         model: args.model,
@@ -170,8 +252,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         json: args.json,
         out: args.out,
     };
-    let outcome = analyze::analyze(&options)?;
-    print_outcome(&options, &outcome);
+    let outcome = analyze::analyze(&options);
+    if let Some(path) = filtered {
+        let _ = std::fs::remove_file(path);
+    }
+    print_outcome(&options, &outcome?);
     Ok(())
 }
 
