@@ -102,6 +102,8 @@ pub struct RatingApp {
     fonts_done: bool,
     font_error: Option<String>,
     scale_values: Option<(usize, Result<Analysis, String>)>,
+    /// The data folder's participants, for the experimenter's window.
+    participants: Option<Vec<experimenter::ParticipantRow>>,
     plot_word_pair: usize,
     frame_times: Vec<f64>,
     last_frame: Option<Instant>,
@@ -156,6 +158,7 @@ impl RatingApp {
             fonts_done: false,
             font_error: None,
             scale_values: None,
+            participants: None,
             plot_word_pair: 0,
             frame_times: Vec::new(),
             last_frame: None,

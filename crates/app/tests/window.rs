@@ -230,6 +230,12 @@ fn a_trial_filled_by_clicking_is_logged_with_the_ratings_given() {
         "no experimenter window"
     );
     assert!(h.query_by_label_contains("Data folder:").is_some());
+    // Every participant of the data folder, with completeness and flagged trials.
+    assert!(
+        h.query_by_label("Participants in the data folder: 1")
+            .is_some()
+    );
+    assert!(h.query_by_label("1 of 56").is_some(), "no completeness row");
 }
 
 #[test]

@@ -30,6 +30,13 @@ impl RatingApp {
             let result = scale_values_from_disk(csv, experiment);
             self.scale_values = Some((answered, result));
         }
+        if stale || self.participants.is_none() {
+            self.participants = Some(participants_in(
+                flow.data_dir(),
+                flow.experiment().word_pairs().len(),
+            ));
+        }
+        let participants = self.participants.clone().unwrap_or_default();
         let word_pairs: Vec<String> = flow
             .experiment()
             .word_pairs()
@@ -62,6 +69,30 @@ impl RatingApp {
                     r.manifest.stimuli.first().map_or(0, |e| e.width),
                     r.manifest.stimuli.first().map_or(0, |e| e.height)
                 ));
+                ui.separator();
+                ui.label(format!(
+                    "Participants in the data folder: {}",
+                    participants.len()
+                ));
+                egui::Grid::new("participants")
+                    .striped(true)
+                    .show(ui, |ui| {
+                        ui.label("id");
+                        ui.label("answered");
+                        ui.label("flagged");
+                        ui.end_row();
+                        for p in &participants {
+                            ui.label(&p.id);
+                            ui.label(format!(
+                                "{} of {}{}",
+                                p.answered,
+                                p.n_trials,
+                                if p.complete { " ✔" } else { "" }
+                            ));
+                            ui.label(p.flagged.to_string());
+                            ui.end_row();
+                        }
+                    });
                 ui.separator();
                 match &self.scale_values {
                     None => {
@@ -96,6 +127,45 @@ impl RatingApp {
             self.experimenter = false;
         }
     }
+}
+
+/// One participant of the data folder, from its metadata and CSV.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct ParticipantRow {
+    pub(crate) id: String,
+    pub(crate) answered: usize,
+    pub(crate) n_trials: usize,
+    pub(crate) complete: bool,
+    pub(crate) flagged: usize,
+}
+
+/// Every participant whose metadata (`<id>.json`) is in `dir`: trials answered (whole trials
+/// in `<id>.csv`), trials in the schedule, flagged trials.
+pub(crate) fn participants_in(dir: &Path, n_word_pairs: usize) -> Vec<ParticipantRow> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut rows: Vec<ParticipantRow> = entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .filter_map(|p| {
+            let meta: lacelab_session::SessionMetadata =
+                serde_json::from_str(&std::fs::read_to_string(&p).ok()?).ok()?;
+            let lines = std::fs::read_to_string(p.with_extension("csv"))
+                .map(|t| t.lines().skip(1).filter(|l| !l.trim().is_empty()).count())
+                .unwrap_or(0);
+            Some(ParticipantRow {
+                id: meta.participant.clone(),
+                answered: lines / n_word_pairs.max(1),
+                n_trials: meta.n_trials,
+                complete: meta.completed_at.is_some(),
+                flagged: lacelab_session::flagged_trials(&meta).len(),
+            })
+        })
+        .collect();
+    rows.sort_by(|a, b| a.id.cmp(&b.id));
+    rows
 }
 
 /// The current responses on disk, analysed with the experiment's method and stimuli.
