@@ -15,6 +15,7 @@ mod rows;
 mod screenshot;
 mod setup;
 mod trial;
+mod upload;
 mod views;
 
 use std::path::PathBuf;
@@ -83,6 +84,8 @@ struct Ready {
     /// Trial on screen (its pair and identity) and its clock.
     playing: Option<views::Playing>,
     textures: [Option<egui::TextureHandle>; 2],
+    /// The views' native textures (with eframe's wgpu renderer).
+    native: [Option<upload::NativeTexture>; 2],
     /// (stimulus, frame) each view shows now.
     shown: [Option<(String, usize)>; 2],
 }
@@ -111,6 +114,8 @@ pub struct RatingApp {
     screenshot_done: Arc<std::sync::Mutex<Option<Result<PathBuf, String>>>>,
     /// Frame indices (left, right) drawn in the last pass, for tests and the frame log.
     pub last_indices: Option<(usize, usize)>,
+    /// eframe's wgpu renderer (absent in the headless test harness).
+    render_state: Option<eframe::egui_wgpu::RenderState>,
     /// This pass's time (egui's clock, s).
     now: f64,
     /// Where the trials are drawn, for their presentation records.
@@ -167,6 +172,7 @@ impl RatingApp {
             last_indices: None,
             last_drawn: [None, None],
             now: 0.0,
+            render_state: None,
             display: DisplayInfo::default(),
             frames_shown: 0,
             frames_skipped: 0,
@@ -456,9 +462,10 @@ pub const PRESENT_MODE: eframe::wgpu::PresentMode = eframe::wgpu::PresentMode::A
 
 impl eframe::App for RatingApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
-        if self.display.adapter.is_none()
+        if self.render_state.is_none()
             && let Some(state) = frame.wgpu_render_state()
         {
+            self.render_state = Some(state.clone());
             let info = state.adapter.get_info();
             self.set_renderer(
                 Some(format!("{} ({:?})", info.name, info.backend)),

@@ -20,6 +20,9 @@ pub struct Frames {
     pub fps: f64,
     /// `width × height × 4` bytes each.
     pub rgba: Vec<Vec<u8>>,
+    /// Every pixel has alpha 255 (then the bytes are also egui's premultiplied form and can be
+    /// uploaded as they are).
+    pub opaque: bool,
 }
 
 impl Frames {
@@ -59,6 +62,7 @@ pub fn load_frames(baked_dir: &Path, entry: &StimulusEntry) -> Result<Frames, St
         width: entry.width,
         height: entry.height,
         fps: entry.frame_rate_hz,
+        opaque: rgba.iter().all(|f| f.chunks_exact(4).all(|p| p[3] == 255)),
         rgba,
     })
 }

@@ -135,6 +135,7 @@ impl RatingApp {
                     manifest,
                     playing: None,
                     textures: [None, None],
+                    native: [None, None],
                     shown: [None, None],
                 }))
             }

@@ -13,6 +13,8 @@ use crate::frames::Frames;
 use crate::playback::{Layout, Playback, Showing, ViewShows};
 use crate::presentation::PresentationMeter;
 
+use super::upload::NativeTexture;
+
 /// The trial on screen: its identity, clock and meter.
 pub(crate) struct Playing {
     pub(crate) current: Option<Current>,
@@ -31,6 +33,7 @@ impl RatingApp {
         now: f64,
         loop_forever: bool,
     ) {
+        let render_state = self.render_state.clone();
         let Some(r) = self.ready() else { return };
         let ids = {
             let s = r.flow.experiment().stimuli();
@@ -146,6 +149,8 @@ impl RatingApp {
         let size = egui::vec2(view_w, view_w * h / w);
         let mut drawn: [Option<usize>; 2] = [None, None];
         let textures = &mut r.textures;
+        let native = &mut r.native;
+        let render_state = render_state.as_ref();
         let uploaded = &mut r.shown;
         let mut draw = |ui: &mut egui::Ui,
                         side: usize,
@@ -155,6 +160,26 @@ impl RatingApp {
                 let k = index.min(f.len() - 1);
                 drawn[side] = Some(k);
                 let key = (f.id.clone(), k);
+                if let Some(state) = render_state.filter(|_| f.opaque) {
+                    if native[side]
+                        .as_ref()
+                        .is_none_or(|t| !t.fits(f.width, f.height))
+                    {
+                        if let Some(old) = native[side].take() {
+                            old.free(state);
+                        }
+                        native[side] = Some(NativeTexture::new(state, f.width, f.height));
+                        uploaded[side] = None;
+                    }
+                    if let Some(t) = &native[side] {
+                        if uploaded[side].as_ref() != Some(&key) {
+                            t.write(state, &f.rgba[k]);
+                            uploaded[side] = Some(key);
+                        }
+                        ui.add(egui::Image::from_texture((t.id, size)));
+                    }
+                    return;
+                }
                 if uploaded[side].as_ref() != Some(&key) {
                     let image = egui::ColorImage::from_rgba_unmultiplied(
                         [f.width as usize, f.height as usize],
