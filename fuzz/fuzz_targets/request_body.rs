@@ -22,8 +22,7 @@ fuzz_target!(|data: &[u8]| {
             assert!(p.user_agent.len() <= 512);
         }
         let e = experiment();
-        if let Ok(ratings) =
-            ordered_ratings(e, body.ratings.iter().map(|(k, &v)| (k.as_str(), v)))
+        if let Ok(ratings) = ordered_ratings(e, body.ratings.iter().map(|(k, &v)| (k.as_str(), v)))
         {
             assert_eq!(ratings.len(), e.word_pairs().len());
             assert!(ratings.iter().all(|&r| e.scale().contains(r)));
