@@ -58,6 +58,9 @@ pub async fn export(
                     first_trial: s.first_trial,
                     repair: None,
                     stimuli,
+                    // The window's per-trial meter; the page's own presentation records are
+                    // kept per trial in the store (`trials.presentation`), in their own shape.
+                    presentation: Vec::new(),
                 }
             })
             .collect();
