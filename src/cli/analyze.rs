@@ -261,9 +261,8 @@ fn flagged_trials(csv: &Path, drop: bool) -> anyhow::Result<Option<PathBuf>> {
         }
     }
     println!(
-        "presentation: {} trial(s) flagged for dropped frames in the metadata beside {}{}",
+        "presentation: {} trial(s) flagged for dropped frames in the participants' metadata{}",
         hit.len(),
-        csv.display(),
         if drop && !hit.is_empty() {
             " (left out)"
         } else {
