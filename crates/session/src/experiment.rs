@@ -111,7 +111,9 @@ pub struct WordPair {
     pub negative: String,
 }
 
-/// The rating scale: `points` integers symmetric around 0 (−2..+2 for five points).
+/// The rating scale: `points` integers symmetric around 0 (−2..+2 for five points), or a
+/// two-alternative forced choice (`points = 2`) stored as −1 (the second-presented stimulus
+/// shows more of the positive pole) or +1 (the first does), with no 0.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct Scale {
     points: u32,
@@ -123,14 +125,40 @@ impl Scale {
         self.points
     }
 
-    /// Largest rating: `(points − 1) / 2`; ratings run from `−max()` to `max()`.
+    /// Whether the scale is a two-alternative forced choice (two points, ratings ±1, no 0).
+    pub fn is_forced_choice(&self) -> bool {
+        self.points == 2
+    }
+
+    /// Largest rating: `(points − 1) / 2` on a scale with a midpoint, 1 for a forced choice;
+    /// ratings run from `−max()` to `max()` (skipping 0 for a forced choice).
     pub fn max(&self) -> i32 {
-        (self.points as i32 - 1) / 2
+        if self.is_forced_choice() {
+            1
+        } else {
+            (self.points as i32 - 1) / 2
+        }
     }
 
     /// Whether `rating` is on the scale.
     pub fn contains(&self, rating: i32) -> bool {
-        rating.abs() <= self.max()
+        rating.abs() <= self.max() && !(self.is_forced_choice() && rating == 0)
+    }
+
+    /// The ratings on the scale, most negative first (one per label).
+    pub fn ratings(&self) -> Vec<i32> {
+        (-self.max()..=self.max())
+            .filter(|&r| self.contains(r))
+            .collect()
+    }
+
+    /// The ratings in words for messages: "−2..2", or "−1 or 1" for a forced choice.
+    pub fn describe(&self) -> String {
+        if self.is_forced_choice() {
+            "−1 or 1".to_owned()
+        } else {
+            format!("−{m}..{m}", m = self.max())
+        }
     }
 
     /// Labels from the most negative to the most positive rating.
@@ -707,7 +735,9 @@ fn parse_scale(
     t: &str,
 ) -> Result<Scale, ExperimentError> {
     let points = *raw.points.get_ref();
-    if method.needs_midpoint() && points.is_multiple_of(2) {
+    // Two points is a forced choice: the method still deals out the pairs, but the ratings have
+    // no midpoint and are analysed by the preference models (Thurstone, Bradley–Terry).
+    if points != 2 && method.needs_midpoint() && points.is_multiple_of(2) {
         return Err(invalid_at(
             f,
             t,
@@ -718,12 +748,12 @@ fn parse_scale(
             ),
         ));
     }
-    if !(3..=11).contains(&points) {
+    if !(2..=11).contains(&points) {
         return Err(invalid_at(
             f,
             t,
             raw.points.span().start,
-            format!("{points} points: use 3 to 11"),
+            format!("{points} points: use 2 (a forced choice) or an odd number from 3 to 11"),
         ));
     }
     let labels = raw.labels.get_ref();
@@ -797,6 +827,18 @@ pub(crate) fn load_edited(edit: impl Fn(&str) -> String) -> Result<Experiment, E
     })
 }
 
+/// The bundled experiment's scale turned into a two-point forced choice (for tests).
+#[cfg(test)]
+pub(crate) fn forced_choice(text: &str) -> String {
+    let start = text.find("[scale]").expect("[scale] section");
+    let end = start + text[start..].find("[presentation]").expect("[presentation] section");
+    format!(
+        "{}[scale]\npoints = 2\nlabels = [\"right more\", \"left more\"]\n\n{}",
+        &text[..start],
+        &text[end..]
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -854,6 +896,34 @@ mod tests {
         assert_eq!(line, line_containing(&text, "points = 4"));
         assert_eq!(field, "scale.points");
         assert!(message.contains("midpoint"), "{message}");
+    }
+
+    #[test]
+    fn two_points_is_a_forced_choice_rated_minus_one_or_one() {
+        let (_, r) = load_edited(super::forced_choice);
+        let e = r.expect("a two-point scale is accepted");
+        let scale = e.scale();
+        assert!(scale.is_forced_choice());
+        assert_eq!(scale.max(), 1);
+        assert_eq!(scale.ratings(), vec![-1, 1]);
+        assert!(!scale.contains(0));
+        assert!(!scale.contains(2) && !scale.contains(-2));
+        assert_eq!(scale.ratings().len(), scale.labels().len());
+        // A scale with a midpoint keeps its 0 and is no forced choice.
+        let five = bundled::lace_curtain();
+        assert!(!five.scale().is_forced_choice());
+        assert_eq!(five.scale().ratings(), vec![-2, -1, 0, 1, 2]);
+    }
+
+    #[test]
+    fn one_point_and_twelve_points_are_refused() {
+        for points in [1, 13] {
+            let (text, r) = load_edited(|s| s.replace("points = 5", &format!("points = {points}")));
+            let (line, field, message) = invalid(r);
+            assert_eq!(line, line_containing(&text, &format!("points = {points}")));
+            assert_eq!(field, "scale.points");
+            assert!(message.contains("use 2"), "{message}");
+        }
     }
 
     #[test]

@@ -37,7 +37,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::design::{ParticipantId, Schedule};
 use crate::error::{LogError, LogIdentity};
-use crate::experiment::Experiment;
+use crate::experiment::{Experiment, Scale};
 use crate::log_fs::{FileIdentity, LogFile, LogFs, StdFs};
 use crate::presentation::TrialPresentation;
 
@@ -233,7 +233,7 @@ pub struct ResponseLog {
     schedule: Schedule,
     stimulus_ids: Vec<String>,
     word_pair_ids: Vec<String>,
-    scale_max: i32,
+    scale: Scale,
     next: usize,
     metadata: SessionMetadata,
     /// A failed write could not be rolled back and may have left part of a trial on disk:
@@ -332,7 +332,7 @@ impl ResponseLog {
             schedule,
             stimulus_ids: &stimulus_ids,
             word_pair_ids: &word_pair_ids,
-            scale_max: experiment.scale().max(),
+            scale: experiment.scale().clone(),
             max_session: metadata.sessions.len() as u32 + 1,
         };
 
@@ -384,7 +384,7 @@ impl ResponseLog {
             schedule: schedule.clone(),
             stimulus_ids,
             word_pair_ids,
-            scale_max: experiment.scale().max(),
+            scale: experiment.scale().clone(),
             next,
             metadata,
             poisoned: false,
@@ -442,14 +442,14 @@ impl ResponseLog {
         if let Some((w, r)) = ratings
             .iter()
             .enumerate()
-            .find(|(_, r)| r.abs() > self.scale_max)
+            .find(|(_, r)| !self.scale.contains(**r))
         {
             return Err(LogError::BadRatings {
                 trial: trial_number,
                 message: format!(
-                    "rating {r} for `{}` is off the scale −{m}..{m}",
+                    "rating {r} for `{}` is off the scale {}",
                     self.word_pair_ids[w],
-                    m = self.scale_max
+                    self.scale.describe()
                 ),
             });
         }
@@ -725,7 +725,7 @@ struct LogShape<'a> {
     schedule: &'a Schedule,
     stimulus_ids: &'a [String],
     word_pair_ids: &'a [String],
-    scale_max: i32,
+    scale: Scale,
     max_session: u32,
 }
 
@@ -839,7 +839,7 @@ fn check_row(
     expect("second", fields[3], &shape.stimulus_ids[trial.second])?;
     expect("word_pair", fields[4], &shape.word_pair_ids[word])?;
     match fields[5].parse::<i32>() {
-        Ok(r) if r.abs() <= shape.scale_max => {}
+        Ok(r) if shape.scale.contains(r) => {}
         _ => {
             return Err((
                 "rating",
@@ -942,6 +942,50 @@ fn civil_from_days(days: i64) -> (i64, u32, u32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A forced choice logs −1 and 1, refuses 0 and ±2 before writing, and a log whose CSV
+    /// holds a 0 is refused on reopening, naming the line and the field.
+    #[test]
+    fn a_forced_choice_logs_minus_one_and_one_and_refuses_zero() {
+        let e = crate::experiment::load_edited(crate::experiment::forced_choice).expect("2 points");
+        let tmp = tempfile::tempdir().expect("tmp");
+        let id = ParticipantId::numbered(3);
+        let schedule = Schedule::new(&e, &id).expect("schedule");
+        let info = crate::ParticipantInfo::default();
+        let (mut log, _) = ResponseLog::open(tmp.path(), &e, &schedule, &info).expect("open");
+        let n = e.word_pairs().len();
+        for bad in [0, 2, -2] {
+            let mut r = vec![1; n];
+            r[n - 1] = bad;
+            match log.append(&r, None) {
+                Err(LogError::BadRatings { trial: 1, message }) => {
+                    assert!(message.contains("−1 or 1"), "{message}");
+                }
+                other => panic!("rating {bad}: expected BadRatings, got {other:?}"),
+            }
+        }
+        let alternating: Vec<i32> = (0..n).map(|w| if w % 2 == 0 { 1 } else { -1 }).collect();
+        log.append(&alternating, Some(900)).expect("±1 is on the scale");
+        let csv = log.paths().csv.clone();
+        drop(log);
+        let text = std::fs::read_to_string(&csv).expect("csv");
+        let logged: Vec<i32> = text
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(5).expect("rating").parse().expect("int"))
+            .collect();
+        assert_eq!(logged, alternating);
+        // Reopening accepts ±1 and refuses a hand-edited 0.
+        ResponseLog::open(tmp.path(), &e, &schedule, &info).expect("reopen");
+        let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+        let mut fields: Vec<String> = lines[1].split(',').map(str::to_owned).collect();
+        fields[5] = "0".into();
+        lines[1] = fields.join(",");
+        std::fs::write(&csv, lines.join("\n") + "\n").expect("edit");
+        let refused = ResponseLog::open(tmp.path(), &e, &schedule, &info);
+        let message = format!("{}", refused.err().expect("a 0 is refused"));
+        assert!(message.contains("rating"), "{message}");
+    }
 
     #[test]
     fn dates_match_known_days() {

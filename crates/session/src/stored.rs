@@ -21,11 +21,12 @@ pub enum RatingError {
     UnknownWordPair(String),
     #[error("no rating for word pair `{0}`")]
     MissingWordPair(String),
-    #[error("rating {rating} for `{word_pair}` is off the scale −{max}..{max}")]
+    #[error("rating {rating} for `{word_pair}` is off the scale {scale}")]
     OffScale {
         word_pair: String,
         rating: i64,
-        max: i32,
+        /// The scale's ratings in words ("−2..2", "−1 or 1").
+        scale: String,
     },
 }
 
@@ -36,18 +37,18 @@ pub fn ordered_ratings<'a>(
     given: impl IntoIterator<Item = (&'a str, i64)>,
 ) -> Result<Vec<i32>, RatingError> {
     let pairs = experiment.word_pairs();
-    let max = experiment.scale().max();
     let mut out: Vec<Option<i32>> = vec![None; pairs.len()];
     for (id, rating) in given {
         let index = pairs
             .iter()
             .position(|w| w.id == id)
             .ok_or_else(|| RatingError::UnknownWordPair(id.to_owned()))?;
-        if rating.unsigned_abs() > max.unsigned_abs() as u64 {
+        let on_scale = i32::try_from(rating).is_ok_and(|r| experiment.scale().contains(r));
+        if !on_scale {
             return Err(RatingError::OffScale {
                 word_pair: id.to_owned(),
                 rating,
-                max,
+                scale: experiment.scale().describe(),
             });
         }
         out[index] = Some(rating as i32);
