@@ -403,3 +403,113 @@ fn analyze_regresses_on_the_chosen_scaling() {
         assert!((y - scheffe[s].as_f64().expect("number")).abs() > 1e-6);
     }
 }
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).expect("mkdir");
+    for entry in std::fs::read_dir(from).expect("read_dir") {
+        let entry = entry.expect("entry");
+        let target = to.join(entry.file_name());
+        if entry.file_type().expect("type").is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), &target).expect("copy");
+        }
+    }
+}
+
+/// A two-point forced choice (ratings ±1): Thurstone scales it with the stimuli in their true
+/// order, and Scheffé's analysis (the default) is refused naming the alternatives.
+#[test]
+fn a_forced_choice_experiment_is_scaled_by_thurstone_and_refused_by_scheffe() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let experiment = dir.path().join("fc");
+    copy_dir(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/lace-curtain"),
+        &experiment,
+    );
+    let toml_path = experiment.join("experiment.toml");
+    let toml = std::fs::read_to_string(&toml_path).expect("toml");
+    let start = toml.find("[scale]").expect("[scale]");
+    let end = start + toml[start..].find("[presentation]").expect("[presentation]");
+    let edited = format!(
+        "{}[scale]\npoints = 2\nlabels = [\"right more\", \"left more\"]\n\n{}",
+        &toml[..start],
+        &toml[end..]
+    );
+    std::fs::write(&toml_path, edited).expect("write toml");
+    // Ura: 4 participants judge all 56 ordered pairs of S1..S8; the higher-numbered stimulus
+    // wins except for a deterministic scatter of reversals.
+    let csv = dir.path().join("fc.csv");
+    let mut text = String::from("participant,trial,first,second,word_pair,rating\n");
+    for p in 0..4 {
+        let mut trial = 0;
+        for a in 1..=8i32 {
+            for b in 1..=8i32 {
+                if a != b {
+                    trial += 1;
+                    let flip = (p * 3 + a * 5 + b * 7) % 6 == 0;
+                    let rating = (a - b).signum() * if flip { -1 } else { 1 };
+                    text.push_str(&format!("P{p},{trial},S{a},S{b},pliable_stiff,{rating}\n"));
+                }
+            }
+        }
+    }
+    std::fs::write(&csv, text).expect("write");
+    let json = dir.path().join("fc.json");
+    let output = lacelab()
+        .arg("analyze")
+        .arg(&csv)
+        .arg("--experiment")
+        .arg(&experiment)
+        .args(["--scaling", "thurstone", "--json"])
+        .arg(&json)
+        .output()
+        .expect("runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let value: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    let fit = &value["scalings"][0];
+    assert_eq!(fit["scaling"], "thurstone", "{fit}");
+    let v: Vec<f64> = (1..=8)
+        .map(|k| {
+            fit["scale_values"][format!("S{k}")]
+                .as_f64()
+                .expect("number")
+        })
+        .collect();
+    // Kendall τ between the scale values and the true order (1 = the same order).
+    let mut concordant = 0i32;
+    let mut discordant = 0i32;
+    for i in 0..8 {
+        for j in i + 1..8 {
+            if v[j] > v[i] {
+                concordant += 1;
+            } else {
+                discordant += 1;
+            }
+        }
+    }
+    let tau = f64::from(concordant - discordant) / 28.0;
+    assert!(tau >= 0.8 && v[7] > v[0], "τ = {tau}: {v:?}");
+    assert!(value["notes"].as_array().expect("notes").iter().any(|n| {
+        n.as_str()
+            .is_some_and(|n| n.contains("two-point forced choice"))
+    }));
+    let refused = lacelab()
+        .arg("analyze")
+        .arg(&csv)
+        .arg("--experiment")
+        .arg(&experiment)
+        .output()
+        .expect("runs");
+    assert!(!refused.status.success());
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        stderr.contains("forced choice") && stderr.contains("--scaling thurstone"),
+        "{stderr}"
+    );
+}

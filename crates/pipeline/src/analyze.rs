@@ -77,6 +77,8 @@ pub struct AnalyzeOutcome {
 struct FromExperiment {
     method: Method,
     scale: Scale,
+    /// The scale is a two-point forced choice (ratings ±1, no midpoint).
+    forced_choice: bool,
     stimuli: Vec<String>,
     attributes: StimulusAttributes,
 }
@@ -91,6 +93,7 @@ fn load_experiment(dir: &Path, model: Option<&OpticMotionModel>) -> anyhow::Resu
         scale: Scale {
             half_width: experiment.scale().max(),
         },
+        forced_choice: experiment.scale().is_forced_choice(),
         attributes: stimulus_attributes(&experiment, &dir.display().to_string(), model),
         stimuli,
     })
@@ -140,7 +143,35 @@ pub fn analyze(options: &AnalyzeOptions) -> anyhow::Result<AnalyzeOutcome> {
             })
             .collect();
     }
-    let request = &options.scaling;
+    let mut request = options.scaling.clone();
+    if let Some(e) = experiment.as_ref().filter(|e| e.forced_choice) {
+        let preference = request
+            .scalings
+            .iter()
+            .copied()
+            .find(|s| matches!(s, Scaling::Thurstone | Scaling::BradleyTerry));
+        let Some(preference) = preference.filter(|_| {
+            !request.scalings.contains(&Scaling::Scheffe)
+                && request.regress_on != Some(Scaling::Scheffe)
+        }) else {
+            anyhow::bail!(
+                "the experiment is a two-point forced choice (ratings −1 or 1, no midpoint): \
+                 Scheffé's analysis needs the \"no difference\" point; analyse it with \
+                 --scaling thurstone or --scaling bradley-terry"
+            );
+        };
+        if request.regress_on.is_none() {
+            request.regress_on = Some(preference);
+        }
+        debug_assert_eq!(e.scale.half_width, 1);
+        analysis.notes.push(
+            "a two-point forced choice: the values under `scales` are Scheffé's estimates from \
+             the ±1 ratings, used only to order the stimuli; the scale values are the preference \
+             models' under `scalings`"
+                .to_owned(),
+        );
+    }
+    let request = &request;
     let mut wanted: Vec<Scaling> = request.scalings.clone();
     if let Some(s) = request.regress_on
         && !wanted.contains(&s)
