@@ -304,6 +304,74 @@ fn a_trial_filled_by_keyboard_only_is_logged() {
     assert_eq!(got, vec![-2, -1, 0, 1, 2, 2, -1, 0, 1, 1]);
 }
 
+/// The bundled experiment.toml with its scale turned into a two-point forced choice.
+fn forced_choice(toml: &str) -> String {
+    let start = toml.find("[scale]").expect("[scale]");
+    let end = start + toml[start..].find("[presentation]").expect("[presentation]");
+    format!(
+        "{}[scale]\npoints = 2\nlabels = [\"right more\", \"left more\"]\n\n{}",
+        &toml[..start],
+        &toml[end..]
+    )
+}
+
+#[test]
+fn a_forced_choice_trial_filled_by_keyboard_is_logged_as_minus_one_or_one() {
+    let f = fixture(|t| forced_choice(&no_practice(t)));
+    let data = f.config.data_dir.clone();
+    let mut h = harness(f.config);
+    set_up(&mut h, "P05");
+    h.key_press(egui::Key::Enter);
+    h.run_steps(2);
+    assert_eq!(screen(&h), Screen::Trial);
+    wait_loaded(&mut h);
+    // Two choices per row, no midpoint.
+    let (positive, negative) = word_pairs(&h)[0].clone();
+    for label in ["right more", "left more"] {
+        let name = format!("{positive}–{negative}: {label}");
+        assert!(h.query_by_label(&name).is_some(), "no choice {name}");
+    }
+    // One key per side: 1 = −1 (right), 2 = +1 (left); 3 is no choice; ← / → from nothing
+    // pick that side and stay at the end.
+    let rows: [&[egui::Key]; 10] = [
+        &[egui::Key::Num1],
+        &[egui::Key::Num2],
+        &[egui::Key::Num3, egui::Key::ArrowLeft],
+        &[egui::Key::ArrowRight],
+        &[egui::Key::ArrowRight, egui::Key::ArrowRight],
+        &[egui::Key::ArrowRight, egui::Key::ArrowLeft],
+        &[egui::Key::ArrowLeft, egui::Key::ArrowLeft],
+        &[egui::Key::Num2],
+        &[egui::Key::Num1],
+        &[egui::Key::Num3],
+    ];
+    for (row, keys) in rows.iter().enumerate() {
+        for key in *keys {
+            h.key_press(*key);
+            h.step();
+        }
+        if row < 9 {
+            h.key_press(egui::Key::ArrowDown);
+            h.step();
+        }
+    }
+    // The last row got only the 3: nothing chosen, Next stays disabled.
+    assert_eq!(h.state().flow().expect("flow").ratings()[9], None);
+    assert!(!next_enabled(&h));
+    h.key_press(egui::Key::Enter);
+    h.run_steps(2);
+    assert!(!data.join("P05.csv").exists() || csv_rows(&data.join("P05.csv")).is_empty());
+    h.key_press(egui::Key::Num2);
+    h.step();
+    h.key_press(egui::Key::Enter);
+    h.run_steps(2);
+    let got: Vec<i32> = csv_rows(&data.join("P05.csv"))
+        .iter()
+        .map(|r| r[5].parse().expect("rating"))
+        .collect();
+    assert_eq!(got, vec![-1, 1, -1, 1, 1, -1, -1, 1, -1, 1]);
+}
+
 #[test]
 fn next_stays_disabled_until_every_row_is_answered() {
     let f = fixture(no_practice);

@@ -14,15 +14,7 @@ pub fn choice_label(positive: &str, negative: &str, label: &str) -> String {
 
 /// The ratings a row offers, most negative first, one per label.
 pub fn scale_choices(scale: &Scale) -> Vec<i32> {
-    let n = scale.labels().len() as i32;
-    let on_scale: Vec<i32> = (-n..=n).filter(|&v| scale.contains(v)).collect();
-    if on_scale.len() == scale.labels().len() {
-        on_scale
-    } else {
-        // The scale's labels define the choices; centre them on 0.
-        let max = scale.max();
-        (0..n).map(|k| k - max).collect()
-    }
+    scale.ratings()
 }
 
 /// One keyboard step on a row: ← / → from `current` (nothing chosen yet: the choice just
