@@ -15,7 +15,12 @@
 //!   bias δ_w ~ N(0, order_bias_sd²) (positive favours the first-presented stimulus), an
 //!   individual order bias δ_wl ~ N(0, individual_order_sd²), a scale-usage factor
 //!   s_l = exp(N(0, scale_usage_sd²)) and noise ε ~ N(0, noise_sd²);
-//! - thresholds at ±½, ±1½, …: rating = clamp(round(d), −h, h), h = (points − 1)/2.
+//! - thresholds at ±½, ±1½, …: rating = clamp(round(d), −h, h), h = (points − 1)/2, unless
+//!   the observers' [`ScaleUse`] moves them (compressed: the ends are never used; extreme:
+//!   only 0 and the ends; shifted: every threshold moved by ±¾ step, the sign alternating
+//!   between observers; mixed: the four uses in turn, observer by observer);
+//! - a two-point forced choice (`points = 2`) has one threshold, at 0 (moved by the shift of a
+//!   shifted observer): rating = +1 if d ≥ 0, else −1.
 //!
 //! Observers are `P001`, `P002`, … and follow exactly the schedules a real session of that id
 //! would get. Each observer's draws come from a generator seeded by (seed, id), so adding
@@ -80,6 +85,72 @@ impl std::str::FromStr for SpecularReading {
     }
 }
 
+/// How the simulated observers use the rating scale: where their category thresholds lie.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScaleUse {
+    /// Thresholds at ±½, ±1½, …: every step of the scale is one latent unit.
+    #[default]
+    Even,
+    /// The outermost thresholds at ±∞: the ends (±h) are never used; a forced choice as even.
+    Compressed,
+    /// Any |d| ≥ ½ goes to the end of its side: only 0 and ±h are used; a forced choice as
+    /// even.
+    Extreme,
+    /// All thresholds moved by ¾ step: up (the observer says "first more" less readily) for
+    /// odd-numbered observers, down for even-numbered ones.
+    Shifted,
+    /// Observer l uses even, compressed, extreme, shifted for l mod 4 = 1, 2, 3, 0.
+    Mixed,
+}
+
+/// The shift of a shifted observer's thresholds, in scale steps.
+pub const THRESHOLD_SHIFT: f64 = 0.75;
+
+impl ScaleUse {
+    pub const ALL: [ScaleUse; 5] = [
+        ScaleUse::Even,
+        ScaleUse::Compressed,
+        ScaleUse::Extreme,
+        ScaleUse::Shifted,
+        ScaleUse::Mixed,
+    ];
+
+    /// `even`, `compressed`, `extreme`, `shifted` or `mixed`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ScaleUse::Even => "even",
+            ScaleUse::Compressed => "compressed",
+            ScaleUse::Extreme => "extreme",
+            ScaleUse::Shifted => "shifted",
+            ScaleUse::Mixed => "mixed",
+        }
+    }
+
+    /// The use of observer number `l` (from 1): itself, or for `Mixed` one of the four in turn.
+    pub fn of_observer(self, l: u64) -> ScaleUse {
+        match (self, l % 4) {
+            (ScaleUse::Mixed, 1) => ScaleUse::Even,
+            (ScaleUse::Mixed, 2) => ScaleUse::Compressed,
+            (ScaleUse::Mixed, 3) => ScaleUse::Extreme,
+            (ScaleUse::Mixed, _) => ScaleUse::Shifted,
+            (other, _) => other,
+        }
+    }
+}
+
+impl std::str::FromStr for ScaleUse {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        ScaleUse::ALL
+            .into_iter()
+            .find(|u| u.name() == s)
+            .ok_or_else(|| {
+                format!("`{s}`: expected even, compressed, extreme, shifted or mixed")
+            })
+    }
+}
+
 /// Settings of the simulated observers. The spreads are in latent units, where one scale step
 /// is 1 (the thresholds sit at ±½, ±1½, …).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -98,6 +169,8 @@ pub struct ObserverConfig {
     pub scale_usage_sd: f64,
     /// The sign of specular reflectance in the flexibility and weight impressions.
     pub specular_reading: SpecularReading,
+    /// How the observers use the scale (where their thresholds lie).
+    pub scale_use: ScaleUse,
 }
 
 impl ObserverConfig {
@@ -115,6 +188,7 @@ impl ObserverConfig {
             individual_order_sd: 0.1,
             scale_usage_sd: 0.15,
             specular_reading: SpecularReading::Text,
+            scale_use: ScaleUse::Even,
         }
     }
 }
@@ -287,7 +361,7 @@ pub fn simulate_observers(
     }
     let stimuli = stimulus_features(experiment)?;
     let t = stimuli.len();
-    let max = experiment.scale().max();
+    let scale = experiment.scale();
 
     let word_pairs: Vec<WordPairTruth> = experiment
         .word_pairs()
@@ -339,6 +413,7 @@ pub fn simulate_observers(
             id.as_str().as_bytes(),
         );
         let scale_usage = (config.scale_usage_sd * normal(&mut rng)).exp();
+        let thresholds = Thresholds::of(config.scale_use.of_observer(l), l, scale);
         let own_order: Vec<f64> = word_pairs
             .iter()
             .map(|_| config.individual_order_sd * normal(&mut rng))
@@ -363,7 +438,7 @@ pub fn simulate_observers(
                     first: stimuli[trial.first].id.clone(),
                     second: stimuli[trial.second].id.clone(),
                     word_pair: wp.id.clone(),
-                    rating: threshold(d, max),
+                    rating: thresholds.rate(d),
                     session: 1,
                     response_ms: None,
                     timestamp: None,
@@ -414,9 +489,48 @@ pub fn simulate_observers(
     })
 }
 
-/// Thresholds at ±½, ±1½, …: the nearest scale value, clamped to the scale's ends.
-fn threshold(d: f64, max: i32) -> i32 {
-    (d.round() as i32).clamp(-max, max)
+/// One observer's category thresholds on the experiment's scale.
+#[derive(Debug, Clone, Copy)]
+struct Thresholds {
+    use_: ScaleUse,
+    /// Largest rating h.
+    max: i32,
+    forced_choice: bool,
+    /// Amount the thresholds are moved up, in steps.
+    shift: f64,
+}
+
+impl Thresholds {
+    /// The thresholds of observer number `l` using the scale as `use_` (never `Mixed`).
+    fn of(use_: ScaleUse, l: u64, scale: &crate::experiment::Scale) -> Thresholds {
+        let shift = match use_ {
+            ScaleUse::Shifted if l % 2 == 1 => THRESHOLD_SHIFT,
+            ScaleUse::Shifted => -THRESHOLD_SHIFT,
+            _ => 0.0,
+        };
+        Thresholds {
+            use_,
+            max: scale.max(),
+            forced_choice: scale.is_forced_choice(),
+            shift,
+        }
+    }
+
+    /// The rating of the latent difference `d`.
+    fn rate(&self, d: f64) -> i32 {
+        let d = d - self.shift;
+        if self.forced_choice {
+            return if d >= 0.0 { 1 } else { -1 };
+        }
+        let h = self.max;
+        let nearest = (d.round() as i32).clamp(-h, h);
+        match self.use_ {
+            // With three points the ends are the only non-zero ratings: keep them.
+            ScaleUse::Compressed if h >= 2 => nearest.clamp(1 - h, h - 1),
+            ScaleUse::Extreme => nearest.signum() * h,
+            _ => nearest,
+        }
+    }
 }
 
 fn stimulus_features(experiment: &Experiment) -> Result<Vec<StimulusTruth>, SimulateError> {
@@ -586,6 +700,97 @@ mod tests {
         };
         assert_eq!(rating("S1", "S8"), 2);
         assert_eq!(rating("S8", "S1"), -2);
+    }
+
+    #[test]
+    fn a_forced_choice_rates_minus_one_or_one_with_the_sign_of_the_difference() {
+        let e = crate::experiment::load_edited(crate::experiment::forced_choice).expect("2 points");
+        let sim = simulate_observers(&e, &ObserverConfig::new(6, 4)).expect("simulate");
+        assert!(sim.rows.iter().all(|r| r.rating == 1 || r.rating == -1));
+        assert!(sim.rows.iter().any(|r| r.rating == 1) && sim.rows.iter().any(|r| r.rating == -1));
+        assert_eq!(
+            sim,
+            simulate_observers(&e, &ObserverConfig::new(6, 4)).expect("again")
+        );
+        let mut quiet = ObserverConfig::new(1, 3);
+        quiet.individual_sd = 0.0;
+        quiet.noise_sd = 0.0;
+        quiet.order_bias_sd = 0.0;
+        quiet.individual_order_sd = 0.0;
+        quiet.scale_usage_sd = 0.0;
+        let sim = simulate_observers(&e, &quiet).expect("simulate");
+        let rating = |first: &str, second: &str| {
+            sim.rows
+                .iter()
+                .find(|r| r.first == first && r.second == second && r.word_pair == "pliable_stiff")
+                .expect("Ura has every ordered pair")
+                .rating
+        };
+        assert_eq!(rating("S1", "S8"), 1);
+        assert_eq!(rating("S8", "S1"), -1);
+    }
+
+    #[test]
+    fn scale_use_moves_the_thresholds_as_stated_and_leaves_the_latent_draws_alone() {
+        let e = bundled::lace_curtain();
+        let run = |use_: ScaleUse| {
+            let mut config = ObserverConfig::new(12, 5);
+            config.scale_use = use_;
+            simulate_observers(&e, &config).expect("simulate")
+        };
+        let used = |sim: &Simulation, who: Option<&str>| {
+            let mut counts = [0usize; 5];
+            for r in sim
+                .rows
+                .iter()
+                .filter(|r| who.is_none_or(|w| r.participant == w))
+            {
+                counts[(r.rating + 2) as usize] += 1;
+            }
+            counts
+        };
+        let mean_of = |sim: &Simulation, who: &str| {
+            let r: Vec<f64> = sim
+                .rows
+                .iter()
+                .filter(|r| r.participant == who)
+                .map(|r| f64::from(r.rating))
+                .collect();
+            r.iter().sum::<f64>() / r.len() as f64
+        };
+        let even = run(ScaleUse::Even);
+        let c = used(&even, None);
+        assert!(c.iter().all(|&n| n > 0), "even uses every point: {c:?}");
+        // Compressed: never the ends, still both sides.
+        let compressed = run(ScaleUse::Compressed);
+        let c = used(&compressed, None);
+        assert!(c[0] == 0 && c[4] == 0 && c[1] > 0 && c[3] > 0, "{c:?}");
+        // Extreme: only 0 and the ends.
+        let extreme = run(ScaleUse::Extreme);
+        let c = used(&extreme, None);
+        assert!(c[1] == 0 && c[3] == 0 && c[0] > 0 && c[2] > 0 && c[4] > 0, "{c:?}");
+        // Shifted: odd observers rate lower, even ones higher; with even thresholds the two
+        // agree (Ura: every ordered pair, so the scale values cancel in an observer's mean).
+        let shifted = run(ScaleUse::Shifted);
+        let gap = mean_of(&shifted, "P002") - mean_of(&shifted, "P001");
+        assert!(gap > 0.8, "shifted gap {gap}");
+        let gap = mean_of(&even, "P002") - mean_of(&even, "P001");
+        assert!(gap.abs() < 0.4, "even gap {gap}");
+        // Mixed: observer by observer in turn.
+        let mixed = run(ScaleUse::Mixed);
+        let c = used(&mixed, Some("P002"));
+        assert!(c[0] == 0 && c[4] == 0, "P002 compressed: {c:?}");
+        let c = used(&mixed, Some("P003"));
+        assert!(c[1] == 0 && c[3] == 0, "P003 extreme: {c:?}");
+        assert_eq!(used(&mixed, Some("P001")), used(&even, Some("P001")));
+        // The latent draws do not depend on the scale use, and a run repeats bitwise.
+        for sim in [&compressed, &extreme, &shifted, &mixed] {
+            assert_eq!(sim.truth.observers, even.truth.observers);
+            assert_eq!(sim.truth.word_pairs, even.truth.word_pairs);
+        }
+        assert_eq!(compressed, run(ScaleUse::Compressed));
+        assert_eq!("shifted".parse::<ScaleUse>(), Ok(ScaleUse::Shifted));
+        assert!("wide".parse::<ScaleUse>().is_err());
     }
 
     #[test]
