@@ -430,7 +430,10 @@ fn a_forced_choice_experiment_is_scaled_by_thurstone_and_refused_by_scheffe() {
     let toml_path = experiment.join("experiment.toml");
     let toml = std::fs::read_to_string(&toml_path).expect("toml");
     let start = toml.find("[scale]").expect("[scale]");
-    let end = start + toml[start..].find("[presentation]").expect("[presentation]");
+    let end = start
+        + toml[start..]
+            .find("[presentation]")
+            .expect("[presentation]");
     let edited = format!(
         "{}[scale]\npoints = 2\nlabels = [\"right more\", \"left more\"]\n\n{}",
         &toml[..start],
@@ -512,4 +515,80 @@ fn a_forced_choice_experiment_is_scaled_by_thurstone_and_refused_by_scheffe() {
         stderr.contains("forced choice") && stderr.contains("--scaling thurstone"),
         "{stderr}"
     );
+}
+
+/// `observers simulate` on a forced-choice copy of the bundled experiment writes only ±1,
+/// which `analyze --scaling bradley-terry` scales; on the five-point original
+/// `--scale-use compressed` never writes the ends.
+#[test]
+fn simulated_forced_choice_and_compressed_observers_write_what_the_options_say() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bundled = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/lace-curtain");
+    let experiment = dir.path().join("fc");
+    copy_dir(&bundled, &experiment);
+    let toml_path = experiment.join("experiment.toml");
+    let toml = std::fs::read_to_string(&toml_path).expect("toml");
+    let start = toml.find("[scale]").expect("[scale]");
+    let end = start
+        + toml[start..]
+            .find("[presentation]")
+            .expect("[presentation]");
+    let edited = format!(
+        "{}[scale]\npoints = 2\nlabels = [\"right more\", \"left more\"]\n\n{}",
+        &toml[..start],
+        &toml[end..]
+    );
+    std::fs::write(&toml_path, edited).expect("write toml");
+    let ratings = |csv: &Path| -> Vec<i32> {
+        std::fs::read_to_string(csv)
+            .expect("csv")
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(5).expect("rating").parse().expect("int"))
+            .collect()
+    };
+    let simulate = |experiment: &Path, csv: &Path, scale_use: &str| {
+        let out = lacelab()
+            .args(["observers", "simulate"])
+            .arg(experiment)
+            .args(["-n", "6", "--seed", "2", "--scale-use", scale_use, "-o"])
+            .arg(csv)
+            .output()
+            .expect("runs");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let fc = dir.path().join("fc.csv");
+    simulate(&experiment, &fc, "shifted");
+    let r = ratings(&fc);
+    assert!(r.iter().all(|&x| x == 1 || x == -1), "{r:?}");
+    assert!(r.contains(&1) && r.contains(&-1));
+    let json = dir.path().join("fc.json");
+    let out = lacelab()
+        .arg("analyze")
+        .arg(&fc)
+        .arg("--experiment")
+        .arg(&experiment)
+        .args(["--scaling", "bradley-terry", "--json"])
+        .arg(&json)
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let value: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    assert_eq!(value["scalings"][0]["scaling"], "bradley-terry");
+    let compressed = dir.path().join("compressed.csv");
+    simulate(&bundled, &compressed, "compressed");
+    let r = ratings(&compressed);
+    assert!(r.iter().all(|x| x.abs() <= 1) && r.contains(&1) && r.contains(&-1));
+    let even = dir.path().join("even.csv");
+    simulate(&bundled, &even, "even");
+    assert!(ratings(&even).iter().any(|x| x.abs() == 2));
 }

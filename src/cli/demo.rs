@@ -115,6 +115,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         output: responses.clone(),
         truth: None,
         specular_reading: lacelab_session::SpecularReading::Text,
+        scale_use: lacelab_session::ScaleUse::Even,
     };
     let simulated = observers::simulate(&experiment, &observer_options)?;
     cli_observers::print_simulated(&experiment, &observer_options, &simulated);

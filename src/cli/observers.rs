@@ -74,6 +74,12 @@ pub struct SimulateArgs {
     /// weight impressions: text (the bundled fabrics follow it) or caption (Fig. 8).
     #[arg(long, default_value = "text")]
     pub specular_reading: SpecularReading,
+    /// How the observers use the rating scale: even (thresholds at ±½, ±1½, …), compressed
+    /// (never the ends), extreme (only 0 and the ends), shifted (thresholds moved ¾ step, up
+    /// for odd observers, down for even ones) or mixed (the four in turn). A two-point forced
+    /// choice gives ±1 with any of them.
+    #[arg(long, default_value = "even")]
+    pub scale_use: lacelab_session::ScaleUse,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -99,6 +105,7 @@ fn simulate_options(args: SimulateArgs) -> observers::SimulateOptions {
         output: args.output,
         truth: args.truth,
         specular_reading: args.specular_reading,
+        scale_use: args.scale_use,
     }
 }
 

@@ -307,7 +307,10 @@ fn a_trial_filled_by_keyboard_only_is_logged() {
 /// The bundled experiment.toml with its scale turned into a two-point forced choice.
 fn forced_choice(toml: &str) -> String {
     let start = toml.find("[scale]").expect("[scale]");
-    let end = start + toml[start..].find("[presentation]").expect("[presentation]");
+    let end = start
+        + toml[start..]
+            .find("[presentation]")
+            .expect("[presentation]");
     format!(
         "{}[scale]\npoints = 2\nlabels = [\"right more\", \"left more\"]\n\n{}",
         &toml[..start],

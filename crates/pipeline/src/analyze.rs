@@ -275,6 +275,7 @@ mod tests {
                 output: responses.clone(),
                 truth: None,
                 specular_reading: lacelab_session::SpecularReading::Text,
+                scale_use: lacelab_session::ScaleUse::Even,
             },
         )
         .expect("test");

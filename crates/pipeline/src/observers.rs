@@ -10,7 +10,8 @@ use lacelab_analysis::{
     parse_responses_csv,
 };
 use lacelab_session::{
-    Experiment, FEATURES, ObserverConfig, SpecularReading, simulate_observers, write_responses_csv,
+    Experiment, FEATURES, ObserverConfig, ScaleUse, SpecularReading, simulate_observers,
+    write_responses_csv,
 };
 
 use crate::attributes::{candidate_predictors, experiment_attribute_names, stimulus_attributes};
@@ -29,6 +30,8 @@ pub struct SimulateOptions {
     pub truth: Option<PathBuf>,
     /// Which reading of the paper sets the sign of specular reflectance in the impressions.
     pub specular_reading: SpecularReading,
+    /// How the observers use the rating scale (where their thresholds lie).
+    pub scale_use: ScaleUse,
 }
 
 /// What a simulation wrote.
@@ -48,6 +51,7 @@ pub fn simulate(
 ) -> anyhow::Result<SimulateOutcome> {
     let mut config = ObserverConfig::new(options.n_observers, options.seed);
     config.specular_reading = options.specular_reading;
+    config.scale_use = options.scale_use;
     let sim = simulate_observers(experiment, &config)?;
     let truth_path = options
         .truth
@@ -253,6 +257,7 @@ mod tests {
                 output: output.clone(),
                 truth: None,
                 specular_reading: SpecularReading::Text,
+                scale_use: ScaleUse::Even,
             },
         )
         .expect("test");

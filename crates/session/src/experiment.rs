@@ -831,7 +831,10 @@ pub(crate) fn load_edited(edit: impl Fn(&str) -> String) -> Result<Experiment, E
 #[cfg(test)]
 pub(crate) fn forced_choice(text: &str) -> String {
     let start = text.find("[scale]").expect("[scale] section");
-    let end = start + text[start..].find("[presentation]").expect("[presentation] section");
+    let end = start
+        + text[start..]
+            .find("[presentation]")
+            .expect("[presentation] section");
     format!(
         "{}[scale]\npoints = 2\nlabels = [\"right more\", \"left more\"]\n\n{}",
         &text[..start],

@@ -38,7 +38,8 @@ pub use log::{
 pub use log_fs::{FaultyFs, FileIdentity, LogFile, LogFs, ReadOnly, StdFs, WriteFault};
 pub use observers::{
     FEATURES, ObserverConfig, ObserverTruth, ScaleUse, Simulation, SpecularReading, StimulusTruth,
-    THRESHOLD_SHIFT, Truth, WordPairTruth, coefficients_for, coefficients_for_reading, design_balance, simulate_observers,
+    THRESHOLD_SHIFT, Truth, WordPairTruth, coefficients_for, coefficients_for_reading,
+    design_balance, simulate_observers,
 };
 pub use presentation::{
     DEFAULT_ISI_S, DEFAULT_MAX_DROPPED, PassTimes, TrialPresentation, ViewPresentation,

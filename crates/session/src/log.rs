@@ -965,7 +965,8 @@ mod tests {
             }
         }
         let alternating: Vec<i32> = (0..n).map(|w| if w % 2 == 0 { 1 } else { -1 }).collect();
-        log.append(&alternating, Some(900)).expect("±1 is on the scale");
+        log.append(&alternating, Some(900))
+            .expect("±1 is on the scale");
         let csv = log.paths().csv.clone();
         drop(log);
         let text = std::fs::read_to_string(&csv).expect("csv");

@@ -145,9 +145,7 @@ impl std::str::FromStr for ScaleUse {
         ScaleUse::ALL
             .into_iter()
             .find(|u| u.name() == s)
-            .ok_or_else(|| {
-                format!("`{s}`: expected even, compressed, extreme, shifted or mixed")
-            })
+            .ok_or_else(|| format!("`{s}`: expected even, compressed, extreme, shifted or mixed"))
     }
 }
 
@@ -768,7 +766,10 @@ mod tests {
         // Extreme: only 0 and the ends.
         let extreme = run(ScaleUse::Extreme);
         let c = used(&extreme, None);
-        assert!(c[1] == 0 && c[3] == 0 && c[0] > 0 && c[2] > 0 && c[4] > 0, "{c:?}");
+        assert!(
+            c[1] == 0 && c[3] == 0 && c[0] > 0 && c[2] > 0 && c[4] > 0,
+            "{c:?}"
+        );
         // Shifted: odd observers rate lower, even ones higher; with even thresholds the two
         // agree (Ura: every ordered pair, so the scale values cancel in an observer's mean).
         let shifted = run(ScaleUse::Shifted);
