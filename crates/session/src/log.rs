@@ -984,7 +984,10 @@ mod tests {
         lines[1] = fields.join(",");
         std::fs::write(&csv, lines.join("\n") + "\n").expect("edit");
         let refused = ResponseLog::open(tmp.path(), &e, &schedule, &info);
-        let message = format!("{}", refused.err().expect("a 0 is refused"));
+        let Err(e) = refused else {
+            panic!("a 0 is refused")
+        };
+        let message = e.to_string();
         assert!(message.contains("rating"), "{message}");
     }
 
