@@ -63,7 +63,9 @@ for (link in c("probit", "logit")) {
   # for the canonical logit; clm of the same binary data gives the observed-information ones.
   bx <- sapply(lv[-1], function(s) (b$first == s) - (b$second == s))
   cb <- clm(factor(w1) ~ bx, link = link, control = clm.control(gradTol = 1e-10))
-  out(paste0("btm_", link, "_observed_se"), sqrt(diag(vcov(cb)))[c(-1, 1)])
+  # clm lists the threshold first; the coefficients then the threshold, as BTm's order.
+  se <- sqrt(diag(vcov(cb)))
+  out(paste0("btm_", link, "_observed_se"), se[c(seq_along(se)[-1], 1)])
 }
 "#;
 
@@ -118,13 +120,17 @@ fn run_r(
         .output();
     let output = match output {
         Ok(o) if o.status.success() => o,
+        // R runs but the reference script fails: a missing package may skip (it is a part
+        // this machine lacks), anything else is a broken check and fails.
         Ok(o) => {
-            let message = format!(
-                "Rscript failed (are r-cran-ordinal and r-cran-bradleyterry2 installed?): {}",
-                String::from_utf8_lossy(&o.stderr)
+            let stderr = String::from_utf8_lossy(&o.stderr);
+            let message = format!("Rscript failed: {stderr}");
+            let missing_package = stderr.contains("there is no package called");
+            assert!(!required && missing_package, "{message}");
+            eprintln!(
+                "skipped: {message} (install r-cran-ordinal and r-cran-bradleyterry2; set \
+                 LACELAB_REQUIRE_R=1 to fail instead)"
             );
-            assert!(!required, "{message}");
-            eprintln!("skipped: {message}");
             return None;
         }
         Err(e) => {
