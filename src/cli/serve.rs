@@ -8,13 +8,13 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::Context;
-use lacelab_server::{AppState, FrameSet, OnlineSettings, StimulusSet, Store};
+use lacelab_server::{AppState, FrameSet, StimulusSet, Store};
 use lacelab_session::Experiment;
 use lacelab_stimuli::{BakeScope, Manifest};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Experiment folder (experiment.toml, fabrics/, scenes/, optional online.toml).
+    /// Experiment folder (experiment.toml with its optional [online] table, fabrics/, scenes/).
     pub experiment: PathBuf,
     /// Address to listen on. Put a TLS reverse proxy in front for the internet (docs/server.md).
     #[arg(long, default_value = "127.0.0.1:8080")]
@@ -97,7 +97,8 @@ fn stimulus_set(
 pub fn run(args: Args) -> anyhow::Result<()> {
     let experiment = Experiment::load_dir(&args.experiment)
         .with_context(|| format!("loading the experiment in {}", args.experiment.display()))?;
-    let settings = OnlineSettings::load_dir(&args.experiment).map_err(anyhow::Error::msg)?;
+    lacelab_server::settings::refuse_separate_file(&args.experiment).map_err(anyhow::Error::msg)?;
+    let settings = experiment.online().clone();
     let stimuli_dir = args
         .stimuli
         .clone()

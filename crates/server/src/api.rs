@@ -524,11 +524,21 @@ async fn returning(
     }
     let policy = &state.settings.resume;
     if row.next_trial > 0 {
-        if policy.returning == Returning::Refuse {
-            return Err(ApiError::Conflict(format!(
-                "participant {} has already started this experiment and may not start again",
-                row.id
-            )));
+        match policy.returning {
+            Returning::Refuse => {
+                return Err(ApiError::Conflict(format!(
+                    "participant {} has already started this experiment and may not start again",
+                    row.id
+                )));
+            }
+            // Starting over needs no resume window: nothing of the earlier run continues.
+            Returning::Restart => {
+                return Ok(state
+                    .store
+                    .restart(&row.id, &new_token(), &state.stimulus_keys())
+                    .await?);
+            }
+            Returning::Resume => {}
         }
         let idle_h = (now_ms() - row.last_seen_ms) as f64 / 3_600_000.0;
         if idle_h > policy.within_hours {

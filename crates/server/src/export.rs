@@ -36,8 +36,19 @@ pub async fn export(
                 p.experiment_hash
             )));
         }
-        let trials = store.trials_of(&p.id).await?;
-        let sittings = store.sittings_of(&p.id).await?;
+        // After a restart the files show the run from its first sitting on, numbered from 1:
+        // the same files as for a participant who started there (the earlier run's trials
+        // stay in the store's set-aside tables).
+        let offset = p.first_sitting.saturating_sub(1);
+        let mut trials = store.trials_of(&p.id).await?;
+        for t in &mut trials {
+            t.session -= offset;
+        }
+        let mut sittings = store.sittings_of(&p.id).await?;
+        sittings.retain(|s| s.sitting >= p.first_sitting);
+        for s in &mut sittings {
+            s.sitting -= offset;
+        }
         let mut metadata =
             new_metadata(experiment, &schedule, p.age_band.clone(), p.gender.clone());
         metadata.sessions = sittings

@@ -18,7 +18,10 @@ use sqlx::{AnyPool, Row};
 
 /// The migrations, in order: (version, SQL). Applied in one transaction each and recorded in
 /// `lacelab_schema`; a store newer than this build is refused.
-const MIGRATIONS: &[(i64, &str)] = &[(1, include_str!("../migrations/0001_responses.sql"))];
+const MIGRATIONS: &[(i64, &str)] = &[
+    (1, include_str!("../migrations/0001_responses.sql")),
+    (2, include_str!("../migrations/0002_restarts.sql")),
+];
 
 /// What went wrong in the store (internal: never shown to participants).
 #[derive(Debug, thiserror::Error)]
@@ -51,6 +54,8 @@ pub struct ParticipantRow {
     pub created_at: String,
     pub last_seen_ms: i64,
     pub completed_at: Option<String>,
+    /// First sitting of the current run (1, or the sitting of the last restart).
+    pub first_sitting: u32,
 }
 
 /// One sitting as stored.
@@ -240,8 +245,8 @@ impl Store {
     pub async fn participant(&self, id: &str) -> Result<Option<ParticipantRow>, StoreError> {
         let row = sqlx::query(
             "SELECT id, experiment_hash, schedule_seed, n_trials, next_trial, sitting, \
-             sitting_token, age_band, gender, created_at, last_seen_ms, completed_at \
-             FROM participants WHERE id = $1",
+             sitting_token, age_band, gender, created_at, last_seen_ms, completed_at, \
+             first_sitting FROM participants WHERE id = $1",
         )
         .bind(id)
         .fetch_optional(&self.pool)
@@ -252,8 +257,8 @@ impl Store {
     pub async fn participants(&self) -> Result<Vec<ParticipantRow>, StoreError> {
         let rows = sqlx::query(
             "SELECT id, experiment_hash, schedule_seed, n_trials, next_trial, sitting, \
-             sitting_token, age_band, gender, created_at, last_seen_ms, completed_at \
-             FROM participants ORDER BY id",
+             sitting_token, age_band, gender, created_at, last_seen_ms, completed_at, \
+             first_sitting FROM participants ORDER BY id",
         )
         .fetch_all(&self.pool)
         .await?;
@@ -342,6 +347,83 @@ impl Store {
         self.participant(id)
             .await?
             .ok_or_else(|| StoreError::Invalid(format!("participant {id} vanished")))
+    }
+
+    /// Starts `id` over: a new sitting held by `token` at the first trial. The trials answered
+    /// so far move to `set_aside_trials`/`set_aside_ratings` (kept, not exported) in the same
+    /// transaction, so the exactly-once key of the new run starts empty.
+    pub async fn restart(
+        &self,
+        id: &str,
+        token: &str,
+        stimuli: &str,
+    ) -> Result<ParticipantRow, StoreError> {
+        let now = SystemTime::now();
+        let mut tx = self.pool.begin().await?;
+        // First, so that the row is locked (PostgreSQL) and the old tab's token is dead before
+        // its trials move.
+        let row = sqlx::query(
+            "UPDATE participants SET sitting = sitting + 1, first_sitting = sitting + 1, \
+             sitting_token = $2, last_seen_ms = $3, next_trial = 0, completed_at = NULL \
+             WHERE id = $1 RETURNING sitting",
+        )
+        .bind(id)
+        .bind(token)
+        .bind(now_ms())
+        .fetch_one(&mut *tx)
+        .await?;
+        let sitting: i64 = row.try_get(0)?;
+        sqlx::query(
+            "INSERT INTO set_aside_trials (participant, trial, sitting, first_stimulus, \
+             second_stimulus, response_ms, answered_at, presentation, set_aside_by) \
+             SELECT participant, trial, sitting, first_stimulus, second_stimulus, response_ms, \
+             answered_at, presentation, $2 FROM trials WHERE participant = $1",
+        )
+        .bind(id)
+        .bind(sitting)
+        .execute(&mut *tx)
+        .await?;
+        sqlx::query(
+            "INSERT INTO set_aside_ratings (participant, sitting, trial, word_pair, \
+             word_pair_id, rating) \
+             SELECT r.participant, t.sitting, r.trial, r.word_pair, r.word_pair_id, r.rating \
+             FROM ratings r JOIN trials t ON t.participant = r.participant AND t.trial = r.trial \
+             WHERE r.participant = $1",
+        )
+        .bind(id)
+        .execute(&mut *tx)
+        .await?;
+        sqlx::query("DELETE FROM ratings WHERE participant = $1")
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query("DELETE FROM trials WHERE participant = $1")
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query(
+            "INSERT INTO sittings (participant, sitting, started_at, first_trial, stimuli) \
+             VALUES ($1, $2, $3, 1, $4)",
+        )
+        .bind(id)
+        .bind(sitting)
+        .bind(rfc3339(now))
+        .bind(stimuli)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        self.participant(id)
+            .await?
+            .ok_or_else(|| StoreError::Invalid(format!("participant {id} vanished")))
+    }
+
+    /// Judgements set aside by restarts, for `id`.
+    pub async fn count_set_aside_ratings(&self, id: &str) -> Result<i64, StoreError> {
+        let row = sqlx::query("SELECT COUNT(*) FROM set_aside_ratings WHERE participant = $1")
+            .bind(id)
+            .fetch_one(&self.pool)
+            .await?;
+        Ok(row.try_get::<i64, _>(0)?)
     }
 
     /// Stores trial `trial.index` of `schedule`'s participant exactly once (see the module
@@ -666,17 +748,22 @@ async fn insert_trial(
         query = query.bind(k as i64).bind(w.as_str()).bind(i64::from(r));
     }
     query.execute(&mut **tx).await?;
-    sqlx::query(
+    let advanced = sqlx::query(
         "UPDATE participants SET next_trial = next_trial + 1, last_seen_ms = $3, \
-         completed_at = COALESCE(completed_at, $4) WHERE id = $1 AND next_trial = $2",
+         completed_at = COALESCE(completed_at, $4) \
+         WHERE id = $1 AND next_trial = $2 AND sitting_token = $5",
     )
     .bind(job.participant.as_str())
     .bind(job.index)
     .bind(now_ms())
     .bind(job.completed_at.as_deref())
+    .bind(job.token.as_str())
     .execute(&mut **tx)
-    .await?;
-    Ok(true)
+    .await?
+    .rows_affected();
+    // A restart that committed after this trial's row was read took the sitting away: the
+    // savepoint is rolled back and the trial is not stored.
+    Ok(advanced == 1)
 }
 
 fn participant_row(row: &sqlx::any::AnyRow) -> Result<ParticipantRow, StoreError> {
@@ -696,6 +783,7 @@ fn participant_row(row: &sqlx::any::AnyRow) -> Result<ParticipantRow, StoreError
         created_at: row.try_get(9)?,
         last_seen_ms: row.try_get(10)?,
         completed_at: row.try_get(11)?,
+        first_sitting: row.try_get::<i64, _>(12)? as u32,
     })
 }
 

@@ -413,11 +413,11 @@ async fn a_store_of_another_experiment_is_refused() {
         s.bind_experiment(&a).await.unwrap();
         let e = s.bind_experiment(&b).await.unwrap_err().to_string();
         assert!(e.contains("Nothing was changed"), "{}: {e}", store.label);
-        assert_eq!(s.schema_version().await.unwrap(), 1);
+        assert_eq!(s.schema_version().await.unwrap(), 2);
         s.close().await;
         // Reopening migrates nothing twice.
         let s = lacelab_server::Store::open(&store.url).await.unwrap();
-        assert_eq!(s.schema_version().await.unwrap(), 1);
+        assert_eq!(s.schema_version().await.unwrap(), 2);
         s.close().await;
     }
 }
@@ -481,6 +481,135 @@ async fn rate_limit_and_resume_window() {
             "{label}: 60 starts at once were all let through"
         );
         assert_eq!(start(&server, "P13", None).await.status, 200, "{label}");
+        server.stop().await;
+    }
+}
+
+/// `returning = "restart"`: a participant back in a new browser starts at trial 1; the earlier
+/// run's judgements stay in the store (set aside) but the position, the export and so the
+/// analysis follow the new start, as if the participant had started there.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn restart_starts_over_and_the_export_follows_the_new_start() {
+    for store in stores().await {
+        let dir = tempfile::tempdir().unwrap();
+        let experiment = experiment(dir.path(), Some(("original", Some(3))));
+        let mut settings = OnlineSettings::default();
+        settings.resume.returning = Returning::Restart;
+        let server = server(experiment.clone(), settings, &store.url).await;
+        let label = store.label;
+        let addr = server.addr;
+        let n_wp = experiment.word_pairs().len();
+        let with = |token: &str, k: usize, ratings: serde_json::Value| json!({"participant": "P05", "token": token, "trial": k, "ratings": ratings});
+
+        let old = start(&server, "P05", None).await.json()["token"]
+            .as_str()
+            .unwrap()
+            .to_owned();
+        for k in 0..2 {
+            let r = post_json(
+                addr,
+                "/api/trial",
+                &with(&old, k, intended(&experiment, "P05", k)),
+            )
+            .await;
+            assert_eq!(r.status, 200, "{label}: {}", r.body);
+        }
+        // The same tab reloading continues its run.
+        let s = start(&server, "P05", Some(&old)).await.json();
+        assert_eq!(
+            (s["next_trial"].as_u64(), s["sitting"].as_u64()),
+            (Some(2), Some(1)),
+            "{label}"
+        );
+
+        // A new browser: back to the first trial, in sitting 2.
+        let s = start(&server, "P05", None).await.json();
+        assert_eq!(
+            (s["next_trial"].as_u64(), s["sitting"].as_u64()),
+            (Some(0), Some(2)),
+            "{label}"
+        );
+        let new = s["token"].as_str().unwrap().to_owned();
+        // The old tab can store nothing more.
+        let r = post_json(
+            addr,
+            "/api/trial",
+            &with(&old, 2, intended(&experiment, "P05", 2)),
+        )
+        .await;
+        assert_eq!(r.status, 409, "{label}: {}", r.body);
+        let r = post_json(
+            addr,
+            "/api/trial",
+            &with(&new, 2, intended(&experiment, "P05", 2)),
+        )
+        .await;
+        assert_eq!(r.status, 409, "{label}: trial 3 is not next: {}", r.body);
+        let again = |k: usize| intended(&experiment, "again", k);
+        for k in 0..3 {
+            let r = post_json(addr, "/api/trial", &with(&new, k, again(k))).await;
+            assert_eq!(r.status, 200, "{label}: {}", r.body);
+            assert_eq!(r.json()["done"], k == 2, "{label}");
+        }
+        assert!(
+            (0..2).any(|k| again(k) != intended(&experiment, "P05", k)),
+            "the two runs' ratings differ, so the export shows which run it holds"
+        );
+        let store_ = &server.state.store;
+        assert_eq!(
+            store_.count_ratings().await.unwrap(),
+            (3 * n_wp) as i64,
+            "{label}"
+        );
+        assert_eq!(
+            store_.count_set_aside_ratings("P05").await.unwrap(),
+            (2 * n_wp) as i64,
+            "{label}: the first run is kept"
+        );
+        // Completed: a further start shows the done screen, it does not restart.
+        let s = start(&server, "P05", None).await.json();
+        assert_eq!(s["done"], true, "{label}");
+        assert_eq!(
+            store_.count_ratings().await.unwrap(),
+            (3 * n_wp) as i64,
+            "{label}"
+        );
+
+        let out = tempfile::tempdir().unwrap();
+        let exported = lacelab_server::export::export(store_, &experiment, out.path())
+            .await
+            .unwrap();
+        let csv = std::fs::read_to_string(&exported[0].csv).unwrap();
+        let lines: Vec<&str> = csv.lines().skip(1).collect();
+        assert_eq!(lines.len(), 3 * n_wp, "{label}");
+        for k in 0..3 {
+            for (w, wp) in experiment.word_pairs().iter().enumerate() {
+                let f: Vec<&str> = lines[k * n_wp + w].split(',').collect();
+                assert_eq!(f[1], (k + 1).to_string());
+                assert_eq!(f[5], again(k)[&wp.id].to_string(), "{label}: trial {k}");
+                assert_eq!(
+                    f[6], "1",
+                    "{label}: the new run is the file's first sitting"
+                );
+            }
+        }
+        let id = lacelab_session::ParticipantId::new("P05").unwrap();
+        let schedule = lacelab_session::Schedule::new(&experiment, &id).unwrap();
+        let (log, report) = lacelab_session::ResponseLog::open(
+            out.path(),
+            &experiment,
+            &schedule,
+            &lacelab_session::ParticipantInfo::default(),
+        )
+        .unwrap();
+        assert_eq!((report.resumed_at, report.n_trials), (3, 3), "{label}");
+        assert!(report.repair.is_none(), "{label}");
+        assert!(log.is_complete());
+        assert_eq!(
+            log.metadata().sessions.len(),
+            2,
+            "{label}: one sitting + this open"
+        );
         server.stop().await;
     }
 }

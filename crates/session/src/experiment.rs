@@ -11,6 +11,7 @@ use toml::Spanned;
 
 use crate::error::ExperimentError;
 use crate::fabric::Fabric;
+use crate::online::OnlineSettings;
 use crate::source::{DirSource, Source, from_toml, invalid_at, invalid_field};
 
 /// The file name of an experiment inside its folder.
@@ -183,6 +184,9 @@ pub struct Experiment {
     /// Practice trials as (first, second) stimulus indices; not logged, not analysed.
     practice: Vec<(usize, usize)>,
     fabrics: BTreeMap<String, Fabric>,
+    /// `[online]`: how `lacelab serve` runs it. Not part of the hash (see `online.rs`).
+    #[serde(skip)]
+    online: OnlineSettings,
     #[serde(skip)]
     hash: String,
 }
@@ -266,6 +270,10 @@ impl Experiment {
     pub fn fabrics(&self) -> &BTreeMap<String, Fabric> {
         &self.fabrics
     }
+    /// The `[online]` table (defaults when absent); not part of [`Experiment::hash`].
+    pub fn online(&self) -> &OnlineSettings {
+        &self.online
+    }
 
     /// Stable hash of the experiment's content (`sha256:<hex>` over a canonical JSON form, so
     /// comments, key order and formatting in the TOML files do not change it; any value does).
@@ -332,6 +340,8 @@ struct RawExperiment {
     presentation: Spanned<Presentation>,
     stimuli: Spanned<Vec<RawStimulus>>,
     word_pairs: Spanned<Vec<RawWordPair>>,
+    #[serde(default)]
+    online: Option<Spanned<OnlineSettings>>,
 }
 
 #[derive(Deserialize)]
@@ -463,6 +473,28 @@ pub(crate) fn load(source: &dyn Source) -> Result<Experiment, ExperimentError> {
     }
 
     crate::presentation::check_presentation(&presentation, f, t, raw.presentation.span())?;
+
+    let online = match &raw.online {
+        None => OnlineSettings::default(),
+        Some(table) => {
+            if let Some((key, message)) = table.get_ref().problem() {
+                // The line of the key: after its `[online.SECTION]` header when there is one.
+                let (section, leaf) = key.split_once('.').unwrap_or(("", key));
+                let from = t
+                    .find(&format!("[online.{section}]"))
+                    .unwrap_or(table.span().start);
+                let offset = t[from..].find(leaf).map_or(from, |i| from + i);
+                return Err(invalid_field(
+                    f,
+                    t,
+                    offset,
+                    format!("online.{key}"),
+                    message,
+                ));
+            }
+            table.get_ref().clone()
+        }
+    };
 
     for (field, value) in [
         ("text.instructions", &raw.text.instructions),
@@ -694,6 +726,7 @@ pub(crate) fn load(source: &dyn Source) -> Result<Experiment, ExperimentError> {
         word_pairs,
         practice,
         fabrics,
+        online,
         hash: String::new(),
     };
     experiment.hash = experiment.compute_hash();
@@ -823,6 +856,56 @@ mod tests {
             .position(|l| l.contains(needle))
             .expect("needle in text")
             + 1
+    }
+
+    #[test]
+    fn online_table_is_read_checked_and_left_out_of_the_hash() {
+        let base = bundled::lace_curtain();
+        assert_eq!(base.online(), &OnlineSettings::default());
+        let online = "\n[online.participants]\nid_parameters = [\"PROLIFIC_PID\"]\n\
+                      [online.resume]\nreturning = \"restart\"\nwithin_hours = 2\n\
+                      [online.completion]\ncode = \"X1\"\n\
+                      redirect = \"https://example.org/done?cc=X1\"\n";
+        let (_, r) = load_edited(|t| format!("{t}{online}"));
+        let e = r.expect("valid [online]");
+        assert_eq!(e.online().resume.returning, crate::Returning::Restart);
+        assert_eq!(e.online().resume.within_hours, 2.0);
+        assert_eq!(e.online().participants.id_parameters, ["PROLIFIC_PID"]);
+        assert_eq!(e.online().completion.code.as_deref(), Some("X1"));
+        // Choosing a recruitment service or resume window keeps the experiment's identity.
+        assert_eq!(e.hash(), base.hash());
+
+        let (text, r) = load_edited(|t| format!("{t}\n[online.resume]\n\nreturnin = \"resume\"\n"));
+        let (line, field, message) = invalid(r);
+        assert_eq!(line, line_containing(&text, "returnin"));
+        assert_eq!(field, "online.resume.returnin");
+        assert!(message.contains("returnin"), "{message}");
+
+        let (text, r) = load_edited(|t| format!("{t}\n[online.resume]\nwithin_hours = -1\n"));
+        let (line, field, _) = invalid(r);
+        assert_eq!(
+            (line, field.as_str()),
+            (
+                line_containing(&text, "within_hours"),
+                "online.resume.within_hours"
+            )
+        );
+
+        let (text, r) =
+            load_edited(|t| format!("{t}\n[online.completion]\nredirect = \"javascript:x\"\n"));
+        let (line, field, _) = invalid(r);
+        assert_eq!(
+            (line, field.as_str()),
+            (
+                line_containing(&text, "redirect"),
+                "online.completion.redirect"
+            )
+        );
+
+        let (text, r) = load_edited(|t| format!("{t}\n[online.resume]\nreturning = \"maybe\"\n"));
+        let (line, _, message) = invalid(r);
+        assert_eq!(line, line_containing(&text, "maybe"));
+        assert!(message.contains("restart"), "{message}");
     }
 
     #[test]

@@ -19,6 +19,7 @@ pub mod font;
 mod log;
 mod log_fs;
 mod observers;
+pub mod online;
 mod presentation;
 mod source;
 pub mod stored;
@@ -40,6 +41,7 @@ pub use observers::{
     FEATURES, ObserverConfig, ObserverTruth, Simulation, SpecularReading, StimulusTruth, Truth,
     WordPairTruth, coefficients_for, coefficients_for_reading, design_balance, simulate_observers,
 };
+pub use online::{Completion, OnlineSettings, Returning};
 pub use presentation::{
     DEFAULT_ISI_S, DEFAULT_MAX_DROPPED, PassTimes, TrialPresentation, ViewPresentation,
     flagged_trials,
