@@ -243,6 +243,7 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route("/api/start", post(start))
         .route("/api/trial", post(trial))
         .route("/api/progress", get(progress))
+        .route("/api/scales", get(scales))
         .route("/experimenter", get(experimenter_page))
         // Browsers ask for it on their own; there is none.
         .route("/favicon.ico", get(|| async { StatusCode::NO_CONTENT }))
@@ -739,6 +740,132 @@ async fn progress(
         mean_scores,
     })
     .into_response())
+}
+
+#[derive(Serialize)]
+struct WordPairScaleOut {
+    word_pair: String,
+    /// Scheffé scale value per stimulus (null for a stimulus without judgements).
+    scale_values: std::collections::BTreeMap<String, Option<f64>>,
+    /// The yardstick: the least difference of two scale values significant at 5 % and 1 %.
+    yardstick_05: Option<f64>,
+    yardstick_01: Option<f64>,
+    n_participants: usize,
+    n_judgements: usize,
+}
+
+#[derive(Serialize)]
+struct ScalesOut {
+    method: String,
+    judgements: usize,
+    scales: Vec<WordPairScaleOut>,
+    /// Why there are no scale values yet (no judgements, or the analysis refused the data).
+    note: Option<String>,
+}
+
+/// Every stored judgement as the rows of one responses CSV: the export's rows, participant
+/// after participant, under one header.
+async fn responses_csv(state: &AppState) -> Result<(String, usize), ApiError> {
+    let experiment = &state.experiment;
+    let mut rows = Vec::new();
+    for p in state.store.participants().await? {
+        let (Ok(id), true) = (
+            ParticipantId::new(&p.id),
+            p.experiment_hash == experiment.hash(),
+        ) else {
+            continue;
+        };
+        let Ok(schedule) = Schedule::new(experiment, &id) else {
+            continue;
+        };
+        for t in state.store.trials_of(&p.id).await? {
+            rows.extend(
+                lacelab_session::stored::trial_rows(experiment, &schedule, &t)
+                    .map_err(|e| ApiError::Internal(e.to_string()))?,
+            );
+        }
+    }
+    let mut text = Vec::new();
+    lacelab_session::write_responses_csv(&rows, &mut text)
+        .map_err(|e| ApiError::Internal(e.to_string()))?;
+    let text = String::from_utf8(text).map_err(|e| ApiError::Internal(e.to_string()))?;
+    Ok((text, rows.len()))
+}
+
+/// `GET /api/scales` (experimenter token): Scheffé scale values and yardsticks per word pair
+/// from every judgement stored so far, by the same analysis as `lacelab analyze` (the
+/// experiment's method and stimulus order, its declared scale).
+async fn scales(
+    State(state): State<Arc<AppState>>,
+    headers: HeaderMap,
+) -> Result<Response, ApiError> {
+    if !authorised(&state, &headers) {
+        return Err(ApiError::Unauthorized);
+    }
+    let (csv, judgements) = responses_csv(&state).await?;
+    let experiment = state.experiment.clone();
+    let analysed = tokio::task::spawn_blocking(move || analyse_csv(&experiment, &csv))
+        .await
+        .map_err(|e| ApiError::Internal(e.to_string()))?;
+    let method = state.experiment.method().name().to_owned();
+    let out = match (judgements, analysed) {
+        (0, _) => ScalesOut {
+            method,
+            judgements,
+            scales: Vec::new(),
+            note: Some("no judgements stored yet".into()),
+        },
+        (_, Err(note)) => ScalesOut {
+            method,
+            judgements,
+            scales: Vec::new(),
+            note: Some(note),
+        },
+        (_, Ok(analysis)) => ScalesOut {
+            method: analysis.method.to_string(),
+            judgements,
+            scales: analysis
+                .scales
+                .into_iter()
+                .map(|w| WordPairScaleOut {
+                    word_pair: w.word_pair,
+                    scale_values: w.scale_values,
+                    yardstick_05: w.yardstick.at_05,
+                    yardstick_01: w.yardstick.at_01,
+                    n_participants: w.n_participants,
+                    n_judgements: w.n_judgements,
+                })
+                .collect(),
+            note: None,
+        },
+    };
+    Ok(axum::Json(out).into_response())
+}
+
+/// The Scheffé analysis of a responses CSV under the experiment's method, stimuli and scale.
+pub fn analyse_csv(
+    experiment: &Experiment,
+    csv: &str,
+) -> Result<lacelab_analysis::Analysis, String> {
+    let read = lacelab_analysis::ReadOptions {
+        scale: Some(lacelab_analysis::Scale {
+            half_width: experiment.scale().max(),
+        }),
+        duplicates: Default::default(),
+    };
+    let responses = lacelab_analysis::parse_responses_csv(csv.as_bytes(), "store", &read)
+        .map_err(|e| e.to_string())?;
+    let method: lacelab_analysis::Method = experiment
+        .method()
+        .name()
+        .parse()
+        .map_err(|e: lacelab_analysis::AnalysisError| e.to_string())?;
+    let options = lacelab_analysis::AnalysisOptions {
+        method: Some(method),
+        stimuli: Some(experiment.stimuli().iter().map(|s| s.id.clone()).collect()),
+        force_least_squares: false,
+    };
+    lacelab_analysis::analyse(&responses, &options).map_err(|e| e.to_string())
 }
 
 /// Serves `app` on `listener` until `shutdown` resolves.

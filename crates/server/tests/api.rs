@@ -613,3 +613,119 @@ async fn restart_starts_over_and_the_export_follows_the_new_start() {
         server.stop().await;
     }
 }
+
+/// The experimenter's live scale values: `GET /api/scales` gives what `lacelab analyze` gives
+/// for the exported files (the same Scheffé analysis run on the export's CSV rows), behind the
+/// token.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn live_scale_values_equal_the_analysis_of_the_export() {
+    for store in stores().await {
+        let dir = tempfile::tempdir().unwrap();
+        let experiment = experiment(dir.path(), Some(("nakaya", None)));
+        let server = server(experiment.clone(), OnlineSettings::default(), &store.url).await;
+        let label = store.label;
+        let addr = server.addr;
+        let bearer = format!("Bearer {TOKEN}");
+        let get = |auth: Option<String>| async move {
+            let headers: Vec<(&str, &str)> = match &auth {
+                Some(b) => vec![("Authorization", b.as_str())],
+                None => Vec::new(),
+            };
+            request(addr, "GET", "/api/scales", None, &headers)
+                .await
+                .unwrap()
+        };
+        let r = get(Some(bearer.clone())).await;
+        assert_eq!(r.status, 200, "{label}: {}", r.body);
+        assert_eq!(r.json()["judgements"], 0);
+        assert!(r.json()["scales"].as_array().unwrap().is_empty());
+
+        let n = 28; // 8 stimuli, each unordered pair once
+        let mut stored = 0;
+        for (id, answered) in [("P01", n), ("P02", n), ("P03", n), ("P04", n), ("P05", 9)] {
+            let token = start(&server, id, None).await.json()["token"]
+                .as_str()
+                .unwrap()
+                .to_owned();
+            for k in 0..answered {
+                let r =
+                    post_json(addr, "/api/trial", &trial_body(&experiment, id, &token, k)).await;
+                assert_eq!(r.status, 200, "{label}: {}", r.body);
+                stored += experiment.word_pairs().len();
+            }
+        }
+        assert_eq!(get(None).await.status, 401, "{label}");
+        assert_eq!(
+            get(Some("Bearer wrong".into())).await.status,
+            401,
+            "{label}"
+        );
+        let live = get(Some(bearer.clone())).await;
+        assert_eq!(live.status, 200, "{label}: {}", live.body);
+        let live = live.json();
+        assert_eq!(live["judgements"], stored, "{label}");
+        assert_eq!(live["method"], "nakaya");
+
+        // The reference: the exported files, combined as `analyze --db` combines them.
+        let out = tempfile::tempdir().unwrap();
+        let exported = lacelab_server::export::export(&server.state.store, &experiment, out.path())
+            .await
+            .unwrap();
+        let mut text = String::new();
+        for (k, e) in exported.iter().enumerate() {
+            let csv = std::fs::read_to_string(&e.csv).unwrap();
+            for line in csv.lines().skip(usize::from(k > 0)) {
+                text.push_str(line);
+                text.push('\n');
+            }
+        }
+        let path = out.path().join("responses.csv");
+        std::fs::write(&path, text).unwrap();
+        let read = lacelab_analysis::ReadOptions {
+            scale: Some(lacelab_analysis::Scale {
+                half_width: experiment.scale().max(),
+            }),
+            ..Default::default()
+        };
+        let responses = lacelab_analysis::read_responses_csv(&path, &read).unwrap();
+        assert_eq!(responses.judgements.len(), stored, "{label}");
+        let reference = lacelab_analysis::analyse(
+            &responses,
+            &lacelab_analysis::AnalysisOptions {
+                method: Some(lacelab_analysis::Method::Nakaya),
+                stimuli: Some(experiment.stimuli().iter().map(|s| s.id.clone()).collect()),
+                force_least_squares: false,
+            },
+        )
+        .unwrap();
+        let scales = live["scales"].as_array().unwrap();
+        assert_eq!(scales.len(), experiment.word_pairs().len(), "{label}");
+        for (w, want) in scales.iter().zip(&reference.scales) {
+            assert_eq!(w["word_pair"], want.word_pair.as_str());
+            assert_eq!(w["n_judgements"], want.n_judgements);
+            assert_eq!(w["n_participants"], 5);
+            for s in experiment.stimuli() {
+                let got = w["scale_values"][&s.id].as_f64().unwrap();
+                let exp = want.scale_values[&s.id].unwrap();
+                assert!(
+                    (got - exp).abs() <= 1e-12,
+                    "{label}: {} {}: {got} vs {exp}",
+                    want.word_pair,
+                    s.id
+                );
+            }
+            for (key, exp) in [
+                ("yardstick_05", want.yardstick.at_05),
+                ("yardstick_01", want.yardstick.at_01),
+            ] {
+                let exp = exp.unwrap();
+                let got = w[key].as_f64().unwrap();
+                assert!(
+                    exp > 0.0 && (got - exp).abs() <= 1e-12,
+                    "{label}: {key}: {got} vs {exp}"
+                );
+            }
+        }
+        server.stop().await;
+    }
+}
