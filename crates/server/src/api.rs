@@ -392,6 +392,8 @@ struct ExperimentOut<'a> {
     consent: &'a str,
     instructions: &'a str,
     scale_max: i32,
+    /// The stored rating of each label, in the labels' order (a forced choice has no 0).
+    ratings: Vec<i32>,
     labels: &'a [String],
     word_pairs: Vec<WordPairOut<'a>>,
     break_every: Option<u32>,
@@ -484,6 +486,7 @@ async fn start(
             consent: experiment.consent(),
             instructions: experiment.instructions(),
             scale_max: experiment.scale().max(),
+            ratings: experiment.scale().ratings(),
             labels: experiment.scale().labels(),
             word_pairs: experiment
                 .word_pairs()

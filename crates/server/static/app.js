@@ -143,10 +143,10 @@
         const input = document.createElement("input");
         input.type = "radio";
         input.name = "wp-" + row;
-        input.value = String(k - ex.scale_max);
+        input.value = String(ex.ratings[k]);
         input.setAttribute("aria-label", wp.positive + " / " + wp.negative + ": " + l);
         input.tabIndex = -1;
-        input.onchange = () => { setRating(row, k - ex.scale_max); };
+        input.onchange = () => { setRating(row, ex.ratings[k]); };
         td.appendChild(input);
         tr.appendChild(td);
       });
@@ -176,14 +176,20 @@
   function trialKey(e) {
     if (!trial || trial.sending) return;
     const ex = session.experiment;
-    const n = ex.word_pairs.length, max = ex.scale_max;
+    // The choices are the scale's stored ratings in label order: −2..2 on five points,
+    // −1 and 1 on a forced choice (which has no midpoint to start from).
+    const n = ex.word_pairs.length, choices = ex.ratings;
     const digit = Number(e.key);
     if (e.key === "ArrowUp") trial.focus = Math.max(0, trial.focus - 1);
     else if (e.key === "ArrowDown") trial.focus = Math.min(n - 1, trial.focus + 1);
-    else if (Number.isInteger(digit) && digit >= 1 && digit <= ex.labels.length) trial.ratings[trial.focus] = digit - 1 - max;
+    else if (Number.isInteger(digit) && digit >= 1 && digit <= choices.length) trial.ratings[trial.focus] = choices[digit - 1];
     else if (e.key === "ArrowLeft" || e.key === "ArrowRight") {
+      const left = e.key === "ArrowLeft";
       const v = trial.ratings[trial.focus];
-      trial.ratings[trial.focus] = v === null ? 0 : Math.max(-max, Math.min(max, v + (e.key === "ArrowLeft" ? -1 : 1)));
+      let i;
+      if (v === null) i = choices.includes(0) ? choices.indexOf(0) : (left ? choices.length / 2 - 1 : choices.length / 2);
+      else i = Math.max(0, Math.min(choices.length - 1, choices.indexOf(v) + (left ? -1 : 1)));
+      trial.ratings[trial.focus] = choices[i];
     } else if (e.key === "Enter") {
       if (trial.ratings.every((r) => r !== null)) next();
     } else return;

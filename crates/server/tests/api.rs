@@ -64,6 +64,17 @@ async fn exactly_once_resume_and_every_rejection() {
         let token = s["token"].as_str().unwrap().to_owned();
         assert_eq!(s["next_trial"], 0);
         assert_eq!(s["n_trials"], 3);
+        // The page's choices are the scale's stored ratings, one per label.
+        assert_eq!(
+            s["experiment"]["ratings"],
+            json!(experiment.scale().ratings()),
+            "{label}"
+        );
+        assert_eq!(
+            s["experiment"]["ratings"].as_array().map(Vec::len),
+            s["experiment"]["labels"].as_array().map(Vec::len),
+            "{label}"
+        );
         assert!(
             s["completion"].is_null(),
             "{label}: no completion before the end"
