@@ -297,20 +297,9 @@ impl Store {
         .await?
         .rows_affected();
         if inserted == 1 {
-            sqlx::query(
-                "INSERT INTO sittings (participant, sitting, started_at, first_trial, stimuli) \
-                 VALUES ($1, 1, $2, 1, $3)",
-            )
-            .bind(id)
-            .bind(rfc3339(now))
-            .bind(stimuli)
-            .execute(&mut *tx)
-            .await?;
+            insert_sitting(&mut tx, id, 1, 1, now, stimuli).await?;
         }
-        tx.commit().await?;
-        self.participant(id)
-            .await?
-            .ok_or_else(|| StoreError::Invalid(format!("participant {id} vanished")))
+        self.commit_and_reload(tx, id).await
     }
 
     /// Starts a new sitting of `id` held by `token`, at its next unanswered trial.
@@ -332,21 +321,8 @@ impl Store {
         .fetch_one(&mut *tx)
         .await?;
         let (sitting, next): (i64, i64) = (row.try_get(0)?, row.try_get(1)?);
-        sqlx::query(
-            "INSERT INTO sittings (participant, sitting, started_at, first_trial, stimuli) \
-             VALUES ($1, $2, $3, $4, $5)",
-        )
-        .bind(id)
-        .bind(sitting)
-        .bind(rfc3339(now))
-        .bind(next + 1)
-        .bind(stimuli)
-        .execute(&mut *tx)
-        .await?;
-        tx.commit().await?;
-        self.participant(id)
-            .await?
-            .ok_or_else(|| StoreError::Invalid(format!("participant {id} vanished")))
+        insert_sitting(&mut tx, id, sitting, next + 1, now, stimuli).await?;
+        self.commit_and_reload(tx, id).await
     }
 
     /// Starts `id` over: a new sitting held by `token` at the first trial. The trials answered
@@ -401,16 +377,16 @@ impl Store {
             .bind(id)
             .execute(&mut *tx)
             .await?;
-        sqlx::query(
-            "INSERT INTO sittings (participant, sitting, started_at, first_trial, stimuli) \
-             VALUES ($1, $2, $3, 1, $4)",
-        )
-        .bind(id)
-        .bind(sitting)
-        .bind(rfc3339(now))
-        .bind(stimuli)
-        .execute(&mut *tx)
-        .await?;
+        insert_sitting(&mut tx, id, sitting, 1, now, stimuli).await?;
+        self.commit_and_reload(tx, id).await
+    }
+
+    /// Commits `tx` and reads `id`'s row back as it now stands.
+    async fn commit_and_reload(
+        &self,
+        tx: sqlx::Transaction<'_, sqlx::Any>,
+        id: &str,
+    ) -> Result<ParticipantRow, StoreError> {
         tx.commit().await?;
         self.participant(id)
             .await?
@@ -630,6 +606,30 @@ const MAX_BATCH: usize = 128;
 /// own savepoint of one transaction (a refused or failed trial is rolled back alone), commits
 /// once, and only then answers each. One fsync then covers many participants' trials, which
 /// is what lets a single SQLite file keep up; PostgreSQL runs several writers.
+/// Records sitting `sitting` of `id`, started `now` at 1-based trial `first_trial`, with the
+/// stimuli's content keys (JSON).
+async fn insert_sitting(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    id: &str,
+    sitting: i64,
+    first_trial: i64,
+    now: SystemTime,
+    stimuli: &str,
+) -> Result<(), StoreError> {
+    sqlx::query(
+        "INSERT INTO sittings (participant, sitting, started_at, first_trial, stimuli) \
+         VALUES ($1, $2, $3, $4, $5)",
+    )
+    .bind(id)
+    .bind(sitting)
+    .bind(rfc3339(now))
+    .bind(first_trial)
+    .bind(stimuli)
+    .execute(&mut **tx)
+    .await?;
+    Ok(())
+}
+
 async fn writer(pool: AnyPool, begin: &'static str, jobs: Jobs) {
     loop {
         let mut batch = Vec::new();
