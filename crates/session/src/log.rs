@@ -281,20 +281,12 @@ impl ResponseLog {
             None => None,
         };
 
-        let expected = SessionMetadata {
-            format: METADATA_FORMAT.to_owned(),
-            participant: participant.to_string(),
-            age_band: info.age_band.clone(),
-            gender: info.gender.clone(),
-            experiment_id: experiment.id().to_owned(),
-            experiment_hash: experiment.hash().to_owned(),
-            method: experiment.method().name().to_owned(),
-            schedule_seed: schedule.seed(),
-            n_trials: schedule.len(),
-            lacelab_version: env!("CARGO_PKG_VERSION").to_owned(),
-            sessions: Vec::new(),
-            completed_at: None,
-        };
+        let expected = crate::stored::new_metadata(
+            experiment,
+            schedule,
+            info.age_band.clone(),
+            info.gender.clone(),
+        );
         let csv_exists = existing_csv.is_some();
         let mut metadata = match read_metadata(&*fs, &paths.metadata)? {
             Some(found) => {
