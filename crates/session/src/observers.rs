@@ -681,23 +681,29 @@ mod tests {
     fn rating_sign_follows_the_first_presented_stimulus() {
         // Without noise or bias, S1 (pliable look, low bend/shear) first vs S8 second must be
         // rated towards "pliable" (positive), and the reverse order negative.
-        let e = bundled::lace_curtain();
+        let sim = simulate_observers(&bundled::lace_curtain(), &noiseless()).expect("simulate");
+        assert_eq!(pliable_rating(&sim, "S1", "S8"), 2);
+        assert_eq!(pliable_rating(&sim, "S8", "S1"), -2);
+    }
+
+    /// One observer without noise, bias or individual differences.
+    fn noiseless() -> ObserverConfig {
         let mut config = ObserverConfig::new(1, 3);
         config.individual_sd = 0.0;
         config.noise_sd = 0.0;
         config.order_bias_sd = 0.0;
         config.individual_order_sd = 0.0;
         config.scale_usage_sd = 0.0;
-        let sim = simulate_observers(&e, &config).expect("simulate");
-        let rating = |first: &str, second: &str| {
-            sim.rows
-                .iter()
-                .find(|r| r.first == first && r.second == second && r.word_pair == "pliable_stiff")
-                .expect("Ura has every ordered pair")
-                .rating
-        };
-        assert_eq!(rating("S1", "S8"), 2);
-        assert_eq!(rating("S8", "S1"), -2);
+        config
+    }
+
+    /// The pliable_stiff rating of the ordered pair (first, second).
+    fn pliable_rating(sim: &Simulation, first: &str, second: &str) -> i32 {
+        sim.rows
+            .iter()
+            .find(|r| r.first == first && r.second == second && r.word_pair == "pliable_stiff")
+            .expect("Ura has every ordered pair")
+            .rating
     }
 
     #[test]
@@ -710,22 +716,9 @@ mod tests {
             sim,
             simulate_observers(&e, &ObserverConfig::new(6, 4)).expect("again")
         );
-        let mut quiet = ObserverConfig::new(1, 3);
-        quiet.individual_sd = 0.0;
-        quiet.noise_sd = 0.0;
-        quiet.order_bias_sd = 0.0;
-        quiet.individual_order_sd = 0.0;
-        quiet.scale_usage_sd = 0.0;
-        let sim = simulate_observers(&e, &quiet).expect("simulate");
-        let rating = |first: &str, second: &str| {
-            sim.rows
-                .iter()
-                .find(|r| r.first == first && r.second == second && r.word_pair == "pliable_stiff")
-                .expect("Ura has every ordered pair")
-                .rating
-        };
-        assert_eq!(rating("S1", "S8"), 1);
-        assert_eq!(rating("S8", "S1"), -1);
+        let sim = simulate_observers(&e, &noiseless()).expect("simulate");
+        assert_eq!(pliable_rating(&sim, "S1", "S8"), 1);
+        assert_eq!(pliable_rating(&sim, "S8", "S1"), -1);
     }
 
     #[test]
