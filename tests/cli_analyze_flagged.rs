@@ -60,6 +60,7 @@ fn write_metadata(dir: &Path, flagged: &[usize]) {
         experiment_hash: "sha256:0".into(),
         method: "nakaya".into(),
         schedule_seed: 1,
+        judge: None,
         n_trials: 6,
         lacelab_version: "0".into(),
         sessions: vec![SessionRun {

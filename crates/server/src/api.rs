@@ -16,12 +16,12 @@ use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use lacelab_session::stored::{RatingError, ordered_ratings};
-use lacelab_session::{Experiment, ParticipantId, Schedule};
+use lacelab_session::{Experiment, JudgeNumbers, Method, ParticipantId, Schedule};
 use serde::Serialize;
 
 use crate::body::{MAX_BODY, parse_start, parse_trial};
 use crate::settings::{OnlineSettings, Returning};
-use crate::store::{NewTrial, ParticipantRow, Store, StoreError, Stored, now_ms};
+use crate::store::{NewTrial, ParticipantRow, Store, StoreError, Stored, now_ms, schedule_of};
 
 /// One baked stimulus the page may load: frames `DIR/<id>/frame-NNNN.png`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -338,11 +338,31 @@ fn read_body(body: Result<Bytes, BytesRejection>) -> Result<Bytes, ApiError> {
     }
 }
 
-fn participant_id(state: &AppState, id: &str) -> Result<(ParticipantId, Schedule), ApiError> {
-    let id = ParticipantId::new(id).map_err(|e| ApiError::BadRequest(e.to_string()))?;
-    let schedule =
-        Schedule::new(&state.experiment, &id).map_err(|e| ApiError::BadRequest(e.to_string()))?;
-    Ok((id, schedule))
+fn participant_id(id: &str) -> Result<ParticipantId, ApiError> {
+    ParticipantId::new(id).map_err(|e| ApiError::BadRequest(e.to_string()))
+}
+
+/// The schedule `id`'s trials are checked against. Computed from the id alone where its
+/// trailing digits are the judge number (or the method deals none), so storing a trial needs
+/// no extra read; from the stored row where the server assigned the number. `None`: an
+/// unknown participant whose schedule depends on a number not yet assigned.
+async fn trial_schedule(
+    state: &AppState,
+    id: &ParticipantId,
+) -> Result<Option<Schedule>, ApiError> {
+    let experiment = &state.experiment;
+    let assigned = experiment.method() != Method::Ura
+        && (state.settings.participants.judge_numbers == JudgeNumbers::Enrolment
+            || id.judge_number().is_none());
+    if !assigned {
+        return Ok(Some(
+            Schedule::new(experiment, id).map_err(|e| ApiError::BadRequest(e.to_string()))?,
+        ));
+    }
+    match state.store.participant(id.as_str()).await? {
+        Some(row) => Ok(Some(schedule_of(experiment, &row)?)),
+        None => Ok(None),
+    }
 }
 
 fn new_token() -> String {
@@ -424,7 +444,7 @@ async fn start(
 ) -> Result<Response, ApiError> {
     let body = read_body(body)?;
     let body = parse_start(&body).map_err(|e| ApiError::BadRequest(e.0))?;
-    let (id, schedule) = participant_id(&state, &body.participant)?;
+    let id = participant_id(&body.participant)?;
     if !state.allow(id.as_str()) {
         return Err(ApiError::TooMany);
     }
@@ -445,7 +465,8 @@ async fn start(
                 .store
                 .enrol(
                     experiment,
-                    &schedule,
+                    &id,
+                    state.settings.participants.judge_numbers,
                     &token,
                     body.age_band.as_deref(),
                     body.gender.as_deref(),
@@ -460,6 +481,7 @@ async fn start(
             "this participant took part in another version of the experiment".into(),
         ));
     }
+    let schedule = schedule_of(experiment, &row)?;
     let done = row.next_trial >= row.n_trials;
     let stimuli = experiment.stimuli();
     let pair = |first: usize, second: usize| PairOut {
@@ -575,10 +597,13 @@ async fn trial(
 ) -> Result<Response, ApiError> {
     let body = read_body(body)?;
     let body = parse_trial(&body).map_err(|e| ApiError::BadRequest(e.0))?;
-    let (id, schedule) = participant_id(&state, &body.participant)?;
+    let id = participant_id(&body.participant)?;
     if !state.allow(id.as_str()) {
         return Err(ApiError::TooMany);
     }
+    let Some(schedule) = trial_schedule(&state, &id).await? else {
+        return Err(unknown_participant(&id));
+    };
     let n_trials = schedule.len();
     let index = usize::try_from(body.trial)
         .ok()
@@ -634,10 +659,14 @@ async fn trial(
         Stored::StaleSitting => Err(ApiError::Conflict(
             "this session was continued in another window; reload the page".into(),
         )),
-        Stored::UnknownParticipant => Err(ApiError::NotFound(format!(
-            "unknown participant `{id}`: open the start page first"
-        ))),
+        Stored::UnknownParticipant => Err(unknown_participant(&id)),
     }
+}
+
+fn unknown_participant(id: &ParticipantId) -> ApiError {
+    ApiError::NotFound(format!(
+        "unknown participant `{id}`: open the start page first"
+    ))
 }
 
 #[derive(Serialize)]
@@ -698,9 +727,7 @@ async fn progress(
             })
             .map(|(k, _)| k + 1)
             .collect();
-        if let Ok(id) = ParticipantId::new(&p.id)
-            && let Ok(schedule) = Schedule::new(experiment, &id)
-        {
+        if let Ok(schedule) = schedule_of(experiment, &p) {
             for t in state.store.trials_of(&p.id).await? {
                 let Some(pair) = schedule.trials().get(t.index) else {
                     continue;
@@ -772,13 +799,10 @@ async fn responses_csv(state: &AppState) -> Result<(String, usize), ApiError> {
     let experiment = &state.experiment;
     let mut rows = Vec::new();
     for p in state.store.participants().await? {
-        let (Ok(id), true) = (
-            ParticipantId::new(&p.id),
-            p.experiment_hash == experiment.hash(),
-        ) else {
+        if p.experiment_hash != experiment.hash() {
             continue;
-        };
-        let Ok(schedule) = Schedule::new(experiment, &id) else {
+        }
+        let Ok(schedule) = schedule_of(experiment, &p) else {
             continue;
         };
         for t in state.store.trials_of(&p.id).await? {

@@ -6,9 +6,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use lacelab_session::stored::{new_metadata, write_log_files};
-use lacelab_session::{Experiment, ParticipantId, Schedule, SessionRun};
+use lacelab_session::{Experiment, ParticipantId, SessionRun};
 
-use crate::store::{Store, StoreError};
+use crate::store::{Store, StoreError, schedule_of};
 
 /// What an export wrote.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -29,7 +29,7 @@ pub async fn export(
     let mut out = Vec::new();
     for p in store.participants().await? {
         let id = ParticipantId::new(&p.id).map_err(|e| invalid(e.to_string()))?;
-        let schedule = Schedule::new(experiment, &id).map_err(|e| invalid(e.to_string()))?;
+        let schedule = schedule_of(experiment, &p)?;
         if p.experiment_hash != experiment.hash() || p.schedule_seed != schedule.seed() {
             return Err(invalid(format!(
                 "participant {id} was recorded for another version of the experiment (hash {})",

@@ -12,7 +12,7 @@ use std::sync::Arc;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use lacelab_session::stored::{StoredTrial, rfc3339};
-use lacelab_session::{Experiment, ParticipantId, Schedule};
+use lacelab_session::{Experiment, JudgeNumbers, Method, ParticipantId, Schedule};
 use sqlx::any::{AnyPoolOptions, install_default_drivers};
 use sqlx::{AnyPool, Row};
 
@@ -21,6 +21,7 @@ use sqlx::{AnyPool, Row};
 const MIGRATIONS: &[(i64, &str)] = &[
     (1, include_str!("../migrations/0001_responses.sql")),
     (2, include_str!("../migrations/0002_restarts.sql")),
+    (3, include_str!("../migrations/0003_judges.sql")),
 ];
 
 /// What went wrong in the store (internal: never shown to participants).
@@ -56,6 +57,9 @@ pub struct ParticipantRow {
     pub completed_at: Option<String>,
     /// First sitting of the current run (1, or the sitting of the last restart).
     pub first_sitting: u32,
+    /// The judge number the server assigned (an id without trailing digits under a method
+    /// that deals pairs out by number); `None` when the id's digits are the number.
+    pub judge: Option<u64>,
 }
 
 /// One sitting as stored.
@@ -246,7 +250,7 @@ impl Store {
         let row = sqlx::query(
             "SELECT id, experiment_hash, schedule_seed, n_trials, next_trial, sitting, \
              sitting_token, age_band, gender, created_at, last_seen_ms, completed_at, \
-             first_sitting FROM participants WHERE id = $1",
+             first_sitting, judge FROM participants WHERE id = $1",
         )
         .bind(id)
         .fetch_optional(&self.pool)
@@ -258,33 +262,90 @@ impl Store {
         let rows = sqlx::query(
             "SELECT id, experiment_hash, schedule_seed, n_trials, next_trial, sitting, \
              sitting_token, age_band, gender, created_at, last_seen_ms, completed_at, \
-             first_sitting FROM participants ORDER BY id",
+             first_sitting, judge FROM participants ORDER BY id",
         )
         .fetch_all(&self.pool)
         .await?;
         rows.iter().map(participant_row).collect()
     }
 
-    /// Enrols `schedule`'s participant (nothing happens when already enrolled) and returns the
-    /// stored row.
+    /// Enrols `id` (nothing happens when already enrolled) and returns the stored row. Under
+    /// a method that deals pairs out by judge number, an id that brings no number (or every
+    /// id, under [`JudgeNumbers::Enrolment`]) is assigned the next one: one more than the
+    /// largest in use, assigned or read from an id. The unique index on assigned numbers
+    /// makes two enrolments at once take different ones (the loser tries again).
+    #[allow(clippy::too_many_arguments)]
     pub async fn enrol(
         &self,
         experiment: &Experiment,
-        schedule: &Schedule,
+        id: &ParticipantId,
+        numbers: JudgeNumbers,
+        token: &str,
+        age_band: Option<&str>,
+        gender: Option<&str>,
+        stimuli: &str,
+    ) -> Result<ParticipantRow, StoreError> {
+        let assign = experiment.method() != Method::Ura
+            && (numbers == JudgeNumbers::Enrolment || id.judge_number().is_none());
+        let mut attempt = 0;
+        loop {
+            attempt += 1;
+            match self
+                .try_enrol(experiment, id, assign, token, age_band, gender, stimuli)
+                .await
+            {
+                // Another enrolment took the same number first: count again.
+                Err(StoreError::Db(sqlx::Error::Database(_))) if assign && attempt < 8 => {}
+                other => return other,
+            }
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    async fn try_enrol(
+        &self,
+        experiment: &Experiment,
+        id: &ParticipantId,
+        assign: bool,
         token: &str,
         age_band: Option<&str>,
         gender: Option<&str>,
         stimuli: &str,
     ) -> Result<ParticipantRow, StoreError> {
         let now = SystemTime::now();
-        let id = schedule.participant().as_str();
         let mut tx = self.pool.begin().await?;
+        let judge = if assign {
+            let rows = sqlx::query("SELECT id, judge FROM participants")
+                .fetch_all(&mut *tx)
+                .await?;
+            let mut largest = 0u64;
+            for row in &rows {
+                let number = match row.try_get::<Option<i64>, _>(1)? {
+                    Some(j) => Some(j as u64),
+                    None => ParticipantId::new(&row.try_get::<String, _>(0)?)
+                        .ok()
+                        .and_then(|p| p.judge_number()),
+                };
+                largest = largest.max(number.unwrap_or(0));
+            }
+            Some(largest.saturating_add(1).min(i64::MAX as u64))
+        } else {
+            None
+        };
+        let schedule = match judge {
+            Some(j) => Schedule::for_judge(experiment, id, j),
+            None => {
+                Schedule::new(experiment, id).map_err(|e| StoreError::Invalid(e.to_string()))?
+            }
+        };
         let inserted = sqlx::query(
             "INSERT INTO participants (id, experiment_hash, schedule_seed, n_trials, next_trial, \
-             sitting, sitting_token, age_band, gender, created_at, last_seen_ms, completed_at) \
-             VALUES ($1, $2, $3, $4, 0, 1, $5, $6, $7, $8, $9, NULL) ON CONFLICT (id) DO NOTHING",
+             sitting, sitting_token, age_band, gender, created_at, last_seen_ms, completed_at, \
+             judge) \
+             VALUES ($1, $2, $3, $4, 0, 1, $5, $6, $7, $8, $9, NULL, $10) \
+             ON CONFLICT (id) DO NOTHING",
         )
-        .bind(id)
+        .bind(id.as_str())
         .bind(experiment.hash())
         .bind(schedule.seed().to_string())
         .bind(schedule.len() as i64)
@@ -293,13 +354,14 @@ impl Store {
         .bind(gender.map(str::to_owned))
         .bind(rfc3339(now))
         .bind(now_ms())
+        .bind(judge.map(|j| j as i64))
         .execute(&mut *tx)
         .await?
         .rows_affected();
         if inserted == 1 {
-            insert_sitting(&mut tx, id, 1, 1, now, stimuli).await?;
+            insert_sitting(&mut tx, id.as_str(), 1, 1, now, stimuli).await?;
         }
-        self.commit_and_reload(tx, id).await
+        self.commit_and_reload(tx, id.as_str()).await
     }
 
     /// Starts a new sitting of `id` held by `token`, at its next unanswered trial.
@@ -784,14 +846,16 @@ fn participant_row(row: &sqlx::any::AnyRow) -> Result<ParticipantRow, StoreError
         last_seen_ms: row.try_get(10)?,
         completed_at: row.try_get(11)?,
         first_sitting: row.try_get::<i64, _>(12)? as u32,
+        judge: row.try_get::<Option<i64>, _>(13)?.map(|j| j as u64),
     })
 }
 
-/// The participant's schedule as the session assigns it (by the id's judge number for the
-/// methods that deal pairs out).
-pub fn schedule_of(
-    experiment: &Experiment,
-    id: &ParticipantId,
-) -> Result<Schedule, lacelab_session::ScheduleError> {
-    Schedule::new(experiment, id)
+/// The participant's schedule as the session deals it: by the judge number the server
+/// assigned, else by the id's trailing digits (or none, under Ura).
+pub fn schedule_of(experiment: &Experiment, row: &ParticipantRow) -> Result<Schedule, StoreError> {
+    let id = ParticipantId::new(&row.id).map_err(|e| StoreError::Invalid(e.to_string()))?;
+    match row.judge {
+        Some(judge) => Ok(Schedule::for_judge(experiment, &id, judge)),
+        None => Schedule::new(experiment, &id).map_err(|e| StoreError::Invalid(e.to_string())),
+    }
 }

@@ -338,10 +338,6 @@ async fn ids_policy_headers_and_static_files() {
         let label = store.label;
         let addr = server.addr;
 
-        // An id without a judge number cannot get a schedule under a method that deals pairs.
-        let r = start(&server, "abc", None).await;
-        assert_eq!(r.status, 400, "{label}");
-        assert!(r.json()["error"].as_str().unwrap().contains("judge number"));
         let r = start(&server, "", None).await;
         assert_eq!(r.status, 400, "{label}");
 
@@ -424,11 +420,11 @@ async fn a_store_of_another_experiment_is_refused() {
         s.bind_experiment(&a).await.unwrap();
         let e = s.bind_experiment(&b).await.unwrap_err().to_string();
         assert!(e.contains("Nothing was changed"), "{}: {e}", store.label);
-        assert_eq!(s.schema_version().await.unwrap(), 2);
+        assert_eq!(s.schema_version().await.unwrap(), 3);
         s.close().await;
         // Reopening migrates nothing twice.
         let s = lacelab_server::Store::open(&store.url).await.unwrap();
-        assert_eq!(s.schema_version().await.unwrap(), 2);
+        assert_eq!(s.schema_version().await.unwrap(), 3);
         s.close().await;
     }
 }
@@ -737,6 +733,149 @@ async fn live_scale_values_equal_the_analysis_of_the_export() {
                 );
             }
         }
+        server.stop().await;
+    }
+}
+
+/// The pairs of `schedule` as the start reply lists them.
+fn listed_pairs(
+    experiment: &lacelab_session::Experiment,
+    schedule: &lacelab_session::Schedule,
+) -> serde_json::Value {
+    let stimuli = experiment.stimuli();
+    schedule
+        .trials()
+        .iter()
+        .map(|t| json!({"first": stimuli[t.first].id, "second": stimuli[t.second].id}))
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ids_without_digits_are_numbered_in_order_of_enrolment() {
+    use lacelab_session::{JudgeNumbers, ParticipantId, Schedule};
+    for store in stores().await {
+        let dir = tempfile::tempdir().unwrap();
+        let experiment = experiment(dir.path(), Some(("original", Some(3))));
+        let server = server(experiment.clone(), OnlineSettings::default(), &store.url).await;
+        let (label, addr) = (store.label, server.addr);
+        let judge = |id: &'static str| {
+            let store = server.state.store.clone();
+            async move { store.participant(id).await.unwrap().unwrap().judge }
+        };
+
+        // Trailing digits are the number, as in the lab; an id without them gets the next
+        // number after the largest in use.
+        assert_eq!(start(&server, "P02", None).await.status, 200, "{label}");
+        assert_eq!(judge("P02").await, None, "{label}");
+        let anna = start(&server, "anna", None).await;
+        assert_eq!(anna.status, 200, "{label}: {}", anna.body);
+        assert_eq!(judge("anna").await, Some(3), "{label}");
+        let anna_id = ParticipantId::new("anna").unwrap();
+        let schedule = Schedule::for_judge(&experiment, &anna_id, 3);
+        assert_eq!(
+            anna.json()["trials"],
+            listed_pairs(&experiment, &schedule),
+            "{label}"
+        );
+
+        // Enrolments at the same moment take different numbers.
+        let ids = ["ba", "bb", "bc", "bd", "be", "bf", "bg", "bh"];
+        let mut starts = tokio::task::JoinSet::new();
+        for id in ids {
+            starts.spawn(async move {
+                post_json(addr, "/api/start", &json!({"participant": id})).await
+            });
+        }
+        while let Some(r) = starts.join_next().await {
+            let r = r.unwrap();
+            assert_eq!(r.status, 200, "{label}: {}", r.body);
+        }
+        let mut numbers = Vec::new();
+        for id in ids {
+            numbers.push(judge(id).await.unwrap());
+        }
+        numbers.sort_unstable();
+        assert_eq!(numbers, (4..12).collect::<Vec<u64>>(), "{label}");
+
+        // Trials are checked against the assigned number's schedule; an unknown id without
+        // digits is not enrolled by a trial.
+        let token = anna.json()["token"].as_str().unwrap().to_owned();
+        for k in 0..3 {
+            let r = post_json(
+                addr,
+                "/api/trial",
+                &trial_body(&experiment, "anna", &token, k),
+            )
+            .await;
+            assert_eq!(r.status, 200, "{label}: {}", r.body);
+        }
+        let before = snapshot(&server).await;
+        let r = post_json(addr, "/api/trial", &trial_body(&experiment, "zed", "x", 0)).await;
+        assert_eq!(r.status, 404, "{label}: {}", r.body);
+        assert_eq!(snapshot(&server).await, before, "{label}");
+        // A return keeps the number (and so the schedule).
+        let again = start(&server, "anna", Some(&token)).await.json();
+        assert_eq!(
+            again["trials"],
+            listed_pairs(&experiment, &schedule),
+            "{label}"
+        );
+
+        // The export records the assigned number, and its rows are that schedule's pairs.
+        let out = tempfile::tempdir().unwrap();
+        lacelab_server::export::export(&server.state.store, &experiment, out.path())
+            .await
+            .unwrap();
+        let meta: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.path().join("anna.json")).unwrap())
+                .unwrap();
+        assert_eq!(meta["judge"], 3, "{label}");
+        let p02: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.path().join("P02.json")).unwrap())
+                .unwrap();
+        assert!(p02.get("judge").is_none(), "{label}: digits need no record");
+        let csv = std::fs::read_to_string(out.path().join("anna.csv")).unwrap();
+        for (k, t) in schedule.trials().iter().enumerate() {
+            let first = &experiment.stimuli()[t.first].id;
+            let second = &experiment.stimuli()[t.second].id;
+            assert!(
+                csv.lines()
+                    .any(|l| l.contains(&format!(",{},{first},{second},", k + 1))),
+                "{label}: trial {} {first}-{second} in\n{csv}",
+                k + 1
+            );
+        }
+        server.stop().await;
+    }
+
+    // `judge_numbers = "enrolment"`: every id is numbered in order, digits or not; Ura deals
+    // no pairs by number, so nobody is numbered.
+    for store in stores().await {
+        let dir = tempfile::tempdir().unwrap();
+        let experiment = experiment(dir.path(), Some(("nakaya", None)));
+        let mut settings = OnlineSettings::default();
+        settings.participants.judge_numbers = JudgeNumbers::Enrolment;
+        let server = server(experiment.clone(), settings, &store.url).await;
+        for (id, n) in [("X7", 1), ("5f3a09", 2), ("anna", 3)] {
+            assert_eq!(start(&server, id, None).await.status, 200);
+            let row = server.state.store.participant(id).await.unwrap().unwrap();
+            assert_eq!(row.judge, Some(n), "{}: {id}", store.label);
+        }
+        server.stop().await;
+    }
+    for store in stores().await {
+        let dir = tempfile::tempdir().unwrap();
+        let experiment = experiment(dir.path(), None);
+        let server = server(experiment.clone(), OnlineSettings::default(), &store.url).await;
+        assert_eq!(start(&server, "anna", None).await.status, 200);
+        let row = server
+            .state
+            .store
+            .participant("anna")
+            .await
+            .unwrap()
+            .unwrap();
+        assert_eq!(row.judge, None, "{}", store.label);
         server.stop().await;
     }
 }

@@ -104,6 +104,8 @@ impl Trial {
 pub struct Schedule {
     participant: ParticipantId,
     seed: u64,
+    /// The judge number the pairs were dealt by (0 under Ura, which deals none).
+    judge: u64,
     trials: Vec<Trial>,
     break_every: Option<u32>,
 }
@@ -134,6 +136,30 @@ impl Schedule {
                     method: method.name(),
                 })?
         };
+        Ok(Schedule::dealt(experiment, seed, participant, judge))
+    }
+
+    /// The schedule of `participant` dealt as judge number `judge`, under the experiment's
+    /// seed: for a participant whose number was assigned (the server numbers ids without
+    /// trailing digits in the order they enrol) instead of read from the id. Ura ignores the
+    /// number, as [`Schedule::new`] does; an id whose trailing digits are `judge` gets the
+    /// same schedule as from [`Schedule::new`].
+    pub fn for_judge(experiment: &Experiment, participant: &ParticipantId, judge: u64) -> Schedule {
+        let judge = if experiment.method() == Method::Ura {
+            0
+        } else {
+            judge
+        };
+        Schedule::dealt(experiment, experiment.seed(), participant, judge)
+    }
+
+    fn dealt(
+        experiment: &Experiment,
+        seed: u64,
+        participant: &ParticipantId,
+        judge: u64,
+    ) -> Schedule {
+        let method = experiment.method();
         let pairs = design_pairs(
             method,
             experiment.stimuli().len(),
@@ -143,12 +169,13 @@ impl Schedule {
         );
         let mut rng = participant_rng(seed, participant);
         let trials = arrange(pairs, &mut rng);
-        Ok(Schedule {
+        Schedule {
             participant: participant.clone(),
             seed,
+            judge,
             trials,
             break_every: experiment.break_every(),
-        })
+        }
     }
 
     pub fn participant(&self) -> &ParticipantId {
@@ -156,6 +183,15 @@ impl Schedule {
     }
     pub fn seed(&self) -> u64 {
         self.seed
+    }
+    /// The judge number the pairs were dealt by (0 under Ura).
+    pub fn judge(&self) -> u64 {
+        self.judge
+    }
+    /// Whether the judge number was assigned rather than read from the id's trailing digits
+    /// (a reader of the files cannot recompute the schedule from the id alone).
+    pub fn judge_assigned(&self) -> bool {
+        self.judge != 0 && self.participant.judge_number() != Some(self.judge)
     }
     pub fn trials(&self) -> &[Trial] {
         &self.trials
@@ -473,6 +509,48 @@ mod tests {
             ));
             let s = Schedule::new(&e, &ParticipantId::numbered(3)).expect("numbered id");
             assert!(!s.is_empty());
+        }
+    }
+
+    #[test]
+    fn an_assigned_judge_number_deals_as_the_same_trailing_digits_do() {
+        let anna = ParticipantId::new("anna").expect("valid id");
+        for method in ["nakaya", "original", "haga", "ura"] {
+            let e = crate::experiment::load_edited(|s| {
+                s.replace("method = \"ura\"", &format!("method = \"{method}\""))
+            })
+            .expect("valid with another method");
+            for judge in 1..=6 {
+                let numbered = ParticipantId::numbered(judge);
+                let by_digits = Schedule::new(&e, &numbered).expect("numbered id");
+                assert_eq!(
+                    Schedule::for_judge(&e, &numbered, judge),
+                    by_digits,
+                    "{method}"
+                );
+                // Another id under the same number gets the same pairs (its own order).
+                let assigned = Schedule::for_judge(&e, &anna, judge);
+                let pairs = |s: &Schedule| {
+                    let mut v: Vec<(usize, usize)> =
+                        s.trials().iter().map(|t| (t.first, t.second)).collect();
+                    v.sort_unstable();
+                    v
+                };
+                assert_eq!(
+                    pairs(&assigned),
+                    pairs(&by_digits),
+                    "{method} judge {judge}"
+                );
+                assert_eq!(assigned.participant(), &anna);
+            }
+            if method != "ura" {
+                // Different numbers deal different pairs or sides in these designs.
+                let (a, b) = (
+                    Schedule::for_judge(&e, &anna, 1),
+                    Schedule::for_judge(&e, &anna, 2),
+                );
+                assert_ne!(a.trials(), b.trials(), "{method}");
+            }
         }
     }
 

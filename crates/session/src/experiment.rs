@@ -908,6 +908,7 @@ mod tests {
         let base = bundled::lace_curtain();
         assert_eq!(base.online(), &OnlineSettings::default());
         let online = "\n[online.participants]\nid_parameters = [\"PROLIFIC_PID\"]\n\
+                      judge_numbers = \"enrolment\"\n\
                       [online.resume]\nreturning = \"restart\"\nwithin_hours = 2\n\
                       [online.completion]\ncode = \"X1\"\n\
                       redirect = \"https://example.org/done?cc=X1\"\n";
@@ -916,6 +917,14 @@ mod tests {
         assert_eq!(e.online().resume.returning, crate::Returning::Restart);
         assert_eq!(e.online().resume.within_hours, 2.0);
         assert_eq!(e.online().participants.id_parameters, ["PROLIFIC_PID"]);
+        assert_eq!(
+            e.online().participants.judge_numbers,
+            crate::JudgeNumbers::Enrolment
+        );
+        assert_eq!(
+            base.online().participants.judge_numbers,
+            crate::JudgeNumbers::TrailingDigits
+        );
         assert_eq!(e.online().completion.code.as_deref(), Some("X1"));
         // Choosing a recruitment service or resume window keeps the experiment's identity.
         assert_eq!(e.hash(), base.hash());
@@ -946,6 +955,13 @@ mod tests {
                 "online.completion.redirect"
             )
         );
+
+        let (text, r) =
+            load_edited(|t| format!("{t}\n[online.participants]\njudge_numbers = \"digits\"\n"));
+        let (line, field, message) = invalid(r);
+        assert_eq!(line, line_containing(&text, "\"digits\""));
+        assert_eq!(field, "online.participants.judge_numbers");
+        assert!(message.contains("enrolment"), "{message}");
 
         let (text, r) = load_edited(|t| format!("{t}\n[online.resume]\nreturning = \"maybe\"\n"));
         let (line, _, message) = invalid(r);

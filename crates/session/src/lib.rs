@@ -42,7 +42,7 @@ pub use observers::{
     THRESHOLD_SHIFT, Truth, WordPairTruth, coefficients_for, coefficients_for_reading,
     design_balance, simulate_observers,
 };
-pub use online::{Completion, OnlineSettings, Returning};
+pub use online::{Completion, JudgeNumbers, OnlineSettings, Returning};
 pub use presentation::{
     DEFAULT_ISI_S, DEFAULT_MAX_DROPPED, PassTimes, TrialPresentation, ViewPresentation,
     flagged_trials,

@@ -124,6 +124,10 @@ pub struct SessionMetadata {
     pub experiment_hash: String,
     pub method: String,
     pub schedule_seed: u64,
+    /// The judge number the schedule was dealt by, present only when it was assigned (the
+    /// online server numbers ids without trailing digits) rather than read from the id.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub judge: Option<u64>,
     pub n_trials: usize,
     pub lacelab_version: String,
     pub sessions: Vec<SessionRun>,

@@ -8,6 +8,9 @@
 //! [online.participants]
 //! # URL query parameters that carry the participant id, tried in order.
 //! id_parameters = ["participant", "PROLIFIC_PID"]
+//! # Judge numbers (original, Nakaya, Haga): an id's trailing digits, or the order of
+//! # enrolment for every id (recruitment services' ids end in digits that mean nothing).
+//! judge_numbers = "trailing-digits"   # trailing-digits | enrolment
 //!
 //! [online.resume]
 //! returning = "resume"      # resume | restart | refuse: a returning participant with answers
@@ -74,11 +77,35 @@ pub struct Completion {
     pub redirect: Option<String>,
 }
 
+/// Where the judge number comes from under the methods that deal pairs out by it (original,
+/// Nakaya, Haga); Ura deals none. An assigned number is one more than the largest number in
+/// use (assigned, or read from an id), so numbers follow the order of enrolment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum JudgeNumbers {
+    /// The id's trailing digits (`P07` is judge 7, as in the lab); an id without them is
+    /// assigned the next number.
+    #[default]
+    TrailingDigits,
+    /// Every participant is assigned the next number when they enrol, whatever the id.
+    Enrolment,
+}
+
+impl JudgeNumbers {
+    pub fn name(self) -> &'static str {
+        match self {
+            JudgeNumbers::TrailingDigits => "trailing-digits",
+            JudgeNumbers::Enrolment => "enrolment",
+        }
+    }
+}
+
 /// `[online.participants]`.
 #[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ParticipantsSection {
     pub id_parameters: Vec<String>,
+    pub judge_numbers: JudgeNumbers,
 }
 
 impl Default for ParticipantsSection {
@@ -90,6 +117,7 @@ impl Default for ParticipantsSection {
                 "workerId".into(),
                 "participant_id".into(),
             ],
+            judge_numbers: JudgeNumbers::default(),
         }
     }
 }

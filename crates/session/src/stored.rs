@@ -122,6 +122,7 @@ pub fn new_metadata(
         experiment_hash: experiment.hash().to_owned(),
         method: experiment.method().name().to_owned(),
         schedule_seed: schedule.seed(),
+        judge: schedule.judge_assigned().then_some(schedule.judge()),
         n_trials: schedule.len(),
         lacelab_version: env!("CARGO_PKG_VERSION").to_owned(),
         sessions: Vec::new(),
