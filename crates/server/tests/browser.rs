@@ -74,8 +74,36 @@ fn frames(dir: &Path, experiment: &lacelab_session::Experiment) -> StimulusSet {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn chromium_completes_a_session_by_keyboard() {
     let Some(chromium) = chromium() else { return };
+    session_by_keyboard(&chromium, "original", None, "P05").await;
+}
+
+/// A two-alternative forced choice (`[scale] points = 2`): key 1 is the second stimulus (−1),
+/// key 2 the first (+1), and the export holds no 0. The id has no trailing digits, so the
+/// server numbers it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn chromium_completes_a_forced_choice_session_by_keyboard() {
+    let Some(chromium) = chromium() else { return };
+    let forced = "[scale]\npoints = 2\nlabels = [\"right more\", \"left more\"]\n\n";
+    session_by_keyboard(&chromium, "haga", Some(forced), "prolificAbc").await;
+}
+
+/// Drives a whole session of the bundled experiment under `method` (its `[scale]` table
+/// replaced by `scale` when given) for participant `id`, and checks the export against what
+/// was typed.
+async fn session_by_keyboard(chromium: &Path, method: &str, scale: Option<&str>, id: &str) {
     let dir = tempfile::tempdir().unwrap();
-    let experiment = experiment(&dir.path().join("exp"), Some(("original", Some(3))));
+    let experiment = experiment(&dir.path().join("exp"), Some((method, Some(3))));
+    let experiment = match scale {
+        None => experiment,
+        Some(scale) => {
+            let path = dir.path().join("exp/experiment.toml");
+            let text = std::fs::read_to_string(&path).unwrap();
+            let start = text.find("[scale]").unwrap();
+            let end = start + text[start..].find("[presentation]").unwrap();
+            std::fs::write(&path, format!("{}{scale}{}", &text[..start], &text[end..])).unwrap();
+            lacelab_session::Experiment::load_dir(&dir.path().join("exp")).unwrap()
+        }
+    };
     let set = frames(&dir.path().join("baked"), &experiment);
     let mut settings = OnlineSettings::default();
     settings.completion.code = Some("BROWSER1".into());
@@ -97,22 +125,25 @@ async fn chromium_completes_a_session_by_keyboard() {
             async move { lacelab_server::serve(listener, s, std::future::pending()).await },
         );
 
-    // What is typed: digit keys per row (1 = most negative … 5 = most positive).
-    let id = "P05";
-    let schedule = lacelab_session::Schedule::new(
-        &experiment,
-        &lacelab_session::ParticipantId::new(id).unwrap(),
-    )
-    .unwrap();
+    // What is typed: digit keys per row (1 = most negative … the last = most positive). The
+    // schedule is read back once the page has enrolled the participant (the server may have
+    // numbered the id).
+    let choices = experiment.scale().ratings();
     let n_rows = experiment.word_pairs().len();
     let digits = |k: usize| -> Vec<u32> {
         (0..n_rows)
-            .map(|r| ((k * 3 + r * 2) % 5) as u32 + 1)
+            .map(|r| ((k * 3 + r * 2) % choices.len()) as u32 + 1)
             .collect()
     };
+    let n_trials = lacelab_session::Schedule::for_judge(
+        &experiment,
+        &lacelab_session::ParticipantId::new(id).unwrap(),
+        1,
+    )
+    .len();
     let plan = serde_json::json!({
         "practice": (0..experiment.practice().len()).map(|k| digits(100 + k)).collect::<Vec<_>>(),
-        "trials": (0..schedule.len()).map(digits).collect::<Vec<_>>(),
+        "trials": (0..n_trials).map(digits).collect::<Vec<_>>(),
     });
     let out = dir.path().join("browser");
     std::fs::create_dir_all(&out).unwrap();
@@ -121,7 +152,7 @@ async fn chromium_completes_a_session_by_keyboard() {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/browser/drive.py");
     let page = format!("http://{addr}/?PROLIFIC_PID={id}");
     let status = tokio::task::spawn_blocking({
-        let (chromium, out, plan_path) = (chromium.clone(), out.clone(), plan_path.clone());
+        let (chromium, out, plan_path) = (chromium.to_owned(), out.clone(), plan_path.clone());
         move || {
             std::process::Command::new("/usr/bin/python3")
                 .arg(script)
@@ -167,14 +198,18 @@ async fn chromium_completes_a_session_by_keyboard() {
         .skip(1)
         .map(|l| l.split(',').map(str::to_owned).collect())
         .collect();
+    let row = state.store.participant(id).await.unwrap().unwrap();
+    let schedule = lacelab_server::store::schedule_of(&experiment, &row).unwrap();
     assert_eq!(rows.len(), schedule.len() * n_rows);
-    let max = experiment.scale().max();
     for (k, trial) in rows.chunks(n_rows).enumerate() {
+        let pair = schedule.trials()[k];
+        assert_eq!(trial[0][2], experiment.stimuli()[pair.first].id);
+        assert_eq!(trial[0][3], experiment.stimuli()[pair.second].id);
         for (r, row) in trial.iter().enumerate() {
             assert_eq!(row[0], id);
             assert_eq!(row[1], (k + 1).to_string());
             assert_eq!(row[4], experiment.word_pairs()[r].id);
-            let typed = digits(k)[r] as i32 - 1 - max;
+            let typed = choices[digits(k)[r] as usize - 1];
             assert_eq!(row[5], typed.to_string(), "trial {} row {r}", k + 1);
             assert!(row[7].parse::<u32>().is_ok(), "response_ms measured");
         }
