@@ -108,7 +108,12 @@ pub fn now_ms() -> i64 {
 /// The open store.
 #[derive(Debug, Clone)]
 pub struct Store {
+    /// Reads.
     pool: AnyPool,
+    /// Every write: on SQLite one connection, so writers queue in the pool (in order, without
+    /// SQLite's sleeping busy handler between them) and never wait on each other's file lock;
+    /// on PostgreSQL the same pool as the reads.
+    writes: AnyPool,
     backend: Backend,
     /// Trials go to the group-commit writers (see [`writer`]).
     writer: tokio::sync::mpsc::Sender<(TrialJob, Reply)>,
@@ -145,6 +150,16 @@ impl Store {
             .acquire_timeout(std::time::Duration::from_secs(10))
             .connect(&url)
             .await?;
+        let writes = match backend {
+            Backend::Sqlite => {
+                AnyPoolOptions::new()
+                    .max_connections(1)
+                    .acquire_timeout(std::time::Duration::from_secs(30))
+                    .connect(&url)
+                    .await?
+            }
+            Backend::Postgres => pool.clone(),
+        };
         let (tx, rx) = tokio::sync::mpsc::channel(4 * MAX_BATCH);
         let jobs: Jobs = Arc::new(tokio::sync::Mutex::new(rx));
         // SQLite has one writer at a time anyway; PostgreSQL commits batches side by side.
@@ -155,10 +170,11 @@ impl Store {
             Backend::Postgres => (4, "BEGIN"),
         };
         for _ in 0..writers {
-            tokio::spawn(writer(pool.clone(), begin, jobs.clone()));
+            tokio::spawn(writer(writes.clone(), begin, jobs.clone()));
         }
         let store = Store {
             pool,
+            writes,
             backend,
             writer: tx,
         };
@@ -182,7 +198,7 @@ impl Store {
         sqlx::query(
             "CREATE TABLE IF NOT EXISTS lacelab_schema (version BIGINT PRIMARY KEY, applied_at TEXT NOT NULL)",
         )
-        .execute(&self.pool)
+        .execute(&self.writes)
         .await?;
         let current = self.schema_version().await?;
         let newest = MIGRATIONS.last().map_or(0, |m| m.0);
@@ -193,7 +209,7 @@ impl Store {
             )));
         }
         for &(version, sql) in MIGRATIONS.iter().filter(|m| m.0 > current) {
-            let mut tx = self.pool.begin().await?;
+            let mut tx = self.writes.begin().await?;
             sqlx::raw_sql(sql).execute(&mut *tx).await?;
             sqlx::query("INSERT INTO lacelab_schema (version, applied_at) VALUES ($1, $2)")
                 .bind(version)
@@ -214,7 +230,7 @@ impl Store {
         )
         .bind(experiment.id())
         .bind(experiment.hash())
-        .execute(&self.pool)
+        .execute(&self.writes)
         .await?;
         let row = sqlx::query(
             "SELECT experiment_id, experiment_hash FROM store_experiment WHERE singleton = 1",
@@ -313,7 +329,7 @@ impl Store {
         stimuli: &str,
     ) -> Result<ParticipantRow, StoreError> {
         let now = SystemTime::now();
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.writes.begin().await?;
         let judge = if assign {
             let rows = sqlx::query("SELECT id, judge FROM participants")
                 .fetch_all(&mut *tx)
@@ -372,7 +388,7 @@ impl Store {
         stimuli: &str,
     ) -> Result<ParticipantRow, StoreError> {
         let now = SystemTime::now();
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.writes.begin().await?;
         let row = sqlx::query(
             "UPDATE participants SET sitting = sitting + 1, sitting_token = $2, last_seen_ms = $3 \
              WHERE id = $1 RETURNING sitting, next_trial",
@@ -397,7 +413,7 @@ impl Store {
         stimuli: &str,
     ) -> Result<ParticipantRow, StoreError> {
         let now = SystemTime::now();
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.writes.begin().await?;
         // First, so that the row is locked (PostgreSQL) and the old tab's token is dead before
         // its trials move.
         let row = sqlx::query(
@@ -639,6 +655,7 @@ impl Store {
 
     pub async fn close(&self) {
         self.pool.close().await;
+        self.writes.close().await;
     }
 }
 
@@ -664,10 +681,12 @@ type Jobs = Arc<tokio::sync::Mutex<tokio::sync::mpsc::Receiver<(TrialJob, Reply)
 /// Most trials committed together.
 const MAX_BATCH: usize = 128;
 
-/// Group commit: a writer takes every trial waiting (up to [`MAX_BATCH`]), stores each in its
-/// own savepoint of one transaction (a refused or failed trial is rolled back alone), commits
-/// once, and only then answers each. One fsync then covers many participants' trials, which
-/// is what lets a single SQLite file keep up; PostgreSQL runs several writers.
+/// Group commit: a writer takes every trial waiting (up to [`MAX_BATCH`]), stores them in one
+/// transaction of three statements (see [`commit_together`]), commits once, and only then
+/// answers each. One fsync and a constant number of statements then cover many participants'
+/// trials, which is what lets a single SQLite file keep up; PostgreSQL runs several writers.
+/// Should that transaction fail, the batch is stored again trial by trial, each in its own
+/// savepoint ([`commit_one_by_one`]), so one bad trial cannot fail the others.
 /// Records sitting `sitting` of `id`, started `now` at 1-based trial `first_trial`, with the
 /// stimuli's content keys (JSON).
 async fn insert_sitting(
@@ -718,6 +737,160 @@ async fn writer(pool: AnyPool, begin: &'static str, jobs: Jobs) {
 /// The outcome of each job: inserted or not, or why the store failed (then nothing of the
 /// job is stored).
 async fn commit_batch(
+    pool: &AnyPool,
+    begin: &'static str,
+    batch: &[(TrialJob, Reply)],
+) -> Vec<Result<bool, StoreError>> {
+    match commit_together(pool, begin, batch).await {
+        Ok(outcomes) => outcomes,
+        Err(_) => commit_one_by_one(pool, begin, batch).await,
+    }
+}
+
+/// The whole batch in three statements: advance every participant whose job is its next trial
+/// of the current sitting (one `UPDATE … FROM` over the batch, `RETURNING` who advanced and in
+/// which sitting), then insert those jobs' trial rows and their ratings (one multi-row
+/// `INSERT` each). Exactly once as in the module docs: the `UPDATE`'s condition is the
+/// position, and a second copy of a trial (in this batch, another writer's, or a retry) finds
+/// the position moved on. A participant's first job in the batch is the one considered; a
+/// copy later in the same batch is answered as not inserted, and classified by the caller.
+/// Any error rolls the whole batch back (nothing of it is stored).
+async fn commit_together(
+    pool: &AnyPool,
+    begin: &'static str,
+    batch: &[(TrialJob, Reply)],
+) -> Result<Vec<Result<bool, StoreError>>, sqlx::Error> {
+    let mut seen = std::collections::HashSet::new();
+    let candidates: Vec<usize> = (0..batch.len())
+        .filter(|&k| seen.insert(batch[k].0.participant.as_str()))
+        .collect();
+    let mut tx = pool.begin_with(begin).await?;
+
+    let mut sql = String::from(
+        "UPDATE participants SET next_trial = next_trial + 1, last_seen_ms = $1, \
+         completed_at = COALESCE(participants.completed_at, v.done_at) FROM (",
+    );
+    for (n, _) in candidates.iter().enumerate() {
+        let b = 2 + 4 * n;
+        if n > 0 {
+            sql.push_str(" UNION ALL ");
+        }
+        sql.push_str(&format!(
+            "SELECT CAST(${} AS TEXT) AS pid, CAST(${} AS BIGINT) AS trial, \
+             CAST(${} AS TEXT) AS token, CAST(${} AS TEXT) AS done_at",
+            b,
+            b + 1,
+            b + 2,
+            b + 3
+        ));
+    }
+    sql.push_str(
+        ") AS v WHERE participants.id = v.pid AND participants.next_trial = v.trial \
+         AND participants.sitting_token = v.token RETURNING participants.id, participants.sitting",
+    );
+    let mut query = sqlx::query(&sql).bind(now_ms());
+    for &k in &candidates {
+        let job = &batch[k].0;
+        query = query
+            .bind(job.participant.as_str())
+            .bind(job.index)
+            .bind(job.token.as_str())
+            .bind(job.completed_at.as_deref());
+    }
+    let mut sitting_of = std::collections::HashMap::new();
+    for row in query.fetch_all(&mut *tx).await? {
+        sitting_of.insert(row.try_get::<String, _>(0)?, row.try_get::<i64, _>(1)?);
+    }
+    let advanced: Vec<(usize, i64)> = candidates
+        .iter()
+        .filter_map(|&k| {
+            sitting_of
+                .get(batch[k].0.participant.as_str())
+                .map(|&sitting| (k, sitting))
+        })
+        .collect();
+
+    if !advanced.is_empty() {
+        let mut sql = String::from(
+            "INSERT INTO trials (participant, trial, sitting, first_stimulus, second_stimulus, \
+             response_ms, answered_at, presentation) VALUES ",
+        );
+        for (n, _) in advanced.iter().enumerate() {
+            let b = 1 + 8 * n;
+            if n > 0 {
+                sql.push_str(", ");
+            }
+            sql.push('(');
+            for c in 0..8 {
+                if c > 0 {
+                    sql.push_str(", ");
+                }
+                sql.push_str(&format!("${}", b + c));
+            }
+            sql.push(')');
+        }
+        let mut query = sqlx::query(&sql);
+        for &(k, sitting) in &advanced {
+            let job = &batch[k].0;
+            query = query
+                .bind(job.participant.as_str())
+                .bind(job.index)
+                .bind(sitting)
+                .bind(job.first.as_str())
+                .bind(job.second.as_str())
+                .bind(job.response_ms)
+                .bind(job.answered_at.as_str())
+                .bind(job.presentation.as_str());
+        }
+        query.execute(&mut *tx).await?;
+
+        let mut sql = String::from(
+            "INSERT INTO ratings (participant, trial, word_pair, word_pair_id, rating) VALUES ",
+        );
+        let mut n = 0;
+        for &(k, _) in &advanced {
+            for _ in &batch[k].0.word_pairs {
+                let b = 1 + 5 * n;
+                if n > 0 {
+                    sql.push_str(", ");
+                }
+                sql.push_str(&format!(
+                    "(${}, ${}, ${}, ${}, ${})",
+                    b,
+                    b + 1,
+                    b + 2,
+                    b + 3,
+                    b + 4
+                ));
+                n += 1;
+            }
+        }
+        if n > 0 {
+            let mut query = sqlx::query(&sql);
+            for &(k, _) in &advanced {
+                let job = &batch[k].0;
+                for (w, (id, &r)) in job.word_pairs.iter().zip(&job.ratings).enumerate() {
+                    query = query
+                        .bind(job.participant.as_str())
+                        .bind(job.index)
+                        .bind(w as i64)
+                        .bind(id.as_str())
+                        .bind(i64::from(r));
+                }
+            }
+            query.execute(&mut *tx).await?;
+        }
+    }
+    tx.commit().await?;
+    let inserted: std::collections::HashSet<usize> = advanced.iter().map(|&(k, _)| k).collect();
+    Ok((0..batch.len())
+        .map(|k| Ok(inserted.contains(&k)))
+        .collect())
+}
+
+/// The batch trial by trial, each in its own savepoint of one transaction (a refused or
+/// failed trial is rolled back alone), committed once.
+async fn commit_one_by_one(
     pool: &AnyPool,
     begin: &'static str,
     batch: &[(TrialJob, Reply)],
@@ -857,5 +1030,138 @@ pub fn schedule_of(experiment: &Experiment, row: &ParticipantRow) -> Result<Sche
     match row.judge {
         Some(judge) => Ok(Schedule::for_judge(experiment, &id, judge)),
         None => Schedule::new(experiment, &id).map_err(|e| StoreError::Invalid(e.to_string())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+
+    fn job(experiment: &Experiment, row: &ParticipantRow, index: i64, rating: i32) -> TrialJob {
+        TrialJob {
+            participant: row.id.clone(),
+            token: row.sitting_token.clone(),
+            index,
+            first: experiment.stimuli()[0].id.clone(),
+            second: experiment.stimuli()[1].id.clone(),
+            word_pairs: experiment
+                .word_pairs()
+                .iter()
+                .map(|w| w.id.clone())
+                .collect(),
+            ratings: vec![rating; experiment.word_pairs().len()],
+            response_ms: Some(900),
+            presentation: "null".into(),
+            answered_at: "2026-01-01T00:00:00.000Z".into(),
+            completed_at: None,
+        }
+    }
+
+    fn batch(jobs: Vec<TrialJob>) -> Vec<(TrialJob, Reply)> {
+        jobs.into_iter()
+            .map(|j| (j, tokio::sync::oneshot::channel().0))
+            .collect()
+    }
+
+    async fn store_with(
+        ids: &[&str],
+    ) -> (tempfile::TempDir, Store, Experiment, Vec<ParticipantRow>) {
+        let dir = tempfile::tempdir().unwrap();
+        let url = format!("sqlite://{}", dir.path().join("r.db").display());
+        let store = Store::open(&url).await.unwrap();
+        let experiment = lacelab_session::bundled::lace_curtain();
+        store.bind_experiment(&experiment).await.unwrap();
+        let mut rows = Vec::new();
+        for id in ids {
+            let id = ParticipantId::new(id).unwrap();
+            let row = store
+                .enrol(
+                    &experiment,
+                    &id,
+                    JudgeNumbers::default(),
+                    id.as_str(),
+                    None,
+                    None,
+                    "{}",
+                )
+                .await
+                .unwrap();
+            rows.push(row);
+        }
+        (dir, store, experiment, rows)
+    }
+
+    /// A batch with a participant's next trial twice (a retry that arrived beside the
+    /// original) and another participant's: each trial once, the copy answered as not
+    /// inserted, in the three-statement path.
+    #[tokio::test]
+    async fn a_copy_in_the_same_batch_is_stored_once() {
+        let (_dir, store, e, rows) = store_with(&["P01", "P02"]).await;
+        let jobs = batch(vec![
+            job(&e, &rows[0], 0, 1),
+            job(&e, &rows[0], 0, 1),
+            job(&e, &rows[1], 0, -2),
+        ]);
+        let outcomes = commit_together(&store.writes, "BEGIN IMMEDIATE", &jobs)
+            .await
+            .unwrap();
+        let inserted: Vec<bool> = outcomes.into_iter().map(Result::unwrap).collect();
+        assert_eq!(inserted, [true, false, true]);
+        let n = e.word_pairs().len();
+        assert_eq!(store.count_ratings().await.unwrap(), 2 * n as i64);
+        assert_eq!(
+            store.participant("P01").await.unwrap().unwrap().next_trial,
+            1
+        );
+        assert_eq!(store.ratings_of("P02", 0).await.unwrap(), vec![-2; n]);
+        // Not the next trial any more, or another sitting's token: nothing changes.
+        let mut stale = job(&e, &rows[1], 1, 1);
+        stale.token = "other-tab".into();
+        let jobs = batch(vec![job(&e, &rows[0], 0, 1), stale]);
+        let outcomes = commit_together(&store.writes, "BEGIN IMMEDIATE", &jobs)
+            .await
+            .unwrap();
+        assert!(outcomes.into_iter().all(|o| !o.unwrap()));
+        assert_eq!(store.count_ratings().await.unwrap(), 2 * n as i64);
+    }
+
+    /// A trial the three statements cannot store (its row is already there although the
+    /// position says otherwise: a store edited by hand) fails that path as a whole; the batch
+    /// is then stored trial by trial, and the other participant's trial is not lost.
+    #[tokio::test]
+    async fn one_bad_trial_does_not_fail_the_batch() {
+        let (_dir, store, e, rows) = store_with(&["P01", "P02"]).await;
+        sqlx::query(
+            "INSERT INTO trials (participant, trial, sitting, first_stimulus, second_stimulus, \
+             response_ms, answered_at, presentation) VALUES ('P01', 0, 1, 'a', 'b', NULL, 'x', 'null')",
+        )
+        .execute(&store.writes)
+        .await
+        .unwrap();
+        let jobs = batch(vec![job(&e, &rows[0], 0, 1), job(&e, &rows[1], 0, 2)]);
+        assert!(
+            commit_together(&store.writes, "BEGIN IMMEDIATE", &jobs)
+                .await
+                .is_err()
+        );
+        assert_eq!(
+            store.count_ratings().await.unwrap(),
+            0,
+            "rolled back as a whole"
+        );
+        let outcomes = commit_batch(&store.writes, "BEGIN IMMEDIATE", &jobs).await;
+        assert!(
+            !outcomes[0].as_ref().unwrap(),
+            "the bad trial is not stored"
+        );
+        assert!(*outcomes[1].as_ref().unwrap(), "the other is");
+        let n = e.word_pairs().len();
+        assert_eq!(store.ratings_of("P02", 0).await.unwrap(), vec![2; n]);
+        assert_eq!(
+            store.participant("P01").await.unwrap().unwrap().next_trial,
+            0
+        );
     }
 }

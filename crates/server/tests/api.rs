@@ -471,22 +471,42 @@ async fn rate_limit_and_resume_window() {
             "{label}"
         );
 
-        // A burst far over the per-participant rate is refused (429) and changes nothing;
-        // another participant is not affected.
-        let mut limited = 0;
+        // A burst far over the per-participant rate (10 requests/s, bursts of 40) is refused
+        // (429) and changes nothing; another participant is not affected. The requests are
+        // ones the server answers without the store (an over-long age band, 400 once past the
+        // limit), so the burst is fast whatever the machine's load; what is checked is the
+        // bucket's bound over the time the burst really took.
+        let before = snapshot(&server).await;
+        let (mut limited, mut let_through) = (0, 0);
+        let t0 = std::time::Instant::now();
         for _ in 0..60 {
-            let r = start(&server, "P12", None).await;
+            let r = post_json(
+                addr,
+                "/api/start",
+                &json!({"participant": "P12", "age_band": "x".repeat(33)}),
+            )
+            .await;
             if r.status == 429 {
                 assert!(r.body.contains("too many requests"), "{}", r.body);
                 limited += 1;
             } else {
-                assert_eq!(r.status, 200, "{label}: {}", r.body);
+                assert_eq!(r.status, 400, "{label}: {}", r.body);
+                let_through += 1;
             }
         }
+        let took = t0.elapsed().as_secs_f64();
+        let bound = 40.0 + 10.0 * took;
         assert!(
-            limited > 0,
-            "{label}: 60 starts at once were all let through"
+            f64::from(let_through) <= bound + 1.0,
+            "{label}: {let_through} of 60 let through in {took:.2} s (bucket allows {bound:.0})"
         );
+        if bound < 59.0 {
+            assert!(
+                limited > 0,
+                "{label}: 60 starts in {took:.2} s were all let through"
+            );
+        }
+        assert_eq!(snapshot(&server).await, before, "{label}");
         assert_eq!(start(&server, "P13", None).await.status, 200, "{label}");
         server.stop().await;
     }
