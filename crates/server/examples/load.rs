@@ -5,6 +5,10 @@
 //! over loopback; `--chaos` adds the test's duplicates, reloads and dropped connections;
 //! `--think-ms` gives each participant that mean time per trial (0, the default, posts the
 //! next trial as soon as the last is acknowledged: the most the server can take).
+//! Every commit waits for an fsync, so the disk under the SQLite file sets the floor of the
+//! latency: the run first prints that folder's fsync latency (the folder is the system's
+//! temporary one; `TMPDIR=/dev/shm` puts the file on tmpfs, where fsync costs nothing, to see
+//! the server's own share).
 #![allow(clippy::unwrap_used, clippy::print_stdout, clippy::print_stderr)]
 
 #[path = "../tests/common/mod.rs"]
@@ -33,6 +37,7 @@ async fn main() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(200);
+    fsync_probe(&std::env::temp_dir());
     for store in stores().await {
         let dir = tempfile::tempdir().unwrap();
         let experiment = experiment(dir.path(), None);
@@ -66,4 +71,34 @@ async fn main() {
         );
         server.stop().await;
     }
+}
+
+/// Prints the fsync latency of a 4 KiB append in `dir` (200 appends).
+fn fsync_probe(dir: &std::path::Path) {
+    use std::io::Write;
+    let path = dir.join(format!("lacelab-fsync-probe-{}", std::process::id()));
+    let Ok(mut file) = std::fs::File::create(&path) else {
+        return;
+    };
+    let mut ms = Vec::new();
+    for _ in 0..200 {
+        let t = Instant::now();
+        if file.write_all(&[0u8; 4096]).is_err() || file.sync_data().is_err() {
+            break;
+        }
+        ms.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    let _ = std::fs::remove_file(&path);
+    if ms.is_empty() {
+        return;
+    }
+    ms.sort_by(f64::total_cmp);
+    let at = |q: f64| ms[((ms.len() - 1) as f64 * q) as usize];
+    println!(
+        "fsync in {}: p50 {:.1} ms, p99 {:.1} ms, max {:.1} ms",
+        dir.display(),
+        at(0.5),
+        at(0.99),
+        at(1.0)
+    );
 }
