@@ -54,7 +54,15 @@ fn export_and_analyze_db_read_the_store() {
             let id = ParticipantId::numbered(n);
             let schedule = Schedule::new(&experiment, &id).expect("schedule");
             let row = store
-                .enrol(&experiment, &schedule, "tab", None, None, "{}")
+                .enrol(
+                    &experiment,
+                    &id,
+                    lacelab_session::JudgeNumbers::default(),
+                    "tab",
+                    None,
+                    None,
+                    "{}",
+                )
                 .await
                 .expect("enrol");
             for k in 0..schedule.len() {

@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::str::FromStr;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
 use crate::error::AnalysisError;
@@ -20,8 +20,10 @@ use crate::responses::Responses;
 use crate::sequential::SequentialFit;
 use crate::studentized_range;
 
-/// Which of the four Scheffé methods.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+/// Which of the four Scheffé methods: the one definition, used by the analysis and by the
+/// session crate's experiments and designs (the table of designs is in
+/// docs/reference-values.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     /// Scheffé (1952): each unordered pair to 2n judges, n per order; order effect per pair.
@@ -57,6 +59,17 @@ impl Method {
     /// True for the methods with per-individual terms.
     pub fn models_individuals(self) -> bool {
         matches!(self, Method::Ura | Method::Nakaya)
+    }
+
+    /// Whether pairs are dealt out over judges (each judge sees only some pairs).
+    pub fn distributes_pairs(self) -> bool {
+        matches!(self, Method::Original | Method::Haga)
+    }
+
+    /// Whether the method needs a "no difference" midpoint (rating 0) on the scale. All four
+    /// do: their models are symmetric in the rating with 0 meaning "no preference".
+    pub fn needs_midpoint(self) -> bool {
+        true
     }
 }
 

@@ -86,7 +86,7 @@ struct FromExperiment {
 fn load_experiment(dir: &Path, model: Option<&OpticMotionModel>) -> anyhow::Result<FromExperiment> {
     let experiment = Experiment::load_dir(dir)
         .with_context(|| format!("reading experiment {}", dir.display()))?;
-    let method: Method = experiment.method().name().parse()?;
+    let method: Method = experiment.method();
     let stimuli: Vec<String> = experiment.stimuli().iter().map(|s| s.id.clone()).collect();
     Ok(FromExperiment {
         method,

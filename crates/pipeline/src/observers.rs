@@ -162,7 +162,7 @@ pub fn power(
         ..ReadOptions::default()
     };
     let analysis_options = AnalysisOptions {
-        method: Some(experiment.method().name().parse()?),
+        method: Some(experiment.method()),
         stimuli: Some(experiment.stimuli().iter().map(|s| s.id.clone()).collect()),
         force_least_squares: false,
     };

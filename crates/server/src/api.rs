@@ -882,13 +882,8 @@ pub fn analyse_csv(
     };
     let responses = lacelab_analysis::parse_responses_csv(csv.as_bytes(), "store", &read)
         .map_err(|e| e.to_string())?;
-    let method: lacelab_analysis::Method = experiment
-        .method()
-        .name()
-        .parse()
-        .map_err(|e: lacelab_analysis::AnalysisError| e.to_string())?;
     let options = lacelab_analysis::AnalysisOptions {
-        method: Some(method),
+        method: Some(experiment.method()),
         stimuli: Some(experiment.stimuli().iter().map(|s| s.id.clone()).collect()),
         force_least_squares: false,
     };

@@ -17,62 +17,9 @@ use crate::source::{DirSource, Source, from_toml, invalid_at, invalid_field};
 /// The file name of an experiment inside its folder.
 pub const EXPERIMENT_FILE: &str = "experiment.toml";
 
-/// Which of Scheffé's paired-comparison methods the experiment follows (the table of designs is
-/// in docs/reference-values.md).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    /// Scheffé (1952): each unordered pair to 2n judges, n per order, one judgement each.
-    Original,
-    /// Ura (1959): every participant judges all t(t−1) ordered pairs.
-    Ura,
-    /// Nakaya (1970): every participant judges each unordered pair once.
-    Nakaya,
-    /// Haga: each unordered pair to n judges, one judgement each, order not modelled.
-    Haga,
-}
-
-impl Method {
-    pub const ALL: [Method; 4] = [Method::Original, Method::Ura, Method::Nakaya, Method::Haga];
-
-    /// The name used in files and on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::Original => "original",
-            Method::Ura => "ura",
-            Method::Nakaya => "nakaya",
-            Method::Haga => "haga",
-        }
-    }
-
-    /// Whether pairs are dealt out over judges (each judge sees only some pairs).
-    pub fn distributes_pairs(self) -> bool {
-        matches!(self, Method::Original | Method::Haga)
-    }
-
-    /// Whether the method needs a "no difference" midpoint (rating 0) on the scale. All four do:
-    /// their models are symmetric in the rating with 0 meaning "no preference".
-    pub fn needs_midpoint(self) -> bool {
-        true
-    }
-}
-
-impl std::fmt::Display for Method {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for Method {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Method, String> {
-        Method::ALL
-            .into_iter()
-            .find(|m| m.name() == s)
-            .ok_or_else(|| format!("unknown method `{s}`: expected original, ura, nakaya or haga"))
-    }
-}
+/// Which of Scheffé's paired-comparison methods the experiment follows: the analysis crate's
+/// definition, so an experiment and its analysis can never disagree on the list.
+pub use lacelab_analysis::Method;
 
 /// Bend or shear of a stimulus.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
