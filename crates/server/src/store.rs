@@ -760,6 +760,12 @@ async fn commit_together(
     begin: &'static str,
     batch: &[(TrialJob, Reply)],
 ) -> Result<Vec<Result<bool, StoreError>>, sqlx::Error> {
+    // Integers (trial index, sitting, response time, word-pair position, rating) are written
+    // into the statement as literals; only text is bound, and text shared by the batch (the
+    // word-pair ids) once: SQLite looks parameters up by name in a list, so a statement with
+    // n parameters costs O(n²) to bind, which with one parameter per field of 128 trials × 10
+    // ratings took half the server's time. Each statement's text is particular to its batch,
+    // so none is kept in the prepared-statement cache.
     let mut seen = std::collections::HashSet::new();
     let candidates: Vec<usize> = (0..batch.len())
         .filter(|&k| seen.insert(batch[k].0.participant.as_str()))
@@ -770,30 +776,28 @@ async fn commit_together(
         "UPDATE participants SET next_trial = next_trial + 1, last_seen_ms = $1, \
          completed_at = COALESCE(participants.completed_at, v.done_at) FROM (",
     );
-    for (n, _) in candidates.iter().enumerate() {
-        let b = 2 + 4 * n;
+    for (n, &k) in candidates.iter().enumerate() {
+        let b = 2 + 3 * n;
         if n > 0 {
             sql.push_str(" UNION ALL ");
         }
         sql.push_str(&format!(
-            "SELECT CAST(${} AS TEXT) AS pid, CAST(${} AS BIGINT) AS trial, \
-             CAST(${} AS TEXT) AS token, CAST(${} AS TEXT) AS done_at",
-            b,
+            "SELECT CAST(${b} AS TEXT) AS pid, {} AS trial, CAST(${} AS TEXT) AS token, \
+             CAST(${} AS TEXT) AS done_at",
+            batch[k].0.index,
             b + 1,
-            b + 2,
-            b + 3
+            b + 2
         ));
     }
     sql.push_str(
         ") AS v WHERE participants.id = v.pid AND participants.next_trial = v.trial \
          AND participants.sitting_token = v.token RETURNING participants.id, participants.sitting",
     );
-    let mut query = sqlx::query(&sql).bind(now_ms());
+    let mut query = sqlx::query(&sql).persistent(false).bind(now_ms());
     for &k in &candidates {
         let job = &batch[k].0;
         query = query
             .bind(job.participant.as_str())
-            .bind(job.index)
             .bind(job.token.as_str())
             .bind(job.completed_at.as_deref());
     }
@@ -815,68 +819,60 @@ async fn commit_together(
             "INSERT INTO trials (participant, trial, sitting, first_stimulus, second_stimulus, \
              response_ms, answered_at, presentation) VALUES ",
         );
-        for (n, _) in advanced.iter().enumerate() {
-            let b = 1 + 8 * n;
+        for (n, &(k, sitting)) in advanced.iter().enumerate() {
+            let job = &batch[k].0;
+            let b = 1 + 5 * n;
             if n > 0 {
                 sql.push_str(", ");
             }
-            sql.push('(');
-            for c in 0..8 {
-                if c > 0 {
-                    sql.push_str(", ");
-                }
-                sql.push_str(&format!("${}", b + c));
-            }
-            sql.push(')');
+            let response_ms = job
+                .response_ms
+                .map_or_else(|| "NULL".to_owned(), |ms| ms.to_string());
+            sql.push_str(&format!(
+                "(${b}, {}, {sitting}, ${}, ${}, {response_ms}, ${}, ${})",
+                job.index,
+                b + 1,
+                b + 2,
+                b + 3,
+                b + 4
+            ));
         }
-        let mut query = sqlx::query(&sql);
-        for &(k, sitting) in &advanced {
+        let mut query = sqlx::query(&sql).persistent(false);
+        for &(k, _) in &advanced {
             let job = &batch[k].0;
             query = query
                 .bind(job.participant.as_str())
-                .bind(job.index)
-                .bind(sitting)
                 .bind(job.first.as_str())
                 .bind(job.second.as_str())
-                .bind(job.response_ms)
                 .bind(job.answered_at.as_str())
                 .bind(job.presentation.as_str());
         }
         query.execute(&mut *tx).await?;
 
-        let mut sql = String::from(
-            "INSERT INTO ratings (participant, trial, word_pair, word_pair_id, rating) VALUES ",
-        );
-        let mut n = 0;
-        for &(k, _) in &advanced {
-            for _ in &batch[k].0.word_pairs {
-                let b = 1 + 5 * n;
-                if n > 0 {
-                    sql.push_str(", ");
-                }
-                sql.push_str(&format!(
-                    "(${}, ${}, ${}, ${}, ${})",
-                    b,
-                    b + 1,
-                    b + 2,
-                    b + 3,
-                    b + 4
-                ));
-                n += 1;
-            }
-        }
-        if n > 0 {
-            let mut query = sqlx::query(&sql);
-            for &(k, _) in &advanced {
+        // The word-pair ids are the experiment's, the same for every job: $1…$W.
+        let word_pairs = &batch[advanced[0].0].0.word_pairs;
+        if !word_pairs.is_empty() {
+            let mut sql = String::from(
+                "INSERT INTO ratings (participant, trial, word_pair, word_pair_id, rating) VALUES ",
+            );
+            let mut first = true;
+            for (n, &(k, _)) in advanced.iter().enumerate() {
                 let job = &batch[k].0;
-                for (w, (id, &r)) in job.word_pairs.iter().zip(&job.ratings).enumerate() {
-                    query = query
-                        .bind(job.participant.as_str())
-                        .bind(job.index)
-                        .bind(w as i64)
-                        .bind(id.as_str())
-                        .bind(i64::from(r));
+                let p = word_pairs.len() + 1 + n;
+                for (w, &r) in job.ratings.iter().enumerate() {
+                    if !first {
+                        sql.push_str(", ");
+                    }
+                    first = false;
+                    sql.push_str(&format!("(${p}, {}, {w}, ${}, {r})", job.index, w + 1));
                 }
+            }
+            let mut query = sqlx::query(&sql).persistent(false);
+            for w in word_pairs {
+                query = query.bind(w.as_str());
+            }
+            for &(k, _) in &advanced {
+                query = query.bind(batch[k].0.participant.as_str());
             }
             query.execute(&mut *tx).await?;
         }
