@@ -27,7 +27,7 @@ use lacelab_analysis::Analysis;
 use lacelab_stimuli::Manifest;
 
 use crate::flow::{Flow, Screen, SetupForm};
-use crate::frames::FrameCache;
+use crate::frames::{FrameCache, FrameRing};
 use crate::presentation::DisplayInfo;
 use lacelab_session::Experiment;
 
@@ -88,6 +88,8 @@ struct Ready {
     native: [Option<upload::NativeTexture>; 2],
     /// (stimulus, frame) each view shows now.
     shown: [Option<(String, usize)>; 2],
+    /// Each view's frames decoded ahead.
+    rings: [FrameRing; 2],
 }
 
 /// The rating app's state (an `eframe::App`; tests drive [`RatingApp::show`] through
@@ -228,11 +230,25 @@ impl RatingApp {
         }
     }
 
-    /// Bytes of decoded frames held.
+    /// Bytes of frames held: the compressed stimuli and both views' decoded rings.
     pub fn frame_bytes(&self) -> usize {
         match &self.stage {
-            Stage::Ready(r) => r.cache.bytes(),
+            Stage::Ready(r) => {
+                r.cache.bytes() + r.rings.iter().map(FrameRing::bytes).sum::<usize>()
+            }
             _ => 0,
+        }
+    }
+
+    /// Frames the views asked their rings for, and of them those not decoded ahead.
+    pub fn ring_misses(&self) -> (u64, u64) {
+        match &self.stage {
+            Stage::Ready(r) => r
+                .rings
+                .iter()
+                .map(FrameRing::misses)
+                .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1)),
+            _ => (0, 0),
         }
     }
 
@@ -366,6 +382,7 @@ impl RatingApp {
                 self.frame_bytes(),
                 self.frames_shown,
                 self.frames_skipped,
+                self.ring_misses(),
             );
             let _ = std::fs::write(path, json);
         }

@@ -1,70 +1,132 @@
 //! Baked stimulus frames in memory. The window shows baked frames (not the realtime renderer
 //! live): on the software adapter a live 640×480 realtime frame costs ≈ 0.07–0.3 s per view,
-//! far from 30 fps for two views, while showing a decoded frame is a texture upload. Frames of
-//! the trial's two stimuli are decoded on a background thread and kept, with the next trial's,
-//! in a small cache, so memory stays at a few stimuli whatever the experiment's size.
+//! far from 30 fps for two views, while showing a decoded frame is a texture upload.
+//!
+//! Memory is bounded at two levels. A stimulus's frames are decoded once from their PNGs on a
+//! background thread and kept LZ4-compressed in the texture's own format (RGBA8, as
+//! uploaded), in a small cache holding the trial's two stimuli and the next trial's. Each view
+//! then has a [`FrameRing`]: a worker thread decompresses the frames that come after the one on
+//! screen into a ring of a few frames, so a pass finds its frame already decoded; only a frame
+//! the ring does not hold (a pass late by more than the ring) is decompressed on the spot. The
+//! frame shown for a given time is the clock's choice either way (see [`crate::playback`]).
 
 use std::collections::{BTreeMap, VecDeque};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, channel};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 
 use lacelab_stimuli::{Manifest, StimulusEntry};
 
-/// One stimulus's frames, decoded to 8-bit sRGB RGBA.
+/// One stimulus's frames, 8-bit sRGB RGBA, each kept LZ4-compressed.
 #[derive(Debug)]
 pub struct Frames {
     pub id: String,
     pub width: u32,
     pub height: u32,
     pub fps: f64,
-    /// `width × height × 4` bytes each.
-    pub rgba: Vec<Vec<u8>>,
+    /// Each frame's `width × height × 4` RGBA bytes, LZ4 block-compressed.
+    packed: Vec<Vec<u8>>,
     /// Every pixel has alpha 255 (then the bytes are also egui's premultiplied form and can be
     /// uploaded as they are).
     pub opaque: bool,
 }
 
 impl Frames {
+    /// Packs decoded frames (`width × height × 4` bytes each).
+    pub fn from_rgba(
+        id: &str,
+        width: u32,
+        height: u32,
+        fps: f64,
+        rgba: impl IntoIterator<Item = Vec<u8>>,
+    ) -> Self {
+        let mut opaque = true;
+        let packed = rgba
+            .into_iter()
+            .map(|f| {
+                opaque &= f.chunks_exact(4).all(|p| p[3] == 255);
+                lz4_flex::block::compress(&f)
+            })
+            .collect();
+        Self {
+            id: id.to_owned(),
+            width,
+            height,
+            fps,
+            packed,
+            opaque,
+        }
+    }
+
     pub fn len(&self) -> usize {
-        self.rgba.len()
+        self.packed.len()
     }
     pub fn is_empty(&self) -> bool {
-        self.rgba.is_empty()
+        self.packed.is_empty()
     }
-    /// Bytes held.
+    /// Bytes of one decoded frame.
+    pub fn frame_bytes(&self) -> usize {
+        self.width as usize * self.height as usize * 4
+    }
+    /// Compressed bytes held.
     pub fn bytes(&self) -> usize {
-        self.rgba.iter().map(Vec::len).sum()
+        self.packed.iter().map(Vec::len).sum()
+    }
+
+    /// Decodes frame `k` (clamped to the last) into `out`, which is resized to one frame.
+    pub fn decode_into(&self, k: usize, out: &mut Vec<u8>) {
+        let k = k.min(self.len().saturating_sub(1));
+        out.resize(self.frame_bytes(), 0);
+        let n = self
+            .packed
+            .get(k)
+            .map(|p| lz4_flex::block::decompress_into(p, out).unwrap_or(0));
+        // The packed bytes were made here from a frame of this size, so a short or failed
+        // decompression cannot happen; should it, the frame is black rather than stale.
+        if n != Some(out.len()) {
+            out.fill(0);
+        }
+    }
+
+    /// Frame `k` decoded (clamped to the last).
+    pub fn decode(&self, k: usize) -> Vec<u8> {
+        let mut out = Vec::new();
+        self.decode_into(k, &mut out);
+        out
     }
 }
 
 /// Reads and decodes every frame of `entry` from `dir/<id>/frame-NNNN.png`; each frame must
 /// have the size the entry states (`lacelab_stimuli::read_frame`, which refuses a larger one
-/// from its header). Errors name the file.
+/// from its header). Errors name the file. One frame at a time is held decoded.
 pub fn load_frames(baked_dir: &Path, entry: &StimulusEntry) -> Result<Frames, String> {
     let dir = baked_dir.join(&entry.id);
     // Grown frame by frame: the count comes from a file, so it sizes nothing before the
     // frames are there.
-    let mut rgba = Vec::new();
-    for k in 0..entry.frames {
-        let path = dir.join(format!("frame-{k:04}.png"));
-        rgba.push(lacelab_stimuli::read_frame(
-            &path,
-            entry.width,
-            entry.height,
-        )?);
+    let mut error = None;
+    let frames = Frames::from_rgba(
+        &entry.id,
+        entry.width,
+        entry.height,
+        entry.frame_rate_hz,
+        (0..entry.frames).map_while(|k| {
+            let path = dir.join(format!("frame-{k:04}.png"));
+            match lacelab_stimuli::read_frame(&path, entry.width, entry.height) {
+                Ok(f) => Some(f),
+                Err(e) => {
+                    error = Some(e);
+                    None
+                }
+            }
+        }),
+    );
+    if let Some(e) = error {
+        return Err(e);
     }
-    if rgba.is_empty() {
+    if frames.is_empty() {
         return Err(format!("{}: the stimulus has no frames", dir.display()));
     }
-    Ok(Frames {
-        id: entry.id.clone(),
-        width: entry.width,
-        height: entry.height,
-        fps: entry.frame_rate_hz,
-        opaque: rgba.iter().all(|f| f.chunks_exact(4).all(|p| p[3] == 255)),
-        rgba,
-    })
+    Ok(frames)
 }
 
 type Loaded = (String, Result<Arc<Frames>, String>);
@@ -190,9 +252,247 @@ impl FrameCache {
         self.failed.get(id).map(String::as_str)
     }
 
-    /// Bytes of decoded frames held.
+    /// Compressed frame bytes held.
     pub fn bytes(&self) -> usize {
         self.ready.values().map(|f| f.bytes()).sum()
+    }
+}
+
+/// Frames a view's ring holds decoded by default: the one on screen and the next seven, so a
+/// pass that comes up to seven frames late still finds its frame ready.
+pub const RING_FRAMES: usize = 8;
+
+/// One view's decoded frames: the frame on screen and the ones after it (wrapping to the first,
+/// for a replay or a loop), decompressed ahead by a worker thread. At most `capacity` decoded
+/// frames are held.
+pub struct FrameRing {
+    shared: Arc<RingShared>,
+    worker: Option<std::thread::JoinHandle<()>>,
+}
+
+struct RingShared {
+    state: Mutex<RingState>,
+    wake: Condvar,
+}
+
+struct RingState {
+    frames: Option<Arc<Frames>>,
+    /// The frame asked for last: the ring holds `want, want + 1, …` (modulo the length).
+    want: usize,
+    slots: Vec<(usize, Arc<Vec<u8>>)>,
+    capacity: usize,
+    /// Frames asked for that the ring did not hold (decoded on the asking thread).
+    misses: u64,
+    /// Frames asked for in all.
+    asked: u64,
+    /// Buffers of evicted frames, reused.
+    spare: Vec<Vec<u8>>,
+    stop: bool,
+}
+
+impl RingState {
+    /// The ring's frames in the order they will be wanted.
+    fn window(&self) -> impl Iterator<Item = usize> + use<> {
+        let n = self.frames.as_ref().map_or(0, |f| f.len());
+        let (want, cap) = (self.want, self.capacity.min(n));
+        (0..cap).map(move |j| (want + j) % n)
+    }
+    fn in_window(&self, k: usize) -> bool {
+        let n = self.frames.as_ref().map_or(0, |f| f.len());
+        n > 0 && (k + n - self.want % n) % n < self.capacity.min(n)
+    }
+    fn holds(&self, k: usize) -> Option<&Arc<Vec<u8>>> {
+        self.slots.iter().find(|(i, _)| *i == k).map(|(_, b)| b)
+    }
+    /// Drops the frames outside the window, keeping their buffers when no pass holds them.
+    fn evict(&mut self) {
+        let mut k = 0;
+        while k < self.slots.len() {
+            if self.in_window(self.slots[k].0) {
+                k += 1;
+            } else {
+                let (_, buf) = self.slots.swap_remove(k);
+                self.recycle(buf);
+            }
+        }
+    }
+    fn recycle(&mut self, buf: Arc<Vec<u8>>) {
+        if self.spare.len() < 2
+            && let Ok(buf) = Arc::try_unwrap(buf)
+        {
+            self.spare.push(buf);
+        }
+    }
+    fn clear(&mut self) {
+        for (_, buf) in std::mem::take(&mut self.slots) {
+            self.recycle(buf);
+        }
+    }
+    /// The next frame the worker should decode, if any.
+    fn next_missing(&self) -> Option<usize> {
+        self.window().find(|&k| self.holds(k).is_none())
+    }
+}
+
+impl FrameRing {
+    /// A ring of `capacity ≥ 1` frames with its worker thread.
+    pub fn new(capacity: usize) -> Self {
+        let shared = Arc::new(RingShared {
+            state: Mutex::new(RingState {
+                frames: None,
+                want: 0,
+                slots: Vec::new(),
+                capacity: capacity.max(1),
+                misses: 0,
+                asked: 0,
+                spare: Vec::new(),
+                stop: false,
+            }),
+            wake: Condvar::new(),
+        });
+        let worker = {
+            let shared = Arc::clone(&shared);
+            std::thread::Builder::new()
+                .name("frame ring".into())
+                .spawn(move || ring_worker(&shared))
+                .ok()
+        };
+        Self { shared, worker }
+    }
+
+    fn lock(&self) -> MutexGuard<'_, RingState> {
+        self.shared
+            .state
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// Shows `frames` from now on (a new stimulus empties the ring).
+    pub fn set(&self, frames: &Arc<Frames>) {
+        let mut s = self.lock();
+        if s.frames.as_ref().is_some_and(|f| Arc::ptr_eq(f, frames)) {
+            return;
+        }
+        s.clear();
+        s.frames = Some(Arc::clone(frames));
+        s.want = 0;
+        drop(s);
+        self.shared.wake.notify_all();
+    }
+
+    /// Frame `k` of the current stimulus (clamped to its last), decoded; the ring moves on to
+    /// the frames after it. `None` before [`FrameRing::set`].
+    pub fn get(&self, k: usize) -> Option<Arc<Vec<u8>>> {
+        let mut s = self.lock();
+        let frames = Arc::clone(s.frames.as_ref()?);
+        let k = k.min(frames.len() - 1);
+        s.want = k;
+        s.asked += 1;
+        s.evict();
+        if let Some(buf) = s.holds(k) {
+            let buf = Arc::clone(buf);
+            drop(s);
+            self.shared.wake.notify_all();
+            return Some(buf);
+        }
+        s.misses += 1;
+        let mut buf = s.spare.pop().unwrap_or_default();
+        drop(s);
+        self.shared.wake.notify_all();
+        frames.decode_into(k, &mut buf);
+        let buf = Arc::new(buf);
+        let mut s = self.lock();
+        s.evict();
+        if s.frames.as_ref().is_some_and(|f| Arc::ptr_eq(f, &frames))
+            && s.in_window(k)
+            && s.holds(k).is_none()
+        {
+            s.slots.push((k, Arc::clone(&buf)));
+        }
+        Some(buf)
+    }
+
+    /// Decoded bytes the ring holds now (its frames and the spare buffers it reuses).
+    pub fn bytes(&self) -> usize {
+        let s = self.lock();
+        s.slots.iter().map(|(_, b)| b.len()).sum::<usize>()
+            + s.spare.iter().map(Vec::capacity).sum::<usize>()
+    }
+
+    /// Decoded frames the ring holds now.
+    pub fn held(&self) -> usize {
+        self.lock().slots.len()
+    }
+
+    /// (frames asked for, of them not found decoded ahead).
+    pub fn misses(&self) -> (u64, u64) {
+        let s = self.lock();
+        (s.asked, s.misses)
+    }
+
+    /// Waits until the worker has filled the ring ahead of the last frame asked for (tests).
+    pub fn wait_filled(&self) {
+        let mut s = self.lock();
+        while s.frames.is_some() && s.next_missing().is_some() && self.worker.is_some() {
+            s = self
+                .shared
+                .wake
+                .wait(s)
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+        }
+    }
+}
+
+impl Drop for FrameRing {
+    fn drop(&mut self) {
+        self.lock().stop = true;
+        self.shared.wake.notify_all();
+        if let Some(w) = self.worker.take() {
+            let _ = w.join();
+        }
+    }
+}
+
+/// Decodes the ring's missing frames, nearest first, and sleeps when it is full.
+fn ring_worker(shared: &RingShared) {
+    let lock = || {
+        shared
+            .state
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    };
+    let mut s = lock();
+    loop {
+        if s.stop {
+            return;
+        }
+        s.evict();
+        let job = s
+            .frames
+            .clone()
+            .and_then(|f| s.next_missing().map(|k| (f, k)));
+        let Some((frames, k)) = job else {
+            // Full (or nothing to show): wake whoever waits for the ring, then sleep.
+            shared.wake.notify_all();
+            s = shared
+                .wake
+                .wait(s)
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            continue;
+        };
+        let mut buf = s.spare.pop().unwrap_or_default();
+        drop(s);
+        frames.decode_into(k, &mut buf);
+        s = lock();
+        s.evict();
+        if s.frames.as_ref().is_some_and(|f| Arc::ptr_eq(f, &frames))
+            && s.in_window(k)
+            && s.holds(k).is_none()
+        {
+            s.slots.push((k, Arc::new(buf)));
+        } else if s.spare.len() < 2 {
+            s.spare.push(buf);
+        }
     }
 }
 
@@ -242,6 +542,156 @@ mod tests {
             .save(dir.join("frame-0000.png"))
             .expect("png");
         let frames = load_frames(tmp.path(), &entry(1)).expect("fits");
-        assert_eq!((frames.len(), frames.bytes()), (1, 4 * 3 * 4));
+        assert_eq!((frames.len(), frames.frame_bytes()), (1, 4 * 3 * 4));
+        assert_eq!(frames.decode(0), vec![0; 4 * 3 * 4]);
+    }
+
+    /// Writes `n` opaque `w`×`h` frames of `S1` whose pixels depend on the frame and position
+    /// (a flat backdrop and a moving band of noise, like a curtain render), and returns the
+    /// entry.
+    fn write_frames(dir: &Path, n: usize, w: u32, h: u32) -> StimulusEntry {
+        let sdir = dir.join("S1");
+        std::fs::create_dir_all(&sdir).expect("mkdir");
+        for k in 0..n {
+            let img = image::RgbaImage::from_fn(w, h, |x, y| {
+                let noise = (x.wrapping_mul(73) ^ y.wrapping_mul(151) ^ (k as u32 * 31)) % 7;
+                let band = (x + k as u32) % w < w / 4;
+                if band {
+                    image::Rgba([200, (100 + noise * 9) as u8, (k % 256) as u8, 255])
+                } else {
+                    image::Rgba([30, 40, 50, 255])
+                }
+            });
+            img.save(sdir.join(format!("frame-{k:04}.png")))
+                .expect("png");
+        }
+        let mut e = entry(n);
+        e.width = w;
+        e.height = h;
+        e
+    }
+
+    #[test]
+    fn the_ring_yields_exactly_the_frames_the_files_decode_to() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let e = write_frames(tmp.path(), 20, 40, 30);
+        let frames = Arc::new(load_frames(tmp.path(), &e).expect("load"));
+        assert!(frames.opaque);
+        assert_eq!(frames.len(), 20);
+        // What the whole-stimulus cache held: every frame as read_frame decodes it.
+        let reference: Vec<Vec<u8>> = (0..20)
+            .map(|k| {
+                lacelab_stimuli::read_frame(
+                    &tmp.path().join(format!("S1/frame-{k:04}.png")),
+                    40,
+                    30,
+                )
+                .expect("read")
+            })
+            .collect();
+        let ring = FrameRing::new(4);
+        assert!(ring.get(0).is_none(), "no stimulus set yet");
+        ring.set(&frames);
+        // In order, with repeats, skips beyond the ring, a wrap to the start (a replay), and an
+        // index past the end (clamped to the last frame, as the clock holds it).
+        let order = [0, 0, 1, 2, 3, 7, 8, 15, 19, 19, 0, 1, 5, 18, 25, 2];
+        for (step, &k) in order.iter().enumerate() {
+            let got = ring.get(k).expect("set");
+            assert_eq!(*got, reference[k.min(19)], "step {step}: frame {k}");
+            assert!(ring.held() <= 4, "step {step}: {} frames held", ring.held());
+        }
+        // Waiting for the worker after each frame, the next is always decoded ahead.
+        let fresh = FrameRing::new(4);
+        fresh.set(&frames);
+        for k in 0..40 {
+            fresh.wait_filled();
+            let got = fresh.get(k % 20).expect("set");
+            assert_eq!(*got, reference[k % 20], "frame {}", k % 20);
+        }
+        let (asked, misses) = fresh.misses();
+        assert_eq!((asked, misses), (40, 0));
+        // A new stimulus empties the ring and is shown from its own frames.
+        let other = Arc::new(Frames::from_rgba(
+            "S2",
+            40,
+            30,
+            30.0,
+            vec![vec![7; 40 * 30 * 4]],
+        ));
+        fresh.set(&other);
+        assert_eq!(*fresh.get(0).expect("set"), vec![7; 40 * 30 * 4]);
+    }
+
+    #[test]
+    fn the_decoded_frames_held_stay_within_the_ring() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let e = write_frames(tmp.path(), 30, 64, 48);
+        let frames = Arc::new(load_frames(tmp.path(), &e).expect("load"));
+        let frame = frames.frame_bytes();
+        assert_eq!(frame, 64 * 48 * 4);
+        // Compressed, the stimulus holds less than its decoded frames.
+        assert!(
+            frames.bytes() < 30 * frame,
+            "{} compressed bytes of {}",
+            frames.bytes(),
+            30 * frame
+        );
+        let ring = FrameRing::new(RING_FRAMES);
+        ring.set(&frames);
+        // Whatever the pass asks for, the ring holds at most its frames plus its two spare
+        // buffers, and its frames are the ones at and after the frame asked for.
+        let mut k = 0usize;
+        for step in 0..200 {
+            k = (k + [1, 1, 3, 9, 1, 17][step % 6]) % 30;
+            let got = ring.get(k).expect("set");
+            assert_eq!(got.len(), frame);
+            if step % 7 == 0 {
+                ring.wait_filled();
+                assert_eq!(ring.held(), RING_FRAMES, "full after waiting");
+            }
+            assert!(
+                ring.bytes() <= (RING_FRAMES + 2) * frame,
+                "step {step}: {} bytes",
+                ring.bytes()
+            );
+            let s = ring.lock();
+            assert!(s.slots.len() <= RING_FRAMES);
+            assert!(s.slots.iter().all(|(i, _)| (i + 30 - k) % 30 < RING_FRAMES));
+        }
+    }
+
+    #[test]
+    fn the_cache_keeps_at_most_its_capacity_of_stimuli() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let mut manifest_entries = Vec::new();
+        for id in ["A", "B", "C"] {
+            let e = write_frames(tmp.path(), 3, 8, 6);
+            std::fs::rename(tmp.path().join("S1"), tmp.path().join(id)).expect("rename");
+            let mut e = e;
+            e.id = id.into();
+            manifest_entries.push(e);
+        }
+        let manifest = Manifest {
+            lacelab_version: String::new(),
+            experiment: String::new(),
+            stimuli: manifest_entries,
+        };
+        let mut cache = FrameCache::new(tmp.path(), &manifest, 2, || {});
+        for id in ["A", "B", "C"] {
+            cache.request(id);
+            while cache.get(id).is_none() && cache.error(id).is_none() {
+                std::thread::sleep(std::time::Duration::from_millis(5));
+                cache.poll();
+            }
+            assert!(cache.get(id).is_some(), "{id}: {:?}", cache.error(id));
+        }
+        cache.poll();
+        assert!(
+            cache.get("A").is_none(),
+            "the least recently asked is evicted"
+        );
+        assert!(cache.get("B").is_some() && cache.get("C").is_some());
+        let one = cache.get("B").expect("held").bytes();
+        assert_eq!(cache.bytes(), one + cache.get("C").expect("held").bytes());
     }
 }

@@ -10,7 +10,7 @@ use lacelab_stimuli::{BakeSettings, Manifest, Progress};
 
 use super::{BakeQuality, RatingApp, Ready, Repaint, Stage};
 use crate::flow::Flow;
-use crate::frames::FrameCache;
+use crate::frames::{FrameCache, FrameRing, RING_FRAMES};
 
 pub(crate) struct BakeJob {
     pub(crate) rx: Receiver<BakeMsg>,
@@ -137,6 +137,7 @@ impl RatingApp {
                     textures: [None, None],
                     native: [None, None],
                     shown: [None, None],
+                    rings: [FrameRing::new(RING_FRAMES), FrameRing::new(RING_FRAMES)],
                 }))
             }
             (Err(e), _) => Stage::Fatal(e),

@@ -152,6 +152,7 @@ impl RatingApp {
         let native = &mut r.native;
         let render_state = render_state.as_ref();
         let uploaded = &mut r.shown;
+        let rings = &r.rings;
         let mut draw = |ui: &mut egui::Ui,
                         side: usize,
                         f: &Option<Arc<Frames>>,
@@ -173,7 +174,10 @@ impl RatingApp {
                     }
                     if let Some(t) = &native[side] {
                         if uploaded[side].as_ref() != Some(&key) {
-                            t.write(state, &f.rgba[k]);
+                            rings[side].set(f);
+                            if let Some(rgba) = rings[side].get(k) {
+                                t.write(state, &rgba);
+                            }
                             uploaded[side] = Some(key);
                         }
                         ui.add(egui::Image::from_texture((t.id, size)));
@@ -181,9 +185,11 @@ impl RatingApp {
                     return;
                 }
                 if uploaded[side].as_ref() != Some(&key) {
+                    rings[side].set(f);
+                    let rgba = rings[side].get(k).unwrap_or_else(|| Arc::new(f.decode(k)));
                     let image = egui::ColorImage::from_rgba_unmultiplied(
                         [f.width as usize, f.height as usize],
-                        &f.rgba[k],
+                        &rgba,
                     );
                     match &mut textures[side] {
                         Some(t) => t.set(image, egui::TextureOptions::LINEAR),
