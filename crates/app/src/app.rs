@@ -23,7 +23,6 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use egui::{Key, Modifiers, RichText};
-use lacelab_analysis::Analysis;
 use lacelab_stimuli::Manifest;
 
 use crate::flow::{Flow, Screen, SetupForm};
@@ -106,7 +105,8 @@ pub struct RatingApp {
     experimenter: bool,
     fonts_done: bool,
     font_error: Option<String>,
-    scale_values: Option<(usize, Result<Analysis, String>)>,
+    /// The data folder's scale values, and the CSVs (with their lengths) they come from.
+    scale_values: Option<(Vec<(PathBuf, u64)>, experimenter::FolderScaleValues)>,
     /// The data folder's participants, for the experimenter's window.
     participants: Option<Vec<experimenter::ParticipantRow>>,
     plot_word_pair: usize,

@@ -1139,3 +1139,119 @@ fn unsynchronised_views_each_follow_their_own_clock() {
         }
     }
 }
+
+/// Writes `id`'s whole schedule into `data` through the session's own log, each judgement
+/// `rate(first, second, word pair)`.
+fn log_participant(
+    experiment: &Experiment,
+    data: &Path,
+    id: &str,
+    rate: impl Fn(usize, usize, usize) -> i32,
+) {
+    let participant = lacelab_session::ParticipantId::new(id).expect("id");
+    let schedule = lacelab_session::Schedule::new(experiment, &participant).expect("schedule");
+    let (mut log, _) = lacelab_session::ResponseLog::open(
+        data,
+        experiment,
+        &schedule,
+        &lacelab_session::ParticipantInfo::default(),
+    )
+    .expect("log");
+    for t in schedule.trials() {
+        let ratings: Vec<i32> = (0..experiment.word_pairs().len())
+            .map(|w| rate(t.first, t.second, w))
+            .collect();
+        log.append(&ratings, None).expect("append");
+    }
+}
+
+#[test]
+fn the_experimenter_window_shows_scale_values_pooled_over_every_participant_of_the_data_folder() {
+    let f = fixture(no_practice);
+    let data = f.config.data_dir.clone();
+    let experiment = f.config.experiment.clone().expect("experiment");
+    // Two participants who see the stimuli alike in direction but not in strength: the pooled
+    // values differ from either one's.
+    let rating = |gain: f64| {
+        move |a: usize, b: usize, w: usize| {
+            let d = gain * (a as f64 - b as f64) * if w.is_multiple_of(2) { 0.4 } else { -0.25 };
+            let jitter = ((a * 7 + b * 3 + w) % 3) as f64 - 1.0;
+            (d + 0.6 * jitter).round().clamp(-2.0, 2.0) as i32
+        }
+    };
+    log_participant(&experiment, &data, "P01", rating(1.0));
+    log_participant(&experiment, &data, "P02", rating(0.5));
+
+    // The values the window must show, computed apart from it: both CSVs as one file.
+    let text_of = |id: &str| std::fs::read_to_string(data.join(format!("{id}.csv"))).expect("csv");
+    let (a, b) = (text_of("P01"), text_of("P02"));
+    let both = format!("{a}{}", b.split_once('\n').expect("header").1);
+    let read = lacelab_analysis::ReadOptions::default();
+    let stimuli: Vec<String> = experiment.stimuli().iter().map(|s| s.id.clone()).collect();
+    let analyse = |text: &str| {
+        let responses =
+            lacelab_analysis::parse_responses_csv(text.as_bytes(), "both", &read).expect("parse");
+        let scheffe = lacelab_analysis::analyse(
+            &responses,
+            &lacelab_analysis::AnalysisOptions {
+                method: Some(lacelab_analysis::Method::Ura),
+                stimuli: Some(stimuli.clone()),
+                force_least_squares: false,
+            },
+        )
+        .expect("analyse");
+        let (ordinal, _) = lacelab_analysis::fit_scaling(
+            &responses,
+            &stimuli,
+            lacelab_analysis::Scaling::Ordinal,
+            &lacelab_analysis::ScalingOptions {
+                profile: false,
+                ..Default::default()
+            },
+        )
+        .expect("ordinal");
+        (responses.judgements.len(), scheffe, ordinal)
+    };
+    let (n, scheffe, ordinal) = analyse(&both);
+    let (_, alone, _) = analyse(&a);
+    let wp = &experiment.word_pairs()[0].id;
+    let pooled = scheffe.word_pair(wp).expect("word pair");
+    let clm = ordinal.iter().find(|o| o.word_pair == *wp).expect("fit");
+    let fmt = |v: Option<f64>| format!("{:+.3}", v.expect("shown"));
+    assert_ne!(
+        fmt(pooled.scale_values["S1"]),
+        fmt(alone.word_pair(wp).expect("wp").scale_values["S1"]),
+        "the two participants must differ for this test to tell pooling apart"
+    );
+
+    let mut h = harness(f.config);
+    h.key_press_modifiers(egui::Modifiers::CTRL | egui::Modifiers::SHIFT, egui::Key::E);
+    h.run_steps(3);
+    assert!(
+        h.query_by_label(&format!(
+            "Scale values so far: 2 participants, {n} judgements"
+        ))
+        .is_some(),
+        "no pooled scale values in the experimenter window"
+    );
+    assert!(
+        h.query_by_label(&format!(
+            "yardstick Y(0.05) = {:.3} (bar)",
+            pooled.yardstick.at_05.expect("yardstick")
+        ))
+        .is_some(),
+        "the yardstick of both participants"
+    );
+    for id in &stimuli {
+        for (what, v) in [
+            ("Scheffé", pooled.scale_values[id]),
+            ("ordinal", clm.scale_values[id]),
+        ] {
+            assert!(
+                h.query_by_label(&fmt(v)).is_some(),
+                "{what} value {} of {id} not shown",
+                fmt(v)
+            );
+        }
+    }
+}

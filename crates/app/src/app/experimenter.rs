@@ -1,8 +1,13 @@
-//! The experimenter's window (Ctrl+Shift+E): progress, files, memory, scale values so far.
+//! The experimenter's window (Ctrl+Shift+E): progress, files, memory, and the scale values so
+//! far of every participant in the data folder (Scheffé's with the yardstick, and the ordinal
+//! cumulative link model's beside them).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use lacelab_analysis::{Analysis, AnalysisOptions, ReadOptions, analyse, read_responses_csv};
+use lacelab_analysis::{
+    Analysis, AnalysisOptions, ReadOptions, Responses, Scale, Scaling, ScalingFit, ScalingOptions,
+    analyse, fit_scaling, read_responses_csv,
+};
 use lacelab_session::Experiment;
 
 use super::{RatingApp, Stage};
@@ -19,16 +24,17 @@ impl RatingApp {
             .log()
             .and_then(|l| l.next_trial())
             .unwrap_or(flow.n_trials());
-        let csv = flow.csv_path().map(Path::to_path_buf);
-        // Recompute the scale values when the number of answered trials changes.
+        // Recompute the scale values and the participants' rows when any participant's CSV
+        // in the data folder changes (a trial appended here or by another window).
+        let csvs = participant_csvs(flow.data_dir());
         let stale = self
             .scale_values
             .as_ref()
-            .is_none_or(|(n, _)| *n != answered);
-        if stale && let Some(csv) = &csv {
-            let experiment = flow.experiment();
-            let result = scale_values_from_disk(csv, experiment);
-            self.scale_values = Some((answered, result));
+            .is_none_or(|(seen, _)| *seen != csvs);
+        if stale {
+            let paths: Vec<PathBuf> = csvs.iter().map(|(p, _)| p.clone()).collect();
+            let values = scale_values_of_folder(&paths, flow.experiment());
+            self.scale_values = Some((csvs, values));
         }
         if stale || self.participants.is_none() {
             self.participants = Some(participants_in(
@@ -94,14 +100,21 @@ impl RatingApp {
                         }
                     });
                 ui.separator();
-                match &self.scale_values {
-                    None => {
-                        ui.label("Scale values appear once the participant has started.");
-                    }
-                    Some((_, Err(e))) => {
+                let Some((_, values)) = &self.scale_values else {
+                    return;
+                };
+                for problem in &values.problems {
+                    ui.colored_label(egui::Color32::RED, problem);
+                }
+                match &values.scheffe {
+                    Err(e) => {
                         ui.label(format!("Scale values: {e}"));
                     }
-                    Some((_, Ok(analysis))) => {
+                    Ok(analysis) => {
+                        ui.label(format!(
+                            "Scale values so far: {} participants, {} judgements",
+                            values.participants, values.judgements
+                        ));
                         egui::ComboBox::from_label("word pair")
                             .selected_text(
                                 word_pairs
@@ -114,11 +127,30 @@ impl RatingApp {
                                     ui.selectable_value(&mut self.plot_word_pair, k, w);
                                 }
                             });
-                        if let Some(wp) = word_pairs
-                            .get(self.plot_word_pair)
-                            .and_then(|w| analysis.word_pair(w))
-                        {
+                        let Some(word_pair) = word_pairs.get(self.plot_word_pair) else {
+                            return;
+                        };
+                        if let Some(wp) = analysis.word_pair(word_pair) {
                             scale_plot(ui, wp);
+                            let ordinal = match &values.ordinal {
+                                Ok(fits) => fits.iter().find(|f| f.word_pair == *word_pair),
+                                Err(_) => None,
+                            };
+                            scale_table(ui, wp, ordinal);
+                        }
+                        match &values.ordinal {
+                            Err(e) => {
+                                ui.label(format!("Ordinal scale values: {e}"));
+                            }
+                            Ok(fits) if !fits.iter().any(|f| f.word_pair == *word_pair) => {
+                                let why = values
+                                    .ordinal_left_out
+                                    .iter()
+                                    .find(|n| n.contains(word_pair.as_str()))
+                                    .map_or("not fitted", String::as_str);
+                                ui.label(format!("Ordinal scale values: {why}"));
+                            }
+                            Ok(_) => {}
                         }
                     }
                 }
@@ -168,26 +200,151 @@ pub(crate) fn participants_in(dir: &Path, n_word_pairs: usize) -> Vec<Participan
     rows
 }
 
-/// The current responses on disk, analysed with the experiment's method and stimuli.
-fn scale_values_from_disk(csv: &Path, experiment: &Experiment) -> Result<Analysis, String> {
-    let responses = read_responses_csv(csv, &ReadOptions::default()).map_err(|e| e.to_string())?;
-    if responses.judgements.is_empty() {
-        return Err("no judgements recorded yet".into());
+/// Every participant's CSV in `dir` (`<id>.csv` beside its metadata `<id>.json`) with its
+/// length in bytes, sorted by path.
+pub(crate) fn participant_csvs(dir: &Path) -> Vec<(PathBuf, u64)> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut csvs: Vec<(PathBuf, u64)> = entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "csv") && p.with_extension("json").is_file())
+        .filter_map(|p| {
+            let len = std::fs::metadata(&p).ok()?.len();
+            Some((p, len))
+        })
+        .collect();
+    csvs.sort();
+    csvs
+}
+
+/// The scale values of every participant's judgements so far, pooled.
+pub(crate) struct FolderScaleValues {
+    /// Participants with at least one judgement.
+    pub(crate) participants: usize,
+    pub(crate) judgements: usize,
+    /// Scheffé's analysis with the experiment's method (the yardsticks from all of them).
+    pub(crate) scheffe: Result<Analysis, String>,
+    /// The cumulative link model (probit) per word pair.
+    pub(crate) ordinal: Result<Vec<ScalingFit>, String>,
+    /// Word pairs the ordinal model could not be fitted to, and why.
+    pub(crate) ordinal_left_out: Vec<String>,
+    /// Files that could not be read (they are left out of the values), with the reason.
+    pub(crate) problems: Vec<String>,
+}
+
+/// Reads each CSV (on the experiment's scale), pools their judgements and analyses them with
+/// the experiment's method and stimuli: Scheffé's analysis of variance and the ordinal model.
+pub(crate) fn scale_values_of_folder(
+    csvs: &[PathBuf],
+    experiment: &Experiment,
+) -> FolderScaleValues {
+    let read = ReadOptions {
+        scale: Some(Scale {
+            half_width: (experiment.scale().points() / 2) as i32,
+        }),
+        ..ReadOptions::default()
+    };
+    let mut records: Vec<(String, String, String, String, i32)> = Vec::new();
+    let mut problems = Vec::new();
+    for csv in csvs {
+        match read_responses_csv(csv, &read) {
+            Ok(r) => records.extend(r.judgements.iter().map(|j| {
+                (
+                    r.participants[j.participant as usize].clone(),
+                    r.stimuli[j.first as usize].clone(),
+                    r.stimuli[j.second as usize].clone(),
+                    r.word_pairs[j.word_pair as usize].clone(),
+                    j.rating,
+                )
+            })),
+            Err(e) => problems.push(format!("left out: {e}")),
+        }
     }
-    let method = experiment
+    let pooled = Responses::from_records(
+        "the data folder's CSVs",
+        records
+            .iter()
+            .map(|(p, a, b, w, r)| (p.as_str(), a.as_str(), b.as_str(), w.as_str(), *r)),
+        &read,
+    )
+    .map_err(|e| e.to_string());
+    let stimuli: Vec<String> = experiment.stimuli().iter().map(|s| s.id.clone()).collect();
+    let empty = |e: String| FolderScaleValues {
+        participants: 0,
+        judgements: 0,
+        scheffe: Err(e.clone()),
+        ordinal: Err(e),
+        ordinal_left_out: Vec::new(),
+        problems: problems.clone(),
+    };
+    let pooled = match pooled {
+        Ok(p) if p.judgements.is_empty() => {
+            return empty("no judgements recorded yet".into());
+        }
+        Ok(p) => p,
+        Err(e) => return empty(e),
+    };
+    let scheffe = experiment
         .method()
         .name()
         .parse()
-        .map_err(|e: lacelab_analysis::AnalysisError| e.to_string())?;
-    analyse(
-        &responses,
-        &AnalysisOptions {
-            method: Some(method),
-            stimuli: Some(experiment.stimuli().iter().map(|s| s.id.clone()).collect()),
-            force_least_squares: false,
-        },
-    )
-    .map_err(|e| e.to_string())
+        .map_err(|e: lacelab_analysis::AnalysisError| e.to_string())
+        .and_then(|method| {
+            analyse(
+                &pooled,
+                &AnalysisOptions {
+                    method: Some(method),
+                    stimuli: Some(stimuli.clone()),
+                    force_least_squares: false,
+                },
+            )
+            .map_err(|e| e.to_string())
+        });
+    let options = ScalingOptions {
+        // The window shows the values; the intervals are `lacelab analyze`'s.
+        profile: false,
+        ..ScalingOptions::default()
+    };
+    let (ordinal, ordinal_left_out) =
+        match fit_scaling(&pooled, &stimuli, Scaling::Ordinal, &options) {
+            Ok((fits, left_out)) => (Ok(fits), left_out),
+            Err(e) => (Err(e.to_string()), Vec::new()),
+        };
+    FolderScaleValues {
+        participants: pooled.participants.len(),
+        judgements: pooled.judgements.len(),
+        scheffe,
+        ordinal,
+        ordinal_left_out,
+        problems,
+    }
+}
+
+/// Scheffé's and the ordinal model's value of each stimulus of one word pair, side by side.
+fn scale_table(
+    ui: &mut egui::Ui,
+    wp: &lacelab_analysis::WordPairAnalysis,
+    ordinal: Option<&ScalingFit>,
+) {
+    let fmt = |v: Option<f64>| v.map_or_else(|| "—".to_owned(), |v| format!("{v:+.3}"));
+    egui::Grid::new("scale-values-table")
+        .striped(true)
+        .show(ui, |ui| {
+            ui.label("stimulus");
+            ui.label("Scheffé");
+            ui.label("ordinal (probit)");
+            ui.end_row();
+            for (id, v) in &wp.scale_values {
+                ui.label(id);
+                ui.label(fmt(*v));
+                ui.label(fmt(
+                    ordinal.and_then(|f| f.scale_values.get(id).copied().flatten())
+                ));
+                ui.end_row();
+            }
+        });
 }
 
 /// Scale values of one word pair on a line, with the 5 % yardstick as a bar.
