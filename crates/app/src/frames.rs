@@ -222,6 +222,20 @@ impl FrameCache {
         {
             return;
         }
+        // Make room first, so that a load never adds to a full cache: the least recently
+        // asked stimuli go (the trial on screen asks for its own before the next trial's).
+        while self.ready.len() + self.pending.len() >= self.capacity {
+            let Some(oldest) = self
+                .order
+                .iter()
+                .position(|o| o != id && self.ready.contains_key(o))
+            else {
+                break;
+            };
+            if let Some(old) = self.order.remove(oldest) {
+                self.ready.remove(&old);
+            }
+        }
         match self.entries.get(id) {
             Some(entry) => {
                 if self.to_loader.send(entry.clone()).is_ok() {
@@ -258,13 +272,14 @@ impl FrameCache {
     }
 }
 
-/// Frames a view's ring holds decoded by default: the one on screen and the next seven, so a
-/// pass that comes up to seven frames late still finds its frame ready.
+/// Frames a view's ring holds decoded: the one on screen and seven ahead of it.
 pub const RING_FRAMES: usize = 8;
 
-/// One view's decoded frames: the frame on screen and the ones after it (wrapping to the first,
-/// for a replay or a loop), decompressed ahead by a worker thread. At most `capacity` decoded
-/// frames are held.
+/// One view's decoded frames: the frame on screen and the ones expected next (wrapping to the
+/// first, for a replay or a loop), decompressed ahead by a worker thread. At most `capacity`
+/// decoded frames are held. "Expected next" follows the pace of the passes: when each pass
+/// moves on by `stride` frames (a machine drawing slower than the stimulus plays), the ring
+/// holds the frames around `stride` ahead rather than the next few, which would be skipped.
 pub struct FrameRing {
     shared: Arc<RingShared>,
     worker: Option<std::thread::JoinHandle<()>>,
@@ -277,8 +292,10 @@ struct RingShared {
 
 struct RingState {
     frames: Option<Arc<Frames>>,
-    /// The frame asked for last: the ring holds `want, want + 1, …` (modulo the length).
+    /// The frame asked for last.
     want: usize,
+    /// How far the frame asked for moved on between the last two asks (≥ 1).
+    stride: usize,
     slots: Vec<(usize, Arc<Vec<u8>>)>,
     capacity: usize,
     /// Frames asked for that the ring did not hold (decoded on the asking thread).
@@ -291,15 +308,23 @@ struct RingState {
 }
 
 impl RingState {
-    /// The ring's frames in the order they will be wanted.
+    /// The ring's frames, nearest first: `want`, then `capacity − 1` frames from
+    /// `want + lead` on (modulo the length), where `lead` centres them on `want + stride`.
     fn window(&self) -> impl Iterator<Item = usize> + use<> {
         let n = self.frames.as_ref().map_or(0, |f| f.len());
-        let (want, cap) = (self.want, self.capacity.min(n));
-        (0..cap).map(move |j| (want + j) % n)
+        let cap = self.capacity.min(n);
+        let lead = self.stride.saturating_sub(cap.saturating_sub(1) / 2).max(1);
+        let want = self.want;
+        (0..cap).map(move |j| {
+            if j == 0 {
+                want % n
+            } else {
+                (want + lead + j - 1) % n
+            }
+        })
     }
     fn in_window(&self, k: usize) -> bool {
-        let n = self.frames.as_ref().map_or(0, |f| f.len());
-        n > 0 && (k + n - self.want % n) % n < self.capacity.min(n)
+        self.window().any(|i| i == k)
     }
     fn holds(&self, k: usize) -> Option<&Arc<Vec<u8>>> {
         self.slots.iter().find(|(i, _)| *i == k).map(|(_, b)| b)
@@ -341,6 +366,7 @@ impl FrameRing {
             state: Mutex::new(RingState {
                 frames: None,
                 want: 0,
+                stride: 1,
                 slots: Vec::new(),
                 capacity: capacity.max(1),
                 misses: 0,
@@ -376,6 +402,7 @@ impl FrameRing {
         s.clear();
         s.frames = Some(Arc::clone(frames));
         s.want = 0;
+        s.stride = 1;
         drop(s);
         self.shared.wake.notify_all();
     }
@@ -385,7 +412,14 @@ impl FrameRing {
     pub fn get(&self, k: usize) -> Option<Arc<Vec<u8>>> {
         let mut s = self.lock();
         let frames = Arc::clone(s.frames.as_ref()?);
-        let k = k.min(frames.len() - 1);
+        let n = frames.len();
+        let k = k.min(n - 1);
+        // A forward step of less than half the stimulus is the pace; a larger one is a wrap
+        // (a replay or a loop) and says nothing about it.
+        let step = (k + n - s.want) % n;
+        if step > 0 && step < n.div_ceil(2) {
+            s.stride = step;
+        }
         s.want = k;
         s.asked += 1;
         s.evict();
@@ -610,6 +644,18 @@ mod tests {
         }
         let (asked, misses) = fresh.misses();
         assert_eq!((asked, misses), (40, 0));
+        // A machine that draws a pass per three frames: once the pace is seen, the frame each
+        // pass asks for is decoded ahead.
+        let slow = FrameRing::new(4);
+        slow.set(&frames);
+        for (step, k) in (0..30).map(|j| (j * 3) % 20).enumerate() {
+            slow.wait_filled();
+            let got = slow.get(k).expect("set");
+            assert_eq!(*got, reference[k], "frame {k}");
+            let (asked, misses) = slow.misses();
+            assert_eq!(asked, step as u64 + 1);
+            assert!(misses <= 1, "step {step}: {misses} misses");
+        }
         // A new stimulus empties the ring and is shown from its own frames.
         let other = Arc::new(Frames::from_rgba(
             "S2",
@@ -656,7 +702,11 @@ mod tests {
             );
             let s = ring.lock();
             assert!(s.slots.len() <= RING_FRAMES);
-            assert!(s.slots.iter().all(|(i, _)| (i + 30 - k) % 30 < RING_FRAMES));
+            assert!(s.slots.iter().all(|(i, _)| s.in_window(*i)));
+            assert!(
+                s.holds(k).is_some(),
+                "step {step}: the frame on screen is held"
+            );
         }
     }
 
