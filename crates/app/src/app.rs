@@ -292,20 +292,35 @@ impl RatingApp {
             Ok(e) => e.title().to_owned(),
             Err(_) => "lacelab".to_owned(),
         };
-        egui::Panel::top("title").show(ui, |ui| {
-            ui.horizontal(|ui| {
-                ui.heading(title);
-                if self.config.preview {
-                    ui.label(RichText::new("PREVIEW — nothing is recorded").strong());
-                }
-            });
-        });
-        egui::CentralPanel::default().show(ui, |ui| {
-            if let Some(e) = &self.font_error {
-                ui.colored_label(egui::Color32::RED, e);
+        // With eframe the surface is cleared to the panels' colour, so the panels need not
+        // paint it again: on a software rasteriser that fill is most of a pass's pixels.
+        let cleared = self.render_state.is_some();
+        let unfilled = |frame: egui::Frame| {
+            if cleared {
+                frame.fill(egui::Color32::TRANSPARENT)
+            } else {
+                frame
             }
-            self.central(ui);
-        });
+        };
+        let style = ui.style().clone();
+        egui::Panel::top("title")
+            .frame(unfilled(egui::Frame::side_top_panel(&style)))
+            .show(ui, |ui| {
+                ui.horizontal(|ui| {
+                    ui.heading(title);
+                    if self.config.preview {
+                        ui.label(RichText::new("PREVIEW — nothing is recorded").strong());
+                    }
+                });
+            });
+        egui::CentralPanel::default()
+            .frame(unfilled(egui::Frame::central_panel(&style)))
+            .show(ui, |ui| {
+                if let Some(e) = &self.font_error {
+                    ui.colored_label(egui::Color32::RED, e);
+                }
+                self.central(ui);
+            });
         self.quit_dialog(&ctx);
         if self.experimenter {
             self.experimenter_window(&ctx);
@@ -490,5 +505,10 @@ impl eframe::App for RatingApp {
             );
         }
         self.show(ui);
+    }
+
+    /// The panels' colour: the window's background is the surface's clear (see `show`).
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        visuals.panel_fill.to_normalized_gamma_f32()
     }
 }

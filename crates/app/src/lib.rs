@@ -26,6 +26,9 @@ pub fn run(config: AppConfig) -> anyhow::Result<()> {
             },
             ..Default::default()
         },
+        // The stimuli's pixels reach the screen as baked: no dithering noise is added to them
+        // (it would also cost every pixel of every pass on a software rasteriser).
+        dithering: false,
         ..Default::default()
     };
     eframe::run_native(

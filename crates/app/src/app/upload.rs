@@ -11,11 +11,13 @@ pub(crate) struct NativeTexture {
     texture: wgpu::Texture,
     pub(crate) id: egui::TextureId,
     size: [u32; 2],
+    nearest: bool,
 }
 
 impl NativeTexture {
-    /// A `width`×`height` texture registered with egui's renderer.
-    pub(crate) fn new(state: &RenderState, width: u32, height: u32) -> Self {
+    /// A `width`×`height` texture registered with egui's renderer, sampled nearest (shown at a
+    /// whole number of screen pixels per texel) or bilinear.
+    pub(crate) fn new(state: &RenderState, width: u32, height: u32, nearest: bool) -> Self {
         let texture = state.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("lacelab view"),
             size: wgpu::Extent3d {
@@ -36,17 +38,22 @@ impl NativeTexture {
         let id = state.renderer.write().register_native_texture(
             &state.device,
             &view,
-            wgpu::FilterMode::Linear,
+            if nearest {
+                wgpu::FilterMode::Nearest
+            } else {
+                wgpu::FilterMode::Linear
+            },
         );
         Self {
             texture,
             id,
             size: [width, height],
+            nearest,
         }
     }
 
-    pub(crate) fn fits(&self, width: u32, height: u32) -> bool {
-        self.size == [width, height]
+    pub(crate) fn fits(&self, width: u32, height: u32, nearest: bool) -> bool {
+        self.size == [width, height] && self.nearest == nearest
     }
 
     /// Uploads one frame (`rgba`: width × height × 4 bytes).

@@ -145,8 +145,7 @@ impl RatingApp {
             .next()
             .unwrap_or((640.0, 480.0));
         let sequential = matches!(layout, Layout::Sequential { .. });
-        let view_w = ((avail - 24.0) / 2.0).min(w * 2.0).max(64.0);
-        let size = egui::vec2(view_w, view_w * h / w);
+        let (size, nearest) = view_size(ui.ctx().pixels_per_point(), avail, w, h);
         let mut drawn: [Option<usize>; 2] = [None, None];
         let textures = &mut r.textures;
         let native = &mut r.native;
@@ -164,12 +163,12 @@ impl RatingApp {
                 if let Some(state) = render_state.filter(|_| f.opaque) {
                     if native[side]
                         .as_ref()
-                        .is_none_or(|t| !t.fits(f.width, f.height))
+                        .is_none_or(|t| !t.fits(f.width, f.height, nearest))
                     {
                         if let Some(old) = native[side].take() {
                             old.free(state);
                         }
-                        native[side] = Some(NativeTexture::new(state, f.width, f.height));
+                        native[side] = Some(NativeTexture::new(state, f.width, f.height, nearest));
                         uploaded[side] = None;
                     }
                     if let Some(t) = &native[side] {
@@ -191,13 +190,18 @@ impl RatingApp {
                         [f.width as usize, f.height as usize],
                         &rgba,
                     );
+                    let options = if nearest {
+                        egui::TextureOptions::NEAREST
+                    } else {
+                        egui::TextureOptions::LINEAR
+                    };
                     match &mut textures[side] {
-                        Some(t) => t.set(image, egui::TextureOptions::LINEAR),
+                        Some(t) => t.set(image, options),
                         None => {
                             textures[side] = Some(ui.ctx().load_texture(
                                 format!("view-{side}"),
                                 image,
-                                egui::TextureOptions::LINEAR,
+                                options,
                             ));
                         }
                     }
@@ -275,5 +279,54 @@ impl RatingApp {
                 }
             });
         }
+    }
+}
+
+/// The size (points) of a view of a `w`×`h` stimulus when each view may be `(avail − 24) / 2`
+/// points wide, and whether it is shown with nearest sampling. A stimulus that fits is shown at a
+/// whole number of screen pixels per stimulus pixel (1 or 2), so that its pixels reach the
+/// screen unresampled; one that does not fit is scaled down (bilinear) to the width there is.
+pub(crate) fn view_size(pixels_per_point: f32, avail: f32, w: f32, h: f32) -> (egui::Vec2, bool) {
+    let ppp = pixels_per_point.max(0.01);
+    let room_px = ((avail - 24.0) / 2.0).max(64.0) * ppp;
+    let fit = room_px / w.max(1.0);
+    let (scale, nearest) = if fit >= 1.0 {
+        (fit.floor().min(2.0), true)
+    } else {
+        (fit, false)
+    };
+    (egui::vec2(w * scale / ppp, h * scale / ppp), nearest)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::view_size;
+
+    #[test]
+    fn a_stimulus_that_fits_is_shown_at_whole_screen_pixels_per_pixel() {
+        // 640×480 in the participant's 1400-point window: 1:1, unresampled.
+        assert_eq!(
+            view_size(1.0, 1384.0, 640.0, 480.0),
+            (egui::vec2(640.0, 480.0), true)
+        );
+        // On a display of two pixels per point the same room holds two screen pixels per
+        // stimulus pixel; a narrower one holds one (320 points are 640 screen pixels).
+        assert_eq!(
+            view_size(2.0, 1384.0, 640.0, 480.0),
+            (egui::vec2(640.0, 480.0), true)
+        );
+        assert_eq!(
+            view_size(2.0, 1000.0, 640.0, 480.0),
+            (egui::vec2(320.0, 240.0), true)
+        );
+        // A small stimulus is doubled, never more.
+        assert_eq!(
+            view_size(1.0, 1384.0, 160.0, 120.0),
+            (egui::vec2(320.0, 240.0), true)
+        );
+        // Too wide: scaled down to the room there is, with bilinear sampling.
+        let (size, nearest) = view_size(1.0, 1024.0, 640.0, 480.0);
+        assert!(!nearest);
+        assert!((size.x - 500.0).abs() < 1e-3 && (size.y - 375.0).abs() < 1e-3);
     }
 }
