@@ -179,7 +179,15 @@ impl RatingApp {
                             }
                             uploaded[side] = Some(key);
                         }
-                        ui.add(egui::Image::from_texture((t.id, size)));
+                        let (rect, _) = ui.allocate_exact_size(size, egui::Sense::hover());
+                        match t.direct(rect) {
+                            Some(callback) => {
+                                ui.painter().add(callback);
+                            }
+                            None => {
+                                egui::Image::from_texture((t.id, size)).paint_at(ui, rect);
+                            }
+                        }
                     }
                     return;
                 }
