@@ -1,7 +1,7 @@
 //! The rating window as a participant's machine runs it: `lacelab session --preview` opens a
 //! real window under Xvfb (eframe's wgpu renderer on the software adapter), plays the practice
-//! pair, saves a screenshot and closes. The screenshot must not be blank and must show two
-//! curtain views side by side. Needs `xvfb-run` (Debian xvfb + xauth, installed by .ci/run);
+//! pair, saves a screenshot and closes. The screenshot must not be blank, must show two
+//! curtain views side by side, and the left one must be a baked frame of its stimulus exactly. Needs `xvfb-run` (Debian xvfb + xauth, installed by .ci/run);
 //! without it the test says it was skipped, unless LACELAB_REQUIRE_ADAPTER=1 (CI) makes that a
 //! failure.
 
@@ -124,6 +124,47 @@ fn the_real_window_shows_two_curtain_views_under_xvfb() {
     );
     let (a, b) = (runs[0].1 - runs[0].0, runs[1].1 - runs[1].0);
     assert!(a.abs_diff(b) <= 4, "views of different widths: {runs:?}");
+    // The left view holds one baked frame of the first practice stimulus exactly: 96×72 fits
+    // twice over, so each stimulus pixel is a uniform 2×2 block of the very bytes baked (no
+    // resampling, no dithering, no colour conversion).
+    let panel = image.get_pixel(image.width() - 5, image.height() - 5).0;
+    let mid_x = (runs[0].0 + runs[0].1) / 2;
+    let y0 = (30..image.height())
+        .find(|&y| image.get_pixel(mid_x, y).0 != panel)
+        .expect("left view top");
+    let x0 = (0..mid_x)
+        .find(|&x| image.get_pixel(x, y0 + 10).0 != panel)
+        .expect("left view");
+    let shown: Vec<[u8; 3]> = (0..72u32)
+        .flat_map(|y| (0..96u32).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            let at = |dx, dy| {
+                let p = image.get_pixel(x0 + 2 * x + dx, y0 + 2 * y + dy).0;
+                [p[0], p[1], p[2]]
+            };
+            assert!(
+                at(1, 0) == at(0, 0) && at(0, 1) == at(0, 0) && at(1, 1) == at(0, 0),
+                "stimulus pixel ({x}, {y}) is not a uniform 2×2 block at ({x0}, {y0})"
+            );
+            at(0, 0)
+        })
+        .collect();
+    let baked = exp.join("baked/S1");
+    let matches = (0..)
+        .map(|k| baked.join(format!("frame-{k:04}.png")))
+        .take_while(|p| p.is_file())
+        .filter(|p| {
+            let frame = image::open(p).expect("frame").to_rgba8();
+            frame
+                .pixels()
+                .zip(&shown)
+                .all(|(f, s)| [f.0[0], f.0[1], f.0[2]] == *s)
+        })
+        .count();
+    assert!(
+        matches >= 1,
+        "the left view at ({x0}, {y0}) is no baked frame of S1 byte for byte"
+    );
     // Frame statistics were written at close.
     let stats: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&stats).expect("stats")).expect("json");
