@@ -24,11 +24,55 @@ pub struct Frames {
     pub width: u32,
     pub height: u32,
     pub fps: f64,
-    /// Each frame's `width × height × 4` RGBA bytes, LZ4 block-compressed.
-    packed: Vec<Vec<u8>>,
+    packed: Vec<Packed>,
     /// Every pixel has alpha 255 (then the bytes are also egui's premultiplied form and can be
     /// uploaded as they are).
     pub opaque: bool,
+}
+
+/// One frame, LZ4 block-compressed: its RGB bytes when every alpha is 255 (the alpha bytes,
+/// a quarter of the literals LZ4 cannot shorten, are restored on decoding), else its RGBA bytes.
+#[derive(Debug)]
+struct Packed {
+    rgb: bool,
+    bytes: Vec<u8>,
+}
+
+impl Packed {
+    fn new(rgba: &[u8]) -> Self {
+        if rgba.chunks_exact(4).all(|p| p[3] == 255) {
+            let rgb: Vec<u8> = rgba
+                .chunks_exact(4)
+                .flat_map(|p| [p[0], p[1], p[2]])
+                .collect();
+            Self {
+                rgb: true,
+                bytes: lz4_flex::block::compress(&rgb),
+            }
+        } else {
+            Self {
+                rgb: false,
+                bytes: lz4_flex::block::compress(rgba),
+            }
+        }
+    }
+
+    /// Decodes into `out` (one RGBA frame long); false if the bytes do not fill it exactly.
+    fn decode_into(&self, out: &mut [u8]) -> bool {
+        if !self.rgb {
+            return lz4_flex::block::decompress_into(&self.bytes, out).ok() == Some(out.len());
+        }
+        let n = out.len() / 4;
+        let ok =
+            lz4_flex::block::decompress_into(&self.bytes, &mut out[..3 * n]).ok() == Some(3 * n);
+        // Spread RGB to RGBA in place from the end: pixel i's RGB (at 3i) is read before
+        // anything is written at 4i ≥ 3i.
+        for i in (0..n).rev() {
+            let [r, g, b] = [out[3 * i], out[3 * i + 1], out[3 * i + 2]];
+            out[4 * i..4 * i + 4].copy_from_slice(&[r, g, b, 255]);
+        }
+        ok
+    }
 }
 
 impl Frames {
@@ -40,14 +84,8 @@ impl Frames {
         fps: f64,
         rgba: impl IntoIterator<Item = Vec<u8>>,
     ) -> Self {
-        let mut opaque = true;
-        let packed = rgba
-            .into_iter()
-            .map(|f| {
-                opaque &= f.chunks_exact(4).all(|p| p[3] == 255);
-                lz4_flex::block::compress(&f)
-            })
-            .collect();
+        let packed: Vec<Packed> = rgba.into_iter().map(|f| Packed::new(&f)).collect();
+        let opaque = packed.iter().all(|p| p.rgb);
         Self {
             id: id.to_owned(),
             width,
@@ -70,20 +108,17 @@ impl Frames {
     }
     /// Compressed bytes held.
     pub fn bytes(&self) -> usize {
-        self.packed.iter().map(Vec::len).sum()
+        self.packed.iter().map(|p| p.bytes.len()).sum()
     }
 
     /// Decodes frame `k` (clamped to the last) into `out`, which is resized to one frame.
     pub fn decode_into(&self, k: usize, out: &mut Vec<u8>) {
         let k = k.min(self.len().saturating_sub(1));
         out.resize(self.frame_bytes(), 0);
-        let n = self
-            .packed
-            .get(k)
-            .map(|p| lz4_flex::block::decompress_into(p, out).unwrap_or(0));
+        let ok = self.packed.get(k).is_some_and(|p| p.decode_into(out));
         // The packed bytes were made here from a frame of this size, so a short or failed
         // decompression cannot happen; should it, the frame is black rather than stale.
-        if n != Some(out.len()) {
+        if !ok {
             out.fill(0);
         }
     }
@@ -603,6 +638,32 @@ mod tests {
         e.width = w;
         e.height = h;
         e
+    }
+
+    #[test]
+    fn opaque_and_translucent_frames_decode_to_the_bytes_packed() {
+        let opaque: Vec<u8> = (0..40 * 30)
+            .flat_map(|i| [(i % 251) as u8, (i / 7 % 256) as u8, 9, 255])
+            .collect();
+        let mut translucent = opaque.clone();
+        translucent[4 * 17 + 3] = 128;
+        let frames = Frames::from_rgba(
+            "S1",
+            40,
+            30,
+            30.0,
+            vec![opaque.clone(), translucent.clone()],
+        );
+        assert!(
+            !frames.opaque,
+            "one pixel below 255 makes the stimulus not opaque"
+        );
+        assert_eq!(frames.decode(0), opaque);
+        assert_eq!(frames.decode(1), translucent);
+        assert_eq!(frames.decode(7), translucent, "clamped to the last frame");
+        let only_opaque = Frames::from_rgba("S1", 40, 30, 30.0, vec![opaque.clone()]);
+        assert!(only_opaque.opaque);
+        assert_eq!(only_opaque.decode(0), opaque);
     }
 
     #[test]
