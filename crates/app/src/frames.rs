@@ -38,22 +38,35 @@ struct Packed {
     bytes: Vec<u8>,
 }
 
+/// Buffers reused while a stimulus is packed, so that each packed frame is one allocation of
+/// exactly its size (growing and shrinking a buffer per frame left holes that kept a session's
+/// resident memory tens of MB above the bytes held).
+#[derive(Default)]
+struct Scratch {
+    rgb: Vec<u8>,
+    out: Vec<u8>,
+}
+
 impl Packed {
-    fn new(rgba: &[u8]) -> Self {
-        if rgba.chunks_exact(4).all(|p| p[3] == 255) {
-            let rgb: Vec<u8> = rgba
-                .chunks_exact(4)
-                .flat_map(|p| [p[0], p[1], p[2]])
-                .collect();
-            Self {
-                rgb: true,
-                bytes: lz4_flex::block::compress(&rgb),
-            }
+    fn new(rgba: &[u8], scratch: &mut Scratch) -> Self {
+        let rgb = rgba.chunks_exact(4).all(|p| p[3] == 255);
+        let input: &[u8] = if rgb {
+            scratch.rgb.clear();
+            scratch
+                .rgb
+                .extend(rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]));
+            &scratch.rgb
         } else {
-            Self {
-                rgb: false,
-                bytes: lz4_flex::block::compress(rgba),
-            }
+            rgba
+        };
+        scratch
+            .out
+            .resize(lz4_flex::block::get_maximum_output_size(input.len()), 0);
+        let n = lz4_flex::block::compress_into(input, &mut scratch.out)
+            .expect("the output holds the largest compressed size");
+        Self {
+            rgb,
+            bytes: scratch.out[..n].to_vec(),
         }
     }
 
@@ -84,7 +97,11 @@ impl Frames {
         fps: f64,
         rgba: impl IntoIterator<Item = Vec<u8>>,
     ) -> Self {
-        let packed: Vec<Packed> = rgba.into_iter().map(|f| Packed::new(&f)).collect();
+        let mut scratch = Scratch::default();
+        let packed: Vec<Packed> = rgba
+            .into_iter()
+            .map(|f| Packed::new(&f, &mut scratch))
+            .collect();
         let opaque = packed.iter().all(|p| p.rgb);
         Self {
             id: id.to_owned(),
