@@ -23,11 +23,10 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use egui::{Key, Modifiers, RichText};
-use lacelab_analysis::Analysis;
 use lacelab_stimuli::Manifest;
 
 use crate::flow::{Flow, Screen, SetupForm};
-use crate::frames::FrameCache;
+use crate::frames::{FrameCache, FrameRing};
 use crate::presentation::DisplayInfo;
 use lacelab_session::Experiment;
 
@@ -88,6 +87,8 @@ struct Ready {
     native: [Option<upload::NativeTexture>; 2],
     /// (stimulus, frame) each view shows now.
     shown: [Option<(String, usize)>; 2],
+    /// Each view's frames decoded ahead.
+    rings: [FrameRing; 2],
 }
 
 /// The rating app's state (an `eframe::App`; tests drive [`RatingApp::show`] through
@@ -104,7 +105,8 @@ pub struct RatingApp {
     experimenter: bool,
     fonts_done: bool,
     font_error: Option<String>,
-    scale_values: Option<(usize, Result<Analysis, String>)>,
+    /// The data folder's scale values, and the CSVs (with their lengths) they come from.
+    scale_values: Option<(Vec<(PathBuf, u64)>, experimenter::FolderScaleValues)>,
     /// The data folder's participants, for the experimenter's window.
     participants: Option<Vec<experimenter::ParticipantRow>>,
     plot_word_pair: usize,
@@ -228,11 +230,25 @@ impl RatingApp {
         }
     }
 
-    /// Bytes of decoded frames held.
+    /// Bytes of frames held: the compressed stimuli and both views' decoded rings.
     pub fn frame_bytes(&self) -> usize {
         match &self.stage {
-            Stage::Ready(r) => r.cache.bytes(),
+            Stage::Ready(r) => {
+                r.cache.bytes() + r.rings.iter().map(FrameRing::bytes).sum::<usize>()
+            }
             _ => 0,
+        }
+    }
+
+    /// Frames the views asked their rings for, and of them those not decoded ahead.
+    pub fn ring_misses(&self) -> (u64, u64) {
+        match &self.stage {
+            Stage::Ready(r) => r
+                .rings
+                .iter()
+                .map(FrameRing::misses)
+                .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1)),
+            _ => (0, 0),
         }
     }
 
@@ -276,20 +292,35 @@ impl RatingApp {
             Ok(e) => e.title().to_owned(),
             Err(_) => "lacelab".to_owned(),
         };
-        egui::Panel::top("title").show(ui, |ui| {
-            ui.horizontal(|ui| {
-                ui.heading(title);
-                if self.config.preview {
-                    ui.label(RichText::new("PREVIEW — nothing is recorded").strong());
-                }
-            });
-        });
-        egui::CentralPanel::default().show(ui, |ui| {
-            if let Some(e) = &self.font_error {
-                ui.colored_label(egui::Color32::RED, e);
+        // With eframe the surface is cleared to the panels' colour, so the panels need not
+        // paint it again: on a software rasteriser that fill is most of a pass's pixels.
+        let cleared = self.render_state.is_some();
+        let unfilled = |frame: egui::Frame| {
+            if cleared {
+                frame.fill(egui::Color32::TRANSPARENT)
+            } else {
+                frame
             }
-            self.central(ui);
-        });
+        };
+        let style = ui.style().clone();
+        egui::Panel::top("title")
+            .frame(unfilled(egui::Frame::side_top_panel(&style)))
+            .show(ui, |ui| {
+                ui.horizontal(|ui| {
+                    ui.heading(title);
+                    if self.config.preview {
+                        ui.label(RichText::new("PREVIEW — nothing is recorded").strong());
+                    }
+                });
+            });
+        egui::CentralPanel::default()
+            .frame(unfilled(egui::Frame::central_panel(&style)))
+            .show(ui, |ui| {
+                if let Some(e) = &self.font_error {
+                    ui.colored_label(egui::Color32::RED, e);
+                }
+                self.central(ui);
+            });
         self.quit_dialog(&ctx);
         if self.experimenter {
             self.experimenter_window(&ctx);
@@ -366,6 +397,7 @@ impl RatingApp {
                 self.frame_bytes(),
                 self.frames_shown,
                 self.frames_skipped,
+                self.ring_misses(),
             );
             let _ = std::fs::write(path, json);
         }
@@ -473,5 +505,10 @@ impl eframe::App for RatingApp {
             );
         }
         self.show(ui);
+    }
+
+    /// The panels' colour: the window's background is the surface's clear (see `show`).
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        visuals.panel_fill.to_normalized_gamma_f32()
     }
 }
