@@ -333,6 +333,105 @@ fn analyze_scaling_all_reports_the_ordinal_models_beside_scheffe() {
     assert!(String::from_utf8_lossy(&output.stderr).contains("agq:N"));
 }
 
+/// `--participants scale-values` reports both variance components with the log-likelihood,
+/// AIC and BIC in the JSON and the report; `--thresholds participant` gives each participant
+/// their own thresholds (and refuses a location effect beside them).
+#[test]
+fn analyze_fits_participant_scale_values_and_thresholds() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let csv = dir.path().join("responses.csv");
+    write_responses(&csv);
+    let json = dir.path().join("sv.json");
+    let output = lacelab()
+        .args([
+            "analyze",
+            csv.to_str().expect("utf8"),
+            "--scaling",
+            "ordinal",
+        ])
+        .args(["--participants", "scale-values", "--json"])
+        .arg(&json)
+        .arg("-o")
+        .arg(dir.path().join("out"))
+        .output()
+        .expect("runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let value: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    for fit in value["scalings"].as_array().expect("scalings") {
+        let effect = &fit["participants"];
+        assert_eq!(effect["kind"], "scale-values", "{fit}");
+        for key in ["sd", "variance", "scale_values_sd", "scale_values_variance"] {
+            assert!(
+                effect[key].as_f64().is_some_and(|v| v >= 0.0),
+                "{key}: {effect}"
+            );
+        }
+        assert_eq!(
+            effect["scale_value_modes"]
+                .as_object()
+                .expect("modes")
+                .len(),
+            6
+        );
+        let ll = fit["log_likelihood"].as_f64().expect("ll");
+        let k = fit["n_parameters"].as_f64().expect("k");
+        // Thresholds, three contrasts and two variance components.
+        assert_eq!(
+            k,
+            fit["thresholds"].as_array().expect("t").len() as f64 + 5.0
+        );
+        assert!((fit["aic"].as_f64().expect("aic") - (-2.0 * ll + 2.0 * k)).abs() < 1e-9);
+        assert!(fit["bic"].as_f64().is_some());
+    }
+    let report = std::fs::read_to_string(dir.path().join("out/report.md")).expect("report");
+    assert!(report.contains("scale-value σ_a"), "{report}");
+
+    let output = lacelab()
+        .args([
+            "analyze",
+            csv.to_str().expect("utf8"),
+            "--scaling",
+            "ordinal",
+        ])
+        .args(["--thresholds", "participant", "--json"])
+        .arg(&json)
+        .output()
+        .expect("runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let value: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    let fit = &value["scalings"][0];
+    assert_eq!(fit["threshold_kind"], "participant");
+    assert_eq!(
+        fit["participant_thresholds"]
+            .as_object()
+            .expect("per participant")
+            .len(),
+        6
+    );
+    let output = lacelab()
+        .args([
+            "analyze",
+            csv.to_str().expect("utf8"),
+            "--scaling",
+            "ordinal",
+        ])
+        .args(["--thresholds", "participant", "--participants", "location"])
+        .output()
+        .expect("runs");
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("part of per-participant thresholds"));
+}
+
 /// `--regress-on ordinal` with attributes regresses the ordinal model's values.
 #[test]
 fn analyze_regresses_on_the_chosen_scaling() {

@@ -20,15 +20,24 @@ use std::time::Instant;
 
 use lacelab_analysis::{
     AnalysisOptions, Link, Method, Participants, Quadrature, ReadOptions, Responses, Scale,
-    Scaling, ScalingOptions, analyse, fit_scaling, kendall_tau_b,
+    Scaling, ScalingOptions, Thresholds, analyse, fit_scaling, kendall_tau_b,
 };
 use rand::{Rng as _, SeedableRng as _};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution as _, Normal};
 
-const T: usize = 8;
-const PARTICIPANTS: usize = 20;
 const WORD_PAIRS: usize = 10;
+
+/// The simulated design: stimuli, participants, the share of ordered pairs each participant
+/// judges (the rest left out at random: an incomplete design) and the sd of each participant's
+/// own deviation from every true scale value (individual differences).
+#[derive(Clone, Copy)]
+struct Design {
+    t: usize,
+    participants: usize,
+    keep: f64,
+    individual_sd: f64,
+}
 
 struct Data {
     responses: Responses,
@@ -37,22 +46,29 @@ struct Data {
     stimuli: Vec<String>,
 }
 
-fn simulate(seed: u64, uneven: bool) -> Data {
+fn simulate(seed: u64, uneven: bool, design: Design) -> Data {
+    let Design {
+        t: n_stim,
+        participants: n_participants,
+        keep,
+        individual_sd,
+    } = design;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let noise = Normal::new(0.0, 1.0).expect("valid");
     let person = Normal::new(0.0, 0.4).expect("valid");
-    let stimuli: Vec<String> = (0..T).map(|i| format!("S{i}")).collect();
+    let individual = Normal::new(0.0, individual_sd).expect("valid");
+    let stimuli: Vec<String> = (0..n_stim).map(|i| format!("S{i}")).collect();
     let word_pairs: Vec<String> = (0..WORD_PAIRS).map(|w| format!("W{w}")).collect();
-    let participants: Vec<String> = (0..PARTICIPANTS).map(|p| format!("P{p:02}")).collect();
+    let participants: Vec<String> = (0..n_participants).map(|p| format!("P{p:02}")).collect();
     let mut truth = Vec::new();
     for _ in 0..WORD_PAIRS {
-        let mut order: Vec<usize> = (0..T).collect();
-        for i in (1..T).rev() {
+        let mut order: Vec<usize> = (0..n_stim).collect();
+        for i in (1..n_stim).rev() {
             order.swap(i, rng.random_range(0..=i));
         }
         let alpha: Vec<f64> = order
             .iter()
-            .map(|&k| -1.0 + 2.0 * k as f64 / (T - 1) as f64)
+            .map(|&k| -1.0 + 2.0 * k as f64 / (n_stim - 1) as f64)
             .collect();
         truth.push(alpha);
     }
@@ -71,12 +87,15 @@ fn simulate(seed: u64, uneven: bool) -> Data {
             even
         };
         for (w, wp) in word_pairs.iter().enumerate() {
-            for i in 0..T {
-                for j in 0..T {
-                    if i == j {
+            let own: Vec<f64> = (0..n_stim)
+                .map(|i| truth[w][i] + individual.sample(&mut rng))
+                .collect();
+            for i in 0..n_stim {
+                for j in 0..n_stim {
+                    if i == j || rng.random::<f64>() >= keep {
                         continue;
                     }
-                    let z = truth[w][i] - truth[w][j] + b + noise.sample(&mut rng);
+                    let z = own[i] - own[j] + b + noise.sample(&mut rng);
                     let rating = cuts.iter().filter(|&&c| z > c).count() as i32 - 2;
                     records.push((
                         p.clone(),
@@ -115,12 +134,17 @@ struct Tally {
     n_intervals: usize,
     tau: f64,
     n_tau: usize,
+    /// Σ value·truth and Σ truth²: the least-squares slope of the values on the truth.
+    cross: f64,
+    truth_squared: f64,
 }
 
 impl Tally {
     fn add(&mut self, values: &[f64], ses: Option<&[f64]>, truth: &[f64]) {
         for (k, (v, t)) in values.iter().zip(truth).enumerate() {
             self.squared += (v - t).powi(2);
+            self.cross += v * t;
+            self.truth_squared += t * t;
             self.n += 1;
             if let Some(ses) = ses {
                 self.n_intervals += 1;
@@ -146,8 +170,9 @@ impl Tally {
             "—".to_owned()
         };
         format!(
-            "| {name} | {:.4} | {coverage} | {:.3} |",
+            "| {name} | {:.4} | {coverage} | {:.3} | {:.3} |",
             (self.squared / self.n as f64).sqrt(),
+            self.cross / self.truth_squared,
             self.tau / self.n_tau as f64
         )
     }
@@ -158,19 +183,64 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(20);
+    // An optional second argument keeps only the models whose name contains it.
+    let only = std::env::args().nth(2).unwrap_or_default();
+    // An optional third, `T,PARTICIPANTS,KEEP,INDIVIDUAL_SD`, changes the design.
+    let design = std::env::args()
+        .nth(3)
+        .map(|s| {
+            let v: Vec<f64> = s
+                .split(',')
+                .map(|x| x.parse().expect("T,PARTICIPANTS,KEEP,INDIVIDUAL_SD"))
+                .collect();
+            assert_eq!(v.len(), 4, "T,PARTICIPANTS,KEEP,INDIVIDUAL_SD");
+            Design {
+                t: v[0] as usize,
+                participants: v[1] as usize,
+                keep: v[2],
+                individual_sd: v[3],
+            }
+        })
+        .unwrap_or(Design {
+            t: 8,
+            participants: 20,
+            keep: 1.0,
+            individual_sd: 0.0,
+        });
+    let Design {
+        t: n_stim,
+        participants: n_participants,
+        keep,
+        individual_sd,
+    } = design;
     let models = [
-        ("ordinal probit", Participants::None),
+        ("ordinal probit", Participants::None, Thresholds::Common),
         (
             "ordinal probit + (1|participant), Laplace",
             Participants::Location,
+            Thresholds::Common,
+        ),
+        (
+            "ordinal probit, per-participant thresholds",
+            Participants::None,
+            Thresholds::Participant,
+        ),
+        (
+            "ordinal probit + random scale values and location, Laplace",
+            Participants::ScaleValues,
+            Thresholds::Common,
         ),
     ];
+    let models: Vec<_> = models
+        .into_iter()
+        .filter(|m| m.0.contains(only.as_str()))
+        .collect();
     for uneven in [false, true] {
         let mut scheffe = Tally::default();
         let mut tallies: Vec<Tally> = models.iter().map(|_| Tally::default()).collect();
         let mut seconds = vec![0.0; models.len()];
         for seed in 0..seeds {
-            let data = simulate(seed, uneven);
+            let data = simulate(seed, uneven, design);
             let analysis = analyse(
                 &data.responses,
                 &AnalysisOptions {
@@ -196,12 +266,14 @@ fn main() {
                 let rescaled: Vec<f64> = v.iter().map(|a| a * slope).collect();
                 scheffe.add(&rescaled, None, &data.truth[w]);
             }
-            for (m, (_, participants)) in models.iter().enumerate() {
+            for (m, (_, participants, thresholds)) in models.iter().enumerate() {
                 let options = ScalingOptions {
                     link: Link::Probit,
                     participants: *participants,
+                    thresholds: *thresholds,
                     quadrature: Quadrature::Laplace,
                     profile: false,
+                    ..ScalingOptions::default()
                 };
                 let start = Instant::now();
                 let (fits, left_out) =
@@ -221,20 +293,21 @@ fn main() {
             }
         }
         println!(
-            "\nscale use {}: {seeds} seeds × {WORD_PAIRS} word pairs × {T} stimuli, {PARTICIPANTS} participants",
+            "\nscale use {}: {seeds} seeds × {WORD_PAIRS} word pairs × {n_stim} stimuli, {n_participants} \
+             participants, share of pairs judged {keep}, individual sd {individual_sd}",
             if uneven { "uneven" } else { "even" }
         );
-        println!("| model | RMSE | 95 % coverage | Kendall τ with truth |");
-        println!("|---|---|---|---|");
+        println!("| model | RMSE | 95 % coverage | slope on truth | Kendall τ with truth |");
+        println!("|---|---|---|---|---|");
         println!("{}", scheffe.line("Scheffé (Ura), rescaled"));
-        for (m, (name, _)) in models.iter().enumerate() {
+        for (m, (name, _, _)) in models.iter().enumerate() {
             println!("{}", tallies[m].line(name));
         }
-        for (m, (name, _)) in models.iter().enumerate() {
+        for (m, (name, _, _)) in models.iter().enumerate() {
             println!(
-                "time {name}: {:.3} s per data set ({} judgements, {WORD_PAIRS} word pairs)",
+                "time {name}: {:.3} s per data set (about {:.0} judgements, {WORD_PAIRS} word pairs)",
                 seconds[m] / seeds as f64,
-                T * (T - 1) * WORD_PAIRS * PARTICIPANTS
+                (n_stim * (n_stim - 1) * WORD_PAIRS * n_participants) as f64 * keep
             );
         }
     }

@@ -65,8 +65,8 @@ pub use responses::{
 };
 pub use scaling::{
     Estimate, ParticipantEffect, Participants, Scaling, ScalingComparison, ScalingFit,
-    ScalingOptions, StimulusScale, Threshold, UNANIMOUS_PRIOR_SD, compare_scalings, fit_scaling,
-    kendall_tau_b,
+    ScalingOptions, StimulusScale, Threshold, Thresholds, UNANIMOUS_PRIOR_SD, compare_scalings,
+    fit_scaling, kendall_tau_b,
 };
 pub use scheffe::{
     AnovaRow, Difference, Method, PerLevel, SolvePath, WordPairAnalysis, infer_method,

@@ -130,17 +130,67 @@ pub(crate) struct PairedData {
     pub obs: Vec<PairedObs>,
 }
 
-/// Parameter layout: θ_1..θ_{K−1}, then α of every stimulus but the reference (fixed at 0).
+/// One set of ordered thresholds, shared by the groups that use it.
+#[derive(Debug, Clone)]
+pub(crate) struct ThresholdBlock {
+    /// Parameter index of the block's first threshold.
+    pub start: usize,
+    /// Number of thresholds (the block's categories less one).
+    pub len: usize,
+    /// The block's own category of each data category: the categories its groups never used
+    /// are merged with the next one used (the likelihood's supremum puts the threshold between
+    /// them at the neighbour's, or at ±∞ for an unused end).
+    pub local: Vec<usize>,
+    /// The data category just below each of the block's thresholds and just above it.
+    pub between: Vec<(usize, usize)>,
+}
+
+/// Parameter layout: the thresholds (one block shared by every group, or one block per group),
+/// then α of every stimulus but the reference (fixed at 0).
 #[derive(Debug, Clone)]
 pub(crate) struct Layout {
+    /// Number of threshold parameters in all blocks.
     pub n_theta: usize,
     /// Parameter index of each stimulus's α (`None` for the reference).
     pub stim_param: Vec<Option<usize>>,
+    pub blocks: Vec<ThresholdBlock>,
+    /// The block of each group.
+    pub block_of_group: Vec<usize>,
 }
 
 impl Layout {
+    /// Thresholds θ_1..θ_{K−1} common to every group.
     pub fn new(data: &PairedData, reference: usize) -> Layout {
-        let n_theta = data.n_cat - 1;
+        let used = vec![true; data.n_cat];
+        let block = ThresholdBlock::of_used(0, &used);
+        Layout::with_blocks(data, reference, vec![block], vec![0; data.n_groups])
+    }
+
+    /// One block of thresholds per group, between the categories that group used.
+    pub fn per_group(data: &PairedData, reference: usize) -> Layout {
+        let mut used = vec![vec![false; data.n_cat]; data.n_groups];
+        for o in &data.obs {
+            used[o.group][o.cat] = true;
+        }
+        let mut start = 0;
+        let blocks = used
+            .iter()
+            .map(|u| {
+                let b = ThresholdBlock::of_used(start, u);
+                start += b.len;
+                b
+            })
+            .collect();
+        Layout::with_blocks(data, reference, blocks, (0..data.n_groups).collect())
+    }
+
+    fn with_blocks(
+        data: &PairedData,
+        reference: usize,
+        blocks: Vec<ThresholdBlock>,
+        block_of_group: Vec<usize>,
+    ) -> Layout {
+        let n_theta = blocks.iter().map(|b| b.len).sum();
         let mut next = n_theta;
         let stim_param = (0..data.n_stim)
             .map(|s| {
@@ -155,6 +205,8 @@ impl Layout {
         Layout {
             n_theta,
             stim_param,
+            blocks,
+            block_of_group,
         }
     }
 
@@ -163,16 +215,49 @@ impl Layout {
         self.n_theta + self.stim_param.len() - 1
     }
 
+    /// The thresholds of an observation's block, its category within the block and the
+    /// parameter index of the block's first threshold.
+    pub fn thresholds<'p>(&self, params: &'p [f64], o: &PairedObs) -> (&'p [f64], usize, usize) {
+        let b = &self.blocks[self.block_of_group[o.group]];
+        (&params[b.start..b.start + b.len], b.local[o.cat], b.start)
+    }
+
     /// η without random effect.
     pub fn eta(&self, params: &[f64], o: &PairedObs) -> f64 {
         let a = |s: usize| self.stim_param[s].map_or(0.0, |k| params[k]);
         a(o.first) - a(o.second)
     }
 
-    /// True when the thresholds are strictly increasing and every parameter finite.
+    /// True when the thresholds of every block are strictly increasing and every parameter
+    /// finite.
     pub fn feasible(&self, params: &[f64]) -> bool {
         params.iter().all(|p| p.is_finite())
-            && params[..self.n_theta].windows(2).all(|w| w[0] < w[1])
+            && self.blocks.iter().all(|b| {
+                params[b.start..b.start + b.len]
+                    .windows(2)
+                    .all(|w| w[0] < w[1])
+            })
+    }
+}
+
+impl ThresholdBlock {
+    fn of_used(start: usize, used: &[bool]) -> ThresholdBlock {
+        let cats: Vec<usize> = (0..used.len()).filter(|&c| used[c]).collect();
+        // A data category maps to the first used category at or above it (an unused top end
+        // to the last used one); only the categories the block's groups gave ever occur.
+        let local = (0..used.len())
+            .map(|c| {
+                cats.iter()
+                    .position(|&u| u >= c)
+                    .unwrap_or(cats.len().saturating_sub(1))
+            })
+            .collect();
+        ThresholdBlock {
+            start,
+            len: cats.len().saturating_sub(1),
+            local,
+            between: cats.windows(2).map(|w| (w[0], w[1])).collect(),
+        }
     }
 }
 
@@ -240,18 +325,18 @@ pub(crate) fn loglik_fixed(
     let mut ll = 0.0;
     let mut grad = DVector::zeros(n);
     let mut hess = DMatrix::zeros(n, n);
-    let theta = &params[..layout.n_theta];
     for o in &data.obs {
+        let (theta, cat, start) = layout.thresholds(params, o);
         let eta = layout.eta(params, o) + offsets.map_or(0.0, |b| b[o.group]);
-        let c = cell(link, theta, o.cat, eta);
+        let c = cell(link, theta, cat, eta);
         ll += c.logp;
         // (parameter index, coefficient) of θ_upper, θ_lower, η.
         let mut idx: [Vec<(usize, f64)>; 3] = [Vec::new(), Vec::new(), Vec::new()];
-        if o.cat < layout.n_theta {
-            idx[0].push((o.cat, 1.0));
+        if cat < theta.len() {
+            idx[0].push((start + cat, 1.0));
         }
-        if o.cat > 0 {
-            idx[1].push((o.cat - 1, 1.0));
+        if cat > 0 {
+            idx[1].push((start + cat - 1, 1.0));
         }
         if let Some(k) = layout.stim_param[o.first] {
             idx[2].push((k, 1.0));
@@ -377,24 +462,28 @@ pub(crate) fn newton(
     })
 }
 
-/// Starting values: thresholds at F⁻¹ of the cumulative category proportions, α = 0.
+/// Starting values: each block's thresholds at F⁻¹ of the cumulative proportions of its
+/// categories, α = 0.
 pub(crate) fn start_values(link: Link, layout: &Layout, data: &PairedData) -> Vec<f64> {
-    let mut counts = vec![0.0; data.n_cat];
+    let mut counts: Vec<Vec<f64>> = layout.blocks.iter().map(|b| vec![0.0; b.len + 1]).collect();
     for o in &data.obs {
-        counts[o.cat] += 1.0;
+        let k = layout.block_of_group[o.group];
+        counts[k][layout.blocks[k].local[o.cat]] += 1.0;
     }
-    let total: f64 = counts.iter().sum();
     let mut x = vec![0.0; layout.n_fixed()];
-    let mut cum = 0.0;
-    for c in 0..layout.n_theta {
-        cum += counts[c];
-        // Keep away from 0 and 1 (a category seen once among many).
-        let p = ((cum + 0.5) / (total + 1.0)).clamp(1e-6, 1.0 - 1e-6);
-        x[c] = link.quantile(p);
-    }
-    for c in 1..layout.n_theta {
-        if x[c] <= x[c - 1] {
-            x[c] = x[c - 1] + 1e-3;
+    for (b, counts) in layout.blocks.iter().zip(&counts) {
+        let total: f64 = counts.iter().sum();
+        let mut cum = 0.0;
+        for c in 0..b.len {
+            cum += counts[c];
+            // Keep away from 0 and 1 (a category seen once among many).
+            let p = ((cum + 0.5) / (total + 1.0)).clamp(1e-6, 1.0 - 1e-6);
+            x[b.start + c] = link.quantile(p);
+        }
+        for c in 1..b.len {
+            if x[b.start + c] <= x[b.start + c - 1] {
+                x[b.start + c] = x[b.start + c - 1] + 1e-3;
+            }
         }
     }
     x

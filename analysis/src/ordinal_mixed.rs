@@ -1,13 +1,20 @@
-//! The cumulative link model with a random participant location effect:
-//! P(Y ≤ c | b_p) = F(θ_c − α_first + α_second − b_p), b_p = σ u_p, u_p ~ N(0, 1) independent.
+//! The cumulative link model with random participant effects:
+//! P(Y ≤ c | u_p) = F(θ_c − η − z·u_p), u_p ~ N(0, I_q) independent between participants, with
+//! - a location effect: z·u_p = σ u_p (q = 1), `(1 | participant)` in R's `clmm`;
+//! - per-participant scale values α_s + σ_a u_{p,s} around the scale values α (the ordinal
+//!   counterpart of Scheffé's individual differences) and a location effect σ_b u_{p,0}:
+//!   z·u_p = σ_b u_{p,0} + σ_a (u_{p,first} − u_{p,second}) (q = 1 + T). With per-participant
+//!   thresholds the location is part of the thresholds and only σ_a is fitted (q = T).
 //!
 //! The marginal likelihood of participant p is ∫ exp(g_p(u)) du with
-//! g_p(u) = Σ log P(y | σu) − u²/2 − ½ log 2π. Both approximations centre on the conditional mode
-//! û_p (Newton; g_p is concave for log-concave F) and scale by s_p = (−g_p″(û_p))^−½:
-//! - Laplace: log L_p ≈ g_p(û_p) + ½ log 2π + log s_p;
-//! - adaptive Gauss–Hermite with N nodes x_k, weights w_k (weight function e^{−x²}):
-//!   log L_p ≈ log(√2 s_p Σ_k w_k e^{x_k²} exp(g_p(û_p + √2 s_p x_k))), which is the Laplace
-//!   value at N = 1.
+//! g_p(u) = Σ log P(y | u) − |u|²/2 − (q/2) log 2π. Both approximations centre on the conditional
+//! mode û_p (Newton; g_p is concave for log-concave F) and scale by L_p, L_p L_pᵀ =
+//! (−g_p″(û_p))⁻¹:
+//! - Laplace: log L_p ≈ g_p(û_p) + (q/2) log 2π + log det L_p;
+//! - adaptive Gauss–Hermite with N nodes x_k, weights w_k per dimension (weight function
+//!   e^{−x²}), tensor product over the q dimensions:
+//!   log L_p ≈ log(2^{q/2} det L_p Σ_k Π w_k e^{|x_k|²} exp(g_p(û_p + √2 L_p x_k))), which is the
+//!   Laplace value at N = 1.
 //!
 //! The outer maximisation over (θ, α, log σ) is BFGS with central-difference gradients, then
 //! Newton steps on a central-difference Hessian, which also gives the standard errors (the
@@ -85,13 +92,48 @@ pub fn gauss_hermite(n: usize) -> (Vec<f64>, Vec<f64>) {
     pairs.into_iter().unzip()
 }
 
+/// Which random effects each participant p has, u_p ~ N(0, I) of dimension q.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Effects {
+    /// b_p = σ u_p added to η (q = 1, one variance component).
+    Location,
+    /// Per-participant scale values α_s + σ_a u_{p,s} (q = T) and, when `location`, also
+    /// b_p = σ_b u_{p,0} (q = 1 + T); the components are (σ_b, σ_a) or (σ_a).
+    ScaleValues { location: bool },
+}
+
+impl Effects {
+    /// Number of variance components.
+    pub fn n_components(self) -> usize {
+        match self {
+            Effects::Location | Effects::ScaleValues { location: false } => 1,
+            Effects::ScaleValues { location: true } => 2,
+        }
+    }
+
+    /// Dimension of one participant's random effect.
+    fn dim(self, n_stim: usize) -> usize {
+        match self {
+            Effects::Location => 1,
+            Effects::ScaleValues { location } => n_stim + usize::from(location),
+        }
+    }
+}
+
+/// Largest number of adaptive Gauss–Hermite nodes per participant (N^q) accepted.
+pub(crate) const MAX_AGQ_NODES: usize = 20_000;
+
 /// The data grouped by participant, with the quadrature rule.
 pub(crate) struct Mixed<'a> {
     pub link: Link,
     pub layout: &'a Layout,
     pub data: &'a PairedData,
+    effects: Effects,
+    /// Dimension q of each participant's effect.
+    dim: usize,
     groups: Vec<Vec<usize>>,
-    rule: Option<(Vec<f64>, Vec<f64>)>,
+    /// Tensor-product nodes (q coordinates each) and log weights, adaptive Gauss–Hermite.
+    rule: Option<(Vec<Vec<f64>>, Vec<f64>)>,
     /// τ of the Gaussian prior on the centred scale values, when one is needed.
     prior_sd: Option<f64>,
 }
@@ -101,55 +143,116 @@ impl<'a> Mixed<'a> {
         link: Link,
         layout: &'a Layout,
         data: &'a PairedData,
+        effects: Effects,
         q: Quadrature,
         prior_sd: Option<f64>,
-    ) -> Mixed<'a> {
+    ) -> Result<Mixed<'a>, AnalysisError> {
         let mut groups = vec![Vec::new(); data.n_groups];
         for (k, o) in data.obs.iter().enumerate() {
             groups[o.group].push(k);
         }
+        let dim = effects.dim(data.n_stim);
         let rule = match q {
             Quadrature::Laplace | Quadrature::Agq(1) => None,
-            Quadrature::Agq(n) => Some(gauss_hermite(n)),
+            Quadrature::Agq(n) => {
+                let total = (n as f64).powi(dim as i32);
+                if total > MAX_AGQ_NODES as f64 {
+                    return Err(AnalysisError::Invalid {
+                        name: "quadrature".into(),
+                        message: format!(
+                            "agq:{n} over a {dim}-dimensional participant effect needs {n}^{dim} \
+                             nodes per participant, more than {MAX_AGQ_NODES}: use laplace or \
+                             fewer nodes"
+                        ),
+                    });
+                }
+                let (x, w) = gauss_hermite(n);
+                let mut nodes = vec![Vec::new()];
+                let mut log_w = vec![0.0];
+                for _ in 0..dim {
+                    let mut next_nodes = Vec::with_capacity(nodes.len() * n);
+                    let mut next_w = Vec::with_capacity(nodes.len() * n);
+                    for (node, lw) in nodes.iter().zip(&log_w) {
+                        for (xk, wk) in x.iter().zip(&w) {
+                            let mut v = node.clone();
+                            v.push(*xk);
+                            next_nodes.push(v);
+                            next_w.push(lw + wk.ln() + xk * xk);
+                        }
+                    }
+                    nodes = next_nodes;
+                    log_w = next_w;
+                }
+                Some((nodes, log_w))
+            }
         };
-        Mixed {
+        Ok(Mixed {
             link,
             layout,
             data,
+            effects,
+            dim,
             groups,
             rule,
             prior_sd,
+        })
+    }
+
+    /// The random part of η of one observation: (index in u_p, coefficient) pairs.
+    fn design(&self, sigmas: &[f64], o: &crate::ordinal::PairedObs) -> [(usize, f64); 3] {
+        match self.effects {
+            Effects::Location => [(0, sigmas[0]), (0, 0.0), (0, 0.0)],
+            Effects::ScaleValues { location: true } => [
+                (0, sigmas[0]),
+                (1 + o.first, sigmas[1]),
+                (1 + o.second, -sigmas[1]),
+            ],
+            Effects::ScaleValues { location: false } => {
+                [(o.first, sigmas[0]), (o.second, -sigmas[0]), (0, 0.0)]
+            }
         }
     }
 
-    /// Σ log P(y | σu) of one participant and its first two derivatives in u.
-    fn conditional(&self, params: &[f64], sigma: f64, group: usize, u: f64) -> (f64, f64, f64) {
-        let theta = &params[..self.layout.n_theta];
-        let (mut v, mut d1, mut d2) = (0.0, 0.0, 0.0);
+    /// Σ log P(y | u) of one participant, its gradient and Hessian in u.
+    fn conditional(
+        &self,
+        params: &[f64],
+        sigmas: &[f64],
+        group: usize,
+        u: &DVector<f64>,
+    ) -> (f64, DVector<f64>, DMatrix<f64>) {
+        let q = self.dim;
+        let mut v = 0.0;
+        let mut d1 = DVector::zeros(q);
+        let mut d2 = DMatrix::zeros(q, q);
         for &k in &self.groups[group] {
             let o = &self.data.obs[k];
-            let c = cell(
-                self.link,
-                theta,
-                o.cat,
-                self.layout.eta(params, o) + sigma * u,
-            );
+            let (theta, cat, _) = self.layout.thresholds(params, o);
+            let z = self.design(sigmas, o);
+            let random: f64 = z.iter().map(|&(i, c)| c * u[i]).sum();
+            let c = cell(self.link, theta, cat, self.layout.eta(params, o) + random);
             v += c.logp;
-            d1 += sigma * c.grad[2];
-            d2 += sigma * sigma * c.hess[2][2];
+            for &(i, ci) in &z {
+                d1[i] += ci * c.grad[2];
+                for &(j, cj) in &z {
+                    d2[(i, j)] += ci * cj * c.hess[2][2];
+                }
+            }
         }
         (v, d1, d2)
     }
 
-    /// The approximate marginal log-likelihood at `x` = (θ, α, log σ); `modes` holds each
-    /// participant's conditional mode (the start of the next search, updated in place).
+    /// The approximate marginal log-likelihood at `x` = (θ, α, log σ of each component);
+    /// `modes` holds each participant's conditional mode (q values each, the start of the next
+    /// search, updated in place).
     pub fn loglik(&self, x: &[f64], modes: &mut [f64]) -> f64 {
         let n_fixed = self.layout.n_fixed();
         let params = &x[..n_fixed];
-        let sigma = x[n_fixed].exp();
-        if !self.layout.feasible(params) || !sigma.is_finite() {
+        let sigmas: Vec<f64> = x[n_fixed..].iter().map(|l| l.exp()).collect();
+        if !self.layout.feasible(params) || sigmas.iter().any(|s| !s.is_finite()) {
             return f64::NEG_INFINITY;
         }
+        let q = self.dim;
         let half_log_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
         let mut total = 0.0;
         if let Some(tau) = self.prior_sd {
@@ -160,49 +263,75 @@ impl<'a> Mixed<'a> {
             let mean = alpha.iter().sum::<f64>() / t as f64;
             total -= 0.5 * alpha.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / (tau * tau);
         }
-        for (group, mode) in modes.iter_mut().enumerate().take(self.groups.len()) {
-            let g = |u: f64| {
-                let (v, d1, d2) = self.conditional(params, sigma, group, u);
-                (v - 0.5 * u * u - half_log_2pi, d1 - u, d2 - 1.0)
+        for group in 0..self.groups.len() {
+            // g_p(u) = Σ log P(y | u) − |u|²/2 − (q/2) log 2π, concave.
+            let g = |u: &DVector<f64>| {
+                let (v, d1, d2) = self.conditional(params, &sigmas, group, u);
+                (
+                    v - 0.5 * u.norm_squared() - q as f64 * half_log_2pi,
+                    d1 - u,
+                    d2 - DMatrix::identity(q, q),
+                )
             };
-            let mut u = if mode.is_finite() { *mode } else { 0.0 };
-            let (mut gv, mut g1, mut g2) = g(u);
+            let mode = &mut modes[group * q..(group + 1) * q];
+            let mut u = DVector::from_iterator(
+                q,
+                mode.iter().map(|m| if m.is_finite() { *m } else { 0.0 }),
+            );
+            let (mut gv, mut g1, mut g2) = g(&u);
             for _ in 0..100 {
-                let step = -g1 / g2;
+                let Some(ch) = (-g2.clone()).cholesky() else {
+                    return f64::NEG_INFINITY;
+                };
+                let step = ch.solve(&g1);
                 let mut t = 1.0;
                 let mut moved = false;
                 while t > 1e-10 {
-                    let (v, d1, d2) = g(u + t * step);
+                    let trial = &u + &step * t;
+                    let (v, d1, d2) = g(&trial);
                     if v.is_finite() && v >= gv - 1e-14 * gv.abs() {
-                        u += t * step;
+                        u = trial;
                         (gv, g1, g2) = (v, d1, d2);
                         moved = true;
                         break;
                     }
                     t *= 0.5;
                 }
-                if !moved || g1.abs() < 1e-11 {
+                if !moved || g1.amax() < 1e-11 {
                     break;
                 }
             }
-            *mode = u;
-            if !gv.is_finite() || g2 >= 0.0 {
+            mode.copy_from_slice(u.as_slice());
+            if !gv.is_finite() {
                 return f64::NEG_INFINITY;
             }
-            let s = 1.0 / (-g2).sqrt();
+            // L Lᵀ = (−g″(û))⁻¹ from the Cholesky factor C Cᵀ = −g″: L = C⁻ᵀ, log det L =
+            // −Σ log C_ii.
+            let Some(ch) = (-g2).cholesky() else {
+                return f64::NEG_INFINITY;
+            };
+            let c = ch.l();
+            let log_det_l: f64 = -(0..q).map(|i| c[(i, i)].ln()).sum::<f64>();
             total += match &self.rule {
-                None => gv + half_log_2pi + s.ln(),
-                Some((nodes, weights)) => {
+                None => gv + q as f64 * half_log_2pi + log_det_l,
+                Some((nodes, log_w)) => {
+                    let ct = c.transpose();
                     let terms: Vec<f64> = nodes
                         .iter()
-                        .zip(weights)
-                        .map(|(&xk, &wk)| {
-                            wk.ln() + xk * xk + g(u + std::f64::consts::SQRT_2 * s * xk).0
+                        .zip(log_w)
+                        .map(|(xk, lw)| {
+                            let xv = DVector::from_column_slice(xk) * std::f64::consts::SQRT_2;
+                            // L x = C⁻ᵀ x.
+                            let shift = ct
+                                .solve_upper_triangular(&xv)
+                                .unwrap_or_else(|| DVector::from_element(q, f64::NAN));
+                            lw + g(&(&u + shift)).0
                         })
                         .collect();
                     let m = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
                     m + terms.iter().map(|t| (t - m).exp()).sum::<f64>().ln()
-                        + (std::f64::consts::SQRT_2 * s).ln()
+                        + 0.5 * q as f64 * 2f64.ln()
+                        + log_det_l
                 }
             };
         }
@@ -241,15 +370,17 @@ impl<'a> Mixed<'a> {
     }
 
     /// Maximises the approximate marginal likelihood from the fixed-effect fit `start` (θ, α).
-    /// Returns the fit over (θ, α, log σ) and the conditional modes û_p.
+    /// Returns the fit over (θ, α, log σ of each component) and the conditional modes û_p (q
+    /// values per participant).
     pub fn fit(&self, start: &[f64]) -> Result<(NewtonFit, Vec<f64>), AnalysisError> {
+        let n_components = self.effects.n_components();
         let mut x: Vec<f64> = start.to_vec();
-        x.push(0.5f64.ln());
-        let mut modes = vec![0.0; self.groups.len()];
+        x.extend(std::iter::repeat_n(0.5f64.ln(), n_components));
+        let mut modes = vec![0.0; self.groups.len() * self.dim];
         let mut value = self.loglik(&x, &mut modes);
         if !value.is_finite() {
             x = start_values(self.link, self.layout, self.data);
-            x.push(0.5f64.ln());
+            x.extend(std::iter::repeat_n(0.5f64.ln(), n_components));
             value = self.loglik(&x, &mut modes);
         }
         if !value.is_finite() {
@@ -346,6 +477,174 @@ impl<'a> Mixed<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ordinal::PairedObs;
+
+    /// Ratings in 3 categories of 3 stimuli by 3 participants, 8 judgements each.
+    fn small_data() -> PairedData {
+        let pairs = [
+            (0, 1),
+            (1, 2),
+            (2, 0),
+            (1, 0),
+            (0, 2),
+            (2, 1),
+            (0, 1),
+            (2, 0),
+        ];
+        let mut obs = Vec::new();
+        for group in 0..3 {
+            for (k, &(first, second)) in pairs.iter().enumerate() {
+                obs.push(PairedObs {
+                    cat: (k * 7 + group * 5 + first) % 3,
+                    first,
+                    second,
+                    group,
+                });
+            }
+        }
+        PairedData {
+            n_cat: 3,
+            n_stim: 3,
+            n_groups: 3,
+            obs,
+        }
+    }
+
+    /// log ∫ Π P(y | u) φ_q(u) du summed over participants by a non-adaptive product
+    /// Gauss–Hermite rule with `n` nodes per dimension, the random part of η written out
+    /// separately from `Mixed::design`.
+    fn brute_force(
+        link: Link,
+        layout: &Layout,
+        data: &PairedData,
+        params: &[f64],
+        location: Option<f64>,
+        sigma_a: f64,
+        n: usize,
+    ) -> f64 {
+        let (x, w) = gauss_hermite(n);
+        let q = data.n_stim + usize::from(location.is_some());
+        let mut total = 0.0;
+        for group in 0..data.n_groups {
+            let mut sum = 0.0;
+            let mut index = vec![0usize; q];
+            loop {
+                let u: Vec<f64> = index
+                    .iter()
+                    .map(|&i| std::f64::consts::SQRT_2 * x[i])
+                    .collect();
+                let weight: f64 = index.iter().map(|&i| w[i]).product();
+                let mut log_p = 0.0;
+                for o in data.obs.iter().filter(|o| o.group == group) {
+                    let (theta, cat, _) = layout.thresholds(params, o);
+                    let (b, a) = match location {
+                        Some(sd) => (sd * u[0], &u[1..]),
+                        None => (0.0, &u[..]),
+                    };
+                    let eta = layout.eta(params, o) + b + sigma_a * (a[o.first] - a[o.second]);
+                    log_p += cell(link, theta, cat, eta).logp;
+                }
+                sum += weight * log_p.exp();
+                let mut d = 0;
+                while d < q {
+                    index[d] += 1;
+                    if index[d] < n {
+                        break;
+                    }
+                    index[d] = 0;
+                    d += 1;
+                }
+                if d == q {
+                    break;
+                }
+            }
+            total += (sum / std::f64::consts::PI.powf(q as f64 / 2.0)).ln();
+        }
+        total
+    }
+
+    #[test]
+    fn scale_value_effects_match_a_brute_force_integral() {
+        let data = small_data();
+        for link in [Link::Probit, Link::Logit] {
+            // Common thresholds with the location effect (q = 4).
+            let layout = Layout::new(&data, 0);
+            let params = [-0.5, 0.7, 0.3, -0.4];
+            let (sb, sa) = (0.6, 0.8);
+            let exact = brute_force(link, &layout, &data, &params, Some(sb), sa, 24);
+            let effects = Effects::ScaleValues { location: true };
+            let mixed =
+                Mixed::new(link, &layout, &data, effects, Quadrature::Agq(9), None).expect("nodes");
+            let x = [&params[..], &[sb.ln(), sa.ln()]].concat();
+            let mut modes = vec![0.0; 3 * 4];
+            let agq = mixed.loglik(&x, &mut modes);
+            assert!(
+                (agq - exact).abs() < 1e-7 * exact.abs(),
+                "{link}: {agq} vs {exact}"
+            );
+            let laplace = Mixed::new(link, &layout, &data, effects, Quadrature::Laplace, None)
+                .expect("laplace")
+                .loglik(&x, &mut modes);
+            assert!(
+                (laplace - exact).abs() < 2e-2 * exact.abs(),
+                "{laplace} vs {exact}"
+            );
+
+            // Per-participant thresholds, scale values only (q = 3).
+            let layout = Layout::per_group(&data, 0);
+            let mut params: Vec<f64> = Vec::new();
+            for g in 0..3 {
+                params.extend([-0.6 + 0.1 * g as f64, 0.5 + 0.2 * g as f64]);
+            }
+            params.extend([0.3, -0.4]);
+            let exact = brute_force(link, &layout, &data, &params, None, sa, 30);
+            let effects = Effects::ScaleValues { location: false };
+            let mixed = Mixed::new(link, &layout, &data, effects, Quadrature::Agq(12), None)
+                .expect("nodes");
+            let x = [&params[..], &[sa.ln()]].concat();
+            let mut modes = vec![0.0; 3 * 3];
+            let agq = mixed.loglik(&x, &mut modes);
+            assert!(
+                (agq - exact).abs() < 1e-7 * exact.abs(),
+                "{link}: {agq} vs {exact}"
+            );
+        }
+    }
+
+    #[test]
+    fn two_stimuli_scale_values_are_a_location_effect_of_the_summed_variance() {
+        // With two stimuli always shown in the same order, σ_b u_0 + σ_a (u_1 − u_2) is one
+        // normal effect of variance σ_b² + 2σ_a², and Laplace is exact along the directions the
+        // data do not see.
+        let data = PairedData {
+            n_stim: 2,
+            obs: small_data()
+                .obs
+                .into_iter()
+                .filter(|o| o.first == 0 && o.second == 1)
+                .collect(),
+            ..small_data()
+        };
+        let layout = Layout::new(&data, 0);
+        let params = [-0.4, 0.6, 0.25];
+        let (sb, sa) = (0.5f64, 0.7f64);
+        let combined = (sb * sb + 2.0 * sa * sa).sqrt();
+        for q in [Quadrature::Laplace, Quadrature::Agq(12)] {
+            let effects = Effects::ScaleValues { location: true };
+            let two = Mixed::new(Link::Probit, &layout, &data, effects, q, None)
+                .expect("nodes")
+                .loglik(&[&params[..], &[sb.ln(), sa.ln()]].concat(), &mut [0.0; 9]);
+            let one = Mixed::new(Link::Probit, &layout, &data, Effects::Location, q, None)
+                .expect("nodes")
+                .loglik(&[&params[..], &[combined.ln()]].concat(), &mut [0.0; 3]);
+            let tol = if q == Quadrature::Laplace {
+                1e-10
+            } else {
+                1e-6
+            };
+            assert!((two - one).abs() < tol * one.abs(), "{q:?}: {two} vs {one}");
+        }
+    }
 
     #[test]
     fn gauss_hermite_integrates_polynomials_exactly() {

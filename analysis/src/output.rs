@@ -86,14 +86,21 @@ fn write_scalings_markdown(s: &mut String, analysis: &Analysis, w: &crate::WordP
     }
     let _ = writeln!(s);
     for f in &fits {
-        let thresholds: Vec<String> = f
-            .thresholds
-            .iter()
-            .map(|t| format!("{}|{} {:.3}", t.below, t.above, t.value))
-            .collect();
-        let effect = f.participants.as_ref().map_or(String::new(), |p| {
-            format!(", participant σ {:.3} ({})", p.sd, p.quadrature)
-        });
+        let thresholds: Vec<String> = if f.participant_thresholds.is_empty() {
+            f.thresholds
+                .iter()
+                .map(|t| format!("{}|{} {:.3}", t.below, t.above, t.value))
+                .collect()
+        } else {
+            vec![format!(
+                "per participant ({} participants, in the JSON)",
+                f.participant_thresholds.len()
+            )]
+        };
+        let effect = f
+            .participants
+            .as_ref()
+            .map_or(String::new(), |p| format!(", {}", p.summary()));
         let _ = writeln!(
             s,
             "- {} ({}): thresholds {}; log-likelihood {:.3}, AIC {:.2}, BIC {:.2}{effect}; \

@@ -17,7 +17,7 @@ use crate::ordinal::{
     Layout, Link, NewtonFit, PairedData, PairedObs, fit_fixed, loglik_fixed, n_components, newton,
     unanimous_set,
 };
-use crate::ordinal_mixed::{Mixed, Quadrature};
+use crate::ordinal_mixed::{Effects, Mixed, Quadrature};
 use crate::responses::Responses;
 use crate::scheffe::WordPairAnalysis;
 
@@ -92,6 +92,20 @@ pub enum Participants {
     None,
     /// A random location effect per participant, `(1 | participant)`.
     Location,
+    /// Random per-participant scale values around α (each participant's own α_s + σ_a u_{p,s})
+    /// beside the random location effect (which per-participant thresholds hold instead).
+    ScaleValues,
+}
+
+impl Participants {
+    /// The command-line and JSON name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Participants::None => "none",
+            Participants::Location => "location",
+            Participants::ScaleValues => "scale-values",
+        }
+    }
 }
 
 impl std::str::FromStr for Participants {
@@ -101,9 +115,47 @@ impl std::str::FromStr for Participants {
         match s {
             "none" => Ok(Participants::None),
             "location" => Ok(Participants::Location),
+            "scale-values" => Ok(Participants::ScaleValues),
             _ => Err(AnalysisError::Invalid {
                 name: "participants".into(),
-                message: format!("`{s}`: expected none or location"),
+                message: format!("`{s}`: expected none, location or scale-values"),
+            }),
+        }
+    }
+}
+
+/// Whose category thresholds the ordinal models fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Thresholds {
+    /// One set θ_1 < … < θ_{K−1} for everyone.
+    #[default]
+    Common,
+    /// Each participant's own thresholds, between the categories that participant used
+    /// (fixed effects: `nominal = ~ participant` in R's `clm`). A participant's location
+    /// effect is then part of their thresholds.
+    Participant,
+}
+
+impl Thresholds {
+    /// The command-line and JSON name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Thresholds::Common => "common",
+            Thresholds::Participant => "participant",
+        }
+    }
+}
+
+impl std::str::FromStr for Thresholds {
+    type Err = AnalysisError;
+
+    fn from_str(s: &str) -> Result<Thresholds, AnalysisError> {
+        match s {
+            "common" => Ok(Thresholds::Common),
+            "participant" => Ok(Thresholds::Participant),
+            _ => Err(AnalysisError::Invalid {
+                name: "thresholds".into(),
+                message: format!("`{s}`: expected common or participant"),
             }),
         }
     }
@@ -116,10 +168,15 @@ pub struct ScalingOptions {
     pub link: Link,
     /// Participant effects.
     pub participants: Participants,
+    /// Common or per-participant thresholds.
+    pub thresholds: Thresholds,
     /// The approximation of the random-effect integral.
     pub quadrature: Quadrature,
     /// Profile-likelihood intervals of the contrasts (fixed-effect models).
     pub profile: bool,
+    /// With per-participant thresholds and no random effect, report the split-panel jackknife
+    /// bias correction of the maximum-likelihood values (off: the ML values, as R's `clm`).
+    pub bias_correction: bool,
 }
 
 impl Default for ScalingOptions {
@@ -127,8 +184,10 @@ impl Default for ScalingOptions {
         Self {
             link: Link::Probit,
             participants: Participants::None,
+            thresholds: Thresholds::Common,
             quadrature: Quadrature::Laplace,
             profile: true,
+            bias_correction: true,
         }
     }
 }
@@ -166,23 +225,49 @@ pub struct Threshold {
     pub se: Option<f64>,
 }
 
-/// The random participant effect.
+/// The random participant effects.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ParticipantEffect {
-    /// `location`: b_p added to α_first − α_second.
+    /// `location` (b_p added to α_first − α_second) or `scale-values` (each participant's own
+    /// scale values α_s + a_{p,s}, with b_p unless the thresholds are per participant).
     pub kind: String,
     /// `laplace` or `agq:N`.
     pub quadrature: String,
-    /// σ of b_p.
-    pub sd: f64,
+    /// σ of b_p (null when per-participant thresholds hold the location).
+    pub sd: Option<f64>,
     /// Delta-method standard error of σ.
     pub sd_se: Option<f64>,
     /// σ².
-    pub variance: f64,
+    pub variance: Option<f64>,
+    /// σ_a of the participants' scale-value deviations a_{p,s} (`scale-values`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scale_values_sd: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scale_values_sd_se: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scale_values_variance: Option<f64>,
     /// Number of participants.
     pub n_participants: usize,
-    /// Conditional modes σ û_p per participant.
+    /// Conditional modes σ û_p of the location per participant.
     pub modes: BTreeMap<String, f64>,
+    /// Conditional modes of each participant's deviations σ_a û_{p,s} by stimulus, centred over
+    /// the stimuli shown (`scale-values`).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub scale_value_modes: BTreeMap<String, BTreeMap<String, f64>>,
+}
+
+impl ParticipantEffect {
+    /// The variance components in words: `participant σ 0.380, scale-value σ_a 0.210 (laplace)`.
+    pub fn summary(&self) -> String {
+        let mut parts = Vec::new();
+        if let Some(sd) = self.sd {
+            parts.push(format!("participant σ {sd:.3}"));
+        }
+        if let Some(sd) = self.scale_values_sd {
+            parts.push(format!("scale-value σ_a {sd:.3}"));
+        }
+        format!("{} ({})", parts.join(", "), self.quadrature)
+    }
 }
 
 /// One word pair's fit of an ordinal model.
@@ -198,8 +283,14 @@ pub struct ScalingFit {
     pub scale_values: BTreeMap<String, Option<f64>>,
     /// Per stimulus, in analysis order.
     pub stimuli: Vec<StimulusScale>,
-    /// θ_1 < … < θ_{K−1} between the observed rating categories.
+    /// `common` or `participant`.
+    pub threshold_kind: String,
+    /// θ_1 < … < θ_{K−1} between the observed rating categories (common thresholds; empty
+    /// when each participant has their own).
     pub thresholds: Vec<Threshold>,
+    /// Each participant's thresholds, between the categories they used.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub participant_thresholds: BTreeMap<String, Vec<Threshold>>,
     /// Two-category models: the first position's advantage −θ.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub order_effect: Option<Estimate>,
@@ -405,21 +496,72 @@ fn fit_word_pair(
         ));
         UNANIMOUS_PRIOR_SD
     });
-    let layout = Layout::new(data, 0);
-    let fixed = fit_fixed(link, &layout, data, prior_sd)?;
-    let n_fixed = layout.n_fixed();
-    let (fit, effect) = match options.participants {
-        Participants::None => (fixed, None),
-        Participants::Location => {
-            let mixed = Mixed::new(link, &layout, data, options.quadrature, prior_sd);
-            let (fit, modes) = mixed.fit(&fixed.params)?;
-            let sigma = fit.params[n_fixed].exp();
-            (fit, Some((sigma, modes)))
+    let layout = match options.thresholds {
+        Thresholds::Common => Layout::new(data, 0),
+        Thresholds::Participant => {
+            if options.participants == Participants::Location {
+                return Err(AnalysisError::Invalid {
+                    name: "participants".into(),
+                    message: "a location effect is part of per-participant thresholds: use \
+                              --participants none with --thresholds participant"
+                        .into(),
+                });
+            }
+            Layout::per_group(data, 0)
         }
     };
+    let fixed = fit_fixed(link, &layout, data, prior_sd)?;
+    let n_fixed = layout.n_fixed();
+    let effects = match (options.participants, options.thresholds) {
+        (Participants::None, _) => None,
+        (Participants::Location, _) => Some(Effects::Location),
+        (Participants::ScaleValues, t) => Some(Effects::ScaleValues {
+            location: t == Thresholds::Common,
+        }),
+    };
+    let (fit, modes) = match effects {
+        None => (fixed, Vec::new()),
+        Some(effects) => {
+            let mixed = Mixed::new(link, &layout, data, effects, options.quadrature, prior_sd)?;
+            mixed.fit(&fixed.params)?
+        }
+    };
+    // Per-participant thresholds are incidental parameters: the ML scale values are inflated by
+    // O(1/n_p) (n_p judgements per participant), so the fixed-effect fit reports the split-panel
+    // jackknife 2θ̂ − (θ̂_A + θ̂_B)/2 of the fits to the two halves of each participant's
+    // judgements, which removes that term.
+    let mut estimate = fit.params.clone();
+    if options.bias_correction && options.thresholds == Thresholds::Participant && effects.is_none()
+    {
+        match split_panel_jackknife(link, &layout, data, prior_sd, &fit.params) {
+            Ok(corrected) => {
+                estimate = corrected;
+                notes.push(
+                    "scale values and thresholds bias-corrected by the split-panel jackknife \
+                     over each participant's judgements; log-likelihood, AIC and BIC are the \
+                     maximum-likelihood ones"
+                        .into(),
+                );
+            }
+            Err(e) => notes.push(format!(
+                "no split-panel bias correction ({e}): the per-participant thresholds inflate \
+                 the maximum-likelihood scale values by a term of order 1 / judgements per \
+                 participant"
+            )),
+        }
+    }
     let n_params = fit.params.len();
-    let covariance = match (-fit.hessian.clone()).cholesky() {
-        Some(ch) => Some(ch.inverse()),
+    let covariance = match covariance_of(&fit.hessian, n_fixed) {
+        Some((c, flat)) => {
+            if flat > 0 {
+                notes.push(format!(
+                    "{flat} variance component(s) at the boundary (σ → 0, a flat direction of \
+                     the likelihood): no standard error for them; the others' standard errors \
+                     hold them fixed"
+                ));
+            }
+            Some(c)
+        }
         None => {
             notes.push(
                 "the Hessian is singular at the optimum: no standard errors (a flat direction \
@@ -438,7 +580,7 @@ fn fit_word_pair(
     // Centred values c = C α_full, α_full = E β (β: the non-reference α).
     let t = data.n_stim;
     let alpha: Vec<f64> = (0..t)
-        .map(|s| layout.stim_param[s].map_or(0.0, |k| fit.params[k]))
+        .map(|s| layout.stim_param[s].map_or(0.0, |k| estimate[k]))
         .collect();
     let mean = alpha.iter().sum::<f64>() / t as f64;
     let mut transform = DMatrix::zeros(t, n_params);
@@ -449,9 +591,11 @@ fn fit_word_pair(
             }
         }
     }
-    let centred_cov = covariance
-        .as_ref()
-        .map(|c| &transform * c * transform.transpose());
+    // The α block never holds the NaN of a component held fixed; the transform is zero there.
+    let centred_cov = covariance.as_ref().map(|c| {
+        let c = c.map(|v| if v.is_nan() { 0.0 } else { v });
+        &transform * c * transform.transpose()
+    });
 
     let profile = if options.profile && options.participants == Participants::None {
         Some(profile_intervals(link, &layout, data, prior_sd, &fit)?)
@@ -480,8 +624,13 @@ fn fit_word_pair(
                         full_cov[d][e] = c[(k, l)];
                     }
                 }
+                // A bias-corrected estimate moves its profile interval with it.
                 let (low, high) = match (&profile, layout.stim_param[k]) {
-                    (Some(p), Some(i)) => p[i - layout.n_theta],
+                    (Some(p), Some(i)) => {
+                        let shift = estimate[i] - fit.params[i];
+                        let (low, high) = p[i - layout.n_theta];
+                        (low.map(|v| v + shift), high.map(|v| v + shift))
+                    }
                     _ => (None, None),
                 };
                 StimulusScale {
@@ -501,31 +650,79 @@ fn fit_word_pair(
         scale_values.insert(id.clone(), row.value);
         stimulus_rows.push(row);
     }
-    let thresholds = (0..layout.n_theta)
-        .map(|c| Threshold {
-            below: prepared.ratings[c],
-            above: prepared.ratings[c + 1],
-            value: fit.params[c],
-            se: se(c),
-        })
-        .collect();
-    let order_effect = binary.then(|| Estimate {
+    let block_thresholds = |k: usize| -> Vec<Threshold> {
+        let b = &layout.blocks[k];
+        b.between
+            .iter()
+            .enumerate()
+            .map(|(c, &(below, above))| Threshold {
+                below: prepared.ratings[below],
+                above: prepared.ratings[above],
+                value: estimate[b.start + c],
+                se: se(b.start + c),
+            })
+            .collect()
+    };
+    let (thresholds, participant_thresholds) = match options.thresholds {
+        Thresholds::Common => (block_thresholds(0), BTreeMap::new()),
+        Thresholds::Participant => (
+            Vec::new(),
+            prepared
+                .participant_names
+                .iter()
+                .enumerate()
+                .map(|(g, p)| (p.clone(), block_thresholds(layout.block_of_group[g])))
+                .collect(),
+        ),
+    };
+    let order_effect = (binary && options.thresholds == Thresholds::Common).then(|| Estimate {
         value: -fit.params[0],
         se: se(0),
     });
-    let participants = effect.map(|(sigma, modes)| ParticipantEffect {
-        kind: "location".into(),
-        quadrature: options.quadrature.name(),
-        sd: sigma,
-        sd_se: se(n_fixed).map(|s| s * sigma),
-        variance: sigma * sigma,
-        n_participants: data.n_groups,
-        modes: prepared
-            .participant_names
-            .iter()
-            .zip(&modes)
-            .map(|(p, u)| (p.clone(), sigma * u))
-            .collect(),
+    let participants = effects.map(|effects| {
+        let component = |k: usize| {
+            let sigma = fit.params[n_fixed + k].exp();
+            (sigma, se(n_fixed + k).map(|s| s * sigma))
+        };
+        let (location, scale) = match effects {
+            Effects::Location => (Some(component(0)), None),
+            Effects::ScaleValues { location: true } => (Some(component(0)), Some(component(1))),
+            Effects::ScaleValues { location: false } => (None, Some(component(0))),
+        };
+        let q = modes.len() / data.n_groups.max(1);
+        let mut location_modes = BTreeMap::new();
+        let mut scale_value_modes = BTreeMap::new();
+        for (g, p) in prepared.participant_names.iter().enumerate() {
+            let u = &modes[g * q..(g + 1) * q];
+            if let Some((sigma, _)) = location {
+                location_modes.insert(p.clone(), sigma * u[0]);
+            }
+            if let Some((sigma, _)) = scale {
+                let offset = usize::from(location.is_some());
+                let dev = &u[offset..];
+                let mean = dev.iter().sum::<f64>() / dev.len() as f64;
+                scale_value_modes.insert(
+                    p.clone(),
+                    dev.iter()
+                        .enumerate()
+                        .map(|(k, d)| (name(k), sigma * (d - mean)))
+                        .collect(),
+                );
+            }
+        }
+        ParticipantEffect {
+            kind: options.participants.name().into(),
+            quadrature: options.quadrature.name(),
+            sd: location.map(|l| l.0),
+            sd_se: location.and_then(|l| l.1),
+            variance: location.map(|l| l.0 * l.0),
+            scale_values_sd: scale.map(|l| l.0),
+            scale_values_sd_se: scale.and_then(|l| l.1),
+            scale_values_variance: scale.map(|l| l.0 * l.0),
+            n_participants: data.n_groups,
+            modes: location_modes,
+            scale_value_modes,
+        }
     });
     let n = data.obs.len();
     Ok(ScalingFit {
@@ -536,7 +733,9 @@ fn fit_word_pair(
         reference: name(0),
         scale_values,
         stimuli: stimulus_rows,
+        threshold_kind: options.thresholds.name().into(),
         thresholds,
+        participant_thresholds,
         order_effect,
         participants,
         log_likelihood: fit.loglik,
@@ -549,6 +748,89 @@ fn fit_word_pair(
         notes,
         covariance: full_cov,
     })
+}
+
+/// The split-panel jackknife 2θ̂ − (θ̂_A + θ̂_B)/2 of the fixed-effect model with per-participant
+/// thresholds (Dhaene and Jochmans 2015): half A holds every participant's 1st, 3rd, 5th, …
+/// judgement in data order, half B the others. A threshold whose participant used different
+/// categories in a half (so the halves have no such threshold) keeps its full-data value.
+fn split_panel_jackknife(
+    link: Link,
+    layout: &Layout,
+    data: &PairedData,
+    prior_sd: Option<f64>,
+    full: &[f64],
+) -> Result<Vec<f64>, AnalysisError> {
+    let mut seen = vec![0usize; data.n_groups];
+    let mut halves = [Vec::new(), Vec::new()];
+    for o in &data.obs {
+        halves[seen[o.group] % 2].push(*o);
+        seen[o.group] += 1;
+    }
+    let mut corrected = full.to_vec();
+    let mut sums = vec![0.0; full.len()];
+    let mut counts = vec![0usize; full.len()];
+    for obs in halves {
+        let half = PairedData {
+            obs,
+            ..data.clone()
+        };
+        if n_components(&half) > 1 || unanimous_set(&half).is_some() && prior_sd.is_none() {
+            return Err(AnalysisError::Fit {
+                what: "split-panel jackknife".into(),
+                message: "a half of the judgements does not bound the scale values".into(),
+            });
+        }
+        let half_layout = Layout::per_group(&half, 0);
+        let fit = fit_fixed(link, &half_layout, &half, prior_sd)?;
+        for (b, hb) in layout.blocks.iter().zip(&half_layout.blocks) {
+            if b.between == hb.between {
+                for c in 0..b.len {
+                    sums[b.start + c] += fit.params[hb.start + c];
+                    counts[b.start + c] += 1;
+                }
+            }
+        }
+        for (k, hk) in layout.stim_param.iter().zip(&half_layout.stim_param) {
+            if let (Some(k), Some(hk)) = (k, hk) {
+                sums[*k] += fit.params[*hk];
+                counts[*k] += 1;
+            }
+        }
+    }
+    for i in 0..full.len() {
+        if counts[i] == 2 {
+            corrected[i] = 2.0 * full[i] - 0.5 * sums[i];
+        }
+    }
+    Ok(corrected)
+}
+
+/// The inverse of the negative Hessian. When it is not positive definite, the variance
+/// components (parameters from `n_fixed` on, log σ) whose curvature is nil (σ → 0, the
+/// likelihood flat in log σ) are held fixed: their rows and columns are left out of the
+/// inverse and come back NaN. Returns the covariance and the number of components held.
+fn covariance_of(hessian: &DMatrix<f64>, n_fixed: usize) -> Option<(DMatrix<f64>, usize)> {
+    let n = hessian.nrows();
+    if let Some(ch) = (-hessian.clone()).cholesky() {
+        return Some((ch.inverse(), 0));
+    }
+    let scale = (0..n).map(|i| hessian[(i, i)].abs()).fold(0.0f64, f64::max);
+    let keep: Vec<usize> = (0..n)
+        .filter(|&i| i < n_fixed || -hessian[(i, i)] > 1e-6 * scale)
+        .collect();
+    if keep.len() == n {
+        return None;
+    }
+    let reduced = -hessian.select_rows(&keep).select_columns(&keep);
+    let inverse = reduced.cholesky()?.inverse();
+    let mut full = DMatrix::from_element(n, n, f64::NAN);
+    for (a, &i) in keep.iter().enumerate() {
+        for (b, &j) in keep.iter().enumerate() {
+            full[(i, j)] = inverse[(a, b)];
+        }
+    }
+    Some((full, n - keep.len()))
 }
 
 /// A (low, high) interval; either end `None` when not found.

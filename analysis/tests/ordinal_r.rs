@@ -14,7 +14,7 @@ use std::process::Command;
 
 use lacelab_analysis::{
     Link, Participants, Quadrature, ReadOptions, Responses, Scale, Scaling, ScalingFit,
-    ScalingOptions, fit_scaling,
+    ScalingOptions, Thresholds, fit_scaling,
 };
 use rand::{Rng as _, SeedableRng as _};
 use rand_chacha::ChaCha8Rng;
@@ -105,18 +105,12 @@ fn simulated(t: usize, n: usize, seed: u64) -> (Vec<Row>, Vec<String>) {
 }
 
 #[allow(clippy::print_stderr)] // a skipped test says why
-fn run_r(
-    csv: &std::path::Path,
-    stimuli: &[String],
-    agq: usize,
-) -> Option<HashMap<String, Vec<f64>>> {
+fn run_r(script: &str, args: &[String]) -> Option<HashMap<String, Vec<f64>>> {
     let required = std::env::var("LACELAB_REQUIRE_R").is_ok_and(|v| v == "1");
     let output = Command::new("Rscript")
         .arg("-e")
-        .arg(R_SCRIPT)
-        .arg(csv)
-        .arg(stimuli.join(","))
-        .arg(agq.to_string())
+        .arg(script)
+        .args(args)
         .output();
     let output = match output {
         Ok(o) if o.status.success() => o,
@@ -192,7 +186,12 @@ fn ordinal_scalings_match_r() {
         writeln!(file, "{p},{a},{b},{r}").expect("write");
     }
     drop(file);
-    let Some(r) = run_r(&csv, &stimuli, AGQ) else {
+    let args = [
+        csv.display().to_string(),
+        stimuli.join(","),
+        AGQ.to_string(),
+    ];
+    let Some(r) = run_r(R_SCRIPT, &args) else {
         return;
     };
     let responses = Responses::from_records(
@@ -274,6 +273,7 @@ fn ordinal_scalings_match_r() {
                     Quadrature::Agq(q)
                 },
                 profile: false,
+                ..ScalingOptions::default()
             };
             let fit = &fit_scaling(&responses, &stimuli, Scaling::Ordinal, &options)
                 .expect("fits")
@@ -289,7 +289,7 @@ fn ordinal_scalings_match_r() {
             let effect = fit.participants.as_ref().expect("random effect");
             assert_close(
                 &format!("{tag} sd"),
-                effect.sd,
+                effect.sd.expect("location"),
                 get(&format!("{tag}_sd"))[0],
                 1e-3,
             );
@@ -336,6 +336,147 @@ fn ordinal_scalings_match_r() {
             get(&format!("{tag}_ll"))[0],
             1e-5,
         );
+    }
+}
+
+/// Per-participant thresholds against `clm(y ~ contrasts, nominal = ~ participant)`: each
+/// participant's thresholds (R's `Theta`), the contrasts, their standard errors and the
+/// log-likelihood within 1e-5 relative, with the bias correction off (R reports the ML values);
+/// with it on the log-likelihood is the same and the values move by less than their SEs.
+const R_NOMINAL: &str = r#"
+suppressMessages(library(ordinal))
+args <- commandArgs(TRUE)
+d <- read.csv(args[1], stringsAsFactors = FALSE)
+lv <- strsplit(args[2], ",")[[1]]
+out <- function(tag, v) cat(tag, format(unname(v), digits = 17), "\n")
+X <- sapply(lv[-1], function(s) (d$first == s) - (d$second == s))
+colnames(X) <- paste0("a", seq_along(lv[-1]))
+dd <- data.frame(y = factor(d$rating, ordered = TRUE), X, participant = factor(d$participant))
+fixed <- paste("y ~", paste(colnames(X), collapse = " + "))
+for (link in c("probit", "logit")) {
+  m <- clm(as.formula(fixed), nominal = ~ participant, data = dd, link = link,
+           control = clm.control(gradTol = 1e-10))
+  out(paste0(link, "_beta"), m$beta)
+  out(paste0(link, "_se"), sqrt(diag(vcov(m)))[names(m$beta)])
+  out(paste0(link, "_ll"), as.numeric(logLik(m)))
+  th <- as.matrix(m$Theta[, -1, drop = FALSE])
+  for (i in seq_len(nrow(th))) out(paste0(link, "_theta_", m$Theta[i, 1]), th[i, ])
+}
+"#;
+
+#[test]
+fn per_participant_thresholds_match_r_clm_nominal() {
+    // Seven stimuli, each ordered pair judged by six participants who use the scale differently
+    // (their own cuts), every participant using all five ratings.
+    let cuts = [
+        [-1.5, -0.5, 0.5, 1.5],
+        [-2.2, -1.2, 1.0, 2.4],
+        [-0.6, -0.2, 0.2, 0.7],
+        [-0.9, 0.1, 1.1, 2.0],
+        [-1.8, -0.3, 0.4, 1.0],
+        [-1.0, -0.6, 0.9, 1.9],
+    ];
+    let stimuli: Vec<String> = (0..7).map(|i| format!("S{i}")).collect();
+    let alpha = [-0.8, -0.5, -0.3, 0.0, 0.4, 0.6, 0.9];
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let noise = Normal::new(0.0, 1.0).expect("valid");
+    let mut rows: Vec<Row> = Vec::new();
+    for (p, cut) in cuts.iter().enumerate() {
+        loop {
+            let mut mine = Vec::new();
+            for i in 0..7 {
+                for j in 0..7 {
+                    if i != j {
+                        let z = alpha[i] - alpha[j] + noise.sample(&mut rng);
+                        let rating = cut.iter().filter(|&&c| z > c).count() as i32 - 2;
+                        mine.push((
+                            format!("P{p}"),
+                            stimuli[i].clone(),
+                            stimuli[j].clone(),
+                            rating,
+                        ));
+                    }
+                }
+            }
+            if (-2..=2).all(|r| mine.iter().any(|m| m.3 == r)) {
+                rows.extend(mine);
+                break;
+            }
+        }
+    }
+    let dir = tempfile::tempdir().expect("temp dir");
+    let csv = dir.path().join("ratings.csv");
+    let mut file = std::fs::File::create(&csv).expect("create");
+    writeln!(file, "participant,first,second,rating").expect("write");
+    for (p, a, b, r) in &rows {
+        writeln!(file, "{p},{a},{b},{r}").expect("write");
+    }
+    drop(file);
+    let Some(r) = run_r(R_NOMINAL, &[csv.display().to_string(), stimuli.join(",")]) else {
+        return;
+    };
+    let get =
+        |tag: &str| -> &Vec<f64> { r.get(tag).unwrap_or_else(|| panic!("R printed no {tag}")) };
+    let responses = Responses::from_records(
+        "simulated",
+        rows.iter()
+            .map(|(p, a, b, r)| (p.as_str(), a.as_str(), b.as_str(), "wp", *r)),
+        &ReadOptions {
+            scale: Some(Scale::FIVE_POINT),
+            ..ReadOptions::default()
+        },
+    )
+    .expect("valid responses");
+    for link in [Link::Probit, Link::Logit] {
+        let fit_with = |bias_correction: bool| {
+            let options = ScalingOptions {
+                link,
+                thresholds: Thresholds::Participant,
+                bias_correction,
+                ..ScalingOptions::default()
+            };
+            fit_scaling(&responses, &stimuli, Scaling::Ordinal, &options)
+                .expect("fits")
+                .0
+                .remove(0)
+        };
+        let fit = fit_with(false);
+        assert!(fit.thresholds.is_empty());
+        for (k, s) in fit.stimuli[1..].iter().enumerate() {
+            assert_close(
+                &format!("{link} contrast {k}"),
+                s.contrast.expect("shown"),
+                get(&format!("{link}_beta"))[k],
+                1e-5,
+            );
+            assert_close(
+                &format!("{link} se {k}"),
+                s.contrast_se.expect("se"),
+                get(&format!("{link}_se"))[k],
+                1e-5,
+            );
+        }
+        assert_close(
+            &format!("{link} logLik"),
+            fit.log_likelihood,
+            get(&format!("{link}_ll"))[0],
+            1e-5,
+        );
+        assert_eq!(fit.participant_thresholds.len(), cuts.len());
+        for (p, thresholds) in &fit.participant_thresholds {
+            let theirs = get(&format!("{link}_theta_{p}"));
+            assert_eq!(thresholds.len(), theirs.len(), "{p}");
+            for (k, (t, r)) in thresholds.iter().zip(theirs).enumerate() {
+                assert_close(&format!("{link} {p} threshold {k}"), t.value, *r, 1e-5);
+            }
+        }
+        let corrected = fit_with(true);
+        assert_eq!(corrected.log_likelihood, fit.log_likelihood);
+        assert!(corrected.notes.iter().any(|n| n.contains("jackknife")));
+        for (a, b) in corrected.stimuli.iter().zip(&fit.stimuli) {
+            let shift = (a.value.expect("v") - b.value.expect("v")).abs();
+            assert!(shift > 0.0 && shift < b.se.expect("se"), "{shift}");
+        }
     }
 }
 

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context as _;
 use lacelab_analysis::{
     DuplicatePolicy, Link, Method, ModelChoice, Participants, Quadrature, Scaling, ScalingOptions,
+    Thresholds,
 };
 use lacelab_pipeline::analyze;
 
@@ -78,10 +79,15 @@ pub struct Args {
     /// Link of the ordinal model: probit or logit.
     #[arg(long, default_value = "probit", value_parser = parse_from_str::<Link>)]
     pub link: Link,
-    /// Participant effect of the ordinal models: none, or location (a random participant effect,
-    /// `(1 | participant)`).
+    /// Participant effect of the ordinal models: none, location (a random participant effect,
+    /// `(1 | participant)`) or scale-values (each participant's own scale values, random around
+    /// the group's, with the location effect unless the thresholds are per participant).
     #[arg(long, default_value = "none", value_parser = parse_from_str::<Participants>)]
     pub participants: Participants,
+    /// Thresholds of the ordinal models: common, or participant (each participant's own
+    /// category boundaries, for uneven use of the scale).
+    #[arg(long, default_value = "common", value_parser = parse_from_str::<Thresholds>)]
+    pub thresholds: Thresholds,
     /// Approximation of the random-effect integral: laplace or agq:N (adaptive Gauss–Hermite
     /// with N nodes).
     #[arg(long, default_value = "laplace", value_parser = parse_from_str::<Quadrature>)]
@@ -318,6 +324,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             options: ScalingOptions {
                 link: args.link,
                 participants: args.participants,
+                thresholds: args.thresholds,
                 quadrature: args.quadrature,
                 ..ScalingOptions::default()
             },
@@ -345,9 +352,10 @@ fn print_scalings(analysis: &lacelab_analysis::Analysis) {
                 format!("{}={:+.3}±{se}", s.stimulus, s.value.unwrap_or(0.0))
             })
             .collect();
-        let effect = fit.participants.as_ref().map_or(String::new(), |p| {
-            format!(" σ_participant={:.3} ({})", p.sd, p.quadrature)
-        });
+        let effect = fit
+            .participants
+            .as_ref()
+            .map_or(String::new(), |p| format!(" {}", p.summary()));
         println!(
             "{} ({}) {}: {}  logLik={:.3} AIC={:.2}{effect}",
             fit.scaling,
