@@ -339,16 +339,34 @@ impl<'a> Mixed<'a> {
     }
 
     fn gradient(&self, x: &[f64], modes: &mut [f64]) -> DVector<f64> {
-        let mut g = DVector::zeros(x.len());
-        for i in 0..x.len() {
-            let h = 1e-5 * x[i].abs().max(1.0);
-            let mut xp = x.to_vec();
-            xp[i] += h;
-            let mut xm = x.to_vec();
-            xm[i] -= h;
-            g[i] = (self.loglik(&xp, modes) - self.loglik(&xm, modes)) / (2.0 * h);
-        }
-        g
+        gradient_of(&mut |p| self.loglik(p, modes), x)
+    }
+
+    /// The profile log-likelihood at x_i = v: the approximate marginal log-likelihood maximised
+    /// over every other parameter by BFGS from the optimum `fit` (its Hessian gives the start's
+    /// inverse Hessian), the modes warm-started from `modes`.
+    pub fn profile(&self, fit: &NewtonFit, modes: &[f64], i: usize, v: f64) -> f64 {
+        let n = fit.params.len();
+        let keep: Vec<usize> = (0..n).filter(|&k| k != i).collect();
+        let expand = |r: &[f64]| {
+            let mut full = Vec::with_capacity(n);
+            full.extend_from_slice(&r[..i]);
+            full.push(v);
+            full.extend_from_slice(&r[i..]);
+            full
+        };
+        let mut modes = modes.to_vec();
+        let inv = (-fit.hessian.select_rows(&keep).select_columns(&keep))
+            .cholesky()
+            .map_or_else(
+                || DMatrix::<f64>::identity(n - 1, n - 1) * 0.1,
+                |c| c.inverse(),
+            );
+        // The conditional maximum moves by the regression of the others on x_i.
+        let start: Vec<f64> = keep.iter().map(|&k| fit.params[k]).collect();
+        let mut f = |r: &[f64]| self.loglik(&expand(r), &mut modes);
+        let value = f(&start);
+        bfgs(&mut f, start, inv, value, 1e-6).1
     }
 
     fn hessian(&self, x: &[f64], modes: &mut [f64]) -> DMatrix<f64> {
@@ -390,48 +408,16 @@ impl<'a> Mixed<'a> {
             });
         }
         let n = x.len();
-        let mut grad = self.gradient(&x, &mut modes);
-        let mut inv = DMatrix::<f64>::identity(n, n) * 0.1;
-        let mut iterations = 0;
-        for _ in 0..300 {
-            iterations += 1;
-            if grad.amax() < 1e-6 {
-                break;
-            }
-            let dir = &inv * &grad;
-            let slope = grad.dot(&dir);
-            let dir = if slope > 0.0 { dir } else { grad.clone() };
-            let slope = grad.dot(&dir);
-            let mut t = 1.0;
-            let mut accepted = None;
-            while t > 1e-12 {
-                let trial: Vec<f64> = x.iter().zip(dir.iter()).map(|(a, d)| a + t * d).collect();
-                let v = self.loglik(&trial, &mut modes);
-                if v.is_finite() && v >= value + 1e-4 * t * slope {
-                    accepted = Some((trial, v));
-                    break;
-                }
-                t *= 0.5;
-            }
-            let Some((trial, v)) = accepted else {
-                break;
-            };
-            let g_new = self.gradient(&trial, &mut modes);
-            let s = DVector::from_iterator(n, trial.iter().zip(&x).map(|(a, b)| a - b));
-            // BFGS on −loglik: y = ∇(−ℓ)_new − ∇(−ℓ)_old.
-            let y = -(&g_new - &grad);
-            let sy = s.dot(&y);
-            if sy > 1e-12 {
-                let rho = 1.0 / sy;
-                let i = DMatrix::<f64>::identity(n, n);
-                let a = &i - &s * y.transpose() * rho;
-                let b = &i - &y * s.transpose() * rho;
-                inv = &a * &inv * &b + &s * s.transpose() * rho;
-            }
-            x = trial;
-            value = v;
-            grad = g_new;
-        }
+        let (xb, vb, gb, iterations) = bfgs(
+            &mut |p| self.loglik(p, &mut modes),
+            x,
+            DMatrix::<f64>::identity(n, n) * 0.1,
+            value,
+            1e-6,
+        );
+        x = xb;
+        value = vb;
+        let mut grad = gb;
         // Newton polish on the numerical Hessian (also the standard errors' Hessian). The
         // Hessian costs 4n² evaluations, so it is recomputed only after a step that was not
         // already negligible.
@@ -472,6 +458,76 @@ impl<'a> Mixed<'a> {
             modes,
         ))
     }
+}
+
+/// Central-difference gradient of `f` at `x`, steps 1e-5 max(1, |x_i|).
+fn gradient_of(f: &mut dyn FnMut(&[f64]) -> f64, x: &[f64]) -> DVector<f64> {
+    let mut g = DVector::zeros(x.len());
+    for i in 0..x.len() {
+        let h = 1e-5 * x[i].abs().max(1.0);
+        let mut xp = x.to_vec();
+        xp[i] += h;
+        let mut xm = x.to_vec();
+        xm[i] -= h;
+        g[i] = (f(&xp) - f(&xm)) / (2.0 * h);
+    }
+    g
+}
+
+/// Maximises `f` by BFGS (on −f) with central-difference gradients and Armijo step halving,
+/// from `x` (where f is `value`) with `inv` the starting inverse Hessian of −f, until the
+/// largest gradient entry is below `tol` or no step ascends (300 iterations at most). Returns
+/// the point, its value, its gradient and the iterations taken.
+fn bfgs(
+    f: &mut dyn FnMut(&[f64]) -> f64,
+    mut x: Vec<f64>,
+    mut inv: DMatrix<f64>,
+    mut value: f64,
+    tol: f64,
+) -> (Vec<f64>, f64, DVector<f64>, usize) {
+    let n = x.len();
+    let mut grad = gradient_of(f, &x);
+    let mut iterations = 0;
+    for _ in 0..300 {
+        iterations += 1;
+        if grad.amax() < tol {
+            break;
+        }
+        let dir = &inv * &grad;
+        let slope = grad.dot(&dir);
+        let dir = if slope > 0.0 { dir } else { grad.clone() };
+        let slope = grad.dot(&dir);
+        let mut t = 1.0;
+        let mut accepted = None;
+        while t > 1e-12 {
+            let trial: Vec<f64> = x.iter().zip(dir.iter()).map(|(a, d)| a + t * d).collect();
+            let v = f(&trial);
+            if v.is_finite() && v >= value + 1e-4 * t * slope {
+                accepted = Some((trial, v));
+                break;
+            }
+            t *= 0.5;
+        }
+        let Some((trial, v)) = accepted else {
+            break;
+        };
+        let g_new = gradient_of(f, &trial);
+        let s = DVector::from_iterator(n, trial.iter().zip(&x).map(|(a, b)| a - b));
+        // BFGS on −f: y = ∇(−f)_new − ∇(−f)_old.
+        let y = -(&g_new - &grad);
+        let sy = s.dot(&y);
+        if sy > 1e-12 {
+            let rho = 1.0 / sy;
+            let i = DMatrix::<f64>::identity(n, n);
+            let a = &i - &s * y.transpose() * rho;
+            let b = &i - &y * s.transpose() * rho;
+            inv = &a * &inv * &b + &s * s.transpose() * rho;
+        }
+        x = trial;
+        value = v;
+        grad = g_new;
+    }
+    (x, value, grad, iterations)
 }
 
 #[cfg(test)]

@@ -519,12 +519,20 @@ fn fit_word_pair(
             location: t == Thresholds::Common,
         }),
     };
-    let (fit, modes) = match effects {
+    let mixed = match effects {
+        None => None,
+        Some(effects) => Some(Mixed::new(
+            link,
+            &layout,
+            data,
+            effects,
+            options.quadrature,
+            prior_sd,
+        )?),
+    };
+    let (fit, modes) = match &mixed {
         None => (fixed, Vec::new()),
-        Some(effects) => {
-            let mixed = Mixed::new(link, &layout, data, effects, options.quadrature, prior_sd)?;
-            mixed.fit(&fixed.params)?
-        }
+        Some(mixed) => mixed.fit(&fixed.params)?,
     };
     // Per-participant thresholds are incidental parameters: the ML scale values are inflated by
     // O(1/n_p) (n_p judgements per participant), so the fixed-effect fit reports the split-panel
@@ -597,10 +605,16 @@ fn fit_word_pair(
         &transform * c * transform.transpose()
     });
 
-    let profile = if options.profile && options.participants == Participants::None {
-        Some(profile_intervals(link, &layout, data, prior_sd, &fit)?)
-    } else {
-        None
+    let profile = match (options.profile, &mixed) {
+        (false, _) => None,
+        (true, None) => Some(profile_intervals(&layout, &fit, 1e-9, |i, v| {
+            fixed_profile(link, &layout, data, prior_sd, &fit, i, v)
+        })?),
+        // The marginal likelihood is maximised numerically (gradient below 1e-6): its signed
+        // root is good to about 1e-6.
+        (true, Some(mixed)) => Some(profile_intervals(&layout, &fit, 1e-6, |i, v| {
+            Ok(mixed.profile(&fit, &modes, i, v))
+        })?),
     };
 
     let mut stimulus_rows = Vec::with_capacity(stimuli.len());
@@ -836,61 +850,75 @@ fn covariance_of(hessian: &DMatrix<f64>, n_fixed: usize) -> Option<(DMatrix<f64>
 /// A (low, high) interval; either end `None` when not found.
 type Interval = (Option<f64>, Option<f64>);
 
-/// 95 % profile-likelihood intervals of each non-reference α (the contrast with the reference):
-/// the two roots of r(v)² = χ²₁(0.95), r the signed root of the likelihood-ratio statistic with
-/// α fixed at v and every other parameter re-maximised, found by the secant method on r (nearly
-/// linear in v).
-fn profile_intervals(
+/// The fixed-effect model's log-likelihood maximised with parameter `i` fixed at `v` (Newton
+/// from the optimum over the others).
+fn fixed_profile(
     link: Link,
     layout: &Layout,
     data: &PairedData,
     prior_sd: Option<f64>,
     fit: &NewtonFit,
-) -> Result<Vec<Interval>, AnalysisError> {
+    i: usize,
+    v: f64,
+) -> Result<f64, AnalysisError> {
     let n = fit.params.len();
-    let cov = (-fit.hessian.clone()).cholesky().map(|c| c.inverse());
+    let expand = |reduced: &[f64]| {
+        let mut full = Vec::with_capacity(n);
+        full.extend_from_slice(&reduced[..i]);
+        full.push(v);
+        full.extend_from_slice(&reduced[i..]);
+        full
+    };
+    let keep: Vec<usize> = (0..n).filter(|&k| k != i).collect();
+    let start: Vec<f64> = keep.iter().map(|&k| fit.params[k]).collect();
+    let profile = newton(
+        "profile likelihood",
+        |r| {
+            let (ll, g, h) = loglik_fixed(link, layout, data, &expand(r), None, prior_sd);
+            (
+                ll,
+                g.select_rows(&keep),
+                h.select_rows(&keep).select_columns(&keep),
+            )
+        },
+        |r| layout.feasible(&expand(r)),
+        start,
+    )?;
+    Ok(profile.loglik)
+}
+
+/// 95 % profile-likelihood intervals of each non-reference α (the contrast with the reference):
+/// the two roots of r(v)² = χ²₁(0.95), r the signed root of the likelihood-ratio statistic with
+/// α fixed at v and every other parameter re-maximised (`profile(i, v)`: the fixed-effect
+/// likelihood, or the approximate marginal one of a random-effect model with the variance
+/// components among the re-maximised), found by the secant method on r (nearly linear in v)
+/// until |r| is within `tol` of the target.
+fn profile_intervals(
+    layout: &Layout,
+    fit: &NewtonFit,
+    tol: f64,
+    mut profile: impl FnMut(usize, f64) -> Result<f64, AnalysisError>,
+) -> Result<Vec<Interval>, AnalysisError> {
+    let cov = covariance_of(&fit.hessian, layout.n_fixed()).map(|c| c.0);
     let target = CHI2_1_95.sqrt();
     let mut out = Vec::new();
-    for i in layout.n_theta..n {
+    for i in layout.n_theta..layout.n_fixed() {
         let Some(cov) = &cov else {
             out.push((None, None));
             continue;
         };
         let estimate = fit.params[i];
         let se = cov[(i, i)].sqrt();
-        // Signed root at α_i = v, other parameters re-fitted from the optimum.
-        let signed_root = |v: f64| -> Result<f64, AnalysisError> {
-            let expand = |reduced: &[f64]| {
-                let mut full = Vec::with_capacity(n);
-                full.extend_from_slice(&reduced[..i]);
-                full.push(v);
-                full.extend_from_slice(&reduced[i..]);
-                full
-            };
-            let start: Vec<f64> = (0..n).filter(|&k| k != i).map(|k| fit.params[k]).collect();
-            let profile = newton(
-                "profile likelihood",
-                |r| {
-                    let (ll, g, h) = loglik_fixed(link, layout, data, &expand(r), None, prior_sd);
-                    let keep: Vec<usize> = (0..n).filter(|&k| k != i).collect();
-                    (
-                        ll,
-                        g.select_rows(&keep),
-                        h.select_rows(&keep).select_columns(&keep),
-                    )
-                },
-                |r| layout.feasible(&expand(r)),
-                start,
-            )?;
-            let lr = (2.0 * (fit.loglik - profile.loglik)).max(0.0);
+        let mut signed_root = |v: f64| -> Result<f64, AnalysisError> {
+            let lr = (2.0 * (fit.loglik - profile(i, v)?)).max(0.0);
             Ok((v - estimate).signum() * lr.sqrt())
         };
-        let side = |sign: f64| -> Result<Option<f64>, AnalysisError> {
+        let mut side = |sign: f64| -> Result<Option<f64>, AnalysisError> {
             let (mut v0, mut r0) = (estimate, 0.0);
             let mut v1 = estimate + sign * 1.96 * se;
             let mut r1 = signed_root(v1)?;
             for _ in 0..40 {
-                if (r1.abs() - target).abs() < 1e-9 {
+                if (r1.abs() - target).abs() < tol {
                     return Ok(Some(v1));
                 }
                 let slope = (r1 - r0) / (v1 - v0);

@@ -272,7 +272,7 @@ fn ordinal_scalings_match_r() {
                 } else {
                     Quadrature::Agq(q)
                 },
-                profile: false,
+                profile: q == 1,
                 ..ScalingOptions::default()
             };
             let fit = &fit_scaling(&responses, &stimuli, Scaling::Ordinal, &options)
@@ -285,6 +285,24 @@ fn ordinal_scalings_match_r() {
                 .enumerate()
             {
                 assert_close(&format!("{tag} coefficient {k}"), *ours, *theirs, 1e-3);
+            }
+            // R profiles only the variance of a clmm; the profile intervals of the contrasts
+            // under the random effect lie near the Wald ones (the likelihood is close to
+            // quadratic with this much data) and contain the estimate.
+            if q == 1 {
+                for s in &fit.stimuli[1..] {
+                    let (c, se) = (s.contrast.expect("c"), s.contrast_se.expect("se"));
+                    let (low, high) = (s.profile_low.expect("low"), s.profile_high.expect("high"));
+                    assert!(low < c && c < high, "{low} {c} {high}");
+                    assert!(
+                        (low - (c - 1.96 * se)).abs() < 0.1 * se,
+                        "{low} vs {c} ± {se}"
+                    );
+                    assert!(
+                        (high - (c + 1.96 * se)).abs() < 0.1 * se,
+                        "{high} vs {c} ± {se}"
+                    );
+                }
             }
             let effect = fit.participants.as_ref().expect("random effect");
             assert_close(
