@@ -69,6 +69,14 @@ fn quick_demo_writes_every_stage_and_a_page_that_shows_them() {
         );
     }
 
+    // The ordinal values stand beside Scheffé's, in the JSON and on the page.
+    let fits = analysis["scalings"].as_array().expect("scalings");
+    assert_eq!(fits.len(), 10);
+    assert!(fits.iter().all(|f| f["scaling"] == "ordinal"));
+    let page = std::fs::read_to_string(out.path().join("index.html")).expect("page");
+    assert!(page.contains("<th>ordinal (probit)</th>"), "{page}");
+    assert!(page.contains("Kendall τ between Scheffé"), "{page}");
+
     // Every animation has the frames the quick setting asks for.
     let cache = std::fs::File::open(out.path().join("stimuli/S1/motion.anim")).expect("open");
     let anim = lacelab_cloth::read_cache(std::io::BufReader::new(cache)).expect("read cache");

@@ -137,7 +137,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: 1,
         json: None,
         out: Some(analysis_dir.clone()),
-        scaling: analyze::ScalingRequest::default(),
+        // The ordinal values beside Scheffé's on the page (common thresholds: fast, and the
+        // simulated observers use the scale evenly unless told otherwise).
+        scaling: analyze::ScalingRequest {
+            scalings: vec![
+                lacelab_analysis::Scaling::Scheffe,
+                lacelab_analysis::Scaling::Ordinal,
+            ],
+            ..analyze::ScalingRequest::default()
+        },
     };
     let analyzed = analyze::analyze(&analyze_options)?;
     cli_analyze::print_outcome(&analyze_options, &analyzed);

@@ -152,6 +152,79 @@ fn optics_section(page: &mut Page, dir: &Path, layout: &DemoLayout) -> Result<()
     Ok(())
 }
 
+/// The ordinal scalings of one word pair (`scalings` in the analysis JSON, when the run fitted
+/// them) beside Scheffé's values: one row per stimulus, highest Scheffé value first, each
+/// ordinal value with its standard error, and the rank agreement of the two orders.
+fn ordinal_beside_scheffe(page: &mut Page, analysis: &Value, scale: &Value) {
+    let word_pair = &scale["word_pair"];
+    let empty = Vec::new();
+    let fits: Vec<&Value> = analysis["scalings"]
+        .as_array()
+        .unwrap_or(&empty)
+        .iter()
+        .filter(|f| &f["word_pair"] == word_pair)
+        .collect();
+    if fits.is_empty() {
+        return;
+    }
+    let Some(values) = scale["scale_values"].as_object() else {
+        return;
+    };
+    let mut stimuli: Vec<(&String, Option<f64>)> =
+        values.iter().map(|(id, v)| (id, num(v))).collect();
+    stimuli.sort_by(|a, b| {
+        b.1.unwrap_or(f64::NEG_INFINITY)
+            .total_cmp(&a.1.unwrap_or(f64::NEG_INFINITY))
+    });
+    let mut header = vec!["stimulus".to_owned(), "Scheffé".to_owned()];
+    for f in &fits {
+        header.push(format!("{} ({})", text(&f["scaling"]), text(&f["link"])));
+        header.push("se".into());
+    }
+    let rows: Vec<Vec<Cell>> = stimuli
+        .iter()
+        .map(|(id, v)| {
+            let mut row = vec![Cell::from(id.as_str()), Cell::Number(*v, 3)];
+            for f in &fits {
+                let stimulus = f["stimuli"]
+                    .as_array()
+                    .unwrap_or(&empty)
+                    .iter()
+                    .find(|s| s["stimulus"].as_str() == Some(id.as_str()));
+                row.push(Cell::Number(stimulus.and_then(|s| num(&s["value"])), 3));
+                row.push(Cell::Number(stimulus.and_then(|s| num(&s["se"])), 3));
+            }
+            row
+        })
+        .collect();
+    let header: Vec<&str> = header.iter().map(String::as_str).collect();
+    page.table(&header, &rows);
+    let agreement: Vec<String> = analysis["scaling_comparisons"]
+        .as_array()
+        .unwrap_or(&empty)
+        .iter()
+        .filter(|c| &c["word_pair"] == word_pair && c["a"] == "scheffe")
+        .map(|c| {
+            let tau = num(&c["kendall_tau"]).map_or("undefined".to_owned(), |t| format!("{t:.3}"));
+            let n = c["disagreements"].as_array().map_or(0, Vec::len);
+            format!(
+                "Kendall τ between Scheffé's order and {}'s: {tau}; pairs ordered oppositely \
+                 beyond both uncertainties: {n}",
+                text(&c["b"])
+            )
+        })
+        .collect();
+    page.paragraph(
+        "Ordinal scale values (cumulative link model of the ratings, latent units, centred to \
+         sum to zero) beside Scheffé's (rating units): the orders should agree; the spacing need \
+         not, since the ordinal model estimates the category boundaries instead of taking the \
+         ratings as equally spaced numbers.",
+    );
+    if !agreement.is_empty() {
+        page.list(&agreement);
+    }
+}
+
 fn analysis_section(page: &mut Page, dir: &Path, rel: &str) -> Result<(), PageError> {
     let analysis = read_json(dir, &format!("{rel}/analysis.json"))?;
     page.heading("Scale values, yardsticks and ANOVA");
@@ -198,6 +271,7 @@ fn analysis_section(page: &mut Page, dir: &Path, rel: &str) -> Result<(), PageEr
             })
             .collect();
         page.table(&["term", "SS", "df", "MS", "F", "p"], &rows);
+        ordinal_beside_scheffe(page, &analysis, w);
     }
     let regressions = analysis["regressions"].as_array().unwrap_or(&empty);
     if !regressions.is_empty() {
@@ -419,4 +493,47 @@ pub fn write_demo_index(
     let path = dir.join("index.html");
     write_atomic(&path, page.finish().as_bytes())?;
     Ok(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ordinal_values_stand_beside_scheffes_in_scheffes_order() {
+        let analysis: Value = serde_json::from_str(
+            r#"{"scales": [{"word_pair": "stiff", "scale_values": {"A": -0.5, "B": 0.7, "C": -0.2}}],
+                "scalings": [{"word_pair": "stiff", "scaling": "ordinal", "link": "probit",
+                  "stimuli": [{"stimulus": "A", "value": -0.61, "se": 0.08},
+                              {"stimulus": "B", "value": 0.93, "se": 0.09},
+                              {"stimulus": "C", "value": -0.32, "se": 0.07}]},
+                  {"word_pair": "other", "scaling": "ordinal", "link": "probit", "stimuli": []}],
+                "scaling_comparisons": [{"word_pair": "stiff", "a": "scheffe", "b": "ordinal",
+                  "kendall_tau": 1.0, "disagreements": []}]}"#,
+        )
+        .expect("json");
+        let mut page = Page::new("t");
+        ordinal_beside_scheffe(&mut page, &analysis, &analysis["scales"][0]);
+        let html = page.finish();
+        assert!(html.contains("<th>ordinal (probit)</th>"), "{html}");
+        let (b, c, a) = (
+            html.find("0.930").expect("B"),
+            html.find("-0.320").expect("C"),
+            html.find("-0.610").expect("A"),
+        );
+        assert!(b < c && c < a, "rows in Scheffé's order: {html}");
+        assert!(
+            html.contains(
+                "Kendall τ between Scheffé&#39;s order and ordinal&#39;s: 1.000; pairs ordered \
+                 oppositely beyond both uncertainties: 0"
+            ),
+            "{html}"
+        );
+
+        // Without ordinal fits the page keeps Scheffé's table alone.
+        let mut page = Page::new("t");
+        let plain: Value = serde_json::from_str(r#"{"scales": []}"#).expect("json");
+        ordinal_beside_scheffe(&mut page, &plain, &analysis["scales"][0]);
+        assert!(!page.finish().contains("ordinal"));
+    }
 }
