@@ -349,7 +349,12 @@ fn analyze_fits_participant_scale_values_and_thresholds() {
             "--scaling",
             "ordinal",
         ])
-        .args(["--participants", "scale-values", "--json"])
+        .args([
+            "--participants",
+            "scale-values",
+            "--profile-random",
+            "--json",
+        ])
         .arg(&json)
         .arg("-o")
         .arg(dir.path().join("out"))
@@ -387,6 +392,13 @@ fn analyze_fits_participant_scale_values_and_thresholds() {
         );
         assert!((fit["aic"].as_f64().expect("aic") - (-2.0 * ll + 2.0 * k)).abs() < 1e-9);
         assert!(fit["bic"].as_f64().is_some());
+        // Profile intervals under the random effects, around every non-reference contrast.
+        for s in &fit["stimuli"].as_array().expect("stimuli")[1..] {
+            let c = s["contrast"].as_f64().expect("contrast");
+            let low = s["profile_low"].as_f64().expect("low");
+            let high = s["profile_high"].as_f64().expect("high");
+            assert!(low < c && c < high, "{s}");
+        }
     }
     let report = std::fs::read_to_string(dir.path().join("out/report.md")).expect("report");
     assert!(report.contains("scale-value σ_a"), "{report}");

@@ -2,9 +2,10 @@
 //! the bundled experiment's size (8 stimuli: 56 ordered pairs × 10 word pairs × 20 participants).
 //!
 //! Simulated truth per word pair: α evenly spread over −1..1 (latent units, noise sd 1) in a
-//! word-pair-specific order, a participant location effect b_p ~ N(0, 0.4²), and a judgement
-//! z = α_first − α_second + b_p + ε, ε ~ N(0, 1), cut into −2..+2 by the participant's own
-//! thresholds. Scale use `even`: every participant has the cuts ±0.5, ±1.5; `uneven`: each
+//! word-pair-specific order, a participant location effect b_p ~ N(0, 0.4²), optionally each
+//! participant's own values a_ps = α_s + N(0, sd²) (individual differences, default sd 0), and a
+//! judgement z = a_first − a_second + b_p + ε, ε ~ N(0, 1), cut into −2..+2 by the participant's
+//! own thresholds; optionally each participant judges only a share of the ordered pairs. Scale use `even`: every participant has the cuts ±0.5, ±1.5; `uneven`: each
 //! participant draws one of even, compressed (±1.0, ±3.0: the ends rarely used), extreme
 //! (±0.15, ±0.5: mostly the ends) or shifted (even + 0.6).
 //!
@@ -13,7 +14,9 @@
 //! units, so its RMSE is after the least-squares rescaling onto the truth and it has no per-value
 //! interval; its Kendall τ with the truth is given beside the others'.
 //!
-//! `cargo run --release -p lacelab-analysis --example ordinal_recovery [SEEDS]`
+//! `cargo run --release -p lacelab-analysis --example ordinal_recovery [SEEDS [MODEL-FILTER
+//! [T,PARTICIPANTS,KEEP,INDIVIDUAL_SD [FIRST-SEED]]]]` (defaults 20, every model,
+//! `8,20,1,0`, 0; the filter keeps the models whose name contains it, `""` all).
 #![allow(clippy::print_stdout)]
 
 use std::time::Instant;
@@ -185,6 +188,11 @@ fn main() {
         .unwrap_or(20);
     // An optional second argument keeps only the models whose name contains it.
     let only = std::env::args().nth(2).unwrap_or_default();
+    // An optional fourth, the first seed (default 0).
+    let first_seed: u64 = std::env::args()
+        .nth(4)
+        .map(|s| s.parse().expect("first seed"))
+        .unwrap_or(0);
     // An optional third, `T,PARTICIPANTS,KEEP,INDIVIDUAL_SD`, changes the design.
     let design = std::env::args()
         .nth(3)
@@ -214,14 +222,18 @@ fn main() {
         individual_sd,
     } = design;
     let models = [
-        ("ordinal probit", Participants::None, Thresholds::Common),
+        (
+            "ordinal probit, common thresholds",
+            Participants::None,
+            Thresholds::Common,
+        ),
         (
             "ordinal probit + (1|participant), Laplace",
             Participants::Location,
             Thresholds::Common,
         ),
         (
-            "ordinal probit, per-participant thresholds",
+            "ordinal probit, per-participant thresholds (jackknife)",
             Participants::None,
             Thresholds::Participant,
         ),
@@ -239,7 +251,7 @@ fn main() {
         let mut scheffe = Tally::default();
         let mut tallies: Vec<Tally> = models.iter().map(|_| Tally::default()).collect();
         let mut seconds = vec![0.0; models.len()];
-        for seed in 0..seeds {
+        for seed in first_seed..first_seed + seeds {
             let data = simulate(seed, uneven, design);
             let analysis = analyse(
                 &data.responses,
@@ -293,7 +305,7 @@ fn main() {
             }
         }
         println!(
-            "\nscale use {}: {seeds} seeds × {WORD_PAIRS} word pairs × {n_stim} stimuli, {n_participants} \
+            "\nscale use {}: {seeds} seeds from {first_seed} × {WORD_PAIRS} word pairs × {n_stim} stimuli, {n_participants} \
              participants, share of pairs judged {keep}, individual sd {individual_sd}",
             if uneven { "uneven" } else { "even" }
         );

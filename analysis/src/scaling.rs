@@ -172,8 +172,11 @@ pub struct ScalingOptions {
     pub thresholds: Thresholds,
     /// The approximation of the random-effect integral.
     pub quadrature: Quadrature,
-    /// Profile-likelihood intervals of the contrasts (fixed-effect models).
+    /// Profile-likelihood intervals of the contrasts of the fixed-effect models.
     pub profile: bool,
+    /// Profile-likelihood intervals also under random participant effects (each end is a
+    /// handful of random-effect refits: several times the fit's cost).
+    pub profile_random: bool,
     /// With per-participant thresholds and no random effect, report the split-panel jackknife
     /// bias correction of the maximum-likelihood values (off: the ML values, as R's `clm`).
     pub bias_correction: bool,
@@ -187,6 +190,7 @@ impl Default for ScalingOptions {
             thresholds: Thresholds::Common,
             quadrature: Quadrature::Laplace,
             profile: true,
+            profile_random: false,
             bias_correction: true,
         }
     }
@@ -606,13 +610,14 @@ fn fit_word_pair(
     });
 
     let profile = match (options.profile, &mixed) {
-        (false, _) => None,
-        (true, None) => Some(profile_intervals(&layout, &fit, 1e-9, |i, v| {
+        (false, None) => None,
+        (_, Some(_)) if !options.profile_random => None,
+        (_, None) => Some(profile_intervals(&layout, &fit, 1e-9, |i, v| {
             fixed_profile(link, &layout, data, prior_sd, &fit, i, v)
         })?),
         // The marginal likelihood is maximised numerically (gradient below 1e-6): its signed
         // root is good to about 1e-6.
-        (true, Some(mixed)) => Some(profile_intervals(&layout, &fit, 1e-6, |i, v| {
+        (_, Some(mixed)) => Some(profile_intervals(&layout, &fit, 1e-6, |i, v| {
             Ok(mixed.profile(&fit, &modes, i, v))
         })?),
     };

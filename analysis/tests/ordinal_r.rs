@@ -272,7 +272,8 @@ fn ordinal_scalings_match_r() {
                 } else {
                     Quadrature::Agq(q)
                 },
-                profile: q == 1,
+                profile: false,
+                profile_random: q == 1,
                 ..ScalingOptions::default()
             };
             let fit = &fit_scaling(&responses, &stimuli, Scaling::Ordinal, &options)

@@ -88,6 +88,11 @@ pub struct Args {
     /// category boundaries, for uneven use of the scale).
     #[arg(long, default_value = "common", value_parser = parse_from_str::<Thresholds>)]
     pub thresholds: Thresholds,
+    /// Profile-likelihood intervals of the ordinal contrasts also under the participant effect
+    /// (several refits of the random-effect model per interval end; the fixed-effect models
+    /// always get them).
+    #[arg(long)]
+    pub profile_random: bool,
     /// Approximation of the random-effect integral: laplace or agq:N (adaptive Gauss–Hermite
     /// with N nodes).
     #[arg(long, default_value = "laplace", value_parser = parse_from_str::<Quadrature>)]
@@ -326,6 +331,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 participants: args.participants,
                 thresholds: args.thresholds,
                 quadrature: args.quadrature,
+                profile_random: args.profile_random,
                 ..ScalingOptions::default()
             },
             regress_on: args.regress_on,
