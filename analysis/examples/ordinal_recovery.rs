@@ -238,6 +238,11 @@ fn main() {
             Thresholds::Participant,
         ),
         (
+            "ordinal probit, per-participant thresholds (ML, no correction)",
+            Participants::None,
+            Thresholds::Participant,
+        ),
+        (
             "ordinal probit + random scale values and location, Laplace",
             Participants::ScaleValues,
             Thresholds::Common,
@@ -278,13 +283,14 @@ fn main() {
                 let rescaled: Vec<f64> = v.iter().map(|a| a * slope).collect();
                 scheffe.add(&rescaled, None, &data.truth[w]);
             }
-            for (m, (_, participants, thresholds)) in models.iter().enumerate() {
+            for (m, (name, participants, thresholds)) in models.iter().enumerate() {
                 let options = ScalingOptions {
                     link: Link::Probit,
                     participants: *participants,
                     thresholds: *thresholds,
                     quadrature: Quadrature::Laplace,
                     profile: false,
+                    bias_correction: !name.contains("no correction"),
                     ..ScalingOptions::default()
                 };
                 let start = Instant::now();
