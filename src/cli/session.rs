@@ -122,7 +122,7 @@ pub fn load_experiment(dir: Option<&Path>) -> anyhow::Result<Experiment> {
 /// egui cannot read, characters no font has), so that headless runs and bakes show it before
 /// a participant's window does. Warnings only: no text is drawn here.
 pub fn warn_about_font(experiment: &Experiment, dir: &Path) {
-    match lacelab_app::check_experiment_font(experiment, dir) {
+    match lacelab_session::font::check_experiment_font(experiment, dir) {
         Err(e) => eprintln!("warning: {e}; the rating window will show this and use egui's fonts"),
         Ok(font) => {
             if let Some(warning) = font.and_then(|f| f.missing_warning()) {

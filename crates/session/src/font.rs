@@ -335,6 +335,26 @@ impl ExperimentFont {
     }
 }
 
+/// The fonts egui installs by default for its proportional family, in its order (epaint's
+/// `FontDefinitions::default()` with its default fonts and without the emoji fonts, as the app
+/// builds it): the experiment's font is tried after them. The app's tests hold this to egui's
+/// own list.
+pub const EGUI_PROPORTIONAL_FONTS: [&[u8]; 2] = [
+    epaint_default_fonts::UBUNTU_LIGHT,
+    epaint_default_fonts::EGUI_ICONS,
+];
+
+/// The experiment's `[text] font`, read and checked as egui will install it (egui panics on a
+/// font it cannot parse), with the characters of the participant's texts that neither egui's
+/// own fonts ([`EGUI_PROPORTIONAL_FONTS`]) nor it has. `None` when the experiment names no
+/// font. Needs no window: the bake and headless runs report the same as the rating window.
+pub fn check_experiment_font(
+    experiment: &Experiment,
+    dir: &Path,
+) -> Result<Option<ExperimentFont>, String> {
+    experiment_font(experiment, dir, &EGUI_PROPORTIONAL_FONTS)
+}
+
 /// Reads and checks `experiment`'s `[text] font` (relative to `dir` unless absolute); `None`
 /// when it names none.
 pub fn experiment_font(

@@ -5,25 +5,9 @@ use std::sync::Arc;
 
 use lacelab_session::Experiment;
 
-/// The experiment's `[text] font`, read and checked as egui will install it (egui panics on a
-/// font it cannot parse), with the characters of the participant's texts that neither egui's
-/// own fonts nor it has. `None` when the experiment names no font.
-pub fn check_experiment_font(
-    experiment: &Experiment,
-    dir: &Path,
-) -> Result<Option<lacelab_session::font::ExperimentFont>, String> {
-    let defs = egui::FontDefinitions::default();
-    // egui tries its own fonts of the family first; the experiment's comes after them.
-    let own: Vec<&[u8]> = defs
-        .families
-        .get(&egui::FontFamily::Proportional)
-        .into_iter()
-        .flatten()
-        .filter_map(|name| defs.font_data.get(name))
-        .map(|data| AsRef::<[u8]>::as_ref(data.font.as_ref()))
-        .collect();
-    lacelab_session::font::experiment_font(experiment, dir, &own)
-}
+/// The check lives in the session crate, so that bakes and headless runs make it without a
+/// window; the tests below hold its list of egui's fonts to egui's own.
+pub use lacelab_session::font::check_experiment_font;
 
 /// Installs the experiment's font (if any) as a fallback after egui's own, for both families,
 /// once it has passed [`check_experiment_font`]. `Ok(Some(warning))` names characters no font
@@ -56,4 +40,22 @@ pub(crate) fn install_font(
     }
     ctx.set_fonts(defs);
     Ok(warning)
+}
+
+#[cfg(test)]
+mod tests {
+    /// The session crate's copy of egui's proportional fonts is egui's own list, in its order.
+    #[test]
+    fn the_checked_fallbacks_are_egui_s_proportional_fonts() {
+        let defs = egui::FontDefinitions::default();
+        let own: Vec<&[u8]> = defs
+            .families
+            .get(&egui::FontFamily::Proportional)
+            .into_iter()
+            .flatten()
+            .filter_map(|name| defs.font_data.get(name))
+            .map(|data| AsRef::<[u8]>::as_ref(data.font.as_ref()))
+            .collect();
+        assert_eq!(own, lacelab_session::font::EGUI_PROPORTIONAL_FONTS.to_vec());
+    }
 }
