@@ -53,6 +53,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    no_display_probe();
     let experiment = Experiment::load_dir(&args.experiment)?;
     super::session::warn_about_font(&experiment, &args.experiment);
     let mut settings = base_settings(&experiment, args.quick);
@@ -106,6 +107,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     bar.finish();
     print_outcome(&outcome?, &out);
     Ok(())
+}
+
+/// Keeps a headless run from probing for a display it does not need: on a machine with no
+/// display (neither `WAYLAND_DISPLAY` nor `DISPLAY` set) Mesa's implicit Vulkan layer
+/// `VK_LAYER_MESA_device_select` still connects to Wayland to find the display's GPU, each time
+/// the adapters are listed, and libwayland prints `error: XDG_RUNTIME_DIR is invalid or not set
+/// in the environment.` when that variable is unset, though nothing failed. Without a display
+/// the layer has nothing to choose by, so it is switched off by its own variable
+/// (`NODEVICE_SELECT=1`) unless the user set that; wgpu's adapter choice (`WGPU_BACKEND`,
+/// `WGPU_ADAPTER_NAME`) is unchanged. Called first thing in a subcommand, before any thread.
+pub fn no_display_probe() {
+    let unset = |name: &str| std::env::var_os(name).is_none_or(|v| v.is_empty());
+    if unset("WAYLAND_DISPLAY") && unset("DISPLAY") && std::env::var_os("NODEVICE_SELECT").is_none()
+    {
+        // SAFETY: called at the start of a subcommand, while the process has one thread (clap
+        // has parsed the arguments, nothing has spawned a thread or created a GPU instance).
+        #[allow(unsafe_code)]
+        unsafe {
+            std::env::set_var("NODEVICE_SELECT", "1");
+        }
+    }
 }
 
 /// A bake's progress on the terminal: one bar of frames per stimulus, a line per reused one.

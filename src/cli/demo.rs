@@ -55,6 +55,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    super::bake::no_display_probe();
     let started = Instant::now();
     let experiment = bundled::lace_curtain();
     let settings = DemoSettings::new(&experiment, args.quick);
