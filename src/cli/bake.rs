@@ -193,6 +193,17 @@ pub fn print_outcome(outcome: &BakeOutcome, out: &std::path::Path) {
             e.adapter,
         );
     }
+    for p in &outcome.speed {
+        println!(
+            "  {} on {}: {} frames of {} stimuli at {:.2} frames/s drawn ({:.2} frames/s with the cloth simulation)",
+            p.path.name(),
+            p.adapter,
+            p.frames,
+            p.stimuli,
+            p.render_frames_per_s,
+            p.frames_per_s,
+        );
+    }
     let total = outcome.manifest.stimuli.len() + outcome.other_shards.len();
     if outcome.other_shards.is_empty() {
         println!(

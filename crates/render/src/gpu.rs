@@ -13,12 +13,29 @@ use glam::DVec3;
 use lacelab_btdf::BtdfLut;
 use wgpu::util::DeviceExt;
 
+use crate::color::Display;
 use crate::envmap::{
     CubeMap, PrefilterSettings, PrefilteredEnvironment, ShadingTables, TABLE_SIZE,
 };
 use crate::error::RenderError;
 use crate::mesh::CurtainMesh;
 use crate::scene::{LinearImage, SceneSetup};
+
+/// The realtime path's method, for content keys: a revision raised whenever a change to the
+/// path (on the CPU or in its shader) changes its frames, and the shader's source, so that a
+/// frame drawn by an earlier method is never taken for one drawn by this one. Revision 2 traces
+/// the lobes behind the fabric once per vertex (`cs_lobes`) instead of once per fragment.
+pub const REALTIME_METHOD: RealtimeMethod = RealtimeMethod {
+    revision: 2,
+    shader: include_str!("shaders/curtain.wgsl"),
+};
+
+/// See [`REALTIME_METHOD`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct RealtimeMethod {
+    pub revision: u32,
+    pub shader: &'static str,
+}
 
 /// Whether GPU tests must find an adapter (`LACELAB_REQUIRE_ADAPTER=1`, set by CI).
 pub fn require_adapter() -> bool {
@@ -165,6 +182,9 @@ pub struct RealtimeRenderer {
     camera_position: DVec3,
     background: wgpu::RenderPipeline,
     curtain: wgpu::RenderPipeline,
+    /// Per vertex: the mean radiance behind the fabric over each lobe (see `cs_lobes`).
+    lobes: wgpu::ComputePipeline,
+    lobes_layout: wgpu::BindGroupLayout,
     bind_group: wgpu::BindGroup,
     target: wgpu::Texture,
     resolve: Option<wgpu::Texture>,
@@ -172,6 +192,11 @@ pub struct RealtimeRenderer {
     padded_row: u32,
     vertex_buffer: Option<(wgpu::Buffer, usize)>,
     index_buffer: Option<(wgpu::Buffer, usize)>,
+    /// Three vec4 per vertex, written by `cs_lobes`, read by `vs_curtain`.
+    lobe_buffer: Option<(wgpu::Buffer, usize)>,
+    n_vertices: u32,
+    /// 8-bit sRGB of every half float for one display (`render_rgba8`).
+    srgb_table: Option<(Display, Vec<u8>)>,
     /// Bytes of the LUT on the GPU.
     pub lut_bytes: usize,
     /// Time spent baking the LUT, prefiltering and building tables, seconds.
@@ -179,6 +204,11 @@ pub struct RealtimeRenderer {
 }
 
 const TARGET_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+
+/// The three lobe means of one vertex (three vec4), as `cs_lobes` writes them.
+const LOBE_BYTES_PER_VERTEX: u64 = 48;
+/// `@workgroup_size` of `cs_lobes`.
+const LOBE_WORKGROUP: u32 = 64;
 
 fn half_to_f32(h: u16) -> f32 {
     let sign = if h & 0x8000 != 0 { -1.0 } else { 1.0 };
@@ -487,7 +517,7 @@ impl RealtimeRenderer {
         let texture_entry = |binding: u32, dim: wgpu::TextureViewDimension, filterable: bool| {
             wgpu::BindGroupLayoutEntry {
                 binding,
-                visibility: wgpu::ShaderStages::FRAGMENT,
+                visibility: wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE,
                 ty: wgpu::BindingType::Texture {
                     sample_type: wgpu::TextureSampleType::Float { filterable },
                     view_dimension: dim,
@@ -498,7 +528,7 @@ impl RealtimeRenderer {
         };
         let sampler_entry = |binding: u32| wgpu::BindGroupLayoutEntry {
             binding,
-            visibility: wgpu::ShaderStages::FRAGMENT,
+            visibility: wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE,
             ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
             count: None,
         };
@@ -508,7 +538,7 @@ impl RealtimeRenderer {
             entries: &[
                 wgpu::BindGroupLayoutEntry {
                     binding: 0,
-                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT | wgpu::ShaderStages::COMPUTE,
                     ty: wgpu::BindingType::Buffer {
                         ty: wgpu::BufferBindingType::Uniform,
                         has_dynamic_offset: false,
@@ -584,7 +614,7 @@ impl RealtimeRenderer {
 
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("curtain.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("shaders/curtain.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(REALTIME_METHOD.shader.into()),
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("scene"),
@@ -627,11 +657,18 @@ impl RealtimeRenderer {
                 module: &shader,
                 entry_point: Some("vs_curtain"),
                 compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: std::mem::size_of::<Vertex>() as u64,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2],
-                })],
+                buffers: &[
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<Vertex>() as u64,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2],
+                    }),
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: LOBE_BYTES_PER_VERTEX,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &wgpu::vertex_attr_array![3 => Float32x4, 4 => Float32x4, 5 => Float32x4],
+                    }),
+                ],
             },
             primitive: wgpu::PrimitiveState {
                 cull_mode: None,
@@ -657,6 +694,35 @@ impl RealtimeRenderer {
                 })],
             }),
             multiview_mask: None,
+            cache: None,
+        });
+
+        let storage_entry = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let lobes_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("lobes"),
+            entries: &[storage_entry(0, true), storage_entry(1, false)],
+        });
+        let lobes = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("lobes"),
+            layout: Some(
+                &device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some("lobes"),
+                    bind_group_layouts: &[Some(&layout), Some(&lobes_layout)],
+                    immediate_size: 0,
+                }),
+            ),
+            module: &shader,
+            entry_point: Some("cs_lobes"),
+            compilation_options: Default::default(),
             cache: None,
         });
 
@@ -698,6 +764,8 @@ impl RealtimeRenderer {
             camera_position: cam.position,
             background,
             curtain,
+            lobes,
+            lobes_layout,
             bind_group,
             target,
             resolve,
@@ -705,6 +773,9 @@ impl RealtimeRenderer {
             padded_row,
             vertex_buffer: None,
             index_buffer: None,
+            lobe_buffer: None,
+            n_vertices: 0,
+            srgb_table: None,
             lut_bytes,
             setup_s: started.elapsed().as_secs_f64(),
         })
@@ -762,9 +833,26 @@ impl RealtimeRenderer {
         write(
             &mut self.vertex_buffer,
             bytemuck::cast_slice(&vertices),
-            wgpu::BufferUsages::VERTEX,
+            wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::STORAGE,
             "vertices",
         );
+        self.n_vertices = vertices.len() as u32;
+        let lobe_bytes = vertices.len() * LOBE_BYTES_PER_VERTEX as usize;
+        if self
+            .lobe_buffer
+            .as_ref()
+            .is_none_or(|(_, len)| *len != lobe_bytes)
+        {
+            self.lobe_buffer = Some((
+                ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("lobe means"),
+                    size: lobe_bytes.max(16) as u64,
+                    usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::STORAGE,
+                    mapped_at_creation: false,
+                }),
+                lobe_bytes,
+            ));
+        }
         write(
             &mut self.index_buffer,
             bytemuck::cast_slice(&indices),
@@ -781,6 +869,32 @@ impl RealtimeRenderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("frame"),
             });
+        if let (Some((vb, _)), Some((lb, _))) = (&self.vertex_buffer, &self.lobe_buffer)
+            && self.n_vertices > 0
+        {
+            let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("lobes"),
+                layout: &self.lobes_layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: vb.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: lb.as_entire_binding(),
+                    },
+                ],
+            });
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("lobes"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&self.lobes);
+            pass.set_bind_group(0, &self.bind_group, &[]);
+            pass.set_bind_group(1, &group, &[]);
+            pass.dispatch_workgroups(self.n_vertices.div_ceil(LOBE_WORKGROUP), 1, 1);
+        }
         let target_view = self.target.create_view(&Default::default());
         let resolve_view = self
             .resolve
@@ -806,9 +920,12 @@ impl RealtimeRenderer {
             pass.set_bind_group(0, &self.bind_group, &[]);
             pass.set_pipeline(&self.background);
             pass.draw(0..3, 0..1);
-            if let (Some((vb, _)), Some((ib, len))) = (&self.vertex_buffer, &self.index_buffer) {
+            if let (Some((vb, _)), Some((ib, len)), Some((lb, _))) =
+                (&self.vertex_buffer, &self.index_buffer, &self.lobe_buffer)
+            {
                 pass.set_pipeline(&self.curtain);
                 pass.set_vertex_buffer(0, vb.slice(..));
+                pass.set_vertex_buffer(1, lb.slice(..));
                 pass.set_index_buffer(ib.slice(..), wgpu::IndexFormat::Uint32);
                 pass.draw_indexed(0..(*len / 4) as u32, 0, 0..1);
             }
@@ -822,6 +939,47 @@ impl RealtimeRenderer {
         ctx: &GpuContext,
         mesh: &CurtainMesh,
     ) -> Result<LinearImage, RenderError> {
+        let mut image = LinearImage::new(self.width, self.height);
+        self.render_half(ctx, mesh, |k, rgb| {
+            image.pixels[k] = rgb.map(half_to_f32);
+        })?;
+        Ok(image)
+    }
+
+    /// Renders one frame and encodes it for `display` as 8-bit sRGB RGBA: the same bytes as
+    /// `render(ctx, mesh)?.to_rgba8(display)`, read from the target's half floats through a
+    /// table of what `display` makes of each of the 65 536 (built once per display).
+    pub fn render_rgba8(
+        &mut self,
+        ctx: &GpuContext,
+        mesh: &CurtainMesh,
+        display: &Display,
+    ) -> Result<Vec<u8>, RenderError> {
+        if self.srgb_table.as_ref().is_none_or(|(d, _)| d != display) {
+            let table = (0..=u16::MAX)
+                .map(|h| display.to_srgb8(DVec3::splat(f64::from(half_to_f32(h))))[0])
+                .collect();
+            self.srgb_table = Some((*display, table));
+        }
+        let mut rgba = vec![255u8; self.width as usize * self.height as usize * 4];
+        let mut table = self.srgb_table.take().map(|(_, t)| t).unwrap_or_default();
+        let result = self.render_half(ctx, mesh, |k, rgb| {
+            for c in 0..3 {
+                rgba[k * 4 + c] = table[usize::from(rgb[c])];
+            }
+        });
+        self.srgb_table = Some((*display, std::mem::take(&mut table)));
+        result.map(|()| rgba)
+    }
+
+    /// Renders one frame and hands each pixel's red, green and blue half floats (row-major
+    /// index, bits) to `pixel`.
+    fn render_half(
+        &mut self,
+        ctx: &GpuContext,
+        mesh: &CurtainMesh,
+        mut pixel: impl FnMut(usize, [u16; 3]),
+    ) -> Result<(), RenderError> {
         let mut encoder = self.encode(ctx, mesh);
         let source = self.resolve.as_ref().unwrap_or(&self.target);
         encoder.copy_texture_to_buffer(
@@ -857,22 +1015,21 @@ impl RealtimeRenderer {
         rx.recv()
             .map_err(|e| RenderError::Gpu(format!("readback channel: {e}")))?
             .map_err(|e| RenderError::Gpu(format!("mapping the frame: {e}")))?;
-        let mut image = LinearImage::new(self.width, self.height);
         {
             let data = slice
                 .get_mapped_range()
                 .map_err(|e| RenderError::Gpu(format!("reading the frame: {e}")))?;
+            let width = self.width as usize;
             for y in 0..self.height as usize {
-                let row = &data[y * self.padded_row as usize..];
-                for x in 0..self.width as usize {
-                    let px = &row[x * 8..x * 8 + 8];
-                    let h = |k: usize| half_to_f32(u16::from_le_bytes([px[2 * k], px[2 * k + 1]]));
-                    image.pixels[y * self.width as usize + x] = [h(0), h(1), h(2)];
+                let row = &data[y * self.padded_row as usize..][..width * 8];
+                for (x, px) in row.chunks_exact(8).enumerate() {
+                    let h = |k: usize| u16::from_le_bytes([px[2 * k], px[2 * k + 1]]);
+                    pixel(y * width + x, [h(0), h(1), h(2)]);
                 }
             }
         }
         self.readback.unmap();
-        Ok(image)
+        Ok(())
     }
 }
 

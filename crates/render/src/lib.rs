@@ -43,7 +43,10 @@ pub use camera::{Camera, CameraPreset};
 pub use color::{Display, ToneMap, srgb_decode, srgb_encode};
 pub use envmap::{CubeMap, PrefilterSettings, PrefilteredEnvironment, ShadingTables};
 pub use error::RenderError;
-pub use gpu::{GpuContext, RealtimeRenderer, RealtimeSettings, require_adapter};
+pub use gpu::{
+    GpuContext, REALTIME_METHOD, RealtimeMethod, RealtimeRenderer, RealtimeSettings,
+    require_adapter,
+};
 pub use lighting::{LightPreset, Lighting, Room, SkyMap, Sun, sun_direction};
 pub use look::FabricLook;
 pub use mesh::{Bvh, CurtainMesh, FabricSize, Hit, check_cache};

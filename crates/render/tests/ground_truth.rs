@@ -305,6 +305,11 @@ fn realtime_frame_is_close_to_the_accurate_frame_and_repeatable() {
         fast, again,
         "the same frame twice on one adapter must be the same"
     );
+    assert_eq!(
+        r.render_rgba8(&ctx, &mesh, &setup.display).expect("frame"),
+        fast.to_rgba8(&setup.display),
+        "the table-encoded frame must be the frame's own encoding"
+    );
     let accurate = render_accurate(&setup, &mesh, &AccurateSettings::default(), 0);
     let (diff, _) = compare_images(&fast, &accurate, &setup.display);
     assert!(diff.mean_relative_linear < 0.15, "{diff:?}");

@@ -6,14 +6,14 @@ use std::time::Instant;
 
 use lacelab_cloth::{AnimationCache, CacheWriter, Scene};
 use lacelab_render::{
-    CurtainMesh, FabricSize, GpuContext, Lighting, LinearImage, RealtimeRenderer, RenderPath,
-    SceneSetup, render_accurate, write_png,
+    CurtainMesh, FabricSize, GpuContext, Lighting, RealtimeRenderer, RenderPath, SceneSetup,
+    render_accurate, write_png,
 };
 use lacelab_session::Experiment;
 
 use crate::cache::{copy_from_cache, store_in_cache};
 use crate::error::io_err;
-use crate::manifest::{read_entry, write_json, write_manifest};
+use crate::manifest::{BakeSpeed, PathSpeed, read_entry, write_json, write_manifest, write_speed};
 use crate::{
     BakeError, BakeScope, BakeSettings, Manifest, StimulusEntry, content_key, fabric_look, room_of,
     simulate, stimulus_scene, write_preview,
@@ -45,6 +45,9 @@ pub struct BakeOutcome {
     pub timings: Vec<StimulusTiming>,
     /// Why the realtime path was not used, when it was asked for and not available.
     pub fallback: Option<String>,
+    /// Frames per second of the stimuli baked in this run, per path and adapter (also written
+    /// to `speed.json` when not empty).
+    pub speed: Vec<PathSpeed>,
 }
 
 /// Progress reports.
@@ -111,6 +114,9 @@ pub fn bake_shard(
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     }
     let (renderer, fallback) = Renderer::choose(settings.path, gpu);
+    // The realtime renderer of the last stimulus, kept while the next one draws the same scene
+    // setup: its LUT, prefiltered environment and pipelines are a second or more of CPU time.
+    let mut kept: Option<KeptRenderer> = None;
     let total = experiment.stimuli().len();
     let mut outcome = BakeOutcome {
         manifest: Manifest {
@@ -124,6 +130,7 @@ pub fn bake_shard(
         other_shards: Vec::new(),
         timings: Vec::new(),
         fallback,
+        speed: Vec::new(),
     };
     for (index, stimulus) in experiment.stimuli().iter().enumerate() {
         let id = stimulus.id.clone();
@@ -165,6 +172,7 @@ pub fn bake_shard(
         }
         let scene = Scene::from_toml_str(&scene_text, &scene_path.display().to_string())?;
         let job = StimulusJob {
+            setup_key: (stimulus.fabric.clone(), scene_text.clone()),
             experiment,
             index,
             scene: stimulus_scene(experiment, index, &scene)?,
@@ -172,7 +180,7 @@ pub fn bake_shard(
             settings,
             renderer,
         };
-        let (entry, timing) = job.bake(out, &final_dir, progress)?;
+        let (entry, timing) = job.bake(out, &final_dir, &mut kept, progress)?;
         if let Some(dir) = cache_dir {
             store_in_cache(dir, &entry.content_key, &final_dir)?;
         }
@@ -182,6 +190,15 @@ pub fn bake_shard(
     }
     if shard.count <= 1 {
         write_manifest(out, &outcome.manifest)?;
+    }
+    outcome.speed = PathSpeed::of(&outcome.manifest.stimuli, &outcome.timings);
+    if !outcome.speed.is_empty() {
+        let speed = BakeSpeed {
+            lacelab_version: outcome.manifest.lacelab_version.clone(),
+            experiment: outcome.manifest.experiment.clone(),
+            paths: outcome.speed.clone(),
+        };
+        write_speed(out, shard, &speed)?;
     }
     Ok(outcome)
 }
@@ -226,8 +243,18 @@ impl<'a> Renderer<'a> {
     }
 }
 
+/// A realtime renderer and what its scene setup was made from: the fabric's name and the cloth
+/// scene's text (the bake's settings are the same for every stimulus). A stimulus's own scene
+/// differs from its file only in mechanics and seed, which the setup does not use.
+struct KeptRenderer {
+    setup_key: (String, String),
+    renderer: RealtimeRenderer,
+}
+
 /// One stimulus to bake afresh.
 struct StimulusJob<'a> {
+    /// What its scene setup is made from (see [`KeptRenderer`]).
+    setup_key: (String, String),
     experiment: &'a Experiment,
     index: usize,
     /// The stimulus's own cloth scene ([`stimulus_scene`]).
@@ -244,6 +271,7 @@ impl StimulusJob<'_> {
         &self,
         out: &Path,
         final_dir: &Path,
+        kept: &mut Option<KeptRenderer>,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<(StimulusEntry, StimulusTiming), BakeError> {
         let stimulus = &self.experiment.stimuli()[self.index];
@@ -263,7 +291,7 @@ impl StimulusJob<'_> {
         }
         std::fs::create_dir_all(&tmp).map_err(io_err(&tmp))?;
         let t1 = Instant::now();
-        let rgba_frames = self.render_frames(&cache, &tmp, progress)?;
+        let rgba_frames = self.render_frames(&cache, &tmp, kept, progress)?;
         let fps = 1.0 / cache.header.frame_dt_s;
         write_preview(
             &tmp.join("preview.png"),
@@ -334,6 +362,7 @@ impl StimulusJob<'_> {
         &self,
         cache: &AnimationCache,
         dir: &Path,
+        kept: &mut Option<KeptRenderer>,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Vec<Vec<u8>>, BakeError> {
         let settings = self.settings;
@@ -344,18 +373,24 @@ impl StimulusJob<'_> {
         };
         let mut realtime = match self.renderer {
             Renderer::Realtime(ctx) => {
-                Some((ctx, RealtimeRenderer::new(ctx, &setup, &settings.realtime)?))
+                if kept.as_ref().is_none_or(|k| k.setup_key != self.setup_key) {
+                    *kept = Some(KeptRenderer {
+                        setup_key: self.setup_key.clone(),
+                        renderer: RealtimeRenderer::new(ctx, &setup, &settings.realtime)?,
+                    });
+                }
+                kept.as_mut().map(|k| (ctx, &mut k.renderer))
             }
             Renderer::Accurate => None,
         };
         let mut rgba_frames = Vec::with_capacity(cache.frames.len());
         for (k, frame) in cache.frames.iter().enumerate() {
             let mesh = CurtainMesh::from_cache_frame(&cache.header, frame, size);
-            let image: LinearImage = match &mut realtime {
-                Some((ctx, r)) => r.render(ctx, &mesh)?,
-                None => render_accurate(&setup, &mesh, &settings.accurate, k as u64),
+            let rgba = match &mut realtime {
+                Some((ctx, r)) => r.render_rgba8(ctx, &mesh, &setup.display)?,
+                None => render_accurate(&setup, &mesh, &settings.accurate, k as u64)
+                    .to_rgba8(&setup.display),
             };
-            let rgba = image.to_rgba8(&setup.display);
             write_png(
                 &dir.join(format!("frame-{k:04}.png")),
                 settings.width,

@@ -3,11 +3,12 @@
 //! [`bake`] takes an [`Experiment`] and [`BakeSettings`] and writes, per stimulus,
 //! `DIR/<id>/frame-NNNN.png`, `DIR/<id>/preview.png` (an animated PNG), `DIR/<id>/motion.anim`
 //! (the cloth cache the frames were drawn from) and `DIR/<id>/stimulus.json`, and
-//! `DIR/manifest.json` for the whole set. Each stimulus has a [`content_key`]: SHA-256 over
-//! everything that changes its pixels (scene file, fabric, mechanics, seed, cloth preset, loop,
-//! render path and settings, adapter for the realtime path, lacelab version). An unchanged
-//! stimulus is reused, a changed one is redone alone. A stimulus is written under a temporary
-//! name and renamed when complete, so a killed bake never leaves one that looks finished.
+//! `DIR/manifest.json` for the whole set; `DIR/speed.json` says how fast the run drew. Each
+//! stimulus has a [`content_key`]: SHA-256 over everything that changes its pixels (scene file,
+//! fabric, mechanics, seed, cloth preset, loop, render path and settings, adapter and method for
+//! the realtime path, lacelab version). An unchanged stimulus is reused, a changed one is redone
+//! alone. A stimulus is written under a temporary name and renamed when complete, so a killed
+//! bake never leaves one that looks finished.
 //!
 //! [`stimulus_scene`] is the one place where a stimulus's mechanics override its cloth scene
 //! (bend with the fabric's warp/weft ratio kept, shear, the fabric's weight, the seed).
@@ -43,7 +44,7 @@ pub use check::check_baked;
 pub use error::BakeError;
 pub use frame::{decode_frame, read_frame};
 pub use key::content_key;
-pub use manifest::{Manifest, StimulusEntry};
+pub use manifest::{BakeSpeed, Manifest, PathSpeed, StimulusEntry};
 pub use preview::write_preview;
 pub use scene::{fabric_look, room_of, simulate, stimulus_scene};
 pub use settings::BakeSettings;

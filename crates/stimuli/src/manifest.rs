@@ -67,3 +67,93 @@ pub(crate) fn write_manifest(out: &Path, manifest: &Manifest) -> Result<(), Bake
     std::fs::rename(&tmp, &manifest_path).map_err(io_err(&manifest_path))?;
     Ok(())
 }
+
+/// How fast one run of the bake drew, per path and adapter: `DIR/speed.json` (for shard K of N
+/// `DIR/speed-K-of-N.json`), written by a run that baked something. It is kept out of
+/// `manifest.json` and `stimulus.json`, which depend only on the inputs (two bakes of the same
+/// inputs, or N shards and one whole run, write the same bytes there).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BakeSpeed {
+    pub lacelab_version: String,
+    pub experiment: String,
+    pub paths: Vec<PathSpeed>,
+}
+
+/// The stimuli one run baked on one path and adapter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PathSpeed {
+    pub path: RenderPath,
+    /// The adapter (realtime), or "cpu".
+    pub adapter: String,
+    pub stimuli: usize,
+    pub frames: usize,
+    /// Cloth simulation, s, summed over the stimuli.
+    pub simulate_s: f64,
+    /// Drawing and writing the frames, preview and motion, s (renderer setup included).
+    pub render_s: f64,
+    /// frames / render_s.
+    pub render_frames_per_s: f64,
+    /// frames / (simulate_s + render_s).
+    pub frames_per_s: f64,
+}
+
+impl PathSpeed {
+    /// One record per path and adapter of `entries`, from their timings (entries without one,
+    /// reused or taken from the cache, are left out).
+    pub fn of(entries: &[StimulusEntry], timings: &[crate::StimulusTiming]) -> Vec<PathSpeed> {
+        let mut out: Vec<PathSpeed> = Vec::new();
+        for t in timings {
+            let Some(e) = entries.iter().find(|e| e.id == t.id) else {
+                continue;
+            };
+            let slot = match out
+                .iter_mut()
+                .position(|p| p.path == e.path && p.adapter == e.adapter)
+            {
+                Some(k) => k,
+                None => {
+                    out.push(PathSpeed {
+                        path: e.path,
+                        adapter: e.adapter.clone(),
+                        stimuli: 0,
+                        frames: 0,
+                        simulate_s: 0.0,
+                        render_s: 0.0,
+                        render_frames_per_s: 0.0,
+                        frames_per_s: 0.0,
+                    });
+                    out.len() - 1
+                }
+            };
+            let p = &mut out[slot];
+            p.stimuli += 1;
+            p.frames += e.frames;
+            p.simulate_s += t.simulate_s;
+            p.render_s += t.render_s;
+        }
+        for p in &mut out {
+            let per = |s: f64| if s > 0.0 { p.frames as f64 / s } else { 0.0 };
+            p.render_frames_per_s = per(p.render_s);
+            p.frames_per_s = per(p.simulate_s + p.render_s);
+        }
+        out
+    }
+}
+
+/// Writes `speed` as `speed.json` (a whole bake) or `speed-K-of-N.json` (a shard) in `out`.
+pub(crate) fn write_speed(
+    out: &Path,
+    shard: crate::Shard,
+    speed: &BakeSpeed,
+) -> Result<(), BakeError> {
+    let name = if shard.count <= 1 {
+        "speed.json".to_string()
+    } else {
+        format!("speed-{}-of-{}.json", shard.index + 1, shard.count)
+    };
+    let path = out.join(&name);
+    let tmp = out.join(format!(".{name}.partial-{}", std::process::id()));
+    write_json(&tmp, speed)?;
+    std::fs::rename(&tmp, &path).map_err(io_err(&path))?;
+    Ok(())
+}

@@ -204,7 +204,8 @@ fn a_second_bake_gives_byte_identical_frames_and_partial_stimuli_are_redone() {
     assert_eq!(redo.baked, vec!["S3".to_string()]);
 }
 
-/// Every file under `dir` (relative path → bytes).
+/// Every file under `dir` (relative path → bytes) but the runs' speed records
+/// (`speed*.json`), which say how fast each run drew and so differ between runs.
 fn tree(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
     let mut files = std::collections::BTreeMap::new();
     let mut stack = vec![dir.to_path_buf()];
@@ -215,6 +216,10 @@ fn tree(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
                 stack.push(path);
             } else {
                 let rel = path.strip_prefix(dir).expect("prefix").to_path_buf();
+                let name = rel.to_string_lossy();
+                if name.starts_with("speed") && name.ends_with(".json") {
+                    continue;
+                }
                 files.insert(rel, std::fs::read(&path).expect("read"));
             }
         }
@@ -348,4 +353,51 @@ fn a_shard_is_k_of_n() {
     assert_eq!(Shard { index: 1, count: 8 }.to_string(), "2/8");
     // The whole set owns everything, even a malformed key.
     assert!(Shard::ALL.owns("zz"));
+}
+
+#[test]
+fn a_bake_records_its_frames_per_second_beside_the_manifest() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let dir = bundled_copy(tmp.path());
+    let experiment = Experiment::load_dir(&dir).expect("experiment");
+    let settings = tiny(&experiment);
+    let out = tmp.path().join("baked");
+    let outcome = bake(&experiment, &dir, &out, &settings, None, &mut |_| {}).expect("bake");
+    let speed: lacelab_stimuli::BakeSpeed =
+        serde_json::from_str(&std::fs::read_to_string(out.join("speed.json")).expect("speed.json"))
+            .expect("parses");
+    // The file holds the outcome's record (its floats to JSON's round trip).
+    assert_eq!(speed.paths.len(), outcome.speed.len());
+    for (a, b) in speed.paths.iter().zip(&outcome.speed) {
+        assert_eq!(
+            (a.path, &a.adapter, a.stimuli, a.frames),
+            (b.path, &b.adapter, b.stimuli, b.frames)
+        );
+        for (x, y) in [
+            (a.simulate_s, b.simulate_s),
+            (a.render_s, b.render_s),
+            (a.render_frames_per_s, b.render_frames_per_s),
+            (a.frames_per_s, b.frames_per_s),
+        ] {
+            assert!((x - y).abs() <= 1e-12 * y.abs(), "{x} vs {y}");
+        }
+    }
+    let [p] = speed.paths.as_slice() else {
+        panic!("one path and adapter: {:?}", speed.paths)
+    };
+    assert_eq!((p.path, p.adapter.as_str()), (RenderPath::Accurate, "cpu"));
+    assert_eq!(p.stimuli, 8);
+    let frames: usize = outcome.manifest.stimuli.iter().map(|e| e.frames).sum();
+    assert_eq!(p.frames, frames);
+    let render_s: f64 = outcome.timings.iter().map(|t| t.render_s).sum();
+    assert!((p.render_s - render_s).abs() < 1e-9 * render_s);
+    assert!(
+        (p.render_frames_per_s - frames as f64 / render_s).abs() < 1e-6 * p.render_frames_per_s
+    );
+    assert!(p.frames_per_s > 0.0 && p.frames_per_s < p.render_frames_per_s);
+    // A run that bakes nothing leaves the last record as it was.
+    let before = std::fs::read(out.join("speed.json")).expect("read");
+    let again = bake(&experiment, &dir, &out, &settings, None, &mut |_| {}).expect("bake");
+    assert!(again.speed.is_empty());
+    assert_eq!(std::fs::read(out.join("speed.json")).expect("read"), before);
 }

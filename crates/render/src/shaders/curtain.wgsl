@@ -146,6 +146,10 @@ struct VIn {
     @location(0) position: vec3<f32>,
     @location(1) normal: vec3<f32>,
     @location(2) uv: vec2<f32>,
+    // The vertex's lobe means behind the fabric (`cs_lobes`).
+    @location(3) lobe_diffuse: vec4<f32>,
+    @location(4) lobe_directional: vec4<f32>,
+    @location(5) lobe_cosine: vec4<f32>,
 }
 
 struct VOut {
@@ -153,6 +157,9 @@ struct VOut {
     @location(0) world: vec3<f32>,
     @location(1) normal: vec3<f32>,
     @location(2) uv: vec2<f32>,
+    @location(3) lobe_diffuse: vec3<f32>,
+    @location(4) lobe_directional: vec3<f32>,
+    @location(5) lobe_cosine: vec3<f32>,
 }
 
 @vertex
@@ -162,6 +169,9 @@ fn vs_curtain(v: VIn) -> VOut {
     out.world = v.position;
     out.normal = v.normal;
     out.uv = v.uv;
+    out.lobe_diffuse = v.lobe_diffuse.rgb;
+    out.lobe_directional = v.lobe_directional.rgb;
+    out.lobe_cosine = v.lobe_cosine.rgb;
     return out;
 }
 
@@ -263,9 +273,11 @@ fn back_direction(p: vec3<f32>, d: vec3<f32>) -> vec3<f32> {
 
 // Mean radiance behind the fabric over the fixed directions [first, first + count) of a lobe
 // around `axis`, each weighted by |cos| to the normal and kept only on the far side (the
-// transmission side), traced through the room from p itself. This resolves the window's
-// edges per fragment; a cube map captured at one point cannot, 12 cm in front of the wall.
-fn back_lobe_mean(p: vec3<f32>, n: vec3<f32>, axis: vec3<f32>, first: u32, count: u32, fallback: vec3<f32>) -> vec3<f32> {
+// transmission side), traced through the room from p itself; where no direction is on the far
+// side, cube map `which` read toward the wall. This resolves the window's edges at the
+// vertices (see `cs_lobes`); a cube map captured at one point cannot, 12 cm in front of the
+// wall.
+fn back_lobe_mean(p: vec3<f32>, n: vec3<f32>, axis: vec3<f32>, first: u32, count: u32, which: u32) -> vec3<f32> {
     var t = vec3<f32>(1.0, 0.0, 0.0);
     if abs(axis.x) > 0.9 {
         t = vec3<f32>(0.0, 1.0, 0.0);
@@ -284,7 +296,7 @@ fn back_lobe_mean(p: vec3<f32>, n: vec3<f32>, axis: vec3<f32>, first: u32, count
         }
     }
     if weight <= 0.0 {
-        return fallback;
+        return cube(which, back_direction(p, axis));
     }
     return sum / weight;
 }
@@ -315,10 +327,9 @@ fn fs_curtain(in: VOut) -> @location(0) vec4<f32> {
     let axis = -wo;
     var transmitted = vec3<f32>(0.0);
     if P.room.z > 0.5 {
-        // A room: trace the lobes behind the fabric from this point.
-        transmitted = tab.x * back_lobe_mean(p, n, axis, 0u, 32u, cube(0u, back_direction(p, axis)))
-            + tab.y * back_lobe_mean(p, n, axis, 32u, 16u, cube(1u, back_direction(p, axis)))
-            + tab.z * back_lobe_mean(p, n, -n, 48u, 16u, cube(2u, back_direction(p, -n)));
+        // A room: the lobes behind the fabric, traced at the vertices and interpolated.
+        transmitted = tab.x * in.lobe_diffuse + tab.y * in.lobe_directional
+            + tab.z * in.lobe_cosine;
     } else {
         // A distant surround: the prefiltered maps are exact up to their resolution.
         transmitted = tab.x * cube(0u, axis) + tab.y * cube(1u, axis) + tab.z * cube(2u, -n);
@@ -339,4 +350,33 @@ fn fs_curtain(in: VOut) -> @location(0) vec4<f32> {
     let colour = yarn * (transmitted + reflected + sun);
     // Blended as colour + destination · alpha: alpha is what the hole lets through.
     return vec4<f32>(colour, hole);
+}
+
+// ---------------------------------------------------------------- lobe means per vertex
+
+// The curtain's vertices as uploaded: position xyz, normal xyz, uv (8 floats each).
+@group(1) @binding(0) var<storage, read> vertices: array<f32>;
+// Per vertex: the diffuse-lobe, directional-lobe and cosine-lobe means behind the fabric.
+@group(1) @binding(1) var<storage, read_write> lobe_means: array<vec4<f32>>;
+
+// The three lobe means behind the fabric at each vertex, seen from the camera (the normal
+// turned toward it, as `fs_curtain` turns it), for `vs_curtain` to interpolate. The room trace
+// over 64 directions thus runs once per vertex instead of once per fragment and layer.
+@compute @workgroup_size(64)
+fn cs_lobes(@builtin(global_invocation_id) id: vec3<u32>) {
+    let k = id.x;
+    if k * 3u + 2u >= arrayLength(&lobe_means) {
+        return;
+    }
+    let b = k * 8u;
+    let p = vec3<f32>(vertices[b], vertices[b + 1u], vertices[b + 2u]);
+    var n = normalize(vec3<f32>(vertices[b + 3u], vertices[b + 4u], vertices[b + 5u]));
+    let wo = normalize(P.cam_pos.xyz - p);
+    if dot(n, wo) < 0.0 {
+        n = -n;
+    }
+    let axis = -wo;
+    lobe_means[k * 3u] = vec4<f32>(back_lobe_mean(p, n, axis, 0u, 32u, 0u), 0.0);
+    lobe_means[k * 3u + 1u] = vec4<f32>(back_lobe_mean(p, n, axis, 32u, 16u, 1u), 0.0);
+    lobe_means[k * 3u + 2u] = vec4<f32>(back_lobe_mean(p, n, -n, 48u, 16u, 2u), 0.0);
 }
