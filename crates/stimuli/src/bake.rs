@@ -383,24 +383,46 @@ impl StimulusJob<'_> {
             }
             Renderer::Accurate => None,
         };
-        let mut rgba_frames = Vec::with_capacity(cache.frames.len());
-        for (k, frame) in cache.frames.iter().enumerate() {
-            let mesh = CurtainMesh::from_cache_frame(&cache.header, frame, size);
-            let rgba = match &mut realtime {
-                Some((ctx, r)) => r.render_rgba8(ctx, &mesh, &setup.display)?,
-                None => render_accurate(&setup, &mesh, &settings.accurate, k as u64)
-                    .to_rgba8(&setup.display),
-            };
-            write_png(
-                &dir.join(format!("frame-{k:04}.png")),
-                settings.width,
-                settings.height,
-                &rgba,
-            )?;
-            rgba_frames.push(rgba);
-            progress(Progress::Frame);
-        }
-        Ok(rgba_frames)
+        // The PNGs are encoded and written on a second thread while the next frame draws, so
+        // the renderer's threads do not wait for them; the files are the same either way.
+        let (width, height) = (settings.width, settings.height);
+        let (tx, rx) = std::sync::mpsc::channel::<Vec<u8>>();
+        std::thread::scope(|scope| {
+            let writer = scope.spawn(move || -> Result<Vec<Vec<u8>>, BakeError> {
+                let mut frames = Vec::new();
+                for rgba in rx {
+                    let k = frames.len();
+                    write_png(&dir.join(format!("frame-{k:04}.png")), width, height, &rgba)?;
+                    frames.push(rgba);
+                }
+                Ok(frames)
+            });
+            let drawn = (|| -> Result<(), BakeError> {
+                for (k, frame) in cache.frames.iter().enumerate() {
+                    let mesh = CurtainMesh::from_cache_frame(&cache.header, frame, size);
+                    let rgba = match &mut realtime {
+                        Some((ctx, r)) => r.render_rgba8(ctx, &mesh, &setup.display)?,
+                        None => render_accurate(&setup, &mesh, &settings.accurate, k as u64)
+                            .to_rgba8(&setup.display),
+                    };
+                    if tx.send(rgba).is_err() {
+                        // The writer stopped on an error, which its result reports.
+                        break;
+                    }
+                    progress(Progress::Frame);
+                }
+                Ok(())
+            })();
+            drop(tx);
+            let written = writer.join().unwrap_or_else(|_| {
+                Err(BakeError::Io {
+                    file: dir.to_path_buf(),
+                    reason: "the frame writer panicked".into(),
+                })
+            });
+            drawn?;
+            written
+        })
     }
 }
 
