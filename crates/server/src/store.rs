@@ -851,6 +851,15 @@ async fn commit_together(
 
         // The word-pair ids are the experiment's, the same for every job: $1…$W.
         let word_pairs = &batch[advanced[0].0].0.word_pairs;
+        if advanced.iter().any(|&(k, _)| {
+            let job = &batch[k].0;
+            job.word_pairs != *word_pairs || job.ratings.len() != word_pairs.len()
+        }) {
+            // Not one experiment's jobs: rolled back here and stored trial by trial instead.
+            return Err(sqlx::Error::Protocol(
+                "a batch's trials name different word pairs".into(),
+            ));
+        }
         if !word_pairs.is_empty() {
             let mut sql = String::from(
                 "INSERT INTO ratings (participant, trial, word_pair, word_pair_id, rating) VALUES ",
