@@ -681,12 +681,6 @@ type Jobs = Arc<tokio::sync::Mutex<tokio::sync::mpsc::Receiver<(TrialJob, Reply)
 /// Most trials committed together.
 const MAX_BATCH: usize = 128;
 
-/// Group commit: a writer takes every trial waiting (up to [`MAX_BATCH`]), stores them in one
-/// transaction of three statements (see [`commit_together`]), commits once, and only then
-/// answers each. One fsync and a constant number of statements then cover many participants'
-/// trials, which is what lets a single SQLite file keep up; PostgreSQL runs several writers.
-/// Should that transaction fail, the batch is stored again trial by trial, each in its own
-/// savepoint ([`commit_one_by_one`]), so one bad trial cannot fail the others.
 /// Records sitting `sitting` of `id`, started `now` at 1-based trial `first_trial`, with the
 /// stimuli's content keys (JSON).
 async fn insert_sitting(
@@ -711,6 +705,12 @@ async fn insert_sitting(
     Ok(())
 }
 
+/// Group commit: a writer takes every trial waiting (up to [`MAX_BATCH`]), stores them in one
+/// transaction of three statements (see [`commit_together`]), commits once, and only then
+/// answers each. One fsync and a constant number of statements then cover many participants'
+/// trials, which is what lets a single SQLite file keep up; PostgreSQL runs several writers.
+/// Should that transaction fail, the batch is stored again trial by trial, each in its own
+/// savepoint ([`commit_one_by_one`]), so one bad trial cannot fail the others.
 async fn writer(pool: AnyPool, begin: &'static str, jobs: Jobs) {
     loop {
         let mut batch = Vec::new();
