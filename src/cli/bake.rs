@@ -32,6 +32,10 @@ pub struct Args {
     /// Light: window-noon, overcast, evening, or an equirectangular .hdr/.png sky.
     #[arg(long)]
     pub light: Option<String>,
+    /// Camera: fit (the default: framed to each stimulus's animation, or the scene's `[camera]`
+    /// table if it has one), frontal or oblique (the paper's framings, which replace the table).
+    #[arg(long)]
+    pub camera: Option<String>,
     /// Loop length, s (default the experiment's presentation.loop_s).
     #[arg(long)]
     pub loop_s: Option<f64>,
@@ -86,6 +90,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if let Some(l) = args.light {
         settings.light = l;
+    }
+    if let Some(c) = &args.camera {
+        settings.camera = lacelab_render::CameraChoice::from_name(c).with_context(|| {
+            format!(
+                "--camera {c}: use {}",
+                lacelab_render::CameraChoice::NAMES.join(", ")
+            )
+        })?;
     }
     if let Some(l) = args.loop_s {
         anyhow::ensure!(l > 0.0 && l.is_finite(), "--loop-s {l}: must be > 0");

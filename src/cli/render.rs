@@ -9,9 +9,9 @@ use anyhow::{Context, bail};
 use lacelab_btdf::BrdfParams;
 use lacelab_cloth::{Scene, read_cache};
 use lacelab_render::{
-    AccurateSettings, CameraPreset, CurtainMesh, Display, FabricLook, FabricSize, GpuContext,
-    LacePattern, Lighting, RealtimeRenderer, RealtimeSettings, RenderPath, SceneSetup, ToneMap,
-    check_cache, render_accurate, write_png,
+    AccurateSettings, Bounds, Camera, CameraChoice, CurtainMesh, Display, FabricLook, FabricSize,
+    GpuContext, LacePattern, Lighting, RealtimeRenderer, RealtimeSettings, RenderPath, SceneSetup,
+    ToneMap, check_cache, render_accurate, write_png,
 };
 use lacelab_session::Fabric;
 use serde::Serialize;
@@ -36,8 +36,9 @@ pub struct Args {
     /// Light: window-noon, overcast, evening, or an equirectangular .hdr/.png sky.
     #[arg(long, default_value = "window-noon")]
     pub light: String,
-    /// Camera: frontal or oblique.
-    #[arg(long, default_value = "frontal")]
+    /// Camera: fit (framed to the animation's bounding box, or the scene's `[camera]` table if it
+    /// has one), frontal or oblique (the paper's framings).
+    #[arg(long, default_value = "fit")]
     pub camera: String,
     /// Frames A..B (half-open, 0-based; default all).
     #[arg(long)]
@@ -148,6 +149,7 @@ struct Manifest<'a> {
     height: u32,
     light: &'a str,
     camera: &'a str,
+    camera_view: Camera,
     frames: Vec<usize>,
     display: Display,
     openness: f64,
@@ -159,9 +161,19 @@ struct Manifest<'a> {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let (width, height) = parse_size(&args.size)?;
-    let scene = match &args.scene {
-        Some(p) => Scene::load(p)?,
-        None => Scene::from_toml_str(CURTAIN_SCENE_TOML, "bundled:scenes/curtain.toml")?,
+    let (scene, scene_camera) = match &args.scene {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            (
+                Scene::from_toml_str(&text, &p.display().to_string())?,
+                lacelab_render::camera_from_scene(&text, p)?,
+            )
+        }
+        None => (
+            Scene::from_toml_str(CURTAIN_SCENE_TOML, "bundled:scenes/curtain.toml")?,
+            None,
+        ),
     };
     let file = std::fs::File::open(&args.anim)
         .with_context(|| format!("opening {}", args.anim.display()))?;
@@ -172,8 +184,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(s) => parse_range(s, cache.frames.len())?,
         None => 0..cache.frames.len(),
     };
-    let camera = CameraPreset::from_name(&args.camera)
-        .with_context(|| format!("--camera {}: use frontal or oblique", args.camera))?;
+    let choice = CameraChoice::from_name(&args.camera).with_context(|| {
+        format!(
+            "--camera {}: use {}",
+            args.camera,
+            CameraChoice::NAMES.join(", ")
+        )
+    })?;
+    let camera = choice.camera(
+        scene_camera,
+        &Bounds::of_animation(&cache),
+        scene.top_m,
+        scene.length_m,
+        width,
+        height,
+    );
+    let camera_name = match (choice, scene_camera) {
+        (CameraChoice::Fit, Some(_)) => "scene",
+        _ => choice.name(),
+    };
     let tone_map = match args.tone_map.as_str() {
         "aces" => ToneMap::Aces,
         "reinhard" => ToneMap::Reinhard,
@@ -183,7 +212,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let room = lacelab_stimuli::room_of(&scene);
     let setup = SceneSetup {
         lighting: Lighting::from_arg(&args.light, room)?,
-        camera: camera.camera(scene.top_m, scene.length_m),
+        camera,
         look: load_look(
             &args.fabric,
             args.pattern.as_deref(),
@@ -270,7 +299,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         width,
         height,
         light: &setup.lighting.name,
-        camera: camera.name(),
+        camera: camera_name,
+        camera_view: camera,
         frames: range.clone().collect(),
         display: setup.display,
         openness: setup.look.openness(),

@@ -56,6 +56,11 @@ struct RawScene {
     wind: Option<RawWind>,
     #[serde(default)]
     collide: Option<RawCollide>,
+    /// The renderer's camera for this scene; read and checked by lacelab-render
+    /// (`camera_from_scene`), not by the simulation.
+    #[serde(default)]
+    #[allow(dead_code)]
+    camera: Option<toml::Table>,
 }
 
 #[derive(Debug, Deserialize)]

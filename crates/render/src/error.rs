@@ -7,6 +7,14 @@ pub enum RenderError {
     /// An input file (animation cache, fabric, environment or pattern image) is missing or bad.
     #[error("{}: {reason}", file.display())]
     Input { file: PathBuf, reason: String },
+    /// A malformed value in a text file, with its line and dotted key.
+    #[error("{}:{line}: `{key}` {reason}", file.display())]
+    Syntax {
+        file: PathBuf,
+        line: usize,
+        key: String,
+        reason: String,
+    },
     /// A value given in code or on the command line is out of range.
     #[error("{field}: {reason}")]
     Invalid { field: &'static str, reason: String },

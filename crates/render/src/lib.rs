@@ -39,7 +39,10 @@ mod pattern;
 mod scene;
 
 pub use accurate::{AccurateSettings, render_accurate};
-pub use camera::{Camera, CameraPreset};
+pub use camera::{
+    Bounds, Camera, CameraChoice, CameraPreset, DEFAULT_FOV_DEG, FIT_FILL, FIT_SNAP_M,
+    camera_from_scene,
+};
 pub use color::{Display, ToneMap, srgb_decode, srgb_encode};
 pub use envmap::{CubeMap, PrefilterSettings, PrefilteredEnvironment, ShadingTables};
 pub use error::RenderError;

@@ -6,8 +6,8 @@ use std::time::Instant;
 
 use lacelab_cloth::{AnimationCache, CacheWriter, Scene};
 use lacelab_render::{
-    CurtainMesh, FabricSize, GpuContext, Lighting, RealtimeRenderer, RenderPath, SceneSetup,
-    render_accurate, write_png,
+    Bounds, Camera, CurtainMesh, FabricSize, GpuContext, Lighting, RealtimeRenderer, RenderPath,
+    SceneSetup, camera_from_scene, render_accurate, write_png,
 };
 use lacelab_session::Experiment;
 
@@ -171,7 +171,9 @@ pub fn bake_shard(
             continue;
         }
         let scene = Scene::from_toml_str(&scene_text, &scene_path.display().to_string())?;
+        let scene_camera = camera_from_scene(&scene_text, &scene_path)?;
         let job = StimulusJob {
+            scene_camera,
             setup_key: (stimulus.fabric.clone(), scene_text.clone()),
             experiment,
             index,
@@ -244,10 +246,12 @@ impl<'a> Renderer<'a> {
 }
 
 /// A realtime renderer and what its scene setup was made from: the fabric's name and the cloth
-/// scene's text (the bake's settings are the same for every stimulus). A stimulus's own scene
-/// differs from its file only in mechanics and seed, which the setup does not use.
+/// scene's text (the bake's settings are the same for every stimulus), and the camera (fitted
+/// to each stimulus's animation, so stimuli whose boxes snap alike share it). A stimulus's own
+/// scene differs from its file only in mechanics and seed, which the setup does not use.
 struct KeptRenderer {
     setup_key: (String, String),
+    camera: Camera,
     renderer: RealtimeRenderer,
 }
 
@@ -259,6 +263,8 @@ struct StimulusJob<'a> {
     index: usize,
     /// The stimulus's own cloth scene ([`stimulus_scene`]).
     scene: Scene,
+    /// The scene file's `[camera]` table, if any.
+    scene_camera: Option<Camera>,
     key: String,
     settings: &'a BakeSettings,
     renderer: Renderer<'a>,
@@ -331,8 +337,9 @@ impl StimulusJob<'_> {
         Ok((entry, timing))
     }
 
-    /// The scene the renderer draws: the stimulus's room, light, camera and fabric.
-    fn setup(&self) -> Result<SceneSetup, BakeError> {
+    /// The scene the renderer draws: the stimulus's room, light, camera (framing `bounds`, the
+    /// box of its whole animation) and fabric.
+    fn setup(&self, bounds: &Bounds) -> Result<SceneSetup, BakeError> {
         let stimulus = &self.experiment.stimuli()[self.index];
         let fabric =
             self.experiment
@@ -347,9 +354,14 @@ impl StimulusJob<'_> {
         let settings = self.settings;
         Ok(SceneSetup {
             lighting: Lighting::from_arg(&settings.light, room_of(&self.scene))?,
-            camera: settings
-                .camera
-                .camera(self.scene.top_m, self.scene.length_m),
+            camera: settings.camera.camera(
+                self.scene_camera,
+                bounds,
+                self.scene.top_m,
+                self.scene.length_m,
+                settings.width,
+                settings.height,
+            ),
             look: fabric_look(fabric, settings.pattern_tile_m)?,
             width: settings.width,
             height: settings.height,
@@ -366,16 +378,20 @@ impl StimulusJob<'_> {
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Vec<Vec<u8>>, BakeError> {
         let settings = self.settings;
-        let setup = self.setup()?;
+        let setup = self.setup(&Bounds::of_animation(cache))?;
         let size = FabricSize {
             width_m: self.scene.width_m,
             length_m: self.scene.length_m,
         };
         let mut realtime = match self.renderer {
             Renderer::Realtime(ctx) => {
-                if kept.as_ref().is_none_or(|k| k.setup_key != self.setup_key) {
+                if kept
+                    .as_ref()
+                    .is_none_or(|k| k.setup_key != self.setup_key || k.camera != setup.camera)
+                {
                     *kept = Some(KeptRenderer {
                         setup_key: self.setup_key.clone(),
+                        camera: setup.camera,
                         renderer: RealtimeRenderer::new(ctx, &setup, &settings.realtime)?,
                     });
                 }

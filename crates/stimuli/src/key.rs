@@ -106,9 +106,13 @@ mod tests {
     #[test]
     fn realtime_keys_change_with_the_method_and_accurate_keys_stay() {
         let experiment = lacelab_session::bundled::lace_curtain();
-        let settings = BakeSettings::quick(&experiment);
         let scene = "[cloth]\nwidth_m = 1.0\n";
         let adapter = "llvmpipe (Vulkan)";
+        // Settings as bakes wrote them before the fitted framing (the frontal preset).
+        let settings = BakeSettings {
+            camera: lacelab_render::CameraChoice::Frontal,
+            ..BakeSettings::quick(&experiment)
+        };
         for index in 0..experiment.stimuli().len() {
             let key = |path| content_key(&experiment, index, scene, &settings, path, adapter);
             let old =
@@ -117,6 +121,14 @@ mod tests {
             // came from the per-fragment tracing) and still current on the accurate path.
             assert_ne!(key(RenderPath::Realtime), old(RenderPath::Realtime));
             assert_eq!(key(RenderPath::Accurate), old(RenderPath::Accurate));
+            // The fitted framing (the new default) is a different key: such bakes are redone.
+            let fitted = BakeSettings::quick(&experiment);
+            for path in [RenderPath::Realtime, RenderPath::Accurate] {
+                assert_ne!(
+                    content_key(&experiment, index, scene, &fitted, path, adapter),
+                    key(path)
+                );
+            }
         }
     }
 }

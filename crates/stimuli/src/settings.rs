@@ -2,7 +2,7 @@
 
 use lacelab_cloth::Preset;
 use lacelab_render::{
-    AccurateSettings, CameraPreset, Display, LightPreset, RealtimeSettings, RenderPath,
+    AccurateSettings, CameraChoice, Display, LightPreset, RealtimeSettings, RenderPath,
 };
 use lacelab_session::Experiment;
 use serde::{Deserialize, Serialize};
@@ -21,7 +21,9 @@ pub struct BakeSettings {
     pub path: RenderPath,
     /// A light preset name or an equirectangular image path.
     pub light: String,
-    pub camera: CameraPreset,
+    /// The framing: fitted to each stimulus's animation (the default; a scene file's
+    /// `[camera]` table replaces it), a named preset, or a custom camera.
+    pub camera: CameraChoice,
     pub display: Display,
     /// Side of one lace-pattern tile on the fabric, m.
     pub pattern_tile_m: f64,
@@ -41,7 +43,7 @@ impl BakeSettings {
             height: 480,
             path: RenderPath::Realtime,
             light: LightPreset::WindowNoon.name().into(),
-            camera: CameraPreset::Frontal,
+            camera: CameraChoice::Fit,
             display: Display::default(),
             pattern_tile_m: 0.06,
             realtime: RealtimeSettings::default(),

@@ -1,0 +1,74 @@
+//! Draws one still frame of the bundled curtain on the accurate path, to look at the framing and
+//! the sun through the lace.
+//!
+//! `cargo run -p lacelab-stimuli --example still_frame -- CAMERA OUT.png [WxH] [SAMPLES]`:
+//! CAMERA is `fit`, `frontal` or `oblique`; the last frame of a 1 s draft simulation of the
+//! bundled curtain scene, the middle fabric, window-noon; SAMPLES supersamples per pixel axis
+//! (default 2). Prints the camera and the curtain's share of the frame.
+
+#![allow(clippy::print_stdout, clippy::unwrap_used)]
+
+use glam::DVec3;
+use lacelab_cloth::{Preset, Scene};
+use lacelab_render::{
+    AccurateSettings, Bounds, CameraChoice, CurtainMesh, Display, FabricSize, LightPreset,
+    Lighting, SceneSetup, render_accurate, write_png,
+};
+use lacelab_stimuli::{fabric_look, room_of, simulate};
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let choice = CameraChoice::from_name(args.first().map_or("fit", String::as_str)).unwrap();
+    let out = std::path::PathBuf::from(args.get(1).map_or("frame.png", String::as_str));
+    let (w, h) = args
+        .get(2)
+        .and_then(|s| s.split_once('x'))
+        .map_or((320, 240), |(a, b)| {
+            (a.parse().unwrap(), b.parse().unwrap())
+        });
+    let samples: u32 = args.get(3).map_or(2, |s| s.parse().unwrap());
+    let root =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/lace-curtain");
+    let experiment = lacelab_session::Experiment::load_dir(&root).unwrap();
+    let scene_text = std::fs::read_to_string(root.join("scenes/curtain.toml")).unwrap();
+    let scene = Scene::from_toml_str(&scene_text, "curtain.toml").unwrap();
+    let fabric = experiment.fabric("middle").unwrap();
+    let cache = simulate(&scene, Preset::Draft, 1.0).unwrap();
+    let bounds = Bounds::of_animation(&cache);
+    let camera = choice.camera(None, &bounds, scene.top_m, scene.length_m, w, h);
+    let setup = SceneSetup {
+        lighting: Lighting::preset(LightPreset::WindowNoon, room_of(&scene)),
+        camera,
+        look: fabric_look(fabric, 0.06).unwrap(),
+        width: w,
+        height: h,
+        display: Display::default(),
+    };
+    let size = FabricSize {
+        width_m: scene.width_m,
+        length_m: scene.length_m,
+    };
+    let last = cache.frames.len() - 1;
+    let frame = &cache.frames[last];
+    let mesh = CurtainMesh::from_cache_frame(&cache.header, frame, size);
+    let points = frame
+        .positions
+        .iter()
+        .map(|p| DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])));
+    let (fx, fy) = camera.coverage(points, w, h);
+    println!("bounds {bounds:?}\ncamera {camera:?}\ncurtain spans {fx:.3} × {fy:.3} of the frame");
+    let t = std::time::Instant::now();
+    let img = render_accurate(
+        &setup,
+        &mesh,
+        &AccurateSettings {
+            samples_per_axis: samples,
+            lobe_samples: 4,
+            max_layers: 4,
+            seed: 1,
+        },
+        0,
+    );
+    println!("rendered in {:.1} s", t.elapsed().as_secs_f64());
+    write_png(&out, w, h, &img.to_rgba8(&setup.display)).unwrap();
+}
