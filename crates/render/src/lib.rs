@@ -38,7 +38,7 @@ mod mesh;
 mod pattern;
 mod scene;
 
-pub use accurate::{AccurateSettings, render_accurate};
+pub use accurate::{ACCURATE_METHOD, AccurateSettings, FloorSun, render_accurate};
 pub use camera::{
     Bounds, Camera, CameraChoice, CameraPreset, DEFAULT_FOV_DEG, FIT_FILL, FIT_SNAP_M,
     camera_from_scene,

@@ -386,8 +386,8 @@ impl Lighting {
         }
     }
 
-    /// Whether the sun reaches point `p` through the window (the curtain itself casts no
-    /// shadow in either path).
+    /// Whether the sun reaches point `p` through the window (the room's part of the sun's
+    /// visibility; the accurate path adds the curtain's shadow, [`Lighting::radiance_lit`]).
     pub fn sun_visible_from(&self, p: DVec3) -> bool {
         let Some(sun) = self.sun else { return false };
         match &self.room {
@@ -404,10 +404,46 @@ impl Lighting {
         }
     }
 
+    /// The sun's irradiance on the floor at `hit` through the window with nothing in the way
+    /// (the sun patch of [`Lighting::radiance`]).
+    pub fn sun_on_floor(&self, hit: DVec3) -> DVec3 {
+        match self.sun {
+            Some(sun) if self.sun_visible_from(hit + DVec3::Y * 1e-9) => {
+                sun.irradiance * sun.direction.y.max(0.0)
+            }
+            _ => DVec3::ZERO,
+        }
+    }
+
     /// Radiance arriving at `p` from direction `d` (unit, pointing away from `p`), tracing the
     /// room: window (sky, and the sun disc when `with_sun_disc`), wall, floor (with its sun patch),
-    /// else the interior fill.
+    /// else the interior fill. The curtain casts no shadow here; the accurate path's
+    /// [`Lighting::radiance_lit`] adds it.
     pub fn radiance(&self, p: DVec3, d: DVec3, with_sun_disc: bool) -> DVec3 {
+        self.trace_room(p, d, with_sun_disc, None)
+    }
+
+    /// [`Lighting::radiance`] with the floor's irradiance from the sun at a floor point given by
+    /// `floor_sun` (the accurate path's traces the curtain's shadow and the light its yarn
+    /// scatters); the floor adds it to its room radiance as a Lambertian surface of albedo
+    /// `floor_albedo`.
+    pub fn radiance_lit(
+        &self,
+        p: DVec3,
+        d: DVec3,
+        with_sun_disc: bool,
+        floor_sun: &mut dyn FnMut(DVec3) -> DVec3,
+    ) -> DVec3 {
+        self.trace_room(p, d, with_sun_disc, Some(floor_sun))
+    }
+
+    fn trace_room(
+        &self,
+        p: DVec3,
+        d: DVec3,
+        with_sun_disc: bool,
+        floor_sun: Option<&mut dyn FnMut(DVec3) -> DVec3>,
+    ) -> DVec3 {
         let sky = |d: DVec3| {
             let mut l = self.sky.lookup(d);
             if with_sun_disc
@@ -441,10 +477,19 @@ impl Lighting {
         } else if t_floor.is_finite() {
             let hit = p + d * t_floor;
             let mut l = room.floor_radiance;
-            if let Some(sun) = self.sun
-                && self.sun_visible_from(hit + DVec3::Y * 1e-9)
-            {
-                l += sun.irradiance * (room.floor_albedo * sun.direction.y.max(0.0) / PI);
+            match floor_sun {
+                Some(floor_sun) => {
+                    if self.sun.is_some() {
+                        l += floor_sun(hit) * (room.floor_albedo / PI);
+                    }
+                }
+                None => {
+                    if let Some(sun) = self.sun
+                        && self.sun_visible_from(hit + DVec3::Y * 1e-9)
+                    {
+                        l += sun.irradiance * (room.floor_albedo * sun.direction.y.max(0.0) / PI);
+                    }
+                }
             }
             l
         } else {

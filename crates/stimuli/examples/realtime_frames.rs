@@ -45,7 +45,11 @@ fn main() {
         let last = cache.frames.len() - 1;
         let mesh = CurtainMesh::from_cache_frame(&cache.header, &cache.frames[last], size);
         let setup = setup_at(320, 240);
-        let cached = std::env::temp_dir().join("lacelab-tradeoff-reference.f32");
+        // Keyed by the accurate path's method: a reference drawn before a change to it is stale.
+        let cached = std::env::temp_dir().join(format!(
+            "lacelab-tradeoff-reference-m{}.f32",
+            lacelab_render::ACCURATE_METHOD
+        ));
         let reference = match std::fs::read(&cached) {
             Ok(bytes) if bytes.len() == 320 * 240 * 12 => {
                 let mut img = LinearImage::new(320, 240);

@@ -2,7 +2,8 @@
 //! the sun through the lace.
 //!
 //! `cargo run -p lacelab-stimuli --example still_frame -- CAMERA OUT.png [WxH] [SAMPLES]`:
-//! CAMERA is `fit`, `frontal` or `oblique`; the last frame of a 1 s draft simulation of the
+//! CAMERA is `fit`, `frontal`, `oblique` or `floor` (from the room's far corner, down onto the
+//! floor's sun patch and the curtain); the last frame of a 1 s draft simulation of the
 //! bundled curtain scene, the middle fabric, window-noon; SAMPLES supersamples per pixel axis
 //! (default 2). Prints the camera and the curtain's share of the frame.
 
@@ -18,7 +19,15 @@ use lacelab_stimuli::{fabric_look, room_of, simulate};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let choice = CameraChoice::from_name(args.first().map_or("fit", String::as_str)).unwrap();
+    let name = args.first().map_or("fit", String::as_str);
+    let choice = match name {
+        "floor" => CameraChoice::Custom(lacelab_render::Camera {
+            position: DVec3::new(1.0, 1.7, 3.6),
+            target: DVec3::new(-0.45, 0.35, 0.9),
+            vertical_fov_deg: 55.0,
+        }),
+        _ => CameraChoice::from_name(name).unwrap(),
+    };
     let out = std::path::PathBuf::from(args.get(1).map_or("frame.png", String::as_str));
     let (w, h) = args
         .get(2)

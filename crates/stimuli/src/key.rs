@@ -1,15 +1,15 @@
 //! Content keys: what a stimulus's pixels depend on, hashed.
 
-use lacelab_render::{REALTIME_METHOD, RealtimeMethod, RenderPath};
+use lacelab_render::{ACCURATE_METHOD, REALTIME_METHOD, RealtimeMethod, RenderPath};
 use lacelab_session::{Experiment, Fabric};
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 
 use crate::BakeSettings;
 
-/// The content key of stimulus `index` (see the crate doc for what it covers); for the realtime
-/// path it covers the path's method too ([`REALTIME_METHOD`]), so a change that changes its
-/// frames re-bakes every realtime stimulus.
+/// The content key of stimulus `index` (see the crate doc for what it covers); it covers the
+/// path's method too ([`REALTIME_METHOD`], [`ACCURATE_METHOD`]), so a change that changes a
+/// path's frames re-bakes every stimulus it drew.
 pub fn content_key(
     experiment: &Experiment,
     index: usize,
@@ -35,6 +35,9 @@ pub fn content_key(
         /// whose keys are those of the bakes made before the realtime method was keyed.
         #[serde(skip_serializing_if = "Option::is_none")]
         realtime_method: Option<RealtimeMethod>,
+        /// The accurate path's method revision; absent for the realtime path.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        accurate_method: Option<u32>,
     }
     let key = Key {
         version: env!("CARGO_PKG_VERSION"),
@@ -51,6 +54,7 @@ pub fn content_key(
             "cpu"
         },
         realtime_method: (path == RenderPath::Realtime).then_some(REALTIME_METHOD),
+        accurate_method: (path == RenderPath::Accurate).then_some(ACCURATE_METHOD),
     };
     let json = serde_json::to_vec(&key).unwrap_or_default();
     let digest = Sha256::digest(&json);
@@ -104,7 +108,7 @@ mod tests {
     }
 
     #[test]
-    fn realtime_keys_change_with_the_method_and_accurate_keys_stay() {
+    fn keys_change_with_each_paths_method() {
         let experiment = lacelab_session::bundled::lace_curtain();
         let scene = "[cloth]\nwidth_m = 1.0\n";
         let adapter = "llvmpipe (Vulkan)";
@@ -117,10 +121,11 @@ mod tests {
             let key = |path| content_key(&experiment, index, scene, &settings, path, adapter);
             let old =
                 |path| key_without_method(&experiment, index, scene, &settings, path, adapter);
-            // A bake made before the method was keyed is stale on the realtime path (its frames
-            // came from the per-fragment tracing) and still current on the accurate path.
+            // A bake made before the methods were keyed is stale on both paths: the realtime
+            // frames came from the per-fragment tracing, the accurate ones had no curtain
+            // shadow.
             assert_ne!(key(RenderPath::Realtime), old(RenderPath::Realtime));
-            assert_eq!(key(RenderPath::Accurate), old(RenderPath::Accurate));
+            assert_ne!(key(RenderPath::Accurate), old(RenderPath::Accurate));
             // The fitted framing (the new default) is a different key: such bakes are redone.
             let fitted = BakeSettings::quick(&experiment);
             for path in [RenderPath::Realtime, RenderPath::Accurate] {
