@@ -5,7 +5,10 @@
 //! CAMERA is `fit`, `frontal`, `oblique` or `floor` (from the room's far corner, down onto the
 //! floor's sun patch and the curtain); the last frame of a 1 s draft simulation of the
 //! bundled curtain scene, the middle fabric, window-noon; SAMPLES supersamples per pixel axis
-//! (default 2). Prints the camera and the curtain's share of the frame.
+//! (default 2). Prints the camera and the curtain's share of the frame. With a fifth argument
+//! `realtime` it also draws the frame on the realtime path (`OUT-realtime.png`) and prints the
+//! mean luminance of both, and their mean difference, over the floor's sun patch (the pixels
+//! whose ray meets the floor where the sun reaches it through the window).
 
 #![allow(clippy::print_stdout, clippy::unwrap_used)]
 
@@ -80,4 +83,50 @@ fn main() {
     );
     println!("rendered in {:.1} s", t.elapsed().as_secs_f64());
     write_png(&out, w, h, &img.to_rgba8(&setup.display)).unwrap();
+    if args.get(4).map(String::as_str) != Some("realtime") {
+        return;
+    }
+    let ctx = lacelab_render::GpuContext::new().unwrap().expect("an adapter");
+    let mut renderer =
+        lacelab_render::RealtimeRenderer::new(&ctx, &setup, &Default::default()).unwrap();
+    let rt = renderer.render(&ctx, &mesh).unwrap();
+    let rt_out = out.with_file_name(format!(
+        "{}-realtime.png",
+        out.file_stem().unwrap().to_string_lossy()
+    ));
+    write_png(&rt_out, w, h, &rt.to_rgba8(&setup.display)).unwrap();
+    // The floor's sun patch as the room alone would light it (the curtain aside).
+    let room = setup.lighting.room.unwrap();
+    let lum = |c: DVec3| 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z;
+    let (mut n, mut sum_acc, mut sum_rt, mut sum_diff) = (0usize, 0.0, 0.0, 0.0);
+    for y in 0..h {
+        for x in 0..w {
+            let d = camera.ray(f64::from(x) + 0.5, f64::from(y) + 0.5, w, h);
+            if d.y >= 0.0 {
+                continue;
+            }
+            let t_floor = (room.floor_y_m - camera.position.y) / d.y;
+            let t_wall = if d.z < 0.0 {
+                (room.wall_z_m - camera.position.z) / d.z
+            } else {
+                f64::INFINITY
+            };
+            let hit = camera.position + d * t_floor;
+            if t_floor < t_wall && setup.lighting.sun_visible_from(hit + DVec3::Y * 1e-9) {
+                let (a, r) = (lum(img.get(x, y)), lum(rt.get(x, y)));
+                n += 1;
+                sum_acc += a;
+                sum_rt += r;
+                sum_diff += (a - r).abs();
+            }
+        }
+    }
+    let nf = n as f64;
+    println!(
+        "sun patch: {n} pixels; mean luminance accurate {:.4}, realtime {:.4}; mean |difference| \
+         {:.1} % of the accurate mean",
+        sum_acc / nf,
+        sum_rt / nf,
+        100.0 * sum_diff / sum_acc
+    );
 }
