@@ -141,7 +141,7 @@ impl Tracer<'_> {
             let s = self.surface(&hit, origin, dir);
             return self.shade(s.p, s.n, s.u, s.v, -dir, layer, rng);
         }
-        let gather = self.settings.lobe_samples.max(1);
+        let gather = 4 * self.settings.lobe_samples.max(1);
         self.room(origin, dir, true, gather, rng)
     }
 

@@ -86,7 +86,9 @@ fn main() {
     if args.get(4).map(String::as_str) != Some("realtime") {
         return;
     }
-    let ctx = lacelab_render::GpuContext::new().unwrap().expect("an adapter");
+    let ctx = lacelab_render::GpuContext::new()
+        .unwrap()
+        .expect("an adapter");
     let mut renderer =
         lacelab_render::RealtimeRenderer::new(&ctx, &setup, &Default::default()).unwrap();
     let rt = renderer.render(&ctx, &mesh).unwrap();
