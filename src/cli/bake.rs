@@ -32,7 +32,8 @@ pub struct Args {
     /// Light: window-noon, overcast, evening, or an equirectangular .hdr/.png sky.
     #[arg(long)]
     pub light: Option<String>,
-    /// Camera: fit (the default: framed to each stimulus's animation, or the scene's `[camera]`
+    /// Camera: fit (the default: framed to the scene's own animation, one camera for all its
+    /// stimuli, or the scene's `[camera]`
     /// table if it has one), frontal or oblique (the paper's framings, which replace the table).
     #[arg(long)]
     pub camera: Option<String>,

@@ -72,9 +72,8 @@ pub const DEFAULT_FOV_DEG: f64 = 42.0;
 /// beside the curtain stay in view.
 pub const FIT_FILL: f64 = 0.72;
 
-/// Grid the fitted framing snaps the bounding box out to, m: stimuli whose animations differ
-/// by less than this in extent get the very same camera, so a paired comparison of two of them
-/// does not also compare two framings.
+/// Grid the fitted framing snaps the bounding box out to, m: animations that differ by less
+/// than this in extent (another seed, a slightly different solve) get the very same camera.
 pub const FIT_SNAP_M: f64 = 0.05;
 
 /// Margin below the curtain's hem when the whole drop does not fit the frame, as a share of

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use lacelab_cloth::{AnimationCache, CacheWriter, Scene};
 use lacelab_render::{
-    Bounds, Camera, CurtainMesh, FabricSize, GpuContext, Lighting, RealtimeRenderer, RenderPath,
+    Camera, CurtainMesh, FabricSize, GpuContext, Lighting, RealtimeRenderer, RenderPath,
     SceneSetup, camera_from_scene, render_accurate, write_png,
 };
 use lacelab_session::Experiment;
@@ -16,7 +16,7 @@ use crate::error::io_err;
 use crate::manifest::{BakeSpeed, PathSpeed, read_entry, write_json, write_manifest, write_speed};
 use crate::{
     BakeError, BakeScope, BakeSettings, Manifest, StimulusEntry, content_key, fabric_look, room_of,
-    simulate, stimulus_scene, write_preview,
+    simulate, stimulus_camera, stimulus_scene, write_preview,
 };
 
 /// Wall time of one stimulus baked in this run, s. Kept out of the written files, which depend
@@ -118,6 +118,8 @@ pub fn bake_shard(
     // setup: its LUT, prefiltered environment and pipelines are a second or more of CPU time.
     let mut kept: Option<KeptRenderer> = None;
     let total = experiment.stimuli().len();
+    // The camera of each scene text met so far.
+    let mut cameras: Vec<(String, Camera)> = Vec::new();
     let mut outcome = BakeOutcome {
         manifest: Manifest {
             lacelab_version: env!("CARGO_PKG_VERSION").into(),
@@ -171,9 +173,18 @@ pub fn bake_shard(
             continue;
         }
         let scene = Scene::from_toml_str(&scene_text, &scene_path.display().to_string())?;
-        let scene_camera = camera_from_scene(&scene_text, &scene_path)?;
+        // One camera per scene (its fitted framing simulates the scene once).
+        let camera = match cameras.iter().find(|(text, _)| *text == scene_text) {
+            Some((_, camera)) => *camera,
+            None => {
+                let scene_camera = camera_from_scene(&scene_text, &scene_path)?;
+                let camera = stimulus_camera(&scene, scene_camera, settings)?;
+                cameras.push((scene_text.clone(), camera));
+                camera
+            }
+        };
         let job = StimulusJob {
-            scene_camera,
+            camera,
             setup_key: (stimulus.fabric.clone(), scene_text.clone()),
             experiment,
             index,
@@ -246,9 +257,9 @@ impl<'a> Renderer<'a> {
 }
 
 /// A realtime renderer and what its scene setup was made from: the fabric's name and the cloth
-/// scene's text (the bake's settings are the same for every stimulus), and the camera (fitted
-/// to each stimulus's animation, so stimuli whose boxes snap alike share it). A stimulus's own
-/// scene differs from its file only in mechanics and seed, which the setup does not use.
+/// scene's text (the bake's settings are the same for every stimulus, and so is the camera of
+/// one scene; it is compared all the same). A stimulus's own scene differs from its file only in
+/// mechanics and seed, which the setup does not use.
 struct KeptRenderer {
     setup_key: (String, String),
     camera: Camera,
@@ -263,8 +274,8 @@ struct StimulusJob<'a> {
     index: usize,
     /// The stimulus's own cloth scene ([`stimulus_scene`]).
     scene: Scene,
-    /// The scene file's `[camera]` table, if any.
-    scene_camera: Option<Camera>,
+    /// The camera of its scene ([`stimulus_camera`]).
+    camera: Camera,
     key: String,
     settings: &'a BakeSettings,
     renderer: Renderer<'a>,
@@ -337,9 +348,8 @@ impl StimulusJob<'_> {
         Ok((entry, timing))
     }
 
-    /// The scene the renderer draws: the stimulus's room, light, camera (framing `bounds`, the
-    /// box of its whole animation) and fabric.
-    fn setup(&self, bounds: &Bounds) -> Result<SceneSetup, BakeError> {
+    /// The scene the renderer draws: the stimulus's room, light, camera and fabric.
+    fn setup(&self) -> Result<SceneSetup, BakeError> {
         let stimulus = &self.experiment.stimuli()[self.index];
         let fabric =
             self.experiment
@@ -354,14 +364,7 @@ impl StimulusJob<'_> {
         let settings = self.settings;
         Ok(SceneSetup {
             lighting: Lighting::from_arg(&settings.light, room_of(&self.scene))?,
-            camera: settings.camera.camera(
-                self.scene_camera,
-                bounds,
-                self.scene.top_m,
-                self.scene.length_m,
-                settings.width,
-                settings.height,
-            ),
+            camera: self.camera,
             look: fabric_look(fabric, settings.pattern_tile_m)?,
             width: settings.width,
             height: settings.height,
@@ -378,7 +381,7 @@ impl StimulusJob<'_> {
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Vec<Vec<u8>>, BakeError> {
         let settings = self.settings;
-        let setup = self.setup(&Bounds::of_animation(cache))?;
+        let setup = self.setup()?;
         let size = FabricSize {
             width_m: self.scene.width_m,
             length_m: self.scene.length_m,

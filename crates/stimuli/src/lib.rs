@@ -46,7 +46,7 @@ pub use frame::{decode_frame, read_frame};
 pub use key::content_key;
 pub use manifest::{BakeSpeed, Manifest, PathSpeed, StimulusEntry};
 pub use preview::write_preview;
-pub use scene::{fabric_look, room_of, simulate, stimulus_scene};
+pub use scene::{fabric_look, room_of, simulate, stimulus_camera, stimulus_scene};
 pub use settings::BakeSettings;
 pub use shard::{BakeScope, Shard};
 pub use tradeoff::{AccurateRow, RealtimeRow, RenderTradeoff, render_tradeoff};

@@ -5,10 +5,10 @@ use lacelab_cloth::{
     AnimationCache, BEND_KES_TO_NM, CacheFrame, CacheHeader, Preset, SHEAR_KES_TO_N_M_RAD, Scene,
     step, vertex_normals,
 };
-use lacelab_render::{FabricLook, LacePattern, Motif, Room};
+use lacelab_render::{Bounds, Camera, CameraChoice, FabricLook, LacePattern, Motif, Room};
 use lacelab_session::{Experiment, Fabric};
 
-use crate::BakeError;
+use crate::{BakeError, BakeSettings};
 
 /// A stimulus's cloth scene: `base` with the stimulus's bend (the fabric's warp/weft ratio
 /// kept), shear, its fabric's areal density and its seed.
@@ -101,4 +101,34 @@ pub fn simulate(scene: &Scene, preset: Preset, loop_s: f64) -> Result<AnimationC
         });
     }
     Ok(AnimationCache { header, frames })
+}
+
+/// The camera every stimulus drawn in `scene` is drawn with: `settings.camera`, where `fit` (the
+/// default) is the scene file's `[camera]` table if it has one (`scene_camera`), else
+/// [`Camera::fit`] to the bounding box of the scene's own animation (its file's fabric and seed,
+/// simulated at the bake's cloth preset and loop) — one framing for all of an experiment's
+/// stimuli of that scene, so that a paired comparison does not also compare two framings
+/// (framed each to its own animation, the bundled experiment's eight stimuli got eight cameras,
+/// 1.61 to 1.87 m from the curtain). It depends only on the scene text and the settings, which
+/// every content key covers.
+pub fn stimulus_camera(
+    scene: &Scene,
+    scene_camera: Option<Camera>,
+    settings: &BakeSettings,
+) -> Result<Camera, BakeError> {
+    let bounds = match (settings.camera, scene_camera) {
+        (CameraChoice::Fit, None) => {
+            Bounds::of_animation(&simulate(scene, settings.cloth_preset, settings.loop_s)?)
+        }
+        // Not used by the other choices.
+        _ => Bounds::hanging(scene.top_m, scene.length_m, scene.width_m),
+    };
+    Ok(settings.camera.camera(
+        scene_camera,
+        &bounds,
+        scene.top_m,
+        scene.length_m,
+        settings.width,
+        settings.height,
+    ))
 }

@@ -21,7 +21,8 @@ pub struct BakeSettings {
     pub path: RenderPath,
     /// A light preset name or an equirectangular image path.
     pub light: String,
-    /// The framing: fitted to each stimulus's animation (the default; a scene file's
+    /// The framing: fitted to the scene's own animation, one camera for all its stimuli
+    /// ([`crate::stimulus_camera`]; the default; a scene file's
     /// `[camera]` table replaces it), a named preset, or a custom camera.
     pub camera: CameraChoice,
     pub display: Display,

@@ -1,5 +1,6 @@
-//! The default framing on simulated animations of the bundled experiment: every frame's curtain
-//! spans at least 60 % of the frame's width and height; the paper's presets stay by name; a
+//! The default framing on simulated animations of the bundled experiment: one camera for every
+//! stimulus of the scene, and every frame's curtain spans at least 60 % of the frame's width and
+//! height; the paper's presets stay by name; a
 //! scene's `[camera]` table is used; and bakes made with the old default camera are redone.
 
 #![allow(clippy::print_stdout)]
@@ -8,9 +9,9 @@ use std::path::{Path, PathBuf};
 
 use glam::DVec3;
 use lacelab_cloth::{Preset, Scene};
-use lacelab_render::{AccurateSettings, Bounds, Camera, CameraChoice, RenderPath};
+use lacelab_render::{AccurateSettings, Camera, CameraChoice, RenderPath};
 use lacelab_session::Experiment;
-use lacelab_stimuli::{BakeSettings, bake, simulate, stimulus_scene};
+use lacelab_stimuli::{BakeSettings, bake, simulate, stimulus_camera, stimulus_scene};
 
 fn experiment_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/lace-curtain")
@@ -24,18 +25,34 @@ fn frame_points(frame: &lacelab_cloth::CacheFrame) -> impl Iterator<Item = DVec3
 }
 
 #[test]
-fn the_fitted_camera_frames_every_frame_of_a_simulated_curtain() {
+fn the_fitted_camera_frames_every_frame_of_every_stimulus() {
     let dir = experiment_dir();
     let experiment = Experiment::load_dir(&dir).expect("experiment");
-    // The stiffest and the most flexible stimulus swing least and most.
-    for index in [0, experiment.stimuli().len() - 1] {
-        let name = experiment.stimuli()[index].scene.clone().expect("scene");
-        let base = Scene::load(&dir.join(name)).expect("scene");
-        let scene = stimulus_scene(&experiment, index, &base).expect("stimulus scene");
-        let cache = simulate(&scene, Preset::Draft, 1.0).expect("simulate");
-        let bounds = Bounds::of_animation(&cache);
-        for (w, h) in [(640, 480), (160, 120), (1280, 720)] {
-            let cam = CameraChoice::Fit.camera(None, &bounds, scene.top_m, scene.length_m, w, h);
+    let name = experiment.stimuli()[0].scene.clone().expect("scene");
+    assert!(
+        experiment
+            .stimuli()
+            .iter()
+            .all(|s| s.scene.as_ref() == Some(&name))
+    );
+    let base = Scene::load(&dir.join(name)).expect("scene");
+    let caches: Vec<_> = (0..experiment.stimuli().len())
+        .map(|index| {
+            let scene = stimulus_scene(&experiment, index, &base).expect("stimulus scene");
+            simulate(&scene, Preset::Draft, 1.0).expect("simulate")
+        })
+        .collect();
+    for (w, h) in [(640, 480), (160, 120), (1280, 720)] {
+        // One camera for all the stimuli of the scene, as the bake draws them.
+        let settings = BakeSettings {
+            cloth_preset: Preset::Draft,
+            loop_s: 1.0,
+            width: w,
+            height: h,
+            ..BakeSettings::quick(&experiment)
+        };
+        let cam = stimulus_camera(&base, None, &settings).expect("camera");
+        for (index, cache) in caches.iter().enumerate() {
             let mut worst: (f64, f64) = (1.0, 1.0);
             let mut widest: f64 = 0.0;
             for frame in &cache.frames {
@@ -54,14 +71,22 @@ fn the_fitted_camera_frames_every_frame_of_a_simulated_curtain() {
                 worst.0,
                 worst.1
             );
-            // The room beside it stays in view.
-            assert!(widest < 0.9, "{w}×{h}: {widest:.3}");
-            // The paper's frontal framing shows the whole drop and much room: by name still.
-            let frontal =
-                CameraChoice::Frontal.camera(None, &bounds, scene.top_m, scene.length_m, w, h);
-            let (fx, _) = frontal.coverage(bounds.corners(), w, h);
-            assert!(fx < 0.6, "frontal {fx}");
+            // The room beside it stays in view: even billowing toward the camera it never
+            // spans the whole width (the rod's plane spans 72 %).
+            assert!(widest < 0.98, "{w}×{h}: {widest:.3}");
         }
+        // The paper's frontal framing shows the whole drop and much room: by name still.
+        let frontal = stimulus_camera(
+            &base,
+            None,
+            &BakeSettings {
+                camera: CameraChoice::Frontal,
+                ..settings.clone()
+            },
+        )
+        .expect("camera");
+        let (fx, _) = frontal.coverage(frame_points(&caches[0].frames[0]), w, h);
+        assert!(fx < 0.6, "frontal {fx}");
     }
 }
 
