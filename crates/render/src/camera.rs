@@ -193,10 +193,10 @@ impl Camera {
     /// The default framing: square on to the curtain from the room, looking level, as close as
     /// makes the back face of the box `bounds` (snapped out to [`FIT_SNAP_M`]) fill
     /// [`FIT_FILL`] of the frame's width — or of its height, where that is reached first — at
-    /// this aspect ratio. Where the
-    /// whole drop then fits, it is centred; else the hem sits just above the frame's bottom and
-    /// the top is cropped (a 1.2 m × 2 m curtain at 4:3 cannot fill 60 % of the width with its
-    /// whole drop in view). The wall and window beside it stay in view.
+    /// this aspect ratio. Where the whole drop then fits, it is centred; else the hem sits just
+    /// above the frame's bottom and the top is cropped (a 1.2 m × 2 m curtain at 4:3 cannot fill
+    /// 60 % of the width with its whole drop in view). The wall and window beside it stay in
+    /// view.
     pub fn fit(bounds: &Bounds, width: u32, height: u32) -> Camera {
         let b = bounds.snapped(FIT_SNAP_M);
         let fov = DEFAULT_FOV_DEG;
