@@ -6,8 +6,8 @@ use std::time::Instant;
 
 use lacelab_cloth::{AnimationCache, CacheWriter, Scene};
 use lacelab_render::{
-    CurtainMesh, FabricSize, GpuContext, Lighting, RealtimeRenderer, RenderPath, SceneSetup,
-    render_accurate, write_png,
+    Camera, CurtainMesh, FabricSize, GpuContext, Lighting, RealtimeRenderer, RenderPath,
+    SceneSetup, camera_from_scene, render_accurate, write_png,
 };
 use lacelab_session::Experiment;
 
@@ -16,7 +16,7 @@ use crate::error::io_err;
 use crate::manifest::{BakeSpeed, PathSpeed, read_entry, write_json, write_manifest, write_speed};
 use crate::{
     BakeError, BakeScope, BakeSettings, Manifest, StimulusEntry, content_key, fabric_look, room_of,
-    simulate, stimulus_scene, write_preview,
+    simulate, stimulus_camera, stimulus_scene, write_preview,
 };
 
 /// Wall time of one stimulus baked in this run, s. Kept out of the written files, which depend
@@ -118,6 +118,8 @@ pub fn bake_shard(
     // setup: its LUT, prefiltered environment and pipelines are a second or more of CPU time.
     let mut kept: Option<KeptRenderer> = None;
     let total = experiment.stimuli().len();
+    // The camera of each scene text met so far.
+    let mut cameras: Vec<(String, Camera)> = Vec::new();
     let mut outcome = BakeOutcome {
         manifest: Manifest {
             lacelab_version: env!("CARGO_PKG_VERSION").into(),
@@ -171,7 +173,18 @@ pub fn bake_shard(
             continue;
         }
         let scene = Scene::from_toml_str(&scene_text, &scene_path.display().to_string())?;
+        // One camera per scene (its fitted framing simulates the scene once).
+        let camera = match cameras.iter().find(|(text, _)| *text == scene_text) {
+            Some((_, camera)) => *camera,
+            None => {
+                let scene_camera = camera_from_scene(&scene_text, &scene_path)?;
+                let camera = stimulus_camera(&scene, scene_camera, settings)?;
+                cameras.push((scene_text.clone(), camera));
+                camera
+            }
+        };
         let job = StimulusJob {
+            camera,
             setup_key: (stimulus.fabric.clone(), scene_text.clone()),
             experiment,
             index,
@@ -244,10 +257,12 @@ impl<'a> Renderer<'a> {
 }
 
 /// A realtime renderer and what its scene setup was made from: the fabric's name and the cloth
-/// scene's text (the bake's settings are the same for every stimulus). A stimulus's own scene
-/// differs from its file only in mechanics and seed, which the setup does not use.
+/// scene's text (the bake's settings are the same for every stimulus, and so is the camera of
+/// one scene; it is compared all the same). A stimulus's own scene differs from its file only in
+/// mechanics and seed, which the setup does not use.
 struct KeptRenderer {
     setup_key: (String, String),
+    camera: Camera,
     renderer: RealtimeRenderer,
 }
 
@@ -259,6 +274,8 @@ struct StimulusJob<'a> {
     index: usize,
     /// The stimulus's own cloth scene ([`stimulus_scene`]).
     scene: Scene,
+    /// The camera of its scene ([`stimulus_camera`]).
+    camera: Camera,
     key: String,
     settings: &'a BakeSettings,
     renderer: Renderer<'a>,
@@ -347,9 +364,7 @@ impl StimulusJob<'_> {
         let settings = self.settings;
         Ok(SceneSetup {
             lighting: Lighting::from_arg(&settings.light, room_of(&self.scene))?,
-            camera: settings
-                .camera
-                .camera(self.scene.top_m, self.scene.length_m),
+            camera: self.camera,
             look: fabric_look(fabric, settings.pattern_tile_m)?,
             width: settings.width,
             height: settings.height,
@@ -373,9 +388,13 @@ impl StimulusJob<'_> {
         };
         let mut realtime = match self.renderer {
             Renderer::Realtime(ctx) => {
-                if kept.as_ref().is_none_or(|k| k.setup_key != self.setup_key) {
+                if kept
+                    .as_ref()
+                    .is_none_or(|k| k.setup_key != self.setup_key || k.camera != setup.camera)
+                {
                     *kept = Some(KeptRenderer {
                         setup_key: self.setup_key.clone(),
+                        camera: setup.camera,
                         renderer: RealtimeRenderer::new(ctx, &setup, &settings.realtime)?,
                     });
                 }
