@@ -806,8 +806,9 @@ impl RealtimeRenderer {
                 (c.distance_squared(self.camera_position), k)
             })
             .collect();
-        // Farthest first; ties by index so the order is deterministic.
-        order.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        // Farthest first; ties by index, so no two keys are equal and the unstable sort's
+        // order is deterministic.
+        order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
         let indices: Vec<u32> = order.iter().flat_map(|&(_, k)| mesh.triangles[k]).collect();
         let write = |slot: &mut Option<(wgpu::Buffer, usize)>,
                      bytes: &[u8],
