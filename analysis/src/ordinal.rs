@@ -70,10 +70,23 @@ impl Link {
     }
 
     /// f′(x).
+    #[cfg(test)]
     fn dpdf(self, x: f64) -> f64 {
+        self.pdf_and_slope(x).1
+    }
+
+    /// (f(x), f′(x)) from one evaluation of the exponential(s) they share.
+    fn pdf_and_slope(self, x: f64) -> (f64, f64) {
         match self {
-            Link::Probit => -x * self.pdf(x),
-            Link::Logit => self.pdf(x) * (self.cdf(-x) - self.cdf(x)),
+            Link::Probit => {
+                let f = self.pdf(x);
+                (f, -x * f)
+            }
+            Link::Logit => {
+                let (up, down) = (self.cdf(x), self.cdf(-x));
+                let f = up * down;
+                (f, f * (down - up))
+            }
         }
     }
 
@@ -272,6 +285,49 @@ pub(crate) struct Cell {
 /// The category probability F(θ_c − η) − F(θ_{c−1} − η) of category `cat`, computed in the tail
 /// where it keeps its digits, with the derivatives of its logarithm.
 pub(crate) fn cell(link: Link, theta: &[f64], cat: usize, eta: f64) -> Cell {
+    let CellParts { p, fu, gu, fl, gl } = cell_parts(link, theta, cat, eta);
+    // Derivatives of p with respect to (θ_upper, θ_lower, η).
+    let dp = [fu, -fl, -(fu - fl)];
+    let d2p = [[gu, 0.0, -gu], [0.0, -gl, gl], [-gu, gl, gu - gl]];
+    let mut grad = [0.0; 3];
+    let mut hess = [[0.0; 3]; 3];
+    for a in 0..3 {
+        grad[a] = dp[a] / p;
+        for b in 0..3 {
+            hess[a][b] = d2p[a][b] / p - dp[a] * dp[b] / (p * p);
+        }
+    }
+    Cell {
+        logp: log_of(p),
+        grad,
+        hess,
+    }
+}
+
+/// The η entries of [`cell`] alone — (log P, ∂/∂η, ∂²/∂η²) — which is all a participant's
+/// random effect needs, at a fraction of the cost of the full 3 × 3 Hessian.
+pub(crate) fn cell_eta(link: Link, theta: &[f64], cat: usize, eta: f64) -> (f64, f64, f64) {
+    let CellParts { p, fu, gu, fl, gl } = cell_parts(link, theta, cat, eta);
+    let dp = -(fu - fl);
+    let grad = dp / p;
+    (log_of(p), grad, (gu - gl) / p - grad * grad)
+}
+
+fn log_of(p: f64) -> f64 {
+    if p > 0.0 { p.ln() } else { f64::NEG_INFINITY }
+}
+
+/// P of a category and the density and its slope at its two bounds (zero where a bound is
+/// infinite).
+struct CellParts {
+    p: f64,
+    fu: f64,
+    gu: f64,
+    fl: f64,
+    gl: f64,
+}
+
+fn cell_parts(link: Link, theta: &[f64], cat: usize, eta: f64) -> CellParts {
     let upper = theta.get(cat).map(|t| t - eta);
     let lower = if cat == 0 {
         None
@@ -290,24 +346,9 @@ pub(crate) fn cell(link: Link, theta: &[f64], cat: usize, eta: f64) -> Cell {
         }
         (None, None) => 1.0,
     };
-    let (fu, gu) = upper.map_or((0.0, 0.0), |u| (link.pdf(u), link.dpdf(u)));
-    let (fl, gl) = lower.map_or((0.0, 0.0), |l| (link.pdf(l), link.dpdf(l)));
-    // Derivatives of p with respect to (θ_upper, θ_lower, η).
-    let dp = [fu, -fl, -(fu - fl)];
-    let d2p = [[gu, 0.0, -gu], [0.0, -gl, gl], [-gu, gl, gu - gl]];
-    let mut grad = [0.0; 3];
-    let mut hess = [[0.0; 3]; 3];
-    for a in 0..3 {
-        grad[a] = dp[a] / p;
-        for b in 0..3 {
-            hess[a][b] = d2p[a][b] / p - dp[a] * dp[b] / (p * p);
-        }
-    }
-    Cell {
-        logp: if p > 0.0 { p.ln() } else { f64::NEG_INFINITY },
-        grad,
-        hess,
-    }
+    let (fu, gu) = upper.map_or((0.0, 0.0), |u| link.pdf_and_slope(u));
+    let (fl, gl) = lower.map_or((0.0, 0.0), |l| link.pdf_and_slope(l));
+    CellParts { p, fu, gu, fl, gl }
 }
 
 /// Log-likelihood, gradient and Hessian of the fixed-effect model, with an optional location
@@ -573,6 +614,31 @@ pub(crate) fn n_components(data: &PairedData) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_eta_entries_of_a_cell_are_its_derivatives_in_eta() {
+        let theta = [-1.2, -0.3, 0.4, 1.5];
+        for link in [Link::Probit, Link::Logit] {
+            for cat in 0..=theta.len() {
+                for eta in [-7.0, -1.1, 0.0, 0.35, 2.9, 8.0] {
+                    let full = cell(link, &theta, cat, eta);
+                    let (logp, grad, hess) = cell_eta(link, &theta, cat, eta);
+                    assert_eq!(logp, full.logp);
+                    assert_eq!(grad, full.grad[2]);
+                    let tol = 1e-12 * (1.0 + full.hess[2][2].abs());
+                    assert!((hess - full.hess[2][2]).abs() <= tol, "{link} {cat} {eta}");
+                    // And against central differences of log P.
+                    let h = 1e-5;
+                    let at = |e: f64| cell(link, &theta, cat, e).logp;
+                    let num = (at(eta + h) - at(eta - h)) / (2.0 * h);
+                    assert!(
+                        (num - grad).abs() < 1e-6 * (1.0 + grad.abs()),
+                        "{link} {cat} {eta}"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn links_match_their_closed_forms() {

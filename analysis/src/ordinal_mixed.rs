@@ -23,7 +23,7 @@
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
 use crate::error::AnalysisError;
-use crate::ordinal::{Layout, Link, NewtonFit, PairedData, cell, start_values};
+use crate::ordinal::{Layout, Link, NewtonFit, PairedData, cell_eta, start_values};
 
 /// How the integral over each participant's effect is approximated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -199,6 +199,8 @@ impl<'a> Mixed<'a> {
     }
 
     /// The random part of η of one observation: (index in u_p, coefficient) pairs.
+    ///
+    /// Only the first [`Mixed::design_len`] entries are used: the location effect has one.
     fn design(&self, sigmas: &[f64], o: &crate::ordinal::PairedObs) -> [(usize, f64); 3] {
         match self.effects {
             Effects::Location => [(0, sigmas[0]), (0, 0.0), (0, 0.0)],
@@ -210,6 +212,15 @@ impl<'a> Mixed<'a> {
             Effects::ScaleValues { location: false } => {
                 [(o.first, sigmas[0]), (o.second, -sigmas[0]), (0, 0.0)]
             }
+        }
+    }
+
+    /// How many entries of [`Mixed::design`] an observation's random part has.
+    fn design_len(&self) -> usize {
+        match self.effects {
+            Effects::Location => 1,
+            Effects::ScaleValues { location: true } => 3,
+            Effects::ScaleValues { location: false } => 2,
         }
     }
 
@@ -225,17 +236,20 @@ impl<'a> Mixed<'a> {
         let mut v = 0.0;
         let mut d1 = DVector::zeros(q);
         let mut d2 = DMatrix::zeros(q, q);
+        let n = self.design_len();
         for &k in &self.groups[group] {
             let o = &self.data.obs[k];
             let (theta, cat, _) = self.layout.thresholds(params, o);
             let z = self.design(sigmas, o);
+            let z = &z[..n];
             let random: f64 = z.iter().map(|&(i, c)| c * u[i]).sum();
-            let c = cell(self.link, theta, cat, self.layout.eta(params, o) + random);
-            v += c.logp;
-            for &(i, ci) in &z {
-                d1[i] += ci * c.grad[2];
-                for &(j, cj) in &z {
-                    d2[(i, j)] += ci * cj * c.hess[2][2];
+            let (logp, grad, hess) =
+                cell_eta(self.link, theta, cat, self.layout.eta(params, o) + random);
+            v += logp;
+            for &(i, ci) in z {
+                d1[i] += ci * grad;
+                for &(j, cj) in z {
+                    d2[(i, j)] += ci * cj * hess;
                 }
             }
         }
@@ -533,7 +547,7 @@ fn bfgs(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ordinal::PairedObs;
+    use crate::ordinal::{PairedObs, cell};
 
     /// Ratings in 3 categories of 3 stimuli by 3 participants, 8 judgements each.
     fn small_data() -> PairedData {
