@@ -198,29 +198,22 @@ impl<'a> Mixed<'a> {
         })
     }
 
-    /// The random part of η of one observation: (index in u_p, coefficient) pairs.
-    ///
-    /// Only the first [`Mixed::design_len`] entries are used: the location effect has one.
-    fn design(&self, sigmas: &[f64], o: &crate::ordinal::PairedObs) -> [(usize, f64); 3] {
+    /// The random part of η of one observation: (index in u_p, coefficient) pairs, of which the
+    /// first `len` are used (the location effect has one, the scale values two or three).
+    fn design(&self, sigmas: &[f64], o: &crate::ordinal::PairedObs) -> ([(usize, f64); 3], usize) {
         match self.effects {
-            Effects::Location => [(0, sigmas[0]), (0, 0.0), (0, 0.0)],
-            Effects::ScaleValues { location: true } => [
-                (0, sigmas[0]),
-                (1 + o.first, sigmas[1]),
-                (1 + o.second, -sigmas[1]),
-            ],
+            Effects::Location => ([(0, sigmas[0]), (0, 0.0), (0, 0.0)], 1),
+            Effects::ScaleValues { location: true } => (
+                [
+                    (0, sigmas[0]),
+                    (1 + o.first, sigmas[1]),
+                    (1 + o.second, -sigmas[1]),
+                ],
+                3,
+            ),
             Effects::ScaleValues { location: false } => {
-                [(o.first, sigmas[0]), (o.second, -sigmas[0]), (0, 0.0)]
+                ([(o.first, sigmas[0]), (o.second, -sigmas[0]), (0, 0.0)], 2)
             }
-        }
-    }
-
-    /// How many entries of [`Mixed::design`] an observation's random part has.
-    fn design_len(&self) -> usize {
-        match self.effects {
-            Effects::Location => 1,
-            Effects::ScaleValues { location: true } => 3,
-            Effects::ScaleValues { location: false } => 2,
         }
     }
 
@@ -236,12 +229,11 @@ impl<'a> Mixed<'a> {
         let mut v = 0.0;
         let mut d1 = DVector::zeros(q);
         let mut d2 = DMatrix::zeros(q, q);
-        let n = self.design_len();
         for &k in &self.groups[group] {
             let o = &self.data.obs[k];
             let (theta, cat, _) = self.layout.thresholds(params, o);
-            let z = self.design(sigmas, o);
-            let z = &z[..n];
+            let (z, len) = self.design(sigmas, o);
+            let z = &z[..len];
             let random: f64 = z.iter().map(|&(i, c)| c * u[i]).sum();
             let (logp, grad, hess) =
                 cell_eta(self.link, theta, cat, self.layout.eta(params, o) + random);
