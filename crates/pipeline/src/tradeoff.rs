@@ -829,10 +829,15 @@ fn markdown_render(s: &mut String, r: &lacelab_stimuli::RenderTradeoff) {
         let d = &row.difference;
         let _ = writeln!(
             s,
-            "| realtime | LUT {}² ({} B), MSAA {} | {:.3} (+{:.2} setup) | {} | {} | {} | {:.2} | {:.0} |",
+            "| realtime | LUT {}² ({} B), MSAA {}, shadow map {} | {:.3} (+{:.2} setup) | {} | {} | {} | {:.2} | {:.0} |",
             row.lut_size,
             row.lut_bytes,
             row.msaa,
+            if row.shadow_map == 0 {
+                "off".to_string()
+            } else {
+                format!("{}²", row.shadow_map)
+            },
             row.seconds_per_frame,
             row.setup_s,
             pct(d.mean_relative_linear),
@@ -850,6 +855,30 @@ fn markdown_render(s: &mut String, r: &lacelab_stimuli::RenderTradeoff) {
             s,
             "1280×720 accurate frame at 1×1 spp, 1 lobe sample: {:.2} s.",
             t
+        );
+    }
+    if let Some(t) = &r.tiled {
+        let _ = writeln!(
+            s,
+            "
+Accurate path at the bake's settings ({}×{}, {}×{} spp, {} lobe samples), 16×16              tiles: {:.2} s per frame on 1 thread, {:.2} s on {} ({:.2}× faster){}.",
+            t.width,
+            t.height,
+            t.samples_per_axis,
+            t.samples_per_axis,
+            t.lobe_samples,
+            t.one_thread_s,
+            t.all_threads_s,
+            t.threads,
+            t.one_thread_s / t.all_threads_s,
+            match t.realtime_s {
+                Some(rt) => format!(
+                    "; the realtime frame at that size takes {:.3} s, {:.0}× less than the tiled accurate one",
+                    rt,
+                    t.all_threads_s / rt
+                ),
+                None => String::new(),
+            }
         );
     }
 }

@@ -260,6 +260,14 @@ pub(crate) fn transmitted_fraction(mu_o: f64, width: f64, f: impl Fn(DVec3, DVec
     sum
 }
 
+/// The yarn's transmitted fraction of light arriving at |cosθi| = `mu`: ∫ f_y(wi, wo)|cosθo| dωo
+/// over the far side, the share of a sunbeam on the yarn that it scatters on through the fabric
+/// (the same warped quadrature with the roles of the two directions exchanged).
+pub(crate) fn yarn_transmittance_from(look: &FabricLook, mu: f64) -> f64 {
+    let width = lobe_width(&look.btdf).min(0.5);
+    transmitted_fraction(mu, width, |far, near| look.yarn_btdf(near, far))
+}
+
 impl ShadingTables {
     /// Tables of `look` whose transmission total comes from `lut`.
     pub fn new(look: &FabricLook, lut: &BtdfLut) -> Self {
@@ -357,6 +365,35 @@ mod tests {
                 assert!(
                     (q / exact - 1.0).abs() < 2e-3,
                     "g {g_spec} μ {mu}: {q} vs {exact}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn yarn_transmittance_from_an_incidence_matches_brute_force_quadrature() {
+        // A midpoint rule over the far hemisphere in cos θ (fine enough for lobes of g ≤ 0.9;
+        // narrower ones fall between its rings near the pole).
+        for g_spec in [0.5, 0.85, 0.9] {
+            let l = look(g_spec);
+            for mu in [1.0f64, 0.7, 0.3] {
+                let wi = DVec3::new((1.0 - mu * mu).sqrt(), 0.0, mu);
+                let (n_t, n_p) = (2000, 400);
+                let mut sum = 0.0;
+                for i in 0..n_t {
+                    let c = (i as f64 + 0.5) / n_t as f64;
+                    let s = (1.0 - c * c).sqrt();
+                    for j in 0..n_p {
+                        let phi = 2.0 * PI * (j as f64 + 0.5) / n_p as f64;
+                        let wo = DVec3::new(s * phi.cos(), s * phi.sin(), -c);
+                        sum += l.yarn_btdf(wi, wo) * c;
+                    }
+                }
+                let brute = sum / n_t as f64 * (2.0 * PI / n_p as f64);
+                let q = yarn_transmittance_from(&l, mu);
+                assert!(
+                    (q / brute - 1.0).abs() < 3e-3,
+                    "g {g_spec} μ {mu}: {q} vs {brute}"
                 );
             }
         }

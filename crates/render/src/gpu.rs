@@ -1,33 +1,42 @@
 //! The realtime path on wgpu: pipelines built once per scene setup, per-frame curtain geometry
 //! passed in, the frame read back as linear radiance.
 //!
-//! Pass 1 draws the room (window, sky, sun disc, wall, floor) by casting the camera ray per
-//! pixel with the same room trace as the CPU. Pass 2 draws the curtain's triangles sorted back
-//! to front, blended as `colour + destination · hole`, so a hole shows what lies behind it
-//! (further folds, then the room) attenuated by its straight-through transmittance. Both into a
-//! 4× multisampled Rgba16Float target, resolved and read back.
+//! First, with a sun, the curtain's transmittance shadow map is drawn from the sun (shadow.rs).
+//! Then a compute pass traces the lobe means behind the fabric per vertex. Pass 1 draws the
+//! room (window, sky, sun disc, wall, floor with its shadowed sun patch) by casting the camera
+//! ray per pixel with the same room trace as the CPU. Pass 2 draws the curtain's triangles
+//! sorted back to front, blended as `colour + destination · hole`, so a hole shows what lies
+//! behind it (further folds, then the room) attenuated by its straight-through transmittance.
+//! Both into a 4× multisampled Rgba16Float target, resolved and read back.
 
 use std::sync::mpsc;
 
 use glam::DVec3;
 use lacelab_btdf::BtdfLut;
+use rayon::prelude::*;
 use wgpu::util::DeviceExt;
 
 use crate::color::Display;
 use crate::envmap::{
     CubeMap, PrefilterSettings, PrefilteredEnvironment, ShadingTables, TABLE_SIZE,
+    yarn_transmittance_from,
 };
 use crate::error::RenderError;
 use crate::mesh::CurtainMesh;
 use crate::scene::{LinearImage, SceneSetup};
+use crate::shadow::{self, ShadowMap, ShadowParams, Spread};
 
 /// The realtime path's method, for content keys: a revision raised whenever a change to the
 /// path (on the CPU or in its shader) changes its frames, and the shader's source, so that a
 /// frame drawn by an earlier method is never taken for one drawn by this one. Revision 2 traces
-/// the lobes behind the fabric once per vertex (`cs_lobes`) instead of once per fragment.
+/// the lobes behind the fabric once per vertex (`cs_lobes`) instead of once per fragment;
+/// revision 3 adds the curtain's sun shadow (shadow.rs).
 pub const REALTIME_METHOD: RealtimeMethod = RealtimeMethod {
-    revision: 2,
-    shader: include_str!("shaders/curtain.wgsl"),
+    revision: 3,
+    shader: concat!(
+        include_str!("shaders/curtain.wgsl"),
+        include_str!("shaders/shadow.wgsl")
+    ),
 };
 
 /// See [`REALTIME_METHOD`].
@@ -88,6 +97,13 @@ pub struct RealtimeSettings {
     /// Multisample count: 1 or 4.
     pub msaa: u32,
     pub prefilter: PrefilterSettings,
+    /// Texels per side of the sun's shadow map of the curtain; 0 draws no shadow.
+    #[serde(default = "default_shadow_map")]
+    pub shadow_map: u32,
+}
+
+fn default_shadow_map() -> u32 {
+    1024
 }
 
 impl Default for RealtimeSettings {
@@ -96,6 +112,7 @@ impl Default for RealtimeSettings {
             lut_size: 128,
             msaa: 4,
             prefilter: PrefilterSettings::default(),
+            shadow_map: default_shadow_map(),
         }
     }
 }
@@ -194,6 +211,11 @@ pub struct RealtimeRenderer {
     index_buffer: Option<(wgpu::Buffer, usize)>,
     /// Three vec4 per vertex, written by `cs_lobes`, read by `vs_curtain`.
     lobe_buffer: Option<(wgpu::Buffer, usize)>,
+    /// The sun's shadow of the curtain, and what fits it to each frame's mesh (`None`: no sun,
+    /// no room or a size of 0).
+    shadow: ShadowMap,
+    shadow_fit: Option<(DVec3, u32, Spread)>,
+    shadow_params: ShadowParams,
     n_vertices: u32,
     /// 8-bit sRGB of every half float for one display (`render_rgba8`).
     srgb_table: Option<(Display, Vec<u8>)>,
@@ -355,6 +377,13 @@ impl RealtimeRenderer {
                 reason: e.to_string(),
             })?;
         let tables = ShadingTables::new(look, &lut);
+        let yarn_from: Vec<f64> = (0..TABLE_SIZE)
+            .into_par_iter()
+            .map(|k| {
+                let mu = (k as f64 / (TABLE_SIZE - 1) as f64).max(1e-3);
+                yarn_transmittance_from(look, mu)
+            })
+            .collect();
         let centre = setup.camera.target;
         let env = PrefilteredEnvironment::new(&setup.lighting, look, centre, settings.prefilter);
         let device = &ctx.device;
@@ -438,7 +467,7 @@ impl RealtimeRenderer {
                 [
                     look.hole_transmittance(mu) as f32,
                     look.gap_carried_by_holes(mu) as f32,
-                    0.0,
+                    yarn_from[k] as f32,
                     0.0,
                 ]
             }),
@@ -474,6 +503,15 @@ impl RealtimeRenderer {
             bytemuck::cast_slice(&lut.log_values),
         );
         let lut_bytes = lut.log_values.len() * 4;
+        if settings.shadow_map > max {
+            return Err(RenderError::Invalid {
+                field: "shadow_map",
+                reason: format!(
+                    "{} texels per side exceeds the adapter's {max}",
+                    settings.shadow_map
+                ),
+            });
+        }
         let pattern = look.pattern();
         let mips = mip_chain(pattern.size, &pattern.coverage);
         let pattern_texture = upload_texture(
@@ -616,9 +654,38 @@ impl RealtimeRenderer {
             label: Some("curtain.wgsl"),
             source: wgpu::ShaderSource::Wgsl(REALTIME_METHOD.shader.into()),
         });
+        let curtain_vertices = wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<Vertex>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2],
+        };
+        let shadow_fit = match (lighting.sun, room) {
+            (Some(sun), Some(_)) if settings.shadow_map > 0 => Some((
+                sun.direction,
+                settings.shadow_map,
+                Spread::of(look, &tables, sun.direction.z.abs()),
+            )),
+            _ => None,
+        };
+        let shadow = ShadowMap::new(
+            device,
+            &layout,
+            &shader,
+            curtain_vertices.clone(),
+            if shadow_fit.is_some() {
+                settings.shadow_map
+            } else {
+                1
+            },
+        );
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("scene"),
-            bind_group_layouts: &[Some(&layout)],
+            bind_group_layouts: &[
+                Some(&layout),
+                Some(&shadow.read_layout),
+                None,
+                Some(&shadow.pyramid_layout),
+            ],
             immediate_size: 0,
         });
         let multisample = wgpu::MultisampleState {
@@ -658,11 +725,7 @@ impl RealtimeRenderer {
                 entry_point: Some("vs_curtain"),
                 compilation_options: Default::default(),
                 buffers: &[
-                    Some(wgpu::VertexBufferLayout {
-                        array_stride: std::mem::size_of::<Vertex>() as u64,
-                        step_mode: wgpu::VertexStepMode::Vertex,
-                        attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2],
-                    }),
+                    Some(curtain_vertices),
                     Some(wgpu::VertexBufferLayout {
                         array_stride: LOBE_BYTES_PER_VERTEX,
                         step_mode: wgpu::VertexStepMode::Vertex,
@@ -716,7 +779,12 @@ impl RealtimeRenderer {
             layout: Some(
                 &device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                     label: Some("lobes"),
-                    bind_group_layouts: &[Some(&layout), Some(&lobes_layout)],
+                    bind_group_layouts: &[
+                        Some(&layout),
+                        Some(&shadow.read_layout),
+                        Some(&lobes_layout),
+                        Some(&shadow.pyramid_layout),
+                    ],
                     immediate_size: 0,
                 }),
             ),
@@ -774,6 +842,9 @@ impl RealtimeRenderer {
             vertex_buffer: None,
             index_buffer: None,
             lobe_buffer: None,
+            shadow_params: ShadowParams::off(shadow_fit.map_or(1, |(_, size, _)| size)),
+            shadow,
+            shadow_fit,
             n_vertices: 0,
             srgb_table: None,
             lut_bytes,
@@ -838,6 +909,9 @@ impl RealtimeRenderer {
             "vertices",
         );
         self.n_vertices = vertices.len() as u32;
+        if let Some((sun, size, spread)) = self.shadow_fit {
+            self.shadow_params = shadow::fit(mesh, sun, size, spread);
+        }
         let lobe_bytes = vertices.len() * LOBE_BYTES_PER_VERTEX as usize;
         if self
             .lobe_buffer
@@ -870,6 +944,17 @@ impl RealtimeRenderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("frame"),
             });
+        if let (Some((vb, _)), Some((ib, len))) = (&self.vertex_buffer, &self.index_buffer) {
+            self.shadow.encode(
+                &ctx.queue,
+                &mut encoder,
+                &self.bind_group,
+                &self.shadow_params,
+                vb,
+                ib,
+                (*len / 4) as u32,
+            );
+        }
         if let (Some((vb, _)), Some((lb, _))) = (&self.vertex_buffer, &self.lobe_buffer)
             && self.n_vertices > 0
         {
@@ -893,7 +978,9 @@ impl RealtimeRenderer {
             });
             pass.set_pipeline(&self.lobes);
             pass.set_bind_group(0, &self.bind_group, &[]);
-            pass.set_bind_group(1, &group, &[]);
+            pass.set_bind_group(1, &self.shadow.read_group, &[]);
+            pass.set_bind_group(2, &group, &[]);
+            pass.set_bind_group(3, &self.shadow.pyramid_group, &[]);
             pass.dispatch_workgroups(self.n_vertices.div_ceil(LOBE_WORKGROUP), 1, 1);
         }
         let target_view = self.target.create_view(&Default::default());
@@ -919,6 +1006,8 @@ impl RealtimeRenderer {
                 multiview_mask: None,
             });
             pass.set_bind_group(0, &self.bind_group, &[]);
+            pass.set_bind_group(1, &self.shadow.read_group, &[]);
+            pass.set_bind_group(3, &self.shadow.pyramid_group, &[]);
             pass.set_pipeline(&self.background);
             pass.draw(0..3, 0..1);
             if let (Some((vb, _)), Some((ib, len)), Some((lb, _))) =

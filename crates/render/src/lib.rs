@@ -37,6 +37,7 @@ mod look;
 mod mesh;
 mod pattern;
 mod scene;
+mod shadow;
 
 pub use accurate::{ACCURATE_METHOD, AccurateSettings, FloorSun, render_accurate};
 pub use camera::{
@@ -55,3 +56,4 @@ pub use look::FabricLook;
 pub use mesh::{Bvh, CurtainMesh, FabricSize, Hit, check_cache};
 pub use pattern::{LacePattern, Motif, PATTERN_TEXELS};
 pub use scene::{ImageDifference, LinearImage, RenderPath, SceneSetup, compare_images, write_png};
+pub use shadow::SLICE_EDGES_M;

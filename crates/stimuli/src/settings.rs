@@ -74,6 +74,7 @@ impl BakeSettings {
                     narrow_face: 32,
                     samples: 64,
                 },
+                shadow_map: 256,
             },
             ..Self::standard(experiment)
         }

@@ -26,6 +26,9 @@ pub struct AccurateRow {
 pub struct RealtimeRow {
     pub lut_size: usize,
     pub msaa: u32,
+    /// Texels per side of the sun's shadow map (0: no shadow).
+    #[serde(default)]
+    pub shadow_map: u32,
     pub seconds_per_frame: f64,
     pub setup_s: f64,
     pub lut_bytes: usize,
@@ -50,9 +53,28 @@ pub struct RenderTradeoff {
     pub hd_realtime_s: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hd_accurate_s: Option<f64>,
+    /// The accurate path at the bake's own settings, tiled over one thread and over all.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tiled: Option<TiledAccurate>,
     /// Error map of the default realtime setting against the reference (8-bit RGBA).
     #[serde(skip)]
     pub error_map: Vec<u8>,
+}
+
+/// Seconds per frame of the accurate path at the bake's settings (the README's: 640×480, 3×3
+/// supersamples, 4 lobe samples) with its 16×16 tiles on one thread and on every core, beside
+/// the realtime path's at the same size.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TiledAccurate {
+    pub width: u32,
+    pub height: u32,
+    pub samples_per_axis: u32,
+    pub lobe_samples: u32,
+    pub one_thread_s: f64,
+    pub threads: usize,
+    pub all_threads_s: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub realtime_s: Option<f64>,
 }
 
 /// Measures the renderer's knobs (see [`RenderTradeoff`]); `quick` uses a smaller frame and
@@ -130,15 +152,27 @@ pub fn render_tradeoff(
     let mut realtime = Vec::new();
     let mut error_map = Vec::new();
     if let Some(ctx) = gpu {
-        let sizes: &[(usize, u32)] = if quick {
-            &[(32, 4), (128, 4)]
+        let shadow = RealtimeSettings::default().shadow_map;
+        let sizes: &[(usize, u32, u32)] = if quick {
+            &[(32, 4, shadow), (128, 4, shadow)]
         } else {
-            &[(32, 4), (64, 4), (128, 4), (256, 4), (512, 4), (128, 1)]
+            &[
+                (32, 4, shadow),
+                (64, 4, shadow),
+                (128, 4, shadow),
+                (256, 4, shadow),
+                (512, 4, shadow),
+                (128, 1, shadow),
+                (128, 4, 0),
+                (128, 4, 256),
+                (128, 4, 2048),
+            ]
         };
-        for &(lut_size, msaa) in sizes {
+        for &(lut_size, msaa, shadow_map) in sizes {
             let settings = RealtimeSettings {
                 lut_size,
                 msaa,
+                shadow_map,
                 ..RealtimeSettings::default()
             };
             let mut r = RealtimeRenderer::new(ctx, &setup, &settings)?;
@@ -153,12 +187,13 @@ pub fn render_tradeoff(
             let img = img.unwrap_or_else(|| LinearImage::new(width, height));
             let (difference, map) =
                 lacelab_render::compare_images(&img, &reference, &setup.display);
-            if lut_size == 128 && msaa == 4 {
+            if settings == RealtimeSettings::default() {
                 error_map = map;
             }
             realtime.push(RealtimeRow {
                 lut_size,
                 msaa,
+                shadow_map,
                 seconds_per_frame,
                 setup_s: r.setup_s,
                 lut_bytes: r.lut_bytes,
@@ -194,6 +229,11 @@ pub fn render_tradeoff(
         );
         hd_accurate_s = Some(t.elapsed().as_secs_f64());
     }
+    let tiled = if quick {
+        None
+    } else {
+        Some(tiled_accurate(&setup, &mesh, gpu)?)
+    };
     Ok(RenderTradeoff {
         width,
         height,
@@ -204,6 +244,59 @@ pub fn render_tradeoff(
         realtime,
         hd_realtime_s,
         hd_accurate_s,
+        tiled,
         error_map,
+    })
+}
+
+/// See [`TiledAccurate`].
+fn tiled_accurate(
+    setup: &SceneSetup,
+    mesh: &CurtainMesh,
+    gpu: Option<&GpuContext>,
+) -> Result<TiledAccurate, BakeError> {
+    let setup = SceneSetup {
+        width: 640,
+        height: 480,
+        ..setup.clone()
+    };
+    let settings = AccurateSettings::default();
+    let pool = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| BakeError::Stimulus {
+                stimulus: "tradeoff".into(),
+                reason: format!("a pool of {threads} threads: {e}"),
+            })
+    };
+    let time = |threads: usize| -> Result<f64, BakeError> {
+        let pool = pool(threads)?;
+        let t = Instant::now();
+        pool.install(|| render_accurate(&setup, mesh, &settings, 0));
+        Ok(t.elapsed().as_secs_f64())
+    };
+    let threads = std::thread::available_parallelism().map_or(1, usize::from);
+    let one_thread_s = time(1)?;
+    let all_threads_s = time(threads)?;
+    let realtime_s = match gpu {
+        Some(ctx) => {
+            let mut r = RealtimeRenderer::new(ctx, &setup, &RealtimeSettings::default())?;
+            r.render(ctx, mesh)?;
+            let t = Instant::now();
+            r.render(ctx, mesh)?;
+            Some(t.elapsed().as_secs_f64())
+        }
+        None => None,
+    };
+    Ok(TiledAccurate {
+        width: setup.width,
+        height: setup.height,
+        samples_per_axis: settings.samples_per_axis,
+        lobe_samples: settings.lobe_samples,
+        one_thread_s,
+        threads,
+        all_threads_s,
+        realtime_s,
     })
 }

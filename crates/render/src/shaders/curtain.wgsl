@@ -36,7 +36,8 @@ struct Params {
     // fraction, specular albedo.
     tables: array<vec4<f32>, 64>,
     // Per |cosθ| (64 entries): hole transmittance t_h, light the holes take from the yarn
-    // BTDF s (FabricLook's own values, with or without a direct term).
+    // BTDF s (FabricLook's own values, with or without a direct term), the yarn's transmitted
+    // fraction of light arriving at that incidence T_y.
     gaps: array<vec4<f32>, 64>,
     // Fixed lobe directions around +z: 0..32 HG(g_diff), 32..48 HG(g_spec), 48..64 cosine.
     lobe_dirs: array<vec4<f32>, 64>,
@@ -82,7 +83,8 @@ fn sun_visible(p: vec3<f32>) -> bool {
     return in_window(hit.x, hit.y);
 }
 
-// Lighting::radiance.
+// Lighting::radiance, with the curtain's shadow and scattered sunlight on the floor's sun
+// patch (shadow.wgsl), as the accurate path's `Lighting::radiance_lit`.
 fn radiance(p: vec3<f32>, d: vec3<f32>, with_sun_disc: bool) -> vec3<f32> {
     var s = sky(d);
     if with_sun_disc && P.sun_irradiance.w > 0.5 && dot(d, P.sun_dir.xyz) >= P.sun_dir.w {
@@ -109,8 +111,10 @@ fn radiance(p: vec3<f32>, d: vec3<f32>, with_sun_disc: bool) -> vec3<f32> {
     if t_floor < 1e29 {
         let hit = p + d * t_floor;
         var l = P.floor_radiance.rgb;
-        if sun_visible(hit + vec3<f32>(0.0, 1e-5, 0.0)) {
-            l = l + P.sun_irradiance.rgb * (P.room.w * max(P.sun_dir.y, 0.0) / PI);
+        if P.sun_irradiance.w > 0.5 {
+            // The sun patch, through the curtain's holes and scattered by its yarn (shadow.wgsl).
+            let share = sun_share_on_floor(hit, sun_visible(hit + vec3<f32>(0.0, 1e-5, 0.0)));
+            l = l + P.sun_irradiance.rgb * (share * P.room.w * max(P.sun_dir.y, 0.0) / PI);
         }
         return l;
     }
@@ -338,13 +342,15 @@ fn fs_curtain(in: VOut) -> @location(0) vec4<f32> {
     let reflected = P.brdf.x * cube(2u, n) + tab.w * cube(3u, r);
     var sun = vec3<f32>(0.0);
     if sun_visible(p) {
+        // Through the holes of the folds between p and the sun (self-shadowing).
+        let through = sun_through_curtain(p, n);
         let s = P.sun_dir.xyz;
         let cs = dot(n, s);
         if cs < 0.0 {
             let f = max(lut_eval(-cs, s, wo) - carried_by_holes(-cs), 0.0);
-            sun = P.sun_irradiance.rgb * (f * -cs);
+            sun = P.sun_irradiance.rgb * (through * f * -cs);
         } else {
-            sun = P.sun_irradiance.rgb * (brdf_eval(n, s, wo) * cs);
+            sun = P.sun_irradiance.rgb * (through * brdf_eval(n, s, wo) * cs);
         }
     }
     let colour = yarn * (transmitted + reflected + sun);
@@ -355,9 +361,9 @@ fn fs_curtain(in: VOut) -> @location(0) vec4<f32> {
 // ---------------------------------------------------------------- lobe means per vertex
 
 // The curtain's vertices as uploaded: position xyz, normal xyz, uv (8 floats each).
-@group(1) @binding(0) var<storage, read> vertices: array<f32>;
+@group(2) @binding(0) var<storage, read> vertices: array<f32>;
 // Per vertex: the diffuse-lobe, directional-lobe and cosine-lobe means behind the fabric.
-@group(1) @binding(1) var<storage, read_write> lobe_means: array<vec4<f32>>;
+@group(2) @binding(1) var<storage, read_write> lobe_means: array<vec4<f32>>;
 
 // The three lobe means behind the fabric at each vertex, seen from the camera (the normal
 // turned toward it, as `fs_curtain` turns it), for `vs_curtain` to interpolate. The room trace

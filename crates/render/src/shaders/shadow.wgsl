@@ -1,0 +1,325 @@
+// The sun's shadow of the curtain on the realtime path: a filtered transmittance shadow map in
+// depth slices (appended to curtain.wgsl; see shadow.rs).
+//
+// The curtain is drawn twice from the sun, orthographically. First its nearest depth per texel
+// (`vs_shadow`, depth only). Then every layer again, each fragment multiplying its slice's
+// channel of the transmittance targets by its straight-through share (1 − c)·t_h(μ) and adding
+// to the same channel of the scatter targets what its yarn sends on, c·w_y·T_y(μ); the slice is
+// the fragment's depth behind the texel's nearest layer. Multiplication and addition commute,
+// so no sorting is needed. The coverage c is read with the pattern's mip chain at the map's
+// footprint (the filtering). Eight slices, in two RGBA targets each.
+//
+// A receiver reads the texels it projects to: a curtain point multiplies the slices before its
+// own (self-shadowing by its folds), the floor all of them (bilinear over four texels). The
+// scattered light of every slice, attenuated by the other slices' holes, is box-filtered into a
+// pyramid (`cs_scatter_base`, `cs_scatter_levels`), which the floor reads over a narrow and a
+// broad disc (the yarn's directional and diffuse lobes).
+
+struct Shadow {
+    // Light space: x = dot(p, ex.xyz) + ex.w and y likewise in [−1, 1], depth z in [0, 1].
+    ex: vec4<f32>,
+    ey: vec4<f32>,
+    ez: vec4<f32>,
+    // Texels per side, depth range (m), a texel's larger side (m), 1 when there is a map.
+    map: vec4<f32>,
+    // The curtain's mean depth (light-space z), radius per metre of distance of the narrow and
+    // the broad scatter disc, the narrow disc's share.
+    scatter: vec4<f32>,
+}
+
+// Written by the shadow passes.
+@group(2) @binding(0) var<uniform> SW: Shadow;
+@group(2) @binding(1) var shadow_first_w: texture_depth_2d;
+
+// Read by the frame's passes.
+@group(1) @binding(0) var<uniform> SR: Shadow;
+@group(1) @binding(1) var shadow_first: texture_depth_2d;
+@group(1) @binding(2) var shadow_t0: texture_2d<f32>;
+@group(1) @binding(3) var shadow_t1: texture_2d<f32>;
+@group(1) @binding(4) var shadow_s0: texture_2d<f32>;
+@group(1) @binding(5) var shadow_s1: texture_2d<f32>;
+
+// Upper edges of slices 0..6 in metres behind the nearest layer; slice 7 is everything beyond.
+const SLICE_EDGES = array<f32, 7>(0.005, 0.015, 0.03, 0.06, 0.1, 0.16, 0.25);
+
+fn slice_of(behind_m: f32) -> u32 {
+    var edges = SLICE_EDGES;
+    var k = 0u;
+    for (var i = 0u; i < 7u; i = i + 1u) {
+        if behind_m >= edges[i] {
+            k = i + 1u;
+        }
+    }
+    return k;
+}
+
+fn light_space(s: Shadow, p: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>(dot(p, s.ex.xyz) + s.ex.w, dot(p, s.ey.xyz) + s.ey.w, dot(p, s.ez.xyz) + s.ez.w);
+}
+
+// ---------------------------------------------------------------- writing the map
+
+// The curtain's vertices without the lobe means.
+struct ShadowVIn {
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+}
+
+struct ShadowVOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) world: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+}
+
+@vertex
+fn vs_shadow(v: ShadowVIn) -> ShadowVOut {
+    var out: ShadowVOut;
+    out.clip = vec4<f32>(light_space(SW, v.position), 1.0);
+    out.world = v.position;
+    out.normal = v.normal;
+    out.uv = v.uv;
+    return out;
+}
+
+struct SliceOut {
+    @location(0) t0: vec4<f32>,
+    @location(1) t1: vec4<f32>,
+    @location(2) s0: vec4<f32>,
+    @location(3) s1: vec4<f32>,
+}
+
+@fragment
+fn fs_shadow_slices(in: ShadowVOut) -> SliceOut {
+    let coverage = textureSample(pattern_map, repeat_sampler, in.uv / P.pattern.x).r;
+    let first = textureLoad(shadow_first_w, vec2<i32>(in.clip.xy), 0);
+    let k = slice_of(max(in.clip.z - first, 0.0) * SW.map.y);
+    let mu = clamp(abs(dot(normalize(in.normal), P.sun_dir.xyz)), 0.0, 1.0);
+    let through = (1.0 - coverage) * hole_transmittance(mu);
+    var scattered = 0.0;
+    if sun_visible(in.world) {
+        scattered = coverage * P.btdf.w * gap_row(mu).z;
+    }
+    var t = array<f32, 8>(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0);
+    var s = array<f32, 8>(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    t[k] = through;
+    s[k] = scattered;
+    var out: SliceOut;
+    out.t0 = vec4<f32>(t[0], t[1], t[2], t[3]);
+    out.t1 = vec4<f32>(t[4], t[5], t[6], t[7]);
+    out.s0 = vec4<f32>(s[0], s[1], s[2], s[3]);
+    out.s1 = vec4<f32>(s[4], s[5], s[6], s[7]);
+    return out;
+}
+
+// ---------------------------------------------------------------- reading it
+
+fn shadow_on() -> bool {
+    return SR.map.w > 0.5;
+}
+
+// Texel coordinates (continuous, texel centres at k + 0.5) of a light-space point.
+fn shadow_texel_coords(q: vec3<f32>) -> vec2<f32> {
+    return vec2<f32>(q.x * 0.5 + 0.5, 0.5 - q.y * 0.5) * SR.map.x;
+}
+
+fn inside_map(texel: vec2<i32>) -> bool {
+    let n = i32(SR.map.x);
+    return texel.x >= 0 && texel.y >= 0 && texel.x < n && texel.y < n;
+}
+
+fn slice_transmittances(texel: vec2<i32>) -> array<f32, 8> {
+    let a = textureLoad(shadow_t0, texel, 0);
+    let b = textureLoad(shadow_t1, texel, 0);
+    return array<f32, 8>(a.x, a.y, a.z, a.w, b.x, b.y, b.z, b.w);
+}
+
+// The sun's straight-through share at curtain point p with normal n: the product of the slices
+// before p's own, p's depth lowered by a slope-scaled bias so a layer does not shadow itself.
+fn sun_through_curtain(p: vec3<f32>, n: vec3<f32>) -> f32 {
+    if !shadow_on() {
+        return 1.0;
+    }
+    let q = light_space(SR, p);
+    let texel = vec2<i32>(floor(shadow_texel_coords(q)));
+    if !inside_map(texel) {
+        return 1.0;
+    }
+    let first = textureLoad(shadow_first, texel, 0);
+    if first >= 1.0 {
+        return 1.0;
+    }
+    let mu = clamp(abs(dot(n, P.sun_dir.xyz)), 0.05, 1.0);
+    let bias = 0.001 + SR.map.z * min(sqrt(1.0 - mu * mu) / mu, 8.0);
+    let k = slice_of(max((q.z - first) * SR.map.y - bias, 0.0));
+    var t = slice_transmittances(texel);
+    var through = 1.0;
+    for (var j = 0u; j < k; j = j + 1u) {
+        through = through * t[j];
+    }
+    return through;
+}
+
+// Every slice's product at one texel (1 off the map).
+fn through_all(texel: vec2<i32>) -> f32 {
+    if !inside_map(texel) {
+        return 1.0;
+    }
+    let a = textureLoad(shadow_t0, texel, 0);
+    let b = textureLoad(shadow_t1, texel, 0);
+    return a.x * a.y * a.z * a.w * b.x * b.y * b.z * b.w;
+}
+
+// The scattered light leaving the curtain along one texel, per unit sun irradiance: each
+// slice's scatter times the other slices' straight-through shares.
+fn scattered_at(texel: vec2<i32>) -> f32 {
+    if !inside_map(texel) {
+        return 0.0;
+    }
+    var t = slice_transmittances(texel);
+    let a = textureLoad(shadow_s0, texel, 0);
+    let b = textureLoad(shadow_s1, texel, 0);
+    var s = array<f32, 8>(a.x, a.y, a.z, a.w, b.x, b.y, b.z, b.w);
+    var before = array<f32, 8>(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0);
+    for (var j = 1u; j < 8u; j = j + 1u) {
+        before[j] = before[j - 1u] * t[j - 1u];
+    }
+    var after = 1.0;
+    var sum = 0.0;
+    for (var j = 0u; j < 8u; j = j + 1u) {
+        let k = 7u - j;
+        sum = sum + s[k] * before[k] * after;
+        after = after * t[k];
+    }
+    return sum;
+}
+
+// ---------------------------------------------------------------- the scattered light, prefiltered
+
+// The scattered light of the map (`scattered_at`) box-filtered into a pyramid: level 0 has
+// PYRAMID_SIDE² cells, each the mean of 4×4 texels spread over its footprint, each further level
+// half the side, the mean of four cells below. Level l starts at pyramid_offset(l).
+const PYRAMID_SIDE: u32 = 128u;
+const PYRAMID_LEVELS: u32 = 5u;
+
+@group(2) @binding(0) var<storage, read_write> pyramid_w: array<f32>;
+@group(3) @binding(0) var<storage, read> pyramid: array<f32>;
+
+fn pyramid_offset(level: u32) -> u32 {
+    var offset = 0u;
+    for (var l = 0u; l < level; l = l + 1u) {
+        let side = PYRAMID_SIDE >> l;
+        offset = offset + side * side;
+    }
+    return offset;
+}
+
+@compute @workgroup_size(64)
+fn cs_scatter_base(@builtin(global_invocation_id) id: vec3<u32>) {
+    let cell = id.x;
+    if cell >= PYRAMID_SIDE * PYRAMID_SIDE {
+        return;
+    }
+    let ci = f32(cell % PYRAMID_SIDE);
+    let cj = f32(cell / PYRAMID_SIDE);
+    let cell_texels = SR.map.x / f32(PYRAMID_SIDE);
+    var sum = 0.0;
+    for (var a = 0u; a < 4u; a = a + 1u) {
+        for (var b = 0u; b < 4u; b = b + 1u) {
+            let at = vec2<f32>(ci + (f32(a) + 0.5) / 4.0, cj + (f32(b) + 0.5) / 4.0) * cell_texels;
+            sum = sum + scattered_at(vec2<i32>(floor(at)));
+        }
+    }
+    pyramid_w[cell] = sum / 16.0;
+}
+
+// The coarser levels, one workgroup, level by level.
+@compute @workgroup_size(64)
+fn cs_scatter_levels(@builtin(local_invocation_index) t: u32) {
+    for (var l = 1u; l < PYRAMID_LEVELS; l = l + 1u) {
+        let side = PYRAMID_SIDE >> l;
+        let below = pyramid_offset(l - 1u);
+        let here = pyramid_offset(l);
+        for (var cell = t; cell < side * side; cell = cell + 64u) {
+            let i = cell % side;
+            let j = cell / side;
+            let k = below + (2u * j) * (2u * side) + 2u * i;
+            pyramid_w[here + cell] = 0.25 * (pyramid_w[k] + pyramid_w[k + 1u]
+                + pyramid_w[k + 2u * side] + pyramid_w[k + 2u * side + 1u]);
+        }
+        storageBarrier();
+        workgroupBarrier();
+    }
+}
+
+fn pyramid_cell(level: u32, i: i32, j: i32) -> f32 {
+    let side = i32(PYRAMID_SIDE >> level);
+    if i < 0 || j < 0 || i >= side || j >= side {
+        return 0.0;
+    }
+    return pyramid[pyramid_offset(level) + u32(j * side + i)];
+}
+
+// Bilinear in one level at map texel coordinates `texel`.
+fn pyramid_bilinear(level: u32, texel: vec2<f32>) -> f32 {
+    let cell_texels = SR.map.x / f32(PYRAMID_SIDE >> level);
+    let c = texel / cell_texels - 0.5;
+    let i = vec2<i32>(floor(c));
+    let f = c - floor(c);
+    let top = mix(pyramid_cell(level, i.x, i.y), pyramid_cell(level, i.x + 1, i.y), f.x);
+    let bottom = mix(pyramid_cell(level, i.x, i.y + 1), pyramid_cell(level, i.x + 1, i.y + 1), f.x);
+    return mix(top, bottom, f.y);
+}
+
+// The pyramid filtered to a footprint of `footprint` texels (trilinear between levels).
+fn pyramid_sample(texel: vec2<f32>, footprint: f32) -> f32 {
+    let base = SR.map.x / f32(PYRAMID_SIDE);
+    let lod = clamp(log2(max(footprint / base, 1.0)), 0.0, f32(PYRAMID_LEVELS - 1u));
+    let l0 = u32(floor(lod));
+    let l1 = min(l0 + 1u, PYRAMID_LEVELS - 1u);
+    return mix(pyramid_bilinear(l0, texel), pyramid_bilinear(l1, texel), lod - f32(l0));
+}
+
+const SCATTER_TAPS: u32 = 8u;
+
+// The sun's share reaching floor point x: straight through the holes of every layer (bilinear
+// over the four nearest texels), and scattered by the yarn (discs of taps around x's texel
+// whose radii grow with the distance from the curtain).
+fn sun_share_on_floor(x: vec3<f32>, direct_visible: bool) -> f32 {
+    if !shadow_on() {
+        if direct_visible {
+            return 1.0;
+        }
+        return 0.0;
+    }
+    let q = light_space(SR, x);
+    let c = shadow_texel_coords(q) - 0.5;
+    var share = 0.0;
+    if direct_visible {
+        let i = vec2<i32>(floor(c));
+        let f = c - floor(c);
+        let top = mix(through_all(i), through_all(i + vec2<i32>(1, 0)), f.x);
+        let bottom = mix(through_all(i + vec2<i32>(0, 1)), through_all(i + vec2<i32>(1, 1)), f.x);
+        share = mix(top, bottom, f.y);
+    }
+    let distance_m = max(q.z - SR.scatter.x, 0.0) * SR.map.y;
+    let texel_m = SR.map.z;
+    let radii = vec2<f32>(SR.scatter.y, SR.scatter.z) * (distance_m / texel_m);
+    let weights = vec2<f32>(SR.scatter.w, 1.0 - SR.scatter.w) / f32(SCATTER_TAPS);
+    let centre = c + 0.5;
+    var scattered = 0.0;
+    for (var lobe = 0u; lobe < 2u; lobe = lobe + 1u) {
+        // Each tap reads the pyramid filtered to the taps' spacing, so the disc's mean comes out
+        // smooth however fine the pattern (no copies of the folds at the taps' offsets).
+        let spacing = radii[lobe] * sqrt(PI / f32(SCATTER_TAPS));
+        for (var i = 0u; i < SCATTER_TAPS; i = i + 1u) {
+            // A Vogel spiral: even cover of the disc whatever the tap count.
+            let r = radii[lobe] * sqrt((f32(i) + 0.5) / f32(SCATTER_TAPS));
+            let a = f32(i) * 2.39996323 + f32(lobe) * 1.2;
+            let at = centre + r * vec2<f32>(cos(a), sin(a));
+            scattered = scattered + weights[lobe] * pyramid_sample(at, spacing);
+        }
+    }
+    return share + scattered;
+}

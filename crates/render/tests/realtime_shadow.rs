@@ -1,0 +1,219 @@
+//! The realtime path's sun shadow (a filtered transmittance shadow map in depth slices) against
+//! the accurate path's shadow rays, on a still frame of a pleated lace curtain in front of the
+//! window under the window-noon sun, seen from the room's far corner down onto the floor's sun
+//! patch: the patch's mean luminance (the light straight through the holes and scattered by the
+//! yarn) agrees within 10 %, and its local means (8×8-pixel blocks, which average the accurate
+//! path's noise) within 20 % on average. Without the map the realtime patch is the unshadowed
+//! sun, several times brighter: the check can fail.
+
+#![allow(clippy::print_stdout)]
+
+use glam::DVec3;
+use lacelab_btdf::{BrdfParams, MicrofacetDistribution, WovenBtdfParams, WovenModel};
+use lacelab_render::{
+    AccurateSettings, Camera, CurtainMesh, Display, FabricLook, GpuContext, LacePattern,
+    LightPreset, Lighting, LinearImage, Motif, RealtimeRenderer, RealtimeSettings, Room,
+    SceneSetup, render_accurate, require_adapter,
+};
+
+fn gpu() -> Option<GpuContext> {
+    match GpuContext::new().expect("adapter probe") {
+        Some(ctx) => Some(ctx),
+        None if require_adapter() => panic!("LACELAB_REQUIRE_ADAPTER=1 but no adapter"),
+        None => {
+            println!("skipped: no GPU adapter (software Vulkan: Mesa lavapipe)");
+            None
+        }
+    }
+}
+
+fn look() -> FabricLook {
+    let btdf = WovenModel::baseline(WovenBtdfParams {
+        gap_transmittance: 0.057,
+        k_d: 0.45,
+        k_s: 0.30,
+        tau: 0.8,
+        rho: 0.70,
+        g_diff: 0.25,
+        g_spec: 0.85,
+    });
+    let brdf = BrdfParams {
+        diffuse_reflectance: 0.38,
+        specular_rate: 0.05,
+        roughness: 0.35,
+        distribution: MicrofacetDistribution::Ggx,
+    };
+    let pattern = LacePattern::procedural(Motif::Floral, 0.3, 0.06).expect("pattern");
+    FabricLook::new(btdf, brdf, pattern).expect("look")
+}
+
+/// A curtain 1.3 m wide and 1.8 m long hanging from 2.2 m, in pleats 0.16 m apart and 0.1 m
+/// deep, so the sun crosses one, two or three layers.
+fn pleated_curtain() -> CurtainMesh {
+    let mut mesh = CurtainMesh::flat_patch(0.0, 1.3, 0.05, 1.3, 1.8, 48);
+    let k = 2.0 * std::f64::consts::PI / 0.16;
+    for (p, n) in mesh.positions.iter_mut().zip(mesh.normals.iter_mut()) {
+        p.z = 0.05 + 0.05 * (k * p.x).sin();
+        *n = DVec3::new(-0.05 * k * (k * p.x).cos(), 0.0, 1.0).normalize();
+    }
+    mesh
+}
+
+fn setup(width: u32, height: u32) -> SceneSetup {
+    SceneSetup {
+        lighting: Lighting::preset(LightPreset::WindowNoon, Room::bundled()),
+        camera: Camera {
+            position: DVec3::new(1.0, 1.7, 3.6),
+            target: DVec3::new(-0.45, 0.35, 0.9),
+            vertical_fov_deg: 55.0,
+        },
+        look: look(),
+        width,
+        height,
+        display: Display::default(),
+    }
+}
+
+fn luminance(c: DVec3) -> f64 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
+/// Whether pixel (x, y)'s ray meets the floor where the window lets the sun reach it.
+fn in_sun_patch(setup: &SceneSetup, x: u32, y: u32) -> bool {
+    let camera = &setup.camera;
+    let room = setup.lighting.room.expect("room");
+    let d = camera.ray(
+        f64::from(x) + 0.5,
+        f64::from(y) + 0.5,
+        setup.width,
+        setup.height,
+    );
+    if d.y >= 0.0 {
+        return false;
+    }
+    let t_floor = (room.floor_y_m - camera.position.y) / d.y;
+    let t_wall = if d.z < 0.0 {
+        (room.wall_z_m - camera.position.z) / d.z
+    } else {
+        f64::INFINITY
+    };
+    let hit = camera.position + d * t_floor;
+    t_floor < t_wall && setup.lighting.sun_visible_from(hit + DVec3::Y * 1e-9)
+}
+
+/// (mean luminance over the sun patch, per 8×8 block wholly inside it the block means).
+fn patch_means(setup: &SceneSetup, image: &LinearImage) -> (f64, Vec<f64>) {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for y in 0..setup.height {
+        for x in 0..setup.width {
+            if in_sun_patch(setup, x, y) {
+                sum += luminance(image.get(x, y));
+                n += 1;
+            }
+        }
+    }
+    assert!(n > 500, "the sun patch covers only {n} pixels");
+    let mut blocks = Vec::new();
+    for by in 0..setup.height / 8 {
+        for bx in 0..setup.width / 8 {
+            let pixels: Vec<(u32, u32)> =
+                (0..64).map(|k| (bx * 8 + k % 8, by * 8 + k / 8)).collect();
+            if pixels.iter().all(|&(x, y)| in_sun_patch(setup, x, y)) {
+                let s: f64 = pixels
+                    .iter()
+                    .map(|&(x, y)| luminance(image.get(x, y)))
+                    .sum();
+                blocks.push(s / 64.0);
+            }
+        }
+    }
+    (sum / n as f64, blocks)
+}
+
+#[test]
+fn the_realtime_sun_patch_matches_the_accurate_one() {
+    let Some(ctx) = gpu() else { return };
+    let setup = setup(240, 180);
+    let mesh = pleated_curtain();
+    let accurate = render_accurate(
+        &setup,
+        &mesh,
+        &AccurateSettings {
+            samples_per_axis: 2,
+            lobe_samples: 4,
+            max_layers: 4,
+            seed: 3,
+        },
+        0,
+    );
+    let mut realtime =
+        RealtimeRenderer::new(&ctx, &setup, &RealtimeSettings::default()).expect("renderer");
+    let shadowed = realtime.render(&ctx, &mesh).expect("frame");
+    let mut unshadowed = RealtimeRenderer::new(
+        &ctx,
+        &setup,
+        &RealtimeSettings {
+            shadow_map: 0,
+            ..RealtimeSettings::default()
+        },
+    )
+    .expect("renderer");
+    let bare = unshadowed.render(&ctx, &mesh).expect("frame");
+
+    let (acc_mean, acc_blocks) = patch_means(&setup, &accurate);
+    let (rt_mean, rt_blocks) = patch_means(&setup, &shadowed);
+    let (bare_mean, _) = patch_means(&setup, &bare);
+    let block_diff = acc_blocks
+        .iter()
+        .zip(&rt_blocks)
+        .map(|(a, r)| (a - r).abs() / a)
+        .sum::<f64>()
+        / acc_blocks.len() as f64;
+    let mean_diff = (rt_mean - acc_mean).abs() / acc_mean;
+    println!(
+        "sun patch: accurate {acc_mean:.4}, realtime {rt_mean:.4} ({:.1} %), without the map \
+         {bare_mean:.4}; {} blocks of 8×8, mean |difference| {:.1} %",
+        100.0 * mean_diff,
+        acc_blocks.len(),
+        100.0 * block_diff
+    );
+    assert!(mean_diff < 0.10, "patch mean {rt_mean} vs {acc_mean}");
+    assert!(block_diff < 0.20, "block means differ by {block_diff}");
+    assert!(acc_blocks.len() >= 8, "{} blocks", acc_blocks.len());
+    assert!(
+        bare_mean > 2.0 * acc_mean,
+        "the unshadowed patch {bare_mean} should be far brighter than {acc_mean}"
+    );
+}
+
+#[test]
+fn the_shadow_moves_with_the_curtain() {
+    let Some(ctx) = gpu() else { return };
+    let setup = setup(160, 120);
+    let mesh = pleated_curtain();
+    let mut shifted = mesh.clone();
+    for p in &mut shifted.positions {
+        p.x += 0.08;
+    }
+    let mut r =
+        RealtimeRenderer::new(&ctx, &setup, &RealtimeSettings::default()).expect("renderer");
+    let a = r.render(&ctx, &mesh).expect("frame");
+    let b = r.render(&ctx, &shifted).expect("frame");
+    let (_, blocks_a) = patch_means(&setup, &a);
+    let (_, blocks_b) = patch_means(&setup, &b);
+    // Half a pleat's shift moves the folds' bright and dark bands on the floor.
+    let changed = blocks_a
+        .iter()
+        .zip(&blocks_b)
+        .filter(|(x, y)| ((*x - *y) / *x).abs() > 0.05)
+        .count();
+    println!(
+        "{changed} of {} blocks changed by more than 5 %",
+        blocks_a.len()
+    );
+    assert!(
+        changed * 4 >= blocks_a.len(),
+        "{changed} of {}",
+        blocks_a.len()
+    );
+}
