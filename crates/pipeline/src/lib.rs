@@ -3,7 +3,7 @@
 //! measurement [`measure`], the BTDF / BRDF [`fit`] with its plots, the LUT bake [`lut`],
 //! simulated observers [`observers`], the analysis of ratings [`analyze`] on the stimuli's
 //! [`attributes`], the optic→motion [`model`]), baking an experiment's stimuli ([`bake`]), the
-//! curtain catalogue ([`catalog`]), the demo's own steps ([`demo`]), the trade-off measurements
+//! curtain catalogue ([`catalog`], under one light or several: [`catalog_light`]), the demo's own steps ([`demo`]), the trade-off measurements
 //! of every stage's quality knob ([`tradeoff`]) and the planner that chooses settings from them
 //! ([`plan`] on a report, [`planner`] on this machine's cached one); the static HTML pages that
 //! show a run's results ([`html`], [`demo_page`], [`catalog_page`]); and writing outputs so that
@@ -16,6 +16,7 @@ pub mod analyze;
 pub mod attributes;
 pub mod bake;
 pub mod catalog;
+pub mod catalog_light;
 pub mod catalog_page;
 pub mod demo;
 pub mod demo_page;
