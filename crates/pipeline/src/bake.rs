@@ -32,11 +32,7 @@ pub fn bake(
     scope: BakeScope<'_>,
     on_progress: &mut dyn FnMut(Progress),
 ) -> anyhow::Result<BakeOutcome> {
-    let gpu = if settings.path == RenderPath::Realtime {
-        GpuContext::new()?
-    } else {
-        None
-    };
+    let gpu = gpu_for(settings)?;
     Ok(bake_shard(
         experiment,
         experiment_dir,
@@ -46,6 +42,17 @@ pub fn bake(
         scope,
         on_progress,
     )?)
+}
+
+/// The GPU context a bake with these settings draws on: one where the settings ask for the
+/// realtime path and an adapter exists (`None` otherwise; the bake then says it fell back).
+/// Several bakes (the catalogue's, one per light) share one.
+pub fn gpu_for(settings: &BakeSettings) -> anyhow::Result<Option<GpuContext>> {
+    Ok(if settings.path == RenderPath::Realtime {
+        GpuContext::new()?
+    } else {
+        None
+    })
 }
 
 /// Puts the planner's cloth and render choices into the bake settings.
