@@ -160,7 +160,10 @@ fn the_catalogue_shows_every_fabric_with_given_and_predicted_mechanics() {
     let html = std::fs::read_to_string(pages.join("index.html")).expect("index.html");
     for id in ["middle", "stiff-heavy", "F05"] {
         assert!(html.contains(&format!("<h2>{id}: ")), "no card for {id}");
-        assert!(html.contains(&format!("src=\"stimuli/{id}/preview.png\"")));
+        // One light by default, the experiment's, in its own folder.
+        assert!(html.contains(&format!(
+            "src=\"stimuli/window-noon/{id}/preview.png\" alt=\"Light: window-noon\">"
+        )));
     }
     assert!(html.contains("predicted from the optics"), "{html}");
     assert!(

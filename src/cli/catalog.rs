@@ -1,6 +1,7 @@
-//! `lacelab catalog FABRIC.toml... [--model MODEL.json] [--light L] [--quick] -o DIR`: the
-//! curtain catalogue — per fabric its animation under the chosen light (baked as `lacelab bake`
-//! does, with `--shard`/`--cache` for many machines), its optics, its KES values (given, and
+//! `lacelab catalog FABRIC.toml... [--model MODEL.json] [--light L]... [--quick] -o DIR`: the
+//! curtain catalogue — per fabric its animation under each chosen light (`--light` repeated;
+//! baked as `lacelab bake` does, one stimulus folder per light, with `--shard`/`--cache` for many
+//! machines), its optics, its KES values (given, and
 //! predicted from its optics by the model, marked so, with the residual SD) and its predicted
 //! impressions, as static pages sorted by name and by each impression (lacelab-pipeline).
 //! `--catalog CSV` adds the rows of a fabric table (such as the bundled `fabric-catalog.csv`:
@@ -31,23 +32,26 @@ pub struct Args {
     /// Optic→motion model (`lacelab model export`): predicted KES values and impressions.
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Light: window-noon, overcast, evening, or an equirectangular .hdr/.png sky.
-    #[arg(long)]
-    pub light: Option<String>,
+    /// Light: window-noon, overcast, evening, or an equirectangular .hdr/.png sky. Repeat it for
+    /// several lights (`--light window-noon --light overcast`): every fabric is baked under each,
+    /// into stimuli/<light>/, and each card shows them side by side. A comma is part of the name
+    /// (paths may hold one). The same light twice is refused. Default: the experiment's light.
+    #[arg(long = "light", value_name = "L")]
+    pub lights: Vec<String>,
     /// Cloth scene of the curtain (default: the bundled curtain).
     #[arg(long)]
     pub scene: Option<PathBuf>,
     /// Small, fast animations (draft cloth, 1 s, 160×120).
     #[arg(long)]
     pub quick: bool,
-    /// Bake only part K of N of the animations (see `lacelab bake --shard`); the pages are
-    /// written by a run without --shard.
+    /// Bake only part K of N of the animations, of all fabrics under all lights together (see
+    /// `lacelab bake --shard`); the pages are written by a run without --shard.
     #[arg(long, value_parser = Shard::parse)]
     pub shard: Option<Shard>,
     /// Shared cache of finished animations by content key.
     #[arg(long)]
     pub cache: Option<PathBuf>,
-    /// Output folder (pages, stimuli/, experiment/).
+    /// Output folder (pages, stimuli/<light>/, experiment/).
     #[arg(short = 'o', long = "out")]
     pub out: PathBuf,
 }
@@ -58,7 +62,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         catalog: args.catalog,
         look: args.look,
         model: args.model,
-        light: args.light,
+        lights: args.lights,
         scene: args.scene,
         quick: args.quick,
         shard: args.shard,
@@ -69,10 +73,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let outcome = build(&options, &mut |p| match p {
         CatalogProgress::Bake(p) => bar.show(p),
         CatalogProgress::Baked {
+            light,
             outcome,
             stimuli_dir,
         } => {
             bar.finish();
+            println!("light {}:", light.label);
             print_outcome(outcome, stimuli_dir);
         }
     });

@@ -1,5 +1,5 @@
-//! The curtain catalogue (`lacelab catalog`): per fabric its animation under the chosen light
-//! (baked as `lacelab bake` does, shardable and cached), its optics, its KES values (given, and
+//! The curtain catalogue (`lacelab catalog`): per fabric its animation under each chosen light
+//! (baked as `lacelab bake` does, one stimulus folder per light, shardable and cached), its optics, its KES values (given, and
 //! predicted from its optics by the model, marked so, with the residual SD) and its predicted
 //! impressions, as static pages sorted by name and by each impression ([`crate::catalog_page`]).
 //! A fabric table (such as the bundled `fabric-catalog.csv`: optical summary and KES values per
@@ -16,9 +16,10 @@ use std::path::{Path, PathBuf};
 use anyhow::Context as _;
 use lacelab_analysis::read_model_json;
 use lacelab_session::{Experiment, Fabric, bundled};
-use lacelab_stimuli::{BakeOutcome, BakeScope, Progress, Shard};
+use lacelab_stimuli::{BakeOutcome, BakeScope, Progress, Shard, bake_shard};
 
-use crate::catalog_page::{CatalogEntry, Quantity, write_catalog};
+use crate::catalog_light::{CatalogLight, resolve_lights};
+use crate::catalog_page::{Animation, CatalogEntry, Quantity, write_catalog};
 
 /// What goes into a catalogue.
 #[derive(Debug, Clone)]
@@ -33,39 +34,53 @@ pub struct CatalogOptions {
     pub look: Option<PathBuf>,
     /// Optic→motion model JSON: predicted KES values and impressions.
     pub model: Option<PathBuf>,
-    /// Light: window-noon, overcast, evening, or an equirectangular .hdr/.png sky (`None`: the
-    /// experiment's).
-    pub light: Option<String>,
+    /// Lights, each window-noon, overcast, evening, or an equirectangular .hdr/.png sky; every
+    /// fabric is baked under each, into `stimuli/<light's folder>/` (empty: the experiment's
+    /// light alone). A light given twice is refused ([`resolve_lights`]).
+    pub lights: Vec<String>,
     /// Cloth scene of the curtain (`None`: the bundled curtain).
     pub scene: Option<PathBuf>,
     /// Small, fast animations (draft cloth, 1 s, 160×120).
     pub quick: bool,
-    /// Bake only this part of the animations; the pages are written by a run of all parts.
+    /// Bake only this part of the animations (of every fabric under every light, split by
+    /// content key); the pages are written by a run of all parts.
     pub shard: Option<Shard>,
     /// Shared cache of finished animations by content key.
     pub cache: Option<PathBuf>,
-    /// Output folder (pages, stimuli/, experiment/).
+    /// Output folder (pages, stimuli/<light>/, experiment/).
     pub out: PathBuf,
 }
 
 /// What [`build`] reports while it works.
 #[derive(Debug)]
 pub enum CatalogProgress<'a> {
-    /// A step of the animations' bake.
+    /// A step of the bake under the light being baked.
     Bake(Progress),
-    /// The bake is done (the pages come next, unless other shards remain).
+    /// The bake under one light is done (then the next light's; after the last, the pages,
+    /// unless other shards remain).
     Baked {
+        light: &'a CatalogLight,
         outcome: &'a BakeOutcome,
         stimuli_dir: &'a Path,
     },
 }
 
+/// The bake of every fabric under one light.
+#[derive(Debug)]
+pub struct LightBake {
+    pub light: CatalogLight,
+    /// `out/stimuli/<light.folder>/`: a whole stimulus set (with its manifest once complete).
+    pub stimuli_dir: PathBuf,
+    pub outcome: BakeOutcome,
+}
+
 /// What [`build`] did.
 #[derive(Debug)]
 pub struct CatalogOutcome {
-    pub bake: BakeOutcome,
-    pub stimuli_dir: PathBuf,
-    /// The pages written, `index.html` first; `None` when other shards remain to be baked.
+    /// One bake per light, in the order the lights were given.
+    pub bakes: Vec<LightBake>,
+    /// The pages written, `index.html` first; `None` when other shards remain to be baked
+    /// (under any light).
     pub pages: Option<Vec<PathBuf>>,
 }
 
@@ -189,13 +204,22 @@ fn table_rows(path: &Path) -> anyhow::Result<Vec<TableRow>> {
     Ok(rows)
 }
 
-/// Builds the catalogue: writes its experiment into `out/experiment/`, bakes the animations into
-/// `out/stimuli/` (`on_progress` hears of the bake, and of its outcome before the pages are
-/// written), and writes the pages unless other shards remain.
+/// Builds the catalogue: checks the lights, writes its experiment into `out/experiment/`, bakes
+/// the animations under each light into `out/stimuli/<light's folder>/` (`on_progress` hears of
+/// each bake, and of its outcome before the next light's), and writes the pages unless other
+/// shards remain under some light. Every bake takes the same shard: a shard owns an animation by
+/// its content key, which covers the light, so the shards split all (fabric, light) animations
+/// together.
 pub fn build(
     options: &CatalogOptions,
     on_progress: &mut dyn FnMut(CatalogProgress<'_>),
 ) -> anyhow::Result<CatalogOutcome> {
+    // Before anything is written: a bad light stops the catalogue, naming the argument.
+    let given_lights = if options.lights.is_empty() {
+        None
+    } else {
+        Some(resolve_lights(&options.lights)?)
+    };
     let mut fabrics = Vec::new();
     let mut ids = BTreeSet::new();
     for path in &options.fabrics {
@@ -294,33 +318,64 @@ pub fn build(
         &scene_text,
     )?;
     let experiment = Experiment::load_dir(&experiment_dir)?;
-    let mut settings = crate::bake::base_settings(&experiment, options.quick);
-    if let Some(l) = &options.light {
-        settings.light.clone_from(l);
-    }
-    let stimuli_dir = options.out.join("stimuli");
-    let outcome = crate::bake::bake(
-        &experiment,
-        &experiment_dir,
-        &stimuli_dir,
-        &settings,
-        BakeScope {
-            shard: options.shard.unwrap_or(Shard::ALL),
-            cache: options.cache.as_deref(),
-        },
-        &mut |p| on_progress(CatalogProgress::Bake(p)),
-    )?;
-    on_progress(CatalogProgress::Baked {
-        outcome: &outcome,
-        stimuli_dir: &stimuli_dir,
-    });
-    if !outcome.other_shards.is_empty() {
-        return Ok(CatalogOutcome {
-            bake: outcome,
+    let settings = crate::bake::base_settings(&experiment, options.quick);
+    let lights = match given_lights {
+        Some(l) => l,
+        None => resolve_lights(std::slice::from_ref(&settings.light))?,
+    };
+    let gpu = crate::bake::gpu_for(&settings)?;
+    let mut bakes = Vec::with_capacity(lights.len());
+    for light in &lights {
+        let mut settings = settings.clone();
+        settings.light.clone_from(&light.arg);
+        let stimuli_dir = options.out.join("stimuli").join(&light.folder);
+        let outcome = bake_shard(
+            &experiment,
+            &experiment_dir,
+            &stimuli_dir,
+            &settings,
+            gpu.as_ref(),
+            BakeScope {
+                shard: options.shard.unwrap_or(Shard::ALL),
+                cache: options.cache.as_deref(),
+            },
+            &mut |p| on_progress(CatalogProgress::Bake(p)),
+        )?;
+        on_progress(CatalogProgress::Baked {
+            light,
+            outcome: &outcome,
+            stimuli_dir: &stimuli_dir,
+        });
+        bakes.push(LightBake {
+            light: light.clone(),
             stimuli_dir,
-            pages: None,
+            outcome,
         });
     }
+    if bakes.iter().any(|b| !b.outcome.other_shards.is_empty()) {
+        return Ok(CatalogOutcome { bakes, pages: None });
+    }
+    // What a card's animations show; `what` says what moves the curtain.
+    let animation = |what: &str| {
+        let under = match lights.len() {
+            1 => "Its animation".to_owned(),
+            n => format!("Its animations under {n} lights, side by side"),
+        };
+        format!(
+            "{under}: {what}, {:.1} s loop, {}×{}.",
+            settings.loop_s, settings.width, settings.height
+        )
+    };
+    // A fabric's (or row's) animations, one per light.
+    let animations = |id: &str| -> Vec<Animation> {
+        lights
+            .iter()
+            .map(|l| Animation {
+                light: l.label.clone(),
+                preview: format!("stimuli/{}/{id}/preview.png", l.folder),
+            })
+            .collect()
+    };
 
     let model = options
         .model
@@ -353,11 +408,8 @@ pub fn build(
             id: id.clone(),
             name: fabric.name.clone(),
             provenance: fabric.provenance.clone(),
-            preview: format!("stimuli/{id}/preview.png"),
-            animation: format!(
-                "{id} under {} light, its own KES values, {:.1} s loop, {}×{}",
-                settings.light, settings.loop_s, settings.width, settings.height
-            ),
+            animation: animation("its own KES values"),
+            animations: animations(id),
             optics: numeric_fields("btdf.", &fabric.optics.btdf)
                 .into_iter()
                 .chain(numeric_fields("brdf.", &fabric.optics.brdf))
@@ -396,11 +448,8 @@ pub fn build(
                         .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
                     look.name
                 ),
-                preview: format!("stimuli/{}/preview.png", row.id),
-                animation: format!(
-                    "{}: the table's bend and shear, stand-in look, {} light, {:.1} s loop, {}×{}",
-                    row.id, settings.light, settings.loop_s, settings.width, settings.height
-                ),
+                animation: animation("the table's bend and shear and the stand-in look"),
+                animations: animations(&row.id),
                 optics: Vec::new(),
                 features: row
                     .features
@@ -423,14 +472,27 @@ pub fn build(
             });
         }
     }
+    let light_list = lights
+        .iter()
+        .map(|l| format!("{} (stimuli/{}/)", l.label, l.folder))
+        .collect::<Vec<_>>()
+        .join(", ");
     let mut notes = vec![format!(
-        "{} fabrics; animations: cloth preset {}, {:.1} s loops, {}×{}, light {}.",
+        "{} fabrics; animations: cloth preset {}, {:.1} s loops, {}×{}, under {}: {light_list}{}.",
         entries.len(),
         settings.cloth_preset,
         settings.loop_s,
         settings.width,
         settings.height,
-        settings.light
+        match lights.len() {
+            1 => "one light".to_owned(),
+            n => format!("{n} lights"),
+        },
+        if lights.len() > 1 {
+            "; each card shows them side by side"
+        } else {
+            ""
+        }
     )];
     notes.push(match &options.model {
         Some(p) => format!(
@@ -441,8 +503,7 @@ pub fn build(
     });
     let pages = write_catalog(&options.out, "Curtain catalogue", &notes, &entries)?;
     Ok(CatalogOutcome {
-        bake: outcome,
-        stimuli_dir,
+        bakes,
         pages: Some(pages),
     })
 }
@@ -484,12 +545,222 @@ mod tests {
             catalog: None,
             look: None,
             model: None,
-            light: None,
+            lights: Vec::new(),
             scene: None,
             quick: true,
             shard: None,
             cache: None,
             out: out.to_path_buf(),
+        }
+    }
+
+    /// Two bundled fabrics written into `dir`.
+    fn two_fabrics(dir: &Path) -> Vec<PathBuf> {
+        ["middle", "stiff-heavy"]
+            .map(|id| {
+                let text = bundled::FABRICS
+                    .iter()
+                    .find(|(p, _)| *p == format!("fabrics/{id}.toml"))
+                    .expect("test")
+                    .1;
+                let path = dir.join(format!("{id}.toml"));
+                std::fs::write(&path, text).expect("test");
+                path
+            })
+            .into()
+    }
+
+    fn with_lights(mut o: CatalogOptions, lights: &[&str]) -> CatalogOptions {
+        o.lights = lights.iter().map(|l| (*l).to_owned()).collect();
+        o
+    }
+
+    /// Where CI requires an adapter (lavapipe), the bakes must have drawn on it.
+    fn check_path(outcome: &CatalogOutcome) {
+        if lacelab_render::require_adapter() {
+            for b in &outcome.bakes {
+                assert_eq!(b.outcome.fallback, None, "{}", b.light.arg);
+            }
+        }
+    }
+
+    #[test]
+    fn every_card_shows_every_light_and_a_second_run_bakes_nothing() {
+        let dir = tempfile::tempdir().expect("test");
+        let out = dir.path().join("out");
+        let lights = ["window-noon", "overcast"];
+        let o = with_lights(options(&out, two_fabrics(dir.path())), &lights);
+        let first = build(&o, &mut |_| {}).expect("test");
+        check_path(&first);
+        assert!(first.pages.is_some());
+        assert_eq!(first.bakes.len(), 2);
+        for (b, light) in first.bakes.iter().zip(lights) {
+            assert_eq!(b.light.folder, light);
+            assert_eq!(b.stimuli_dir, out.join("stimuli").join(light));
+            assert_eq!(b.outcome.baked, ["middle", "stiff-heavy"], "{light}");
+            assert!(b.stimuli_dir.join("manifest.json").is_file(), "{light}");
+        }
+        let index = std::fs::read_to_string(out.join("index.html")).expect("test");
+        for id in ["middle", "stiff-heavy"] {
+            let card = &index[index.find(&format!("<h2>{id}: ")).expect("card")..];
+            let card = &card[..card[4..].find("<h2>").map_or(card.len(), |i| i + 4)];
+            assert!(
+                card.contains(
+                    "<p>Its animations under 2 lights, side by side: its own KES values,"
+                ),
+                "{card}"
+            );
+            for light in lights {
+                let preview = out.join(format!("stimuli/{light}/{id}/preview.png"));
+                assert!(preview.is_file(), "{}", preview.display());
+                assert!(
+                    card.contains(&format!(
+                        "<img src=\"stimuli/{light}/{id}/preview.png\" alt=\"Light: {light}\">"
+                    )),
+                    "{id} under {light}: {card}"
+                );
+            }
+        }
+        // The light changes the pictures.
+        let preview = |light: &str| {
+            std::fs::read(out.join(format!("stimuli/{light}/middle/preview.png"))).expect("test")
+        };
+        assert_ne!(preview("window-noon"), preview("overcast"));
+
+        let second = build(&o, &mut |_| {}).expect("test");
+        for b in &second.bakes {
+            assert!(
+                b.outcome.baked.is_empty(),
+                "{}: {:?}",
+                b.light.arg,
+                b.outcome
+            );
+            assert_eq!(b.outcome.reused.len(), 2, "{}", b.light.arg);
+        }
+        assert_eq!(
+            std::fs::read_to_string(out.join("index.html")).expect("test"),
+            index,
+            "the same inputs write the same page"
+        );
+    }
+
+    #[test]
+    fn a_shared_cache_gives_a_light_baked_before_to_a_new_catalogue_beside_an_odd_sky_path() {
+        let dir = tempfile::tempdir().expect("test");
+        let cache = dir.path().join("cache");
+        let fabrics = two_fabrics(dir.path());
+        let mut a = with_lights(
+            options(&dir.path().join("a"), fabrics.clone()),
+            &["evening"],
+        );
+        a.cache = Some(cache.clone());
+        build(&a, &mut |_| {}).expect("test");
+        // A sky image whose path has spaces, quotes and URL characters.
+        let skies = dir.path().join("my skies");
+        std::fs::create_dir(&skies).expect("test");
+        let sky = skies.join("dusk #2 (it's \"blue\") & more.png");
+        let texels: Vec<u8> = (0..16 * 8)
+            .flat_map(|i| [40, 60 + (i % 16) as u8 * 8, 200, 255])
+            .collect();
+        lacelab_render::write_png(&sky, 16, 8, &texels).expect("test");
+        let sky = sky.display().to_string();
+        let mut b = with_lights(
+            options(&dir.path().join("b"), fabrics),
+            &["evening", sky.as_str()],
+        );
+        b.cache = Some(cache);
+        let outcome = build(&b, &mut |_| {}).expect("test");
+        check_path(&outcome);
+        let (evening, image) = (&outcome.bakes[0].outcome, &outcome.bakes[1]);
+        assert!(
+            evening.baked.is_empty() && evening.from_cache.len() == 2,
+            "{evening:?}"
+        );
+        assert_eq!(image.outcome.baked.len(), 2, "{:?}", image.outcome);
+        let folder = &image.light.folder;
+        assert!(folder.starts_with("sky-dusk-2-it-s-blue-more-"), "{folder}");
+        let index = std::fs::read_to_string(dir.path().join("b/index.html")).expect("test");
+        for id in ["middle", "stiff-heavy"] {
+            assert!(
+                index.contains(&format!(
+                    "<img src=\"stimuli/{folder}/{id}/preview.png\" alt=\"Light: sky image dusk #2 (it&#39;s &quot;blue&quot;) &amp; more.png\">"
+                )),
+                "{index}"
+            );
+        }
+        // The page names the image by its file name, not by where it lies.
+        assert!(!index.contains("my skies"), "{index}");
+    }
+
+    #[test]
+    fn shards_split_every_fabric_under_every_light_and_only_a_complete_run_writes_pages() {
+        let dir = tempfile::tempdir().expect("test");
+        let out = dir.path().join("out");
+        let lights = ["window-noon", "evening"];
+        let o = with_lights(options(&out, two_fabrics(dir.path())), &lights);
+        let mut owners = BTreeSet::new();
+        let mut incomplete = 0;
+        for k in 1..=2 {
+            let shard = Shard::parse(&format!("{k}/2")).expect("test");
+            let had_pages = out.join("index.html").exists();
+            let run = build(
+                &CatalogOptions {
+                    shard: Some(shard),
+                    ..o.clone()
+                },
+                &mut |_| {},
+            )
+            .expect("test");
+            check_path(&run);
+            let others: usize = run.bakes.iter().map(|b| b.outcome.other_shards.len()).sum();
+            for b in &run.bakes {
+                for id in &b.outcome.baked {
+                    assert!(
+                        owners.insert((b.light.folder.clone(), id.clone())),
+                        "{id} under {} baked by two shards",
+                        b.light.arg
+                    );
+                }
+            }
+            // A shard writes pages only when it owned every animation.
+            assert_eq!(run.pages.is_some(), others == 0, "shard {k}/2");
+            if others > 0 {
+                incomplete += 1;
+                assert_eq!(
+                    out.join("index.html").exists(),
+                    had_pages,
+                    "shard {k}/2 wrote pages"
+                );
+            }
+        }
+        assert!(incomplete >= 1, "one of two shards lacks something");
+        assert_eq!(
+            owners.len(),
+            4,
+            "every (light, fabric) by one shard: {owners:?}"
+        );
+        let last = build(&o, &mut |_| {}).expect("test");
+        assert!(last.bakes.iter().all(|b| b.outcome.baked.is_empty()));
+        assert!(last.pages.is_some() && out.join("index.html").is_file());
+    }
+
+    #[test]
+    fn a_bad_light_is_refused_before_anything_is_written_or_baked() {
+        let dir = tempfile::tempdir().expect("test");
+        let out = dir.path().join("out");
+        let fabrics = two_fabrics(dir.path());
+        for (lights, says) in [
+            (&["overcast", "noon"][..], "--light \"noon\""),
+            (&["overcast", "no such sky.hdr"][..], "no such sky.hdr"),
+            (&["overcast", "evening", "overcast"][..], "same light"),
+        ] {
+            let e = build(
+                &with_lights(options(&out, fabrics.clone()), lights),
+                &mut |_| {},
+            )
+            .expect_err("test");
+            assert!(format!("{e:#}").contains(says), "{lights:?}: {e:#}");
+            assert!(!out.exists(), "{lights:?}");
         }
     }
 

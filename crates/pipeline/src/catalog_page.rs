@@ -1,8 +1,9 @@
-//! The curtain catalogue: static pages with one card per fabric — its animation, optics, KES
-//! values (given, and predicted from its optics where a model is given, marked so), and its
-//! predicted impressions — sorted by name (`index.html`) and by each impression
-//! (`by-<word pair>.html`, most of the word pair's first pole first). Sorting is done by writing
-//! one page per order, so the pages need no script.
+//! The curtain catalogue: static pages with one card per fabric — its animation under each light
+//! of the catalogue (side by side, each captioned with its light), optics, KES values (given, and
+//! predicted from its optics where a model is given, marked so), and its predicted impressions —
+//! sorted by name (`index.html`) and by each impression (`by-<word pair>.html`, most of the word
+//! pair's first pole first). Sorting is done by writing one page per order, so the pages need no
+//! script.
 
 use std::path::{Path, PathBuf};
 
@@ -32,6 +33,15 @@ impl Quantity {
     }
 }
 
+/// One animation of a card: the fabric under one light.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Animation {
+    /// The light, as its caption names it (`Light: <light>`).
+    pub light: String,
+    /// Relative path of its animated preview.
+    pub preview: String,
+}
+
 /// One fabric of the catalogue.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CatalogEntry {
@@ -39,10 +49,11 @@ pub struct CatalogEntry {
     pub id: String,
     pub name: String,
     pub provenance: String,
-    /// Relative path of its animated preview.
-    pub preview: String,
-    /// What the animation shows (light, mechanics used).
+    /// What its animations show besides the light (mechanics used, loop, size), above them.
     pub animation: String,
+    /// Its animations, one per light, in the order the lights were given: side by side, each
+    /// captioned with its light.
+    pub animations: Vec<Animation>,
     /// BTDF and BRDF parameters, by name.
     pub optics: Vec<(String, f64)>,
     /// The optical summary (features the model reads).
@@ -122,10 +133,16 @@ fn page(
     for e in entries {
         page.heading(&format!("{}: {}", e.id, e.name));
         page.paragraph(&e.provenance);
-        page.gallery(&[Figure {
-            src: e.preview.clone(),
-            caption: e.animation.clone(),
-        }])?;
+        page.paragraph(&e.animation);
+        let figures: Vec<Figure> = e
+            .animations
+            .iter()
+            .map(|a| Figure {
+                src: a.preview.clone(),
+                caption: format!("Light: {}", a.light),
+            })
+            .collect();
+        page.gallery(&figures)?;
         page.subheading("Optics");
         let optics: Vec<Vec<Cell>> = e
             .optics
@@ -214,8 +231,13 @@ mod tests {
             id: id.into(),
             name: format!("{id} fabric"),
             provenance: "test".into(),
-            preview: format!("stimuli/{id}/preview.png"),
-            animation: "window-noon".into(),
+            animation: "its own KES values".into(),
+            animations: ["window-noon", "overcast"]
+                .map(|light| Animation {
+                    light: light.into(),
+                    preview: format!("stimuli/{light}/{id}/preview.png"),
+                })
+                .into(),
             optics: vec![("k_d".into(), 0.4)],
             features: vec![("specular_reflectance".into(), 0.05)],
             kes_given: vec![Quantity {
@@ -242,9 +264,11 @@ mod tests {
         let e = write_catalog(dir.path(), "t", &[], &entries).expect_err("no previews yet");
         assert!(e.to_string().contains("preview.png"), "{e}");
         for id in ["a", "b", "c"] {
-            std::fs::create_dir_all(dir.path().join("stimuli").join(id)).expect("mkdir");
-            std::fs::write(dir.path().join(format!("stimuli/{id}/preview.png")), b"png")
-                .expect("write");
+            for light in ["window-noon", "overcast"] {
+                let folder = dir.path().join("stimuli").join(light).join(id);
+                std::fs::create_dir_all(&folder).expect("mkdir");
+                std::fs::write(folder.join("preview.png"), b"png").expect("write");
+            }
         }
         let pages = write_catalog(dir.path(), "t", &[], &entries).expect("pages");
         assert_eq!(pages.len(), 2);
@@ -258,5 +282,16 @@ mod tests {
         assert!(pos("b") < pos("c") && pos("c") < pos("a"), "{by_heavy}");
         let index = std::fs::read_to_string(dir.path().join("index.html")).expect("page");
         assert!(index.contains("href=\"by-heavy_light.html\""));
+        // Each card shows every light, side by side, each captioned with its light.
+        for id in ["a", "b", "c"] {
+            for light in ["window-noon", "overcast"] {
+                assert!(
+                    index.contains(&format!(
+                        "<img src=\"stimuli/{light}/{id}/preview.png\" alt=\"Light: {light}\"><figcaption>Light: {light}</figcaption>"
+                    )),
+                    "{index}"
+                );
+            }
+        }
     }
 }
