@@ -118,7 +118,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &mut |p| bar.show(p),
     );
     bar.finish();
-    print_outcome(&outcome?, &out);
+    print_outcome(
+        &outcome?,
+        &out,
+        args.shard.unwrap_or(Shard::ALL),
+        "lacelab bake",
+    );
     Ok(())
 }
 
@@ -183,7 +188,9 @@ impl BakeBar {
 }
 
 /// Prints what a bake did: the fallback, per stimulus its frames, path and timings, and totals.
-pub fn print_outcome(outcome: &BakeOutcome, out: &std::path::Path) {
+/// A bake of one shard of several (`shard`) writes no manifest, even when it owned every
+/// stimulus; `finish` names the command whose unsharded run writes it.
+pub fn print_outcome(outcome: &BakeOutcome, out: &std::path::Path, shard: Shard, finish: &str) {
     if let Some(why) = &outcome.fallback {
         println!("note: {why}");
     }
@@ -218,7 +225,15 @@ pub fn print_outcome(outcome: &BakeOutcome, out: &std::path::Path) {
         );
     }
     let total = outcome.manifest.stimuli.len() + outcome.other_shards.len();
-    if outcome.other_shards.is_empty() {
+    if shard.count > 1 && outcome.other_shards.is_empty() {
+        println!(
+            "this shard ({shard}): baked {}, reused {}, took {} from the cache; it owns all {total} stimuli. No manifest written (a shard writes none): run `{finish}` once more without --shard (it reuses them all) → {}",
+            outcome.baked.len(),
+            outcome.reused.len(),
+            outcome.from_cache.len(),
+            out.display()
+        );
+    } else if outcome.other_shards.is_empty() {
         println!(
             "baked {}, reused {} and took {} from the cache, of {total} stimuli → {}",
             outcome.baked.len(),
@@ -228,7 +243,7 @@ pub fn print_outcome(outcome: &BakeOutcome, out: &std::path::Path) {
         );
     } else {
         println!(
-            "this shard: baked {}, reused {}, took {} from the cache; {} of {total} stimuli belong to other shards. No manifest written: when every shard is done, run `lacelab bake` once more without --shard (it reuses them all) → {}",
+            "this shard: baked {}, reused {}, took {} from the cache; {} of {total} stimuli belong to other shards. No manifest written: when every shard is done, run `{finish}` once more without --shard (it reuses them all) → {}",
             outcome.baked.len(),
             outcome.reused.len(),
             outcome.from_cache.len(),

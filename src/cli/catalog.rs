@@ -69,6 +69,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         cache: args.cache,
         out: args.out,
     };
+    let shard = options.shard;
     let bar = BakeBar::new()?;
     let outcome = build(&options, &mut |p| match p {
         CatalogProgress::Bake(p) => bar.show(p),
@@ -79,7 +80,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } => {
             bar.finish();
             println!("light {}:", light.label);
-            print_outcome(outcome, stimuli_dir);
+            print_outcome(
+                outcome,
+                stimuli_dir,
+                shard.unwrap_or(Shard::ALL),
+                "lacelab catalog",
+            );
         }
     });
     bar.finish();

@@ -233,7 +233,7 @@ fn bake_and_print(
     );
     bar.finish();
     let outcome = outcome?;
-    print_outcome(&outcome, out);
+    print_outcome(&outcome, out, lacelab_stimuli::Shard::ALL, "lacelab bake");
     Ok(outcome)
 }
 
