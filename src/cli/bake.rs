@@ -40,6 +40,10 @@ pub struct Args {
     /// Loop length, s (default the experiment's presentation.loop_s).
     #[arg(long)]
     pub loop_s: Option<f64>,
+    /// Texels per side of the realtime path's sun shadow map of the curtain (default 512,
+    /// 256 with --quick; 0 draws no shadow).
+    #[arg(long)]
+    pub shadow_map: Option<u32>,
     /// Bake only part K of N (1 ≤ K ≤ N; stimuli assigned by content key), e.g. a job array's
     /// task. The shards may share the output folder; run once more without --shard to write
     /// the manifest.
@@ -103,6 +107,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(l) = args.loop_s {
         anyhow::ensure!(l > 0.0 && l.is_finite(), "--loop-s {l}: must be > 0");
         settings.loop_s = l;
+    }
+    if let Some(n) = args.shadow_map {
+        settings.realtime.shadow_map = n;
     }
     let out = args.output.unwrap_or_else(|| args.experiment.join("baked"));
     let bar = BakeBar::new()?;

@@ -103,7 +103,7 @@ pub struct RealtimeSettings {
 }
 
 fn default_shadow_map() -> u32 {
-    1024
+    512
 }
 
 impl Default for RealtimeSettings {

@@ -21,17 +21,17 @@ use crate::look::FabricLook;
 use crate::mesh::CurtainMesh;
 
 /// Upper edges of the depth slices behind a texel's nearest layer, m (`SLICE_EDGES` in
-/// shadow.wgsl; slice 7 holds everything beyond the last).
-pub const SLICE_EDGES_M: [f64; 7] = [0.005, 0.015, 0.03, 0.06, 0.1, 0.16, 0.25];
+/// shadow.wgsl; slice 3 holds everything beyond the last).
+pub const SLICE_EDGES_M: [f64; 3] = [0.01, 0.04, 0.12];
 
 /// Cells per side of the scattered light's pyramid's finest level and its levels
 /// (`PYRAMID_SIDE`, `PYRAMID_LEVELS` in shadow.wgsl).
 const PYRAMID_SIDE: u64 = 128;
-const PYRAMID_LEVELS: u32 = 5;
+const PYRAMID_LEVELS: u32 = 8;
 /// `@workgroup_size` of the pyramid's compute entry points.
 const PYRAMID_WORKGROUP: u32 = 64;
 
-const TRANSMITTANCE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+const TRANSMITTANCE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 /// `Shadow` in shadow.wgsl.
@@ -148,7 +148,7 @@ pub(crate) struct ShadowMap {
     size: u32,
     uniform: wgpu::Buffer,
     depth_view: wgpu::TextureView,
-    slice_views: [wgpu::TextureView; 4],
+    slice_views: [wgpu::TextureView; 2],
     depth_pipeline: wgpu::RenderPipeline,
     slice_pipeline: wgpu::RenderPipeline,
     depth_group: wgpu::BindGroup,
@@ -202,13 +202,8 @@ impl ShadowMap {
                 .create_view(&Default::default())
         };
         let depth_view = texture("shadow depth", DEPTH_FORMAT);
-        let slice_views = [
-            "shadow transmittance 0-3",
-            "shadow transmittance 4-7",
-            "shadow scatter 0-3",
-            "shadow scatter 4-7",
-        ]
-        .map(|l| texture(l, TRANSMITTANCE_FORMAT));
+        let slice_views =
+            ["shadow transmittance", "shadow scatter"].map(|l| texture(l, TRANSMITTANCE_FORMAT));
 
         let uniform_entry = |visibility| wgpu::BindGroupLayoutEntry {
             binding: 0,
@@ -251,8 +246,6 @@ impl ShadowMap {
                 texture_entry(1, stages, depth_sample),
                 texture_entry(2, stages, float_sample),
                 texture_entry(3, stages, float_sample),
-                texture_entry(4, stages, float_sample),
-                texture_entry(5, stages, float_sample),
             ],
         });
         fn view_entry(binding: u32, view: &wgpu::TextureView) -> wgpu::BindGroupEntry<'_> {
@@ -283,8 +276,6 @@ impl ShadowMap {
                 view_entry(1, &depth_view),
                 view_entry(2, &slice_views[0]),
                 view_entry(3, &slice_views[1]),
-                view_entry(4, &slice_views[2]),
-                view_entry(5, &slice_views[3]),
             ],
         });
 
@@ -407,7 +398,7 @@ impl ShadowMap {
                 module: shader,
                 entry_point: Some("fs_shadow_slices"),
                 compilation_options: Default::default(),
-                targets: &[target(multiply), target(multiply), target(add), target(add)],
+                targets: &[target(multiply), target(add)],
             }),
             multiview_mask: None,
             cache: None,
@@ -485,7 +476,7 @@ impl ShadowMap {
         let attachments: Vec<Option<wgpu::RenderPassColorAttachment<'_>>> = self
             .slice_views
             .iter()
-            .zip([1.0, 1.0, 0.0, 0.0])
+            .zip([1.0, 0.0])
             .map(|(view, value)| {
                 Some(wgpu::RenderPassColorAttachment {
                     view,

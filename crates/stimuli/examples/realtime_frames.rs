@@ -1,9 +1,10 @@
 //! Times the realtime path on one stimulus's frames and measures its image difference from the
 //! accurate reference of `lacelab tradeoff` (320×240, 8×8 supersamples, 16 lobe samples).
 //!
-//! `cargo run --release -p lacelab-stimuli --example realtime_frames -- MOTION.anim [FRAMES] [MSAA]`
+//! `cargo run --release -p lacelab-stimuli --example realtime_frames -- MOTION.anim [FRAMES] [MSAA] [SHADOW_MAP]`
 //! renders the first FRAMES frames of a baked stimulus's `motion.anim` (the bundled curtain,
-//! middle fabric, window-noon, 640×480) and prints seconds per frame for the render (draw, read back
+//! middle fabric, window-noon, 640×480, the fitted camera as the bake frames it; MSAA samples
+//! and the shadow map's side as given) and prints seconds per frame for the render (draw, read back
 //! and encode for the display) and the PNG; `-- quality` prints the tradeoff frame's
 //! difference instead (the reference is cached in the temp folder).
 
@@ -93,9 +94,25 @@ fn main() {
     let cache = lacelab_cloth::read_cache(std::io::BufReader::new(file)).unwrap();
     let n: usize = args.get(1).map_or(15, |s| s.parse().unwrap());
     let msaa: u32 = args.get(2).map_or(4, |s| s.parse().unwrap());
-    let setup = setup_at(640, 480);
+    let shadow_map: u32 = args
+        .get(3)
+        .map_or(RealtimeSettings::default().shadow_map, |s| {
+            s.parse().unwrap()
+        });
+    // Framed as the bake frames it (the fitted camera of this animation).
+    let mut setup = setup_at(640, 480);
+    let bounds = lacelab_render::Bounds::of_animation(&cache);
+    setup.camera = lacelab_render::CameraChoice::Fit.camera(
+        None,
+        &bounds,
+        scene.top_m,
+        scene.length_m,
+        640,
+        480,
+    );
     let settings = RealtimeSettings {
         msaa,
+        shadow_map,
         ..RealtimeSettings::default()
     };
     let mut r = RealtimeRenderer::new(&ctx, &setup, &settings).unwrap();

@@ -9,7 +9,8 @@ use crate::BakeSettings;
 
 /// The content key of stimulus `index` (see the crate doc for what it covers); it covers the
 /// path's method too ([`REALTIME_METHOD`], [`ACCURATE_METHOD`]), so a change that changes a
-/// path's frames re-bakes every stimulus it drew.
+/// path's frames re-bakes every stimulus it drew, and when the light is a sky image, that
+/// image's bytes, so an image changed in place is re-baked.
 pub fn content_key(
     experiment: &Experiment,
     index: usize,
@@ -17,6 +18,41 @@ pub fn content_key(
     settings: &BakeSettings,
     path: RenderPath,
     adapter: &str,
+) -> String {
+    content_key_with(
+        experiment,
+        index,
+        scene_text,
+        settings,
+        path,
+        adapter,
+        REALTIME_METHOD,
+    )
+}
+
+/// SHA-256 of the sky image a light names (`None` for a preset, or a file that cannot be read,
+/// which the bake then refuses when it loads the light).
+fn light_image_digest(light: &str) -> Option<String> {
+    if lacelab_render::LightPreset::from_name(light).is_some() {
+        return None;
+    }
+    let bytes = std::fs::read(light).ok()?;
+    Some(
+        Sha256::digest(&bytes)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect(),
+    )
+}
+
+fn content_key_with(
+    experiment: &Experiment,
+    index: usize,
+    scene_text: &str,
+    settings: &BakeSettings,
+    path: RenderPath,
+    adapter: &str,
+    realtime: RealtimeMethod,
 ) -> String {
     let s = &experiment.stimuli()[index];
     let (bend, shear) = experiment.stimulus_kes(index);
@@ -38,6 +74,9 @@ pub fn content_key(
         /// The accurate path's method revision; absent for the realtime path.
         #[serde(skip_serializing_if = "Option::is_none")]
         accurate_method: Option<u32>,
+        /// The sky image's digest; absent for a preset light.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        light_image: Option<String>,
     }
     let key = Key {
         version: env!("CARGO_PKG_VERSION"),
@@ -53,8 +92,9 @@ pub fn content_key(
         } else {
             "cpu"
         },
-        realtime_method: (path == RenderPath::Realtime).then_some(REALTIME_METHOD),
+        realtime_method: (path == RenderPath::Realtime).then_some(realtime),
         accurate_method: (path == RenderPath::Accurate).then_some(ACCURATE_METHOD),
+        light_image: light_image_digest(&settings.light),
     };
     let json = serde_json::to_vec(&key).unwrap_or_default();
     let digest = Sha256::digest(&json);
@@ -135,5 +175,72 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn realtime_keys_change_with_the_realtime_method() {
+        let experiment = lacelab_session::bundled::lace_curtain();
+        let settings = BakeSettings::quick(&experiment);
+        let key = |method| {
+            content_key_with(
+                &experiment,
+                0,
+                "",
+                &settings,
+                RenderPath::Realtime,
+                "llvmpipe (Vulkan)",
+                method,
+            )
+        };
+        // The method before the sun's shadow map: its frames are stale.
+        let earlier = RealtimeMethod {
+            revision: REALTIME_METHOD.revision - 1,
+            shader: include_str!("../../render/src/shaders/curtain.wgsl"),
+        };
+        assert_ne!(key(earlier), key(REALTIME_METHOD));
+        assert_eq!(
+            key(REALTIME_METHOD),
+            content_key(
+                &experiment,
+                0,
+                "",
+                &settings,
+                RenderPath::Realtime,
+                "llvmpipe (Vulkan)"
+            )
+        );
+        // And bakes without the map (shadow_map = 0) are keyed apart from those with it.
+        let mut unshadowed = settings.clone();
+        unshadowed.realtime.shadow_map = 0;
+        assert_ne!(
+            content_key(
+                &experiment,
+                0,
+                "",
+                &unshadowed,
+                RenderPath::Realtime,
+                "llvmpipe (Vulkan)"
+            ),
+            key(REALTIME_METHOD)
+        );
+    }
+
+    #[test]
+    fn a_sky_image_changed_in_place_changes_the_key() {
+        let experiment = lacelab_session::bundled::lace_curtain();
+        let dir = tempfile::tempdir().expect("tempdir");
+        let sky = dir.path().join("sky.png");
+        let mut settings = BakeSettings::quick(&experiment);
+        settings.light = sky.to_string_lossy().into_owned();
+        let key = || content_key(&experiment, 0, "", &settings, RenderPath::Accurate, "cpu");
+        image::RgbImage::from_pixel(8, 4, image::Rgb([120, 160, 220]))
+            .save(&sky)
+            .expect("png");
+        let blue = key();
+        assert_eq!(blue, key(), "the same image, the same key");
+        image::RgbImage::from_pixel(8, 4, image::Rgb([220, 140, 90]))
+            .save(&sky)
+            .expect("png");
+        assert_ne!(blue, key(), "the image changed under the same path");
     }
 }

@@ -6,8 +6,8 @@
 // channel of the transmittance targets by its straight-through share (1 − c)·t_h(μ) and adding
 // to the same channel of the scatter targets what its yarn sends on, c·w_y·T_y(μ); the slice is
 // the fragment's depth behind the texel's nearest layer. Multiplication and addition commute,
-// so no sorting is needed. The coverage c is read with the pattern's mip chain at the map's
-// footprint (the filtering). Eight slices, in two RGBA targets each.
+// so no sorting is needed. The coverage c is read from the pattern's mip chain at the level of
+// a map texel's footprint (the filtering). Four slices, one per channel of an RGBA8 target each.
 //
 // A receiver reads the texels it projects to: a curtain point multiplies the slices before its
 // own (self-shadowing by its folds), the floor all of them (bilinear over four texels). The
@@ -34,23 +34,19 @@ struct Shadow {
 // Read by the frame's passes.
 @group(1) @binding(0) var<uniform> SR: Shadow;
 @group(1) @binding(1) var shadow_first: texture_depth_2d;
-@group(1) @binding(2) var shadow_t0: texture_2d<f32>;
-@group(1) @binding(3) var shadow_t1: texture_2d<f32>;
-@group(1) @binding(4) var shadow_s0: texture_2d<f32>;
-@group(1) @binding(5) var shadow_s1: texture_2d<f32>;
+@group(1) @binding(2) var shadow_t: texture_2d<f32>;
+@group(1) @binding(3) var shadow_s: texture_2d<f32>;
 
-// Upper edges of slices 0..6 in metres behind the nearest layer; slice 7 is everything beyond.
-const SLICE_EDGES = array<f32, 7>(0.005, 0.015, 0.03, 0.06, 0.1, 0.16, 0.25);
+// Upper edges of slices 0..2 in metres behind the nearest layer; slice 3 is everything beyond.
+const SLICE_EDGES = vec3<f32>(0.01, 0.04, 0.12);
 
 fn slice_of(behind_m: f32) -> u32 {
-    var edges = SLICE_EDGES;
-    var k = 0u;
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        if behind_m >= edges[i] {
-            k = i + 1u;
-        }
-    }
-    return k;
+    let past = select(vec3<u32>(0u), vec3<u32>(1u), vec3<f32>(behind_m) >= SLICE_EDGES);
+    return past.x + past.y + past.z;
+}
+
+fn product(v: vec4<f32>) -> f32 {
+    return v.x * v.y * v.z * v.w;
 }
 
 fn light_space(s: Shadow, p: vec3<f32>) -> vec3<f32> {
@@ -68,48 +64,46 @@ struct ShadowVIn {
 
 struct ShadowVOut {
     @builtin(position) clip: vec4<f32>,
-    @location(0) world: vec3<f32>,
-    @location(1) normal: vec3<f32>,
-    @location(2) uv: vec2<f32>,
+    // Pattern coordinates in tiles.
+    @location(0) tile_uv: vec2<f32>,
+    // Per vertex, interpolated: the holes' straight-through transmittance t_h(μ) and the yarn's
+    // share w_y·T_y(μ) of what it receives (0 where the window does not let the sun reach).
+    @location(1) shares: vec2<f32>,
 }
 
 @vertex
 fn vs_shadow(v: ShadowVIn) -> ShadowVOut {
     var out: ShadowVOut;
     out.clip = vec4<f32>(light_space(SW, v.position), 1.0);
-    out.world = v.position;
-    out.normal = v.normal;
-    out.uv = v.uv;
+    out.tile_uv = v.uv / P.pattern.x;
+    let mu = clamp(abs(dot(normalize(v.normal), P.sun_dir.xyz)), 0.0, 1.0);
+    var scattered = 0.0;
+    if sun_visible(v.position) {
+        scattered = P.btdf.w * gap_row(mu).z;
+    }
+    out.shares = vec2<f32>(hole_transmittance(mu), scattered);
     return out;
 }
 
 struct SliceOut {
-    @location(0) t0: vec4<f32>,
-    @location(1) t1: vec4<f32>,
-    @location(2) s0: vec4<f32>,
-    @location(3) s1: vec4<f32>,
+    @location(0) t: vec4<f32>,
+    @location(1) s: vec4<f32>,
 }
 
 @fragment
 fn fs_shadow_slices(in: ShadowVOut) -> SliceOut {
-    let coverage = textureSample(pattern_map, repeat_sampler, in.uv / P.pattern.x).r;
+    // The pattern filtered to a map texel's footprint (its side over the pattern's texels; a
+    // fixed level is cheaper than derivatives and differs only where the fabric is oblique).
+    let lod = log2(max(SW.map.z * f32(textureDimensions(pattern_map).x) / P.pattern.x, 1.0));
+    let coverage = textureSampleLevel(pattern_map, repeat_sampler, in.tile_uv, lod).r;
     let first = textureLoad(shadow_first_w, vec2<i32>(in.clip.xy), 0);
     let k = slice_of(max(in.clip.z - first, 0.0) * SW.map.y);
-    let mu = clamp(abs(dot(normalize(in.normal), P.sun_dir.xyz)), 0.0, 1.0);
-    let through = (1.0 - coverage) * hole_transmittance(mu);
-    var scattered = 0.0;
-    if sun_visible(in.world) {
-        scattered = coverage * P.btdf.w * gap_row(mu).z;
-    }
-    var t = array<f32, 8>(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0);
-    var s = array<f32, 8>(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    t[k] = through;
-    s[k] = scattered;
+    let through = (1.0 - coverage) * in.shares.x;
+    let scattered = coverage * in.shares.y;
+    let at = vec4<u32>(k) == vec4<u32>(0u, 1u, 2u, 3u);
     var out: SliceOut;
-    out.t0 = vec4<f32>(t[0], t[1], t[2], t[3]);
-    out.t1 = vec4<f32>(t[4], t[5], t[6], t[7]);
-    out.s0 = vec4<f32>(s[0], s[1], s[2], s[3]);
-    out.s1 = vec4<f32>(s[4], s[5], s[6], s[7]);
+    out.t = select(vec4<f32>(1.0), vec4<f32>(through), at);
+    out.s = select(vec4<f32>(0.0), vec4<f32>(scattered), at);
     return out;
 }
 
@@ -127,12 +121,6 @@ fn shadow_texel_coords(q: vec3<f32>) -> vec2<f32> {
 fn inside_map(texel: vec2<i32>) -> bool {
     let n = i32(SR.map.x);
     return texel.x >= 0 && texel.y >= 0 && texel.x < n && texel.y < n;
-}
-
-fn slice_transmittances(texel: vec2<i32>) -> array<f32, 8> {
-    let a = textureLoad(shadow_t0, texel, 0);
-    let b = textureLoad(shadow_t1, texel, 0);
-    return array<f32, 8>(a.x, a.y, a.z, a.w, b.x, b.y, b.z, b.w);
 }
 
 // The sun's straight-through share at curtain point p with normal n: the product of the slices
@@ -153,12 +141,8 @@ fn sun_through_curtain(p: vec3<f32>, n: vec3<f32>) -> f32 {
     let mu = clamp(abs(dot(n, P.sun_dir.xyz)), 0.05, 1.0);
     let bias = 0.001 + SR.map.z * min(sqrt(1.0 - mu * mu) / mu, 8.0);
     let k = slice_of(max((q.z - first) * SR.map.y - bias, 0.0));
-    var t = slice_transmittances(texel);
-    var through = 1.0;
-    for (var j = 0u; j < k; j = j + 1u) {
-        through = through * t[j];
-    }
-    return through;
+    let before = vec4<u32>(0u, 1u, 2u, 3u) < vec4<u32>(k);
+    return product(select(vec4<f32>(1.0), textureLoad(shadow_t, texel, 0), before));
 }
 
 // Every slice's product at one texel (1 off the map).
@@ -166,9 +150,7 @@ fn through_all(texel: vec2<i32>) -> f32 {
     if !inside_map(texel) {
         return 1.0;
     }
-    let a = textureLoad(shadow_t0, texel, 0);
-    let b = textureLoad(shadow_t1, texel, 0);
-    return a.x * a.y * a.z * a.w * b.x * b.y * b.z * b.w;
+    return product(textureLoad(shadow_t, texel, 0));
 }
 
 // The scattered light leaving the curtain along one texel, per unit sun irradiance: each
@@ -177,42 +159,30 @@ fn scattered_at(texel: vec2<i32>) -> f32 {
     if !inside_map(texel) {
         return 0.0;
     }
-    var t = slice_transmittances(texel);
-    let a = textureLoad(shadow_s0, texel, 0);
-    let b = textureLoad(shadow_s1, texel, 0);
-    var s = array<f32, 8>(a.x, a.y, a.z, a.w, b.x, b.y, b.z, b.w);
-    var before = array<f32, 8>(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0);
-    for (var j = 1u; j < 8u; j = j + 1u) {
-        before[j] = before[j - 1u] * t[j - 1u];
-    }
-    var after = 1.0;
-    var sum = 0.0;
-    for (var j = 0u; j < 8u; j = j + 1u) {
-        let k = 7u - j;
-        sum = sum + s[k] * before[k] * after;
-        after = after * t[k];
-    }
-    return sum;
+    let t = textureLoad(shadow_t, texel, 0);
+    let s = textureLoad(shadow_s, texel, 0);
+    // Products of the slices before each slice, and after it.
+    let before = vec4<f32>(1.0, t.x, t.x * t.y, t.x * t.y * t.z);
+    let after = vec4<f32>(t.y * t.z * t.w, t.z * t.w, t.w, 1.0);
+    return dot(s, before * after);
 }
 
 // ---------------------------------------------------------------- the scattered light, prefiltered
 
 // The scattered light of the map (`scattered_at`) box-filtered into a pyramid: level 0 has
-// PYRAMID_SIDE² cells, each the mean of 4×4 texels spread over its footprint, each further level
-// half the side, the mean of four cells below. Level l starts at pyramid_offset(l).
+// PYRAMID_SIDE² cells, each the mean of 2×2 texels spread over its footprint, each further level
+// half the side, the mean of four cells below, down to one cell, the map's mean. Level l starts
+// at pyramid_offset(l).
 const PYRAMID_SIDE: u32 = 128u;
-const PYRAMID_LEVELS: u32 = 5u;
+const PYRAMID_LEVELS: u32 = 8u;
 
 @group(2) @binding(0) var<storage, read_write> pyramid_w: array<f32>;
 @group(3) @binding(0) var<storage, read> pyramid: array<f32>;
 
+// Σ_{i<l} (S/2^i)² = 4(S² − (S/2^l)²)/3 for S a power of two.
 fn pyramid_offset(level: u32) -> u32 {
-    var offset = 0u;
-    for (var l = 0u; l < level; l = l + 1u) {
-        let side = PYRAMID_SIDE >> l;
-        offset = offset + side * side;
-    }
-    return offset;
+    let side = PYRAMID_SIDE >> level;
+    return (4u * PYRAMID_SIDE * PYRAMID_SIDE - 4u * side * side) / 3u;
 }
 
 @compute @workgroup_size(64)
@@ -225,13 +195,13 @@ fn cs_scatter_base(@builtin(global_invocation_id) id: vec3<u32>) {
     let cj = f32(cell / PYRAMID_SIDE);
     let cell_texels = SR.map.x / f32(PYRAMID_SIDE);
     var sum = 0.0;
-    for (var a = 0u; a < 4u; a = a + 1u) {
-        for (var b = 0u; b < 4u; b = b + 1u) {
-            let at = vec2<f32>(ci + (f32(a) + 0.5) / 4.0, cj + (f32(b) + 0.5) / 4.0) * cell_texels;
+    for (var a = 0u; a < 2u; a = a + 1u) {
+        for (var b = 0u; b < 2u; b = b + 1u) {
+            let at = vec2<f32>(ci + (f32(a) + 0.5) / 2.0, cj + (f32(b) + 0.5) / 2.0) * cell_texels;
             sum = sum + scattered_at(vec2<i32>(floor(at)));
         }
     }
-    pyramid_w[cell] = sum / 16.0;
+    pyramid_w[cell] = sum / 4.0;
 }
 
 // The coarser levels, one workgroup, level by level.
@@ -272,20 +242,29 @@ fn pyramid_bilinear(level: u32, texel: vec2<f32>) -> f32 {
     return mix(top, bottom, f.y);
 }
 
-// The pyramid filtered to a footprint of `footprint` texels (trilinear between levels).
+// The pyramid filtered to a square footprint of side `footprint` texels (trilinear between
+// levels); past the whole map, its mean over the footprint's overlap with the map, spread
+// over the larger footprint.
 fn pyramid_sample(texel: vec2<f32>, footprint: f32) -> f32 {
     let base = SR.map.x / f32(PYRAMID_SIDE);
-    let lod = clamp(log2(max(footprint / base, 1.0)), 0.0, f32(PYRAMID_LEVELS - 1u));
+    let top = f32(PYRAMID_LEVELS - 1u);
+    let lod = log2(max(footprint / base, 1.0));
+    if lod >= top {
+        // The map's mean over the part of the footprint that overlaps the map.
+        let lo = max(texel - 0.5 * footprint, vec2<f32>(0.0));
+        let hi = min(texel + 0.5 * footprint, vec2<f32>(SR.map.x));
+        let overlap = max(hi - lo, vec2<f32>(0.0));
+        return pyramid[pyramid_offset(PYRAMID_LEVELS - 1u)] * overlap.x * overlap.y
+            / (footprint * footprint);
+    }
     let l0 = u32(floor(lod));
     let l1 = min(l0 + 1u, PYRAMID_LEVELS - 1u);
     return mix(pyramid_bilinear(l0, texel), pyramid_bilinear(l1, texel), lod - f32(l0));
 }
 
-const SCATTER_TAPS: u32 = 8u;
-
 // The sun's share reaching floor point x: straight through the holes of every layer (bilinear
-// over the four nearest texels), and scattered by the yarn (discs of taps around x's texel
-// whose radii grow with the distance from the curtain).
+// over the four nearest texels), and scattered by the yarn (the pyramid over discs around x's
+// texel whose radii grow with the distance from the curtain).
 fn sun_share_on_floor(x: vec3<f32>, direct_visible: bool) -> f32 {
     if !shadow_on() {
         if direct_visible {
@@ -303,23 +282,12 @@ fn sun_share_on_floor(x: vec3<f32>, direct_visible: bool) -> f32 {
         let bottom = mix(through_all(i + vec2<i32>(0, 1)), through_all(i + vec2<i32>(1, 1)), f.x);
         share = mix(top, bottom, f.y);
     }
+    // Each lobe's light spreads over a disc whose radius grows with the distance below the
+    // curtain; the pyramid read at a square of the disc's area gives its mean.
     let distance_m = max(q.z - SR.scatter.x, 0.0) * SR.map.y;
-    let texel_m = SR.map.z;
-    let radii = vec2<f32>(SR.scatter.y, SR.scatter.z) * (distance_m / texel_m);
-    let weights = vec2<f32>(SR.scatter.w, 1.0 - SR.scatter.w) / f32(SCATTER_TAPS);
+    let radii = vec2<f32>(SR.scatter.y, SR.scatter.z) * (distance_m / SR.map.z);
     let centre = c + 0.5;
-    var scattered = 0.0;
-    for (var lobe = 0u; lobe < 2u; lobe = lobe + 1u) {
-        // Each tap reads the pyramid filtered to the taps' spacing, so the disc's mean comes out
-        // smooth however fine the pattern (no copies of the folds at the taps' offsets).
-        let spacing = radii[lobe] * sqrt(PI / f32(SCATTER_TAPS));
-        for (var i = 0u; i < SCATTER_TAPS; i = i + 1u) {
-            // A Vogel spiral: even cover of the disc whatever the tap count.
-            let r = radii[lobe] * sqrt((f32(i) + 0.5) / f32(SCATTER_TAPS));
-            let a = f32(i) * 2.39996323 + f32(lobe) * 1.2;
-            let at = centre + r * vec2<f32>(cos(a), sin(a));
-            scattered = scattered + weights[lobe] * pyramid_sample(at, spacing);
-        }
-    }
+    let scattered = SR.scatter.w * pyramid_sample(centre, 1.7725 * radii.x)
+        + (1.0 - SR.scatter.w) * pyramid_sample(centre, 1.7725 * radii.y);
     return share + scattered;
 }
