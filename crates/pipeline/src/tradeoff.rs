@@ -860,8 +860,8 @@ fn markdown_render(s: &mut String, r: &lacelab_stimuli::RenderTradeoff) {
     if let Some(t) = &r.tiled {
         let _ = writeln!(
             s,
-            "
-Accurate path at the bake's settings ({}×{}, {}×{} spp, {} lobe samples), 16×16              tiles: {:.2} s per frame on 1 thread, {:.2} s on {} ({:.2}× faster){}.",
+            "\nAccurate path at the bake's settings ({}×{}, {}×{} spp, {} lobe samples), 16×16 \
+             tiles: {:.2} s per frame on 1 thread, {:.2} s on {} ({:.2}× faster){}.",
             t.width,
             t.height,
             t.samples_per_axis,

@@ -101,6 +101,19 @@ fn in_sun_patch(setup: &SceneSetup, x: u32, y: u32) -> bool {
     t_floor < t_wall && setup.lighting.sun_visible_from(hit + DVec3::Y * 1e-9)
 }
 
+/// Every pixel a finite radiance ≥ 0 (a silhouette shaded past its triangle's edge once gave
+/// large negative ones, black specks after the tone map).
+fn assert_physical(image: &LinearImage) {
+    for (k, p) in image.pixels.iter().enumerate() {
+        assert!(
+            p.iter().all(|c| c.is_finite() && *c >= 0.0),
+            "pixel ({}, {}) = {p:?}",
+            k % image.width as usize,
+            k / image.width as usize
+        );
+    }
+}
+
 /// (mean luminance over the sun patch, per 8×8 block wholly inside it the block means).
 fn patch_means(setup: &SceneSetup, image: &LinearImage) -> (f64, Vec<f64>) {
     let (mut sum, mut n) = (0.0, 0usize);
@@ -149,6 +162,7 @@ fn the_realtime_sun_patch_matches_the_accurate_one() {
     let mut realtime =
         RealtimeRenderer::new(&ctx, &setup, &RealtimeSettings::default()).expect("renderer");
     let shadowed = realtime.render(&ctx, &mesh).expect("frame");
+    assert_physical(&shadowed);
     let mut unshadowed = RealtimeRenderer::new(
         &ctx,
         &setup,
@@ -199,6 +213,8 @@ fn the_shadow_moves_with_the_curtain() {
         RealtimeRenderer::new(&ctx, &setup, &RealtimeSettings::default()).expect("renderer");
     let a = r.render(&ctx, &mesh).expect("frame");
     let b = r.render(&ctx, &shifted).expect("frame");
+    assert_physical(&a);
+    assert_physical(&b);
     let (_, blocks_a) = patch_means(&setup, &a);
     let (_, blocks_b) = patch_means(&setup, &b);
     // Half a pleat's shift moves the folds' bright and dark bands on the floor.

@@ -6,7 +6,7 @@
 //! `DIR/manifest.json` for the whole set; `DIR/speed.json` says how fast the run drew. Each
 //! stimulus has a [`content_key`]: SHA-256 over everything that changes its pixels (scene file,
 //! fabric, mechanics, seed, cloth preset, loop, render path and settings, adapter and method for
-//! the realtime path, lacelab version). An unchanged stimulus is reused, a changed one is redone
+//! the realtime path, a sky image's bytes, lacelab version). An unchanged stimulus is reused, a changed one is redone
 //! alone. A stimulus is written under a temporary name and renamed when complete, so a killed
 //! bake never leaves one that looks finished.
 //!

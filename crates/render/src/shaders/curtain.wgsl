@@ -156,14 +156,17 @@ struct VIn {
     @location(5) lobe_cosine: vec4<f32>,
 }
 
+// Centroid interpolation: with multisampling a pixel partly covered by a triangle is shaded
+// once, and at its centre the attributes would be extrapolated past the triangle's edge (at a
+// silhouette, lobe means far below zero: black specks along the curtain's edges).
 struct VOut {
     @builtin(position) clip: vec4<f32>,
-    @location(0) world: vec3<f32>,
-    @location(1) normal: vec3<f32>,
-    @location(2) uv: vec2<f32>,
-    @location(3) lobe_diffuse: vec3<f32>,
-    @location(4) lobe_directional: vec3<f32>,
-    @location(5) lobe_cosine: vec3<f32>,
+    @location(0) @interpolate(perspective, centroid) world: vec3<f32>,
+    @location(1) @interpolate(perspective, centroid) normal: vec3<f32>,
+    @location(2) @interpolate(perspective, centroid) uv: vec2<f32>,
+    @location(3) @interpolate(perspective, centroid) lobe_diffuse: vec3<f32>,
+    @location(4) @interpolate(perspective, centroid) lobe_directional: vec3<f32>,
+    @location(5) @interpolate(perspective, centroid) lobe_cosine: vec3<f32>,
 }
 
 @vertex
@@ -177,6 +180,16 @@ fn vs_curtain(v: VIn) -> VOut {
     out.lobe_directional = v.lobe_directional.rgb;
     out.lobe_cosine = v.lobe_cosine.rgb;
     return out;
+}
+
+// `v` made unit length, or `fallback` where it has none: normals interpolated across a fold
+// that turns over cancel, and normalize(0) is NaN, which would blend into a black pixel.
+fn unit_or(v: vec3<f32>, fallback: vec3<f32>) -> vec3<f32> {
+    let len = length(v);
+    if len > 1e-6 {
+        return v / len;
+    }
+    return fallback;
 }
 
 fn table(mu: f32) -> vec4<f32> {
@@ -319,7 +332,7 @@ fn fs_curtain(in: VOut) -> @location(0) vec4<f32> {
     let coverage = textureSample(pattern_map, repeat_sampler, in.uv / P.pattern.x).r;
     let p = in.world;
     let wo = normalize(P.cam_pos.xyz - p);
-    var n = normalize(in.normal);
+    var n = unit_or(in.normal, wo);
     if dot(n, wo) < 0.0 {
         n = -n;
     }
@@ -376,8 +389,8 @@ fn cs_lobes(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     let b = k * 8u;
     let p = vec3<f32>(vertices[b], vertices[b + 1u], vertices[b + 2u]);
-    var n = normalize(vec3<f32>(vertices[b + 3u], vertices[b + 4u], vertices[b + 5u]));
     let wo = normalize(P.cam_pos.xyz - p);
+    var n = unit_or(vec3<f32>(vertices[b + 3u], vertices[b + 4u], vertices[b + 5u]), wo);
     if dot(n, wo) < 0.0 {
         n = -n;
     }

@@ -76,7 +76,7 @@ fn vs_shadow(v: ShadowVIn) -> ShadowVOut {
     var out: ShadowVOut;
     out.clip = vec4<f32>(light_space(SW, v.position), 1.0);
     out.tile_uv = v.uv / P.pattern.x;
-    let mu = clamp(abs(dot(normalize(v.normal), P.sun_dir.xyz)), 0.0, 1.0);
+    let mu = clamp(abs(dot(unit_or(v.normal, P.sun_dir.xyz), P.sun_dir.xyz)), 0.0, 1.0);
     var scattered = 0.0;
     if sun_visible(v.position) {
         scattered = P.btdf.w * gap_row(mu).z;
