@@ -41,7 +41,7 @@ pub struct Args {
     #[arg(long)]
     pub loop_s: Option<f64>,
     /// Texels per side of the realtime path's sun shadow map of the curtain (default 512,
-    /// 256 with --quick; 0 draws no shadow).
+    /// 128 with --quick; 0 draws no shadow).
     #[arg(long)]
     pub shadow_map: Option<u32>,
     /// Bake only part K of N (1 ≤ K ≤ N; stimuli assigned by content key), e.g. a job array's

@@ -215,21 +215,20 @@ fn the_shadow_moves_with_the_curtain() {
     let b = r.render(&ctx, &shifted).expect("frame");
     assert_physical(&a);
     assert_physical(&b);
-    let (_, blocks_a) = patch_means(&setup, &a);
-    let (_, blocks_b) = patch_means(&setup, &b);
-    // Half a pleat's shift moves the folds' bright and dark bands on the floor.
-    let changed = blocks_a
-        .iter()
-        .zip(&blocks_b)
-        .filter(|(x, y)| ((*x - *y) / *x).abs() > 0.05)
-        .count();
-    println!(
-        "{changed} of {} blocks changed by more than 5 %",
-        blocks_a.len()
-    );
-    assert!(
-        changed * 4 >= blocks_a.len(),
-        "{changed} of {}",
-        blocks_a.len()
-    );
+    // Half a pleat's shift moves the folds' bright and dark bands on the floor: a good share of
+    // the patch's pixels change by more than 10 %.
+    let (mut changed, mut n) = (0usize, 0usize);
+    for y in 0..setup.height {
+        for x in 0..setup.width {
+            if in_sun_patch(&setup, x, y) {
+                let (la, lb) = (luminance(a.get(x, y)), luminance(b.get(x, y)));
+                n += 1;
+                if ((la - lb) / la).abs() > 0.1 {
+                    changed += 1;
+                }
+            }
+        }
+    }
+    println!("{changed} of {n} sun-patch pixels changed by more than 10 %");
+    assert!(n > 500 && changed * 4 >= n, "{changed} of {n}");
 }

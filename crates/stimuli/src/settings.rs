@@ -74,7 +74,7 @@ impl BakeSettings {
                     narrow_face: 32,
                     samples: 64,
                 },
-                shadow_map: 256,
+                shadow_map: 128,
             },
             ..Self::standard(experiment)
         }
