@@ -23,6 +23,35 @@ pub struct SceneSetup {
     pub display: Display,
 }
 
+impl SceneSetup {
+    /// Whether pixel (x, y)'s camera ray meets the floor where the window lets the sun reach it
+    /// (the floor's sun patch as the room alone would light it, the curtain aside); false
+    /// without a room.
+    pub fn sees_sun_patch(&self, x: u32, y: u32) -> bool {
+        let Some(room) = self.lighting.room else {
+            return false;
+        };
+        let camera = &self.camera;
+        let d = camera.ray(
+            f64::from(x) + 0.5,
+            f64::from(y) + 0.5,
+            self.width,
+            self.height,
+        );
+        if d.y >= 0.0 {
+            return false;
+        }
+        let t_floor = (room.floor_y_m - camera.position.y) / d.y;
+        let t_wall = if d.z < 0.0 {
+            (room.wall_z_m - camera.position.z) / d.z
+        } else {
+            f64::INFINITY
+        };
+        let hit = camera.position + d * t_floor;
+        t_floor < t_wall && self.lighting.sun_visible_from(hit + DVec3::Y * 1e-9)
+    }
+}
+
 /// Which renderer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

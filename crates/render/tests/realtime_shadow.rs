@@ -78,29 +78,6 @@ fn luminance(c: DVec3) -> f64 {
     0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
 
-/// Whether pixel (x, y)'s ray meets the floor where the window lets the sun reach it.
-fn in_sun_patch(setup: &SceneSetup, x: u32, y: u32) -> bool {
-    let camera = &setup.camera;
-    let room = setup.lighting.room.expect("room");
-    let d = camera.ray(
-        f64::from(x) + 0.5,
-        f64::from(y) + 0.5,
-        setup.width,
-        setup.height,
-    );
-    if d.y >= 0.0 {
-        return false;
-    }
-    let t_floor = (room.floor_y_m - camera.position.y) / d.y;
-    let t_wall = if d.z < 0.0 {
-        (room.wall_z_m - camera.position.z) / d.z
-    } else {
-        f64::INFINITY
-    };
-    let hit = camera.position + d * t_floor;
-    t_floor < t_wall && setup.lighting.sun_visible_from(hit + DVec3::Y * 1e-9)
-}
-
 /// Every pixel a finite radiance ≥ 0 (a silhouette shaded past its triangle's edge once gave
 /// large negative ones, black specks after the tone map).
 fn assert_physical(image: &LinearImage) {
@@ -119,7 +96,7 @@ fn patch_means(setup: &SceneSetup, image: &LinearImage) -> (f64, Vec<f64>) {
     let (mut sum, mut n) = (0.0, 0usize);
     for y in 0..setup.height {
         for x in 0..setup.width {
-            if in_sun_patch(setup, x, y) {
+            if setup.sees_sun_patch(x, y) {
                 sum += luminance(image.get(x, y));
                 n += 1;
             }
@@ -131,7 +108,7 @@ fn patch_means(setup: &SceneSetup, image: &LinearImage) -> (f64, Vec<f64>) {
         for bx in 0..setup.width / 8 {
             let pixels: Vec<(u32, u32)> =
                 (0..64).map(|k| (bx * 8 + k % 8, by * 8 + k / 8)).collect();
-            if pixels.iter().all(|&(x, y)| in_sun_patch(setup, x, y)) {
+            if pixels.iter().all(|&(x, y)| setup.sees_sun_patch(x, y)) {
                 let s: f64 = pixels
                     .iter()
                     .map(|&(x, y)| luminance(image.get(x, y)))
@@ -220,7 +197,7 @@ fn the_shadow_moves_with_the_curtain() {
     let (mut changed, mut n) = (0usize, 0usize);
     for y in 0..setup.height {
         for x in 0..setup.width {
-            if in_sun_patch(&setup, x, y) {
+            if setup.sees_sun_patch(x, y) {
                 let (la, lb) = (luminance(a.get(x, y)), luminance(b.get(x, y)));
                 n += 1;
                 if ((la - lb) / la).abs() > 0.1 {

@@ -97,24 +97,11 @@ fn main() {
         out.file_stem().unwrap().to_string_lossy()
     ));
     write_png(&rt_out, w, h, &rt.to_rgba8(&setup.display)).unwrap();
-    // The floor's sun patch as the room alone would light it (the curtain aside).
-    let room = setup.lighting.room.unwrap();
     let lum = |c: DVec3| 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z;
     let (mut n, mut sum_acc, mut sum_rt, mut sum_diff) = (0usize, 0.0, 0.0, 0.0);
     for y in 0..h {
         for x in 0..w {
-            let d = camera.ray(f64::from(x) + 0.5, f64::from(y) + 0.5, w, h);
-            if d.y >= 0.0 {
-                continue;
-            }
-            let t_floor = (room.floor_y_m - camera.position.y) / d.y;
-            let t_wall = if d.z < 0.0 {
-                (room.wall_z_m - camera.position.z) / d.z
-            } else {
-                f64::INFINITY
-            };
-            let hit = camera.position + d * t_floor;
-            if t_floor < t_wall && setup.lighting.sun_visible_from(hit + DVec3::Y * 1e-9) {
+            if setup.sees_sun_patch(x, y) {
                 let (a, r) = (lum(img.get(x, y)), lum(rt.get(x, y)));
                 n += 1;
                 sum_acc += a;
