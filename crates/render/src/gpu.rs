@@ -2,9 +2,11 @@
 //! passed in, the frame read back as linear radiance.
 //!
 //! First, with a sun, the curtain's transmittance shadow map is drawn from the sun (shadow.rs).
-//! Then a compute pass traces the lobe means behind the fabric per vertex. Pass 1 draws the
-//! room (window, sky, sun disc, wall, floor with its shadowed sun patch) by casting the camera
-//! ray per pixel with the same room trace as the CPU. Pass 2 draws the curtain's triangles
+//! Then a compute pass traces the lobe means behind the fabric per vertex. Pass 1 copies the
+//! room (window, sky, sun disc, wall, floor), which is static and so drawn once per renderer by
+//! casting the camera ray per pixel with the same room trace as the CPU, then adds the floor's
+//! shadowed sun patch by drawing the floor plane (only its pixels read the shadow map). Pass 2
+//! draws the curtain's triangles
 //! sorted back to front, blended as `colour + destination · hole`, so a hole shows what lies
 //! behind it (further folds, then the room) attenuated by its straight-through transmittance.
 //! Both into a 4× multisampled Rgba16Float target, resolved and read back.
@@ -30,9 +32,11 @@ use crate::shadow::{self, ShadowMap, ShadowParams, Spread};
 /// path (on the CPU or in its shader) changes its frames, and the shader's source, so that a
 /// frame drawn by an earlier method is never taken for one drawn by this one. Revision 2 traces
 /// the lobes behind the fabric once per vertex (`cs_lobes`) instead of once per fragment;
-/// revision 3 adds the curtain's sun shadow (shadow.rs).
+/// revision 3 adds the curtain's sun shadow (shadow.rs); revision 4 reads the floor's sunlight
+/// once per lobe over the patch its directions meet (a mean from the map's pyramid) instead of
+/// once per direction, and draws the room once per renderer.
 pub const REALTIME_METHOD: RealtimeMethod = RealtimeMethod {
-    revision: 3,
+    revision: 4,
     shader: concat!(
         include_str!("shaders/curtain.wgsl"),
         include_str!("shaders/shadow.wgsl")
@@ -198,6 +202,10 @@ pub struct RealtimeRenderer {
     height: u32,
     camera_position: DVec3,
     background: wgpu::RenderPipeline,
+    /// Adds the floor's sunlight over the room (`None` without a sun or a floor in view).
+    floor: Option<wgpu::RenderPipeline>,
+    /// The static room as the camera sees it (`fs_room`), copied into every frame.
+    room_group: wgpu::BindGroup,
     curtain: wgpu::RenderPipeline,
     /// Per vertex: the mean radiance behind the fabric over each lobe (see `cs_lobes`).
     lobes: wgpu::ComputePipeline,
@@ -667,10 +675,26 @@ impl RealtimeRenderer {
             )),
             _ => None,
         };
+        // The scene's fixed conditions, compiled into every pipeline (see the shader's `override`s).
+        let flag = |on: bool| if on { 1.0 } else { 0.0 };
+        let constants = [
+            ("ROOM", flag(room.is_some())),
+            ("SUN", flag(sun.is_some())),
+            (
+                "BECKMANN",
+                flag(look.brdf.distribution == lacelab_btdf::MicrofacetDistribution::Beckmann),
+            ),
+            ("SHADOW", flag(shadow_fit.is_some())),
+        ];
+        let compilation_options = wgpu::PipelineCompilationOptions {
+            constants: &constants,
+            ..Default::default()
+        };
         let shadow = ShadowMap::new(
             device,
             &layout,
             &shader,
+            &compilation_options,
             curtain_vertices.clone(),
             if shadow_fit.is_some() {
                 settings.shadow_map
@@ -678,12 +702,25 @@ impl RealtimeRenderer {
                 1
             },
         );
+        let room_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("room image"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            }],
+        });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("scene"),
             bind_group_layouts: &[
                 Some(&layout),
                 Some(&shadow.read_layout),
-                None,
+                Some(&room_layout),
                 Some(&shadow.pyramid_layout),
             ],
             immediate_size: 0,
@@ -698,7 +735,7 @@ impl RealtimeRenderer {
             vertex: wgpu::VertexState {
                 module: &shader,
                 entry_point: Some("vs_background"),
-                compilation_options: Default::default(),
+                compilation_options: compilation_options.clone(),
                 buffers: &[],
             },
             primitive: wgpu::PrimitiveState::default(),
@@ -707,7 +744,83 @@ impl RealtimeRenderer {
             fragment: Some(wgpu::FragmentState {
                 module: &shader,
                 entry_point: Some("fs_background"),
-                compilation_options: Default::default(),
+                compilation_options: compilation_options.clone(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: TARGET_FORMAT,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        // The floor's sunlight, added over the room where the camera sees the floor (in the room,
+        // above the floor).
+        let sees_floor =
+            room.is_some_and(|r| cam.position.y > r.floor_y_m && cam.position.z > r.wall_z_m);
+        let floor = (sun.is_some() && sees_floor).then(|| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("floor sun"),
+                layout: Some(&pipeline_layout),
+                vertex: wgpu::VertexState {
+                    module: &shader,
+                    entry_point: Some("vs_floor"),
+                    compilation_options: compilation_options.clone(),
+                    buffers: &[],
+                },
+                primitive: wgpu::PrimitiveState {
+                    cull_mode: None,
+                    ..Default::default()
+                },
+                depth_stencil: None,
+                multisample,
+                fragment: Some(wgpu::FragmentState {
+                    module: &shader,
+                    entry_point: Some("fs_floor_sun"),
+                    compilation_options: compilation_options.clone(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: TARGET_FORMAT,
+                        blend: Some(wgpu::BlendState {
+                            color: wgpu::BlendComponent {
+                                src_factor: wgpu::BlendFactor::One,
+                                dst_factor: wgpu::BlendFactor::One,
+                                operation: wgpu::BlendOperation::Add,
+                            },
+                            alpha: wgpu::BlendComponent {
+                                src_factor: wgpu::BlendFactor::Zero,
+                                dst_factor: wgpu::BlendFactor::One,
+                                operation: wgpu::BlendOperation::Add,
+                            },
+                        }),
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        });
+        let room_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("room"),
+            layout: Some(
+                &device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some("room"),
+                    bind_group_layouts: &[Some(&layout)],
+                    immediate_size: 0,
+                }),
+            ),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_background"),
+                compilation_options: compilation_options.clone(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: None,
+            multisample: wgpu::MultisampleState::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_room"),
+                compilation_options: compilation_options.clone(),
                 targets: &[Some(wgpu::ColorTargetState {
                     format: TARGET_FORMAT,
                     blend: None,
@@ -723,7 +836,7 @@ impl RealtimeRenderer {
             vertex: wgpu::VertexState {
                 module: &shader,
                 entry_point: Some("vs_curtain"),
-                compilation_options: Default::default(),
+                compilation_options: compilation_options.clone(),
                 buffers: &[
                     Some(curtain_vertices),
                     Some(wgpu::VertexBufferLayout {
@@ -742,7 +855,7 @@ impl RealtimeRenderer {
             fragment: Some(wgpu::FragmentState {
                 module: &shader,
                 entry_point: Some("fs_curtain"),
-                compilation_options: Default::default(),
+                compilation_options: compilation_options.clone(),
                 targets: &[Some(wgpu::ColorTargetState {
                     format: TARGET_FORMAT,
                     blend: Some(wgpu::BlendState {
@@ -790,7 +903,7 @@ impl RealtimeRenderer {
             ),
             module: &shader,
             entry_point: Some("cs_lobes"),
-            compilation_options: Default::default(),
+            compilation_options: compilation_options.clone(),
             cache: None,
         });
 
@@ -808,6 +921,46 @@ impl RealtimeRenderer {
             usage,
             view_formats: &[],
         };
+        let room_texture = device.create_texture(&target_desc(
+            1,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+        ));
+        let room_view = room_texture.create_view(&Default::default());
+        {
+            let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("room"),
+            });
+            {
+                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("room"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view: &room_view,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                            store: wgpu::StoreOp::Store,
+                        },
+                    })],
+                    depth_stencil_attachment: None,
+                    timestamp_writes: None,
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                });
+                pass.set_pipeline(&room_pipeline);
+                pass.set_bind_group(0, &bind_group, &[]);
+                pass.draw(0..3, 0..1);
+            }
+            ctx.queue.submit([encoder.finish()]);
+        }
+        let room_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("room image"),
+            layout: &room_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::TextureView(&room_view),
+            }],
+        });
         let target = device.create_texture(&target_desc(
             settings.msaa,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
@@ -832,6 +985,8 @@ impl RealtimeRenderer {
             camera_position: cam.position,
             background,
             curtain,
+            floor,
+            room_group,
             lobes,
             lobes_layout,
             bind_group,
@@ -1007,9 +1162,14 @@ impl RealtimeRenderer {
             });
             pass.set_bind_group(0, &self.bind_group, &[]);
             pass.set_bind_group(1, &self.shadow.read_group, &[]);
+            pass.set_bind_group(2, &self.room_group, &[]);
             pass.set_bind_group(3, &self.shadow.pyramid_group, &[]);
             pass.set_pipeline(&self.background);
             pass.draw(0..3, 0..1);
+            if let Some(floor) = &self.floor {
+                pass.set_pipeline(floor);
+                pass.draw(0..6, 0..1);
+            }
             if let (Some((vb, _)), Some((ib, len)), Some((lb, _))) =
                 (&self.vertex_buffer, &self.index_buffer, &self.lobe_buffer)
             {

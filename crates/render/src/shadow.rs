@@ -172,6 +172,7 @@ impl ShadowMap {
         device: &wgpu::Device,
         scene: &wgpu::BindGroupLayout,
         shader: &wgpu::ShaderModule,
+        compilation_options: &wgpu::PipelineCompilationOptions<'_>,
         vertex: wgpu::VertexBufferLayout<'_>,
         size: u32,
     ) -> Self {
@@ -284,7 +285,7 @@ impl ShadowMap {
             .sum();
         let pyramid = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("scattered light pyramid"),
-            size: pyramid_cells * 4,
+            size: pyramid_cells * 8,
             usage: wgpu::BufferUsages::STORAGE,
             mapped_at_creation: false,
         });
@@ -329,7 +330,7 @@ impl ShadowMap {
                 layout: Some(&pyramid_pipeline_layout),
                 module: shader,
                 entry_point: Some(entry),
-                compilation_options: Default::default(),
+                compilation_options: compilation_options.clone(),
                 cache: None,
             })
         };
@@ -350,7 +351,7 @@ impl ShadowMap {
         let vertex_state = wgpu::VertexState {
             module: shader,
             entry_point: Some("vs_shadow"),
-            compilation_options: Default::default(),
+            compilation_options: compilation_options.clone(),
             buffers: &[Some(vertex)],
         };
         let depth_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -397,7 +398,7 @@ impl ShadowMap {
             fragment: Some(wgpu::FragmentState {
                 module: shader,
                 entry_point: Some("fs_shadow_slices"),
-                compilation_options: Default::default(),
+                compilation_options: compilation_options.clone(),
                 targets: &[target(multiply), target(add)],
             }),
             multiview_mask: None,

@@ -57,6 +57,17 @@ struct Params {
 
 const PI: f32 = 3.14159265358979;
 
+// What the scene holds, fixed per renderer (pipeline-overridable constants, set from the same
+// values as `P`): branches on them are compiled out. The software rasterizer runs both sides
+// of a branch its lanes disagree on, and a branch on a uniform value is no exception, so code
+// behind a scene-wide condition would cost every fragment whether or not it runs.
+override ROOM: bool = true;
+override SUN: bool = true;
+// The BRDF's microfacet distribution is Beckmann (else GGX).
+override BECKMANN: bool = false;
+// There is a shadow map (shadow.wgsl).
+override SHADOW: bool = true;
+
 fn sky(d: vec3<f32>) -> vec3<f32> {
     let u = atan2(d.x, -d.z) / (2.0 * PI) + 0.5;
     let v = acos(clamp(d.y, -1.0, 1.0)) / PI;
@@ -68,10 +79,10 @@ fn in_window(x: f32, y: f32) -> bool {
 }
 
 fn sun_visible(p: vec3<f32>) -> bool {
-    if P.sun_irradiance.w < 0.5 {
+    if !SUN {
         return false;
     }
-    if P.room.z < 0.5 {
+    if !ROOM {
         return true;
     }
     let d = P.sun_dir.xyz;
@@ -83,15 +94,24 @@ fn sun_visible(p: vec3<f32>) -> bool {
     return in_window(hit.x, hit.y);
 }
 
-// Lighting::radiance, with the curtain's shadow and scattered sunlight on the floor's sun
-// patch (shadow.wgsl), as the accurate path's `Lighting::radiance_lit`.
-fn radiance(p: vec3<f32>, d: vec3<f32>, with_sun_disc: bool) -> vec3<f32> {
+// A ray through the room: the radiance it meets, without the sunlight on the floor, and where
+// it ends on the floor (`on_floor`, `floor_at`).
+struct RoomRay {
+    radiance: vec3<f32>,
+    on_floor: bool,
+    floor_at: vec3<f32>,
+}
+
+// Lighting::radiance without the floor's sun patch.
+fn trace_room(p: vec3<f32>, d: vec3<f32>, with_sun_disc: bool) -> RoomRay {
+    var ray = RoomRay(P.fill_radiance.rgb, false, vec3<f32>(0.0));
     var s = sky(d);
-    if with_sun_disc && P.sun_irradiance.w > 0.5 && dot(d, P.sun_dir.xyz) >= P.sun_dir.w {
+    if with_sun_disc && SUN && dot(d, P.sun_dir.xyz) >= P.sun_dir.w {
         s = s + P.sun_disc.rgb;
     }
-    if P.room.z < 0.5 {
-        return s;
+    if !ROOM {
+        ray.radiance = s;
+        return ray;
     }
     var t_wall = 1e30;
     if d.z < 0.0 && p.z > P.room.x {
@@ -103,22 +123,23 @@ fn radiance(p: vec3<f32>, d: vec3<f32>, with_sun_disc: bool) -> vec3<f32> {
     }
     if t_wall < t_floor {
         let hit = p + d * t_wall;
-        if in_window(hit.x, hit.y) {
-            return s;
-        }
-        return P.wall_radiance.rgb;
+        ray.radiance = select(P.wall_radiance.rgb, s, in_window(hit.x, hit.y));
+    } else if t_floor < 1e29 {
+        ray.radiance = P.floor_radiance.rgb;
+        ray.on_floor = true;
+        ray.floor_at = p + d * t_floor;
     }
-    if t_floor < 1e29 {
-        let hit = p + d * t_floor;
-        var l = P.floor_radiance.rgb;
-        if P.sun_irradiance.w > 0.5 {
-            // The sun patch, through the curtain's holes and scattered by its yarn (shadow.wgsl).
-            let share = sun_share_on_floor(hit, sun_visible(hit + vec3<f32>(0.0, 1e-5, 0.0)));
-            l = l + P.sun_irradiance.rgb * (share * P.room.w * max(P.sun_dir.y, 0.0) / PI);
-        }
-        return l;
-    }
-    return P.fill_radiance.rgb;
+    return ray;
+}
+
+// Whether the window lets the sun reach floor point x directly.
+fn floor_sunlit(x: vec3<f32>) -> bool {
+    return sun_visible(x + vec3<f32>(0.0, 1e-5, 0.0));
+}
+
+// The floor's radiance from a share of the sun's irradiance reaching it.
+fn floor_sun_radiance(share: f32) -> vec3<f32> {
+    return P.sun_irradiance.rgb * (share * P.room.w * max(P.sun_dir.y, 0.0) / PI);
 }
 
 // ---------------------------------------------------------------- background
@@ -137,11 +158,57 @@ fn vs_background(@builtin(vertex_index) i: u32) -> BgOut {
     return out;
 }
 
+// The room seen from the camera, without the floor's sun patch: static, so drawn once per
+// renderer into `room_image` (`fs_room`) and copied into every frame (`fs_background`); the
+// sun patch, which the curtain's shadow changes, is added by the floor's own pass
+// (`vs_floor`, `fs_floor_sun`), so only floor pixels pay for the shadow lookups.
+@group(2) @binding(0) var room_image: texture_2d<f32>;
+
 @fragment
-fn fs_background(in: BgOut) -> @location(0) vec4<f32> {
+fn fs_room(in: BgOut) -> @location(0) vec4<f32> {
     let d = normalize(P.cam_fwd.xyz + P.cam_right.xyz * (in.ndc.x * P.cam_right.w)
         + P.cam_up.xyz * (in.ndc.y * P.cam_up.w));
-    return vec4<f32>(radiance(P.cam_pos.xyz, d, true), 1.0);
+    return vec4<f32>(trace_room(P.cam_pos.xyz, d, true).radiance, 1.0);
+}
+
+@fragment
+fn fs_background(in: BgOut) -> @location(0) vec4<f32> {
+    return vec4<f32>(textureLoad(room_image, vec2<i32>(in.clip.xy), 0).rgb, 1.0);
+}
+
+// How far the floor's quad reaches past the camera (m): the room's floor has no far edge.
+const FLOOR_REACH_M: f32 = 100.0;
+
+struct FloorOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) @interpolate(perspective, centroid) world: vec3<f32>,
+}
+
+// The floor from the wall to FLOOR_REACH_M past the camera, two triangles.
+@vertex
+fn vs_floor(@builtin(vertex_index) i: u32) -> FloorOut {
+    var corners = array<vec2<f32>, 6>(
+        vec2<f32>(0.0, 0.0), vec2<f32>(1.0, 0.0), vec2<f32>(1.0, 1.0),
+        vec2<f32>(0.0, 0.0), vec2<f32>(1.0, 1.0), vec2<f32>(0.0, 1.0),
+    );
+    let c = corners[i];
+    let world = vec3<f32>(
+        P.cam_pos.x + (2.0 * c.x - 1.0) * FLOOR_REACH_M,
+        P.room.y,
+        mix(P.room.x, P.cam_pos.z + FLOOR_REACH_M, c.y),
+    );
+    var out: FloorOut;
+    out.clip = P.clip_from_world * vec4<f32>(world, 1.0);
+    out.world = world;
+    return out;
+}
+
+// The floor's sunlight, added to the room: through the curtain's holes and scattered by its
+// yarn (shadow.wgsl), as the accurate path's `Lighting::radiance_lit`.
+@fragment
+fn fs_floor_sun(in: FloorOut) -> @location(0) vec4<f32> {
+    let x = vec3<f32>(in.world.x, P.room.y, in.world.z);
+    return vec4<f32>(floor_sun_radiance(sun_share_on_floor(x, floor_sunlit(x))), 0.0);
 }
 
 // ---------------------------------------------------------------- curtain
@@ -243,7 +310,7 @@ fn smith_lambda(cos_t: f32) -> f32 {
     }
     let tan_t = sqrt(1.0 - c * c) / c;
     let alpha = max(P.brdf.z, 1e-4);
-    if P.brdf.w < 0.5 {
+    if !BECKMANN {
         return 0.5 * (sqrt(1.0 + alpha * alpha * tan_t * tan_t) - 1.0);
     }
     // Beckmann: Walter et al.'s rational approximation of the exact Λ (the CPU uses erfc).
@@ -266,7 +333,7 @@ fn brdf_eval(n: vec3<f32>, wi: vec3<f32>, wo: vec3<f32>) -> f32 {
     let alpha = max(P.brdf.z, 1e-4);
     let a2 = alpha * alpha;
     var d = 0.0;
-    if P.brdf.w < 0.5 {
+    if !BECKMANN {
         let t = ch * ch * (a2 - 1.0) + 1.0;
         d = a2 / (PI * t * t);
     } else {
@@ -280,7 +347,7 @@ fn brdf_eval(n: vec3<f32>, wi: vec3<f32>, wo: vec3<f32>) -> f32 {
 // A lookup behind the curtain, corrected for parallax: the ray from p is met with the wall
 // plane and the cube map (captured at the curtain's centre) is read toward that point.
 fn back_direction(p: vec3<f32>, d: vec3<f32>) -> vec3<f32> {
-    if P.room.z > 0.5 && d.z < 0.0 && p.z > P.room.x {
+    if ROOM && d.z < 0.0 && p.z > P.room.x {
         let t = (P.room.x - p.z) / d.z;
         let q = p + d * t;
         return normalize(q - P.env_centre.xyz);
@@ -294,6 +361,12 @@ fn back_direction(p: vec3<f32>, d: vec3<f32>) -> vec3<f32> {
 // side, cube map `which` read toward the wall. This resolves the window's edges at the
 // vertices (see `cs_lobes`); a cube map captured at one point cannot, 12 cm in front of the
 // wall.
+//
+// The sunlight on the floor is read once per lobe, not per direction: over the patch of floor
+// the lobe's directions meet (its weighted centre and spread in the shadow map), the map's mean
+// share (`sun_share_on_floor_patch`) times the weight of those directions, and the share of
+// them the window lets the sun reach. A mean over the patch is what the lobe's directions
+// sample; read at each it would cost a shadow lookup per direction.
 fn back_lobe_mean(p: vec3<f32>, n: vec3<f32>, axis: vec3<f32>, first: u32, count: u32, which: u32) -> vec3<f32> {
     var t = vec3<f32>(1.0, 0.0, 0.0);
     if abs(axis.x) > 0.9 {
@@ -303,17 +376,41 @@ fn back_lobe_mean(p: vec3<f32>, n: vec3<f32>, axis: vec3<f32>, first: u32, count
     let a = cross(b, axis);
     var sum = vec3<f32>(0.0);
     var weight = 0.0;
+    // The floor's hits: their weight, the part of it sunlit through the window, and their
+    // weighted first and second moments in the map.
+    var floor_weight = 0.0;
+    var lit_weight = 0.0;
+    var m1 = vec3<f32>(0.0);
+    var m2 = 0.0;
     for (var i = first; i < first + count; i = i + 1u) {
         let l = P.lobe_dirs[i].xyz;
         let w = a * l.x + b * l.y + axis * l.z;
         let c = -dot(w, n);
         if c > 0.0 {
-            sum = sum + radiance(p, w, false) * c;
+            let ray = trace_room(p, w, false);
+            sum = sum + ray.radiance * c;
             weight = weight + c;
+            if SUN && ray.on_floor {
+                floor_weight = floor_weight + c;
+                lit_weight = lit_weight + select(0.0, c, floor_sunlit(ray.floor_at));
+                if SHADOW {
+                    let m = floor_in_map(ray.floor_at);
+                    m1 = m1 + c * m;
+                    m2 = m2 + c * dot(m.xy, m.xy);
+                }
+            }
         }
     }
     if weight <= 0.0 {
         return cube(which, back_direction(p, axis));
+    }
+    if SUN && floor_weight > 0.0 {
+        let centre = m1 / floor_weight;
+        // A square's side from the spread: a uniform square of side s has s²/6 as the sum of
+        // its two axes' variances.
+        let variance = max(m2 / floor_weight - dot(centre.xy, centre.xy), 0.0);
+        let share = sun_share_on_floor_patch(centre, sqrt(6.0 * variance), lit_weight / floor_weight);
+        sum = sum + floor_sun_radiance(share) * floor_weight;
     }
     return sum / weight;
 }
@@ -343,7 +440,7 @@ fn fs_curtain(in: VOut) -> @location(0) vec4<f32> {
 
     let axis = -wo;
     var transmitted = vec3<f32>(0.0);
-    if P.room.z > 0.5 {
+    if ROOM {
         // A room: the lobes behind the fabric, traced at the vertices and interpolated.
         transmitted = tab.x * in.lobe_diffuse + tab.y * in.lobe_directional
             + tab.z * in.lobe_cosine;

@@ -110,7 +110,7 @@ fn fs_shadow_slices(in: ShadowVOut) -> SliceOut {
 // ---------------------------------------------------------------- reading it
 
 fn shadow_on() -> bool {
-    return SR.map.w > 0.5;
+    return SHADOW && SR.map.w > 0.5;
 }
 
 // Texel coordinates (continuous, texel centres at k + 0.5) of a light-space point.
@@ -153,31 +153,32 @@ fn through_all(texel: vec2<i32>) -> f32 {
     return product(textureLoad(shadow_t, texel, 0));
 }
 
-// The scattered light leaving the curtain along one texel, per unit sun irradiance: each
-// slice's scatter times the other slices' straight-through shares.
-fn scattered_at(texel: vec2<i32>) -> f32 {
-    if !inside_map(texel) {
-        return 0.0;
-    }
+// One texel of the map (inside it): x the sun's share straight through every slice, y the
+// scattered light leaving the curtain along it per unit sun irradiance, each slice's scatter
+// times the other slices' straight-through shares.
+fn map_texel(texel: vec2<i32>) -> vec2<f32> {
     let t = textureLoad(shadow_t, texel, 0);
     let s = textureLoad(shadow_s, texel, 0);
     // Products of the slices before each slice, and after it.
     let before = vec4<f32>(1.0, t.x, t.x * t.y, t.x * t.y * t.z);
     let after = vec4<f32>(t.y * t.z * t.w, t.z * t.w, t.w, 1.0);
-    return dot(s, before * after);
+    return vec2<f32>(before.w * t.w, dot(s, before * after));
 }
 
-// ---------------------------------------------------------------- the scattered light, prefiltered
+// ---------------------------------------------------------------- the map, prefiltered
 
-// The scattered light of the map (`scattered_at`) box-filtered into a pyramid: level 0 has
-// PYRAMID_SIDE² cells, each the mean of 2×2 texels spread over its footprint, each further level
-// half the side, the mean of four cells below, down to one cell, the map's mean. Level l starts
-// at pyramid_offset(l).
+// The map box-filtered into a pyramid of two channels: x the sun's share straight through every
+// slice, y the scattered light (`map_texel`). Level 0 has PYRAMID_SIDE²
+// cells, each the mean of up to 4×4 texels spread evenly over its footprint (every texel for
+// maps up to 512²), each further level half the side, the mean of four cells below, down to
+// one cell, the map's mean. Level l starts at pyramid_offset(l).
 const PYRAMID_SIDE: u32 = 128u;
 const PYRAMID_LEVELS: u32 = 8u;
+// Samples per side of a level-0 cell.
+const PYRAMID_BASE_SAMPLES: u32 = 4u;
 
-@group(2) @binding(0) var<storage, read_write> pyramid_w: array<f32>;
-@group(3) @binding(0) var<storage, read> pyramid: array<f32>;
+@group(2) @binding(0) var<storage, read_write> pyramid_w: array<vec2<f32>>;
+@group(3) @binding(0) var<storage, read> pyramid: array<vec2<f32>>;
 
 // Σ_{i<l} (S/2^i)² = 4(S² − (S/2^l)²)/3 for S a power of two.
 fn pyramid_offset(level: u32) -> u32 {
@@ -194,14 +195,16 @@ fn cs_scatter_base(@builtin(global_invocation_id) id: vec3<u32>) {
     let ci = f32(cell % PYRAMID_SIDE);
     let cj = f32(cell / PYRAMID_SIDE);
     let cell_texels = SR.map.x / f32(PYRAMID_SIDE);
-    var sum = 0.0;
-    for (var a = 0u; a < 2u; a = a + 1u) {
-        for (var b = 0u; b < 2u; b = b + 1u) {
-            let at = vec2<f32>(ci + (f32(a) + 0.5) / 2.0, cj + (f32(b) + 0.5) / 2.0) * cell_texels;
-            sum = sum + scattered_at(vec2<i32>(floor(at)));
+    let n = clamp(u32(cell_texels), 1u, PYRAMID_BASE_SAMPLES);
+    var sum = vec2<f32>(0.0);
+    for (var a = 0u; a < n; a = a + 1u) {
+        for (var b = 0u; b < n; b = b + 1u) {
+            let at = vec2<f32>(ci + (f32(a) + 0.5) / f32(n), cj + (f32(b) + 0.5) / f32(n))
+                * cell_texels;
+            sum = sum + map_texel(vec2<i32>(floor(at)));
         }
     }
-    pyramid_w[cell] = sum / 4.0;
+    pyramid_w[cell] = sum / f32(n * n);
 }
 
 // The coarser levels, one workgroup, level by level.
@@ -223,16 +226,19 @@ fn cs_scatter_levels(@builtin(local_invocation_index) t: u32) {
     }
 }
 
-fn pyramid_cell(level: u32, i: i32, j: i32) -> f32 {
+// Off the map the sun passes unshadowed and nothing is scattered.
+const OFF_MAP = vec2<f32>(1.0, 0.0);
+
+fn pyramid_cell(level: u32, i: i32, j: i32) -> vec2<f32> {
     let side = i32(PYRAMID_SIDE >> level);
     if i < 0 || j < 0 || i >= side || j >= side {
-        return 0.0;
+        return OFF_MAP;
     }
     return pyramid[pyramid_offset(level) + u32(j * side + i)];
 }
 
 // Bilinear in one level at map texel coordinates `texel`.
-fn pyramid_bilinear(level: u32, texel: vec2<f32>) -> f32 {
+fn pyramid_bilinear(level: u32, texel: vec2<f32>) -> vec2<f32> {
     let cell_texels = SR.map.x / f32(PYRAMID_SIDE >> level);
     let c = texel / cell_texels - 0.5;
     let i = vec2<i32>(floor(c));
@@ -243,51 +249,68 @@ fn pyramid_bilinear(level: u32, texel: vec2<f32>) -> f32 {
 }
 
 // The pyramid filtered to a square footprint of side `footprint` texels (trilinear between
-// levels); past the whole map, its mean over the footprint's overlap with the map, spread
-// over the larger footprint.
-fn pyramid_sample(texel: vec2<f32>, footprint: f32) -> f32 {
+// levels); past the whole map, its mean over the footprint's overlap with the map, the rest of
+// the footprint off the map.
+fn pyramid_sample(texel: vec2<f32>, footprint: f32) -> vec2<f32> {
     let base = SR.map.x / f32(PYRAMID_SIDE);
     let top = f32(PYRAMID_LEVELS - 1u);
     let lod = log2(max(footprint / base, 1.0));
     if lod >= top {
-        // The map's mean over the part of the footprint that overlaps the map.
         let lo = max(texel - 0.5 * footprint, vec2<f32>(0.0));
         let hi = min(texel + 0.5 * footprint, vec2<f32>(SR.map.x));
         let overlap = max(hi - lo, vec2<f32>(0.0));
-        return pyramid[pyramid_offset(PYRAMID_LEVELS - 1u)] * overlap.x * overlap.y
-            / (footprint * footprint);
+        let share = overlap.x * overlap.y / (footprint * footprint);
+        return mix(OFF_MAP, pyramid[pyramid_offset(PYRAMID_LEVELS - 1u)], share);
     }
     let l0 = u32(floor(lod));
     let l1 = min(l0 + 1u, PYRAMID_LEVELS - 1u);
     return mix(pyramid_bilinear(l0, texel), pyramid_bilinear(l1, texel), lod - f32(l0));
 }
 
+// A floor point in the map's light space: texel coordinates (texel centres at k + 0.5) and
+// metres below the curtain's mean depth.
+fn floor_in_map(x: vec3<f32>) -> vec3<f32> {
+    let q = light_space(SR, x);
+    return vec3<f32>(shadow_texel_coords(q), max(q.z - SR.scatter.x, 0.0) * SR.map.y);
+}
+
+// The scattered share over a square of side `spread` texels around map point `m`
+// (`floor_in_map`): each yarn lobe's light spreads over a disc whose radius grows with the
+// distance below the curtain, read from the pyramid at a square of the disc's area, its side
+// combined with `spread` as the widths of two box filters (variances add).
+fn scattered_around(m: vec3<f32>, spread: f32) -> f32 {
+    let radii = vec2<f32>(SR.scatter.y, SR.scatter.z) * (m.z / SR.map.z);
+    let sides = sqrt(vec2<f32>(spread * spread) + 3.1416 * radii * radii);
+    return SR.scatter.w * pyramid_sample(m.xy, sides.x).y
+        + (1.0 - SR.scatter.w) * pyramid_sample(m.xy, sides.y).y;
+}
+
 // The sun's share reaching floor point x: straight through the holes of every layer (bilinear
-// over the four nearest texels), and scattered by the yarn (the pyramid over discs around x's
-// texel whose radii grow with the distance from the curtain).
+// over the four nearest texels) where the window lets the sun reach x, and scattered by the
+// yarn.
 fn sun_share_on_floor(x: vec3<f32>, direct_visible: bool) -> f32 {
     if !shadow_on() {
-        if direct_visible {
-            return 1.0;
-        }
-        return 0.0;
+        return select(0.0, 1.0, direct_visible);
     }
-    let q = light_space(SR, x);
-    let c = shadow_texel_coords(q) - 0.5;
+    let m = floor_in_map(x);
     var share = 0.0;
     if direct_visible {
+        let c = m.xy - 0.5;
         let i = vec2<i32>(floor(c));
         let f = c - floor(c);
         let top = mix(through_all(i), through_all(i + vec2<i32>(1, 0)), f.x);
         let bottom = mix(through_all(i + vec2<i32>(0, 1)), through_all(i + vec2<i32>(1, 1)), f.x);
         share = mix(top, bottom, f.y);
     }
-    // Each lobe's light spreads over a disc whose radius grows with the distance below the
-    // curtain; the pyramid read at a square of the disc's area gives its mean.
-    let distance_m = max(q.z - SR.scatter.x, 0.0) * SR.map.y;
-    let radii = vec2<f32>(SR.scatter.y, SR.scatter.z) * (distance_m / SR.map.z);
-    let centre = c + 0.5;
-    let scattered = SR.scatter.w * pyramid_sample(centre, 1.7725 * radii.x)
-        + (1.0 - SR.scatter.w) * pyramid_sample(centre, 1.7725 * radii.y);
-    return share + scattered;
+    return share + scattered_around(m, 0.0);
+}
+
+// The sun's mean share over a patch of floor: `m` its centre (`floor_in_map`), `spread` its
+// side in texels, `lit` the fraction of it the window lets the sun reach directly. The straight-
+// through part is the pyramid's mean over the patch (at least a texel).
+fn sun_share_on_floor_patch(m: vec3<f32>, spread: f32, lit: f32) -> f32 {
+    if !shadow_on() {
+        return lit;
+    }
+    return lit * pyramid_sample(m.xy, max(spread, 1.0)).x + scattered_around(m, spread);
 }
