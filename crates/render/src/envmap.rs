@@ -136,14 +136,35 @@ impl Default for PrefilterSettings {
 }
 
 impl PrefilteredEnvironment {
+    /// The environments seen from `centre`, with the floor's sun patch as the curtain lets it
+    /// through on average ([`curtain_sun_share`]): the maps light the curtain's room side, and
+    /// the patch there lies in the curtain's shadow.
     pub fn new(
         lighting: &Lighting,
         look: &FabricLook,
         centre: DVec3,
         settings: PrefilterSettings,
     ) -> Self {
+        let share = lighting
+            .sun
+            .map_or(1.0, |sun| curtain_sun_share(look, sun.direction));
+        Self::with_floor_sun_share(lighting, look, centre, settings, share)
+    }
+
+    /// [`PrefilteredEnvironment::new`] with the floor's sun patch scaled by `share`.
+    pub(crate) fn with_floor_sun_share(
+        lighting: &Lighting,
+        look: &FabricLook,
+        centre: DVec3,
+        settings: PrefilterSettings,
+        share: f64,
+    ) -> Self {
         let n = settings.samples.max(1);
-        let env = |w: DVec3| lighting.radiance(centre, w, false);
+        let env = |w: DVec3| {
+            lighting.radiance_lit(centre, w, false, &mut |hit| {
+                lighting.sun_on_floor(hit) * share
+            })
+        };
         let hg_mean = |g: f64, axis: DVec3| {
             let hg = HenyeyGreenstein::new(g);
             let (t, b) = orthonormal_basis(axis);
@@ -260,6 +281,18 @@ pub(crate) fn transmitted_fraction(mu_o: f64, width: f64, f: impl Fn(DVec3, DVec
     sum
 }
 
+/// The share of a sunbeam toward `sun` (unit) that a curtain hanging in the plane z = const lets
+/// through, the fabric's hemispherical transmittance at that incidence: its holes' straight-
+/// through part h·t_h(μ) and its yarn's scattered part (1 − h)·w_y·T_y(μ). The reflection maps
+/// dim the floor's sun patch by it, the mean of what the shadow map resolves per frame (for a
+/// curtain across the window).
+pub(crate) fn curtain_sun_share(look: &FabricLook, sun: DVec3) -> f64 {
+    let mu = sun.z.abs().max(1e-3);
+    let h = look.openness();
+    h * look.hole_transmittance(mu)
+        + (1.0 - h) * look.yarn_weight() * yarn_transmittance_from(look, mu)
+}
+
 /// The yarn's transmitted fraction of light arriving at |cosθi| = `mu`: ∫ f_y(wi, wo)|cosθo| dωo
 /// over the far side, the share of a sunbeam on the yarn that it scatters on through the fabric
 /// (the same warped quadrature with the roles of the two directions exchanged).
@@ -337,6 +370,68 @@ mod tests {
             LacePattern::solid(),
         )
         .expect("look")
+    }
+
+    #[test]
+    fn the_reflection_maps_see_the_floor_sun_patch_dimmed_by_the_curtain() {
+        use crate::lighting::{LightPreset, Lighting, Room};
+        use crate::pattern::Motif;
+        let plain = look(0.6);
+        let pattern = LacePattern::procedural(Motif::Floral, 0.2, 0.08).expect("pattern");
+        let lace = FabricLook::new(plain.btdf, plain.brdf, pattern).expect("look");
+        let lighting = Lighting::preset(LightPreset::WindowNoon, Room::bundled());
+        let sun = lighting.sun.expect("a sun").direction;
+        // The share against the fabric's own hemispherical transmittance at the sun's incidence
+        // (the optics' integral, not the holes-and-yarn split).
+        let mu = sun.z.abs();
+        let wi = DVec3::new((1.0 - mu * mu).sqrt(), 0.0, mu);
+        let share = curtain_sun_share(&lace, sun);
+        let t = lace.btdf.hemispherical_transmittance(wi);
+        assert!((share / t - 1.0).abs() < 5e-3, "share {share} vs T {t}");
+        assert!(share > 0.05 && share < 0.9, "{share}");
+        // Every texel of every map: the patch enters scaled by the share, nothing else changes.
+        let settings = PrefilterSettings {
+            broad_face: 8,
+            narrow_face: 8,
+            samples: 64,
+        };
+        let centre = DVec3::new(0.0, 1.2, 0.0);
+        let env = |s: Option<f64>| match s {
+            None => PrefilteredEnvironment::new(&lighting, &lace, centre, settings),
+            Some(s) => {
+                PrefilteredEnvironment::with_floor_sun_share(&lighting, &lace, centre, settings, s)
+            }
+        };
+        let (dimmed, full, dark) = (env(None), env(Some(1.0)), env(Some(0.0)));
+        let maps = |e: &PrefilteredEnvironment| {
+            [
+                e.diffuse_lobe.clone(),
+                e.directional_lobe.clone(),
+                e.cosine.clone(),
+                e.specular.clone(),
+            ]
+        };
+        let mut patch_seen = 0.0f64;
+        for ((d, f), z) in maps(&dimmed)
+            .iter()
+            .zip(maps(&full).iter())
+            .zip(maps(&dark).iter())
+        {
+            for ((a, b), c) in d.texels.iter().zip(&f.texels).zip(&z.texels) {
+                for k in 0..3 {
+                    let (a, b, c) = (f64::from(a[k]), f64::from(b[k]), f64::from(c[k]));
+                    patch_seen = patch_seen.max((b - c) / c.max(1e-9));
+                    assert!(
+                        (a - (c + share * (b - c))).abs() <= 1e-5 * b.max(1e-3),
+                        "{a} {b} {c}"
+                    );
+                }
+            }
+        }
+        assert!(
+            patch_seen > 0.2,
+            "the floor's sun patch is in the maps: {patch_seen}"
+        );
     }
 
     #[test]

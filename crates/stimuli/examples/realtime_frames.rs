@@ -6,7 +6,8 @@
 //! middle fabric, window-noon, 640×480, the fitted camera as the bake frames it; MSAA samples
 //! and the shadow map's side as given) and prints seconds per frame for the render (draw, read back
 //! and encode for the display) and the PNG; `-- quality` prints the tradeoff frame's
-//! difference instead (the reference is cached in the temp folder).
+//! difference instead (the reference is cached in the temp folder), and `-- quality DIR` also writes
+//! the two frames and the map of their luminance difference (white: 10 % of the mean) into DIR.
 
 #![allow(clippy::print_stdout, clippy::unwrap_used)]
 
@@ -86,8 +87,22 @@ fn main() {
         };
         let mut r = RealtimeRenderer::new(&ctx, &setup, &RealtimeSettings::default()).unwrap();
         let img = r.render(&ctx, &mesh).unwrap();
-        let (d, _) = lacelab_render::compare_images(&img, &reference, &setup.display);
+        let (d, map) = lacelab_render::compare_images(&img, &reference, &setup.display);
         println!("realtime vs reference: {d:?}");
+        if let Some(out) = args.get(1) {
+            let out = std::path::Path::new(out);
+            std::fs::create_dir_all(out).unwrap();
+            let write = |name: &str, rgba: &[u8]| {
+                lacelab_render::write_png(&out.join(name), 320, 240, rgba).unwrap();
+            };
+            write("realtime.png", &img.to_rgba8(&setup.display));
+            write("reference.png", &reference.to_rgba8(&setup.display));
+            write("difference.png", &map);
+            println!(
+                "wrote realtime.png, reference.png, difference.png into {}",
+                out.display()
+            );
+        }
         return;
     }
     let file = std::fs::File::open(&args[0]).unwrap();
