@@ -524,6 +524,39 @@ impl ShadowMap {
 mod tests {
     use super::*;
 
+    /// The value of `const NAME … = VALUE;` in the realtime shader's source, as written.
+    fn shader_const(name: &str) -> String {
+        let source = crate::gpu::REALTIME_METHOD.shader;
+        let line = source
+            .lines()
+            .find(|l| l.starts_with(&format!("const {name}")))
+            .unwrap_or_else(|| panic!("no const {name} in the shader"));
+        let value = line.split_once('=').expect("a value").1;
+        value.trim().trim_end_matches(';').to_string()
+    }
+
+    #[test]
+    fn the_shader_uses_the_slices_and_pyramid_written_here() {
+        let edges = shader_const("SLICE_EDGES");
+        let inner = edges
+            .strip_prefix("vec3<f32>(")
+            .and_then(|s| s.strip_suffix(')'))
+            .expect("vec3<f32>(…)");
+        let parsed: Vec<f64> = inner
+            .split(',')
+            .map(|s| s.trim().parse().expect("a number"))
+            .collect();
+        assert_eq!(parsed, SLICE_EDGES_M);
+        assert_eq!(
+            shader_const("PYRAMID_SIDE: u32"),
+            format!("{PYRAMID_SIDE}u")
+        );
+        assert_eq!(
+            shader_const("PYRAMID_LEVELS: u32"),
+            format!("{PYRAMID_LEVELS}u")
+        );
+    }
+
     fn apply(row: [f32; 4], p: DVec3) -> f64 {
         f64::from(row[0]) * p.x
             + f64::from(row[1]) * p.y

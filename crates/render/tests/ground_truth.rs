@@ -4,48 +4,15 @@
 //! within 0.5 %, the realtime path within 2 %; and the realtime frame is compared with the
 //! accurate one on the bundled scene.
 
+mod common;
+
+use common::{fabric, fabric_with_direct, gpu};
 use glam::DVec3;
-use lacelab_btdf::{
-    BrdfParams, DirectModel, GapModel, MicrofacetDistribution, WovenBtdfParams, WovenModel,
-};
 use lacelab_render::{
-    AccurateSettings, Camera, CameraPreset, CurtainMesh, Display, FabricLook, GpuContext,
-    LacePattern, LightPreset, Lighting, LinearImage, Motif, PrefilterSettings, RealtimeRenderer,
-    RealtimeSettings, Room, SceneSetup, ToneMap, compare_images, render_accurate, require_adapter,
+    AccurateSettings, Camera, CameraPreset, CurtainMesh, Display, FabricLook, LacePattern,
+    LightPreset, Lighting, LinearImage, Motif, PrefilterSettings, RealtimeRenderer,
+    RealtimeSettings, Room, SceneSetup, ToneMap, compare_images, render_accurate,
 };
-
-fn fabric(g_spec: f64) -> (WovenModel, BrdfParams) {
-    (
-        WovenModel::baseline(WovenBtdfParams {
-            gap_transmittance: 0.057,
-            k_d: 0.45,
-            k_s: 0.30,
-            tau: 0.8,
-            rho: 0.70,
-            g_diff: 0.25,
-            g_spec,
-        }),
-        BrdfParams {
-            diffuse_reflectance: 0.38,
-            specular_rate: 0.05,
-            roughness: 0.35,
-            distribution: MicrofacetDistribution::Ggx,
-        },
-    )
-}
-
-/// The same fabric fitted with a direct (see-through) term: less uniform gap light, occluded
-/// gaps, and T_dir = 0.14 at normal incidence that the holes carry.
-fn fabric_with_direct(g_spec: f64) -> (WovenModel, BrdfParams) {
-    let (mut btdf, brdf) = fabric(g_spec);
-    btdf.params.gap_transmittance = 0.012;
-    btdf.gap = GapModel::Occluded { aspect: 0.2 };
-    btdf.direct = DirectModel::Holes {
-        openness: 0.14,
-        aspect: 0.6,
-    };
-    (btdf, brdf)
-}
 
 /// A camera 3 m in front of a 1 m patch, looking at it along `view_deg` from the normal.
 fn patch_setup(look: FabricLook, view_deg: f64, l: f64) -> (SceneSetup, CurtainMesh) {
@@ -184,23 +151,6 @@ fn accurate_frames_do_not_depend_on_the_thread_count() {
     let a = one.install(|| render_accurate(&setup, &mesh, &settings, 5));
     let b = three.install(|| render_accurate(&setup, &mesh, &settings, 5));
     assert_eq!(a, b);
-}
-
-/// The GPU context, or `None` with a message (a skipped test says why) when the machine has no adapter and CI did not
-/// ask for one.
-#[allow(clippy::print_stderr)]
-fn gpu() -> Option<GpuContext> {
-    match GpuContext::new() {
-        Ok(Some(ctx)) => Some(ctx),
-        Ok(None) if !require_adapter() => {
-            eprintln!(
-                "skipped: no GPU adapter on this machine (set LACELAB_REQUIRE_ADAPTER=1 to make this a failure)"
-            );
-            None
-        }
-        Ok(None) => panic!("LACELAB_REQUIRE_ADAPTER=1 but wgpu found no adapter"),
-        Err(e) => panic!("GPU device failed: {e}"),
-    }
 }
 
 #[test]

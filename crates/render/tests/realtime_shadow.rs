@@ -8,41 +8,17 @@
 
 #![allow(clippy::print_stdout)]
 
+mod common;
+
+use common::{fabric, gpu};
 use glam::DVec3;
-use lacelab_btdf::{BrdfParams, MicrofacetDistribution, WovenBtdfParams, WovenModel};
 use lacelab_render::{
-    AccurateSettings, Camera, CurtainMesh, Display, FabricLook, GpuContext, LacePattern,
-    LightPreset, Lighting, LinearImage, Motif, RealtimeRenderer, RealtimeSettings, Room,
-    SceneSetup, render_accurate, require_adapter,
+    AccurateSettings, Camera, CurtainMesh, Display, FabricLook, LacePattern, LightPreset, Lighting,
+    LinearImage, Motif, RealtimeRenderer, RealtimeSettings, Room, SceneSetup, render_accurate,
 };
 
-fn gpu() -> Option<GpuContext> {
-    match GpuContext::new().expect("adapter probe") {
-        Some(ctx) => Some(ctx),
-        None if require_adapter() => panic!("LACELAB_REQUIRE_ADAPTER=1 but no adapter"),
-        None => {
-            println!("skipped: no GPU adapter (software Vulkan: Mesa lavapipe)");
-            None
-        }
-    }
-}
-
 fn look() -> FabricLook {
-    let btdf = WovenModel::baseline(WovenBtdfParams {
-        gap_transmittance: 0.057,
-        k_d: 0.45,
-        k_s: 0.30,
-        tau: 0.8,
-        rho: 0.70,
-        g_diff: 0.25,
-        g_spec: 0.85,
-    });
-    let brdf = BrdfParams {
-        diffuse_reflectance: 0.38,
-        specular_rate: 0.05,
-        roughness: 0.35,
-        distribution: MicrofacetDistribution::Ggx,
-    };
+    let (btdf, brdf) = fabric(0.85);
     let pattern = LacePattern::procedural(Motif::Floral, 0.3, 0.06).expect("pattern");
     FabricLook::new(btdf, brdf, pattern).expect("look")
 }

@@ -6,40 +6,20 @@
 
 #![allow(clippy::print_stdout)]
 
+mod common;
+
 use glam::DVec3;
-use lacelab_btdf::{
-    BrdfParams, DirectModel, GapModel, MicrofacetDistribution, WovenBtdfParams, WovenModel,
-};
 use lacelab_render::{
     AccurateSettings, Camera, CurtainMesh, Display, FabricLook, FloorSun, LacePattern, Lighting,
     Motif, PATTERN_TEXELS, Room, SceneSetup, SkyMap, Sun, ToneMap,
 };
 
-fn fabric(direct: bool) -> (WovenModel, BrdfParams) {
-    let mut btdf = WovenModel::baseline(WovenBtdfParams {
-        gap_transmittance: 0.057,
-        k_d: 0.45,
-        k_s: 0.30,
-        tau: 0.8,
-        rho: 0.70,
-        g_diff: 0.25,
-        g_spec: 0.85,
-    });
+fn fabric(direct: bool) -> (lacelab_btdf::WovenModel, lacelab_btdf::BrdfParams) {
     if direct {
-        btdf.params.gap_transmittance = 0.012;
-        btdf.gap = GapModel::Occluded { aspect: 0.2 };
-        btdf.direct = DirectModel::Holes {
-            openness: 0.14,
-            aspect: 0.6,
-        };
+        common::fabric_with_direct(0.85)
+    } else {
+        common::fabric(0.85)
     }
-    let brdf = BrdfParams {
-        diffuse_reflectance: 0.38,
-        specular_rate: 0.05,
-        roughness: 0.35,
-        distribution: MicrofacetDistribution::Ggx,
-    };
-    (btdf, brdf)
 }
 
 /// Tile side, m; the patch is two tiles a side so that it holds whole tiles.
