@@ -473,18 +473,7 @@ mod tests {
             let l = look(g_spec);
             for mu in [1.0f64, 0.7, 0.3] {
                 let wi = DVec3::new((1.0 - mu * mu).sqrt(), 0.0, mu);
-                let (n_t, n_p) = (2000, 400);
-                let mut sum = 0.0;
-                for i in 0..n_t {
-                    let c = (i as f64 + 0.5) / n_t as f64;
-                    let s = (1.0 - c * c).sqrt();
-                    for j in 0..n_p {
-                        let phi = 2.0 * PI * (j as f64 + 0.5) / n_p as f64;
-                        let wo = DVec3::new(s * phi.cos(), s * phi.sin(), -c);
-                        sum += l.yarn_btdf(wi, wo) * c;
-                    }
-                }
-                let brute = sum / n_t as f64 * (2.0 * PI / n_p as f64);
+                let brute = crate::look::yarn_transmittance_brute_force(&l, wi, 2000, 400);
                 let q = yarn_transmittance_from(&l, mu);
                 assert!(
                     (q / brute - 1.0).abs() < 3e-3,
