@@ -473,7 +473,8 @@ mod tests {
             let l = look(g_spec);
             for mu in [1.0f64, 0.7, 0.3] {
                 let wi = DVec3::new((1.0 - mu * mu).sqrt(), 0.0, mu);
-                let brute = crate::look::yarn_transmittance_brute_force(&l, wi, 2000, 400);
+                let brute =
+                    crate::look::back_hemisphere_integral(2000, 400, |wo| l.yarn_btdf(wi, wo));
                 let q = yarn_transmittance_from(&l, mu);
                 assert!(
                     (q / brute - 1.0).abs() < 3e-3,

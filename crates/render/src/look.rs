@@ -183,24 +183,19 @@ impl FabricLook {
     }
 }
 
-/// ∫ f_y(wi, wo)|cosθo| dωo over the back hemisphere for light from `wi`, by the midpoint rule
-/// on an `n_t` × `n_p` grid in (cos θo, φo): the brute-force reference of the tests (a narrow
-/// lobe needs a finer grid, its rings near the pole).
+/// ∫ f(w)|cosθ| dω over the back hemisphere (z < 0) by the midpoint rule on an `n_t` × `n_p`
+/// grid in (|cos θ|, φ): the brute-force reference of the tests for the yarn's transmitted
+/// fractions, either direction held fixed (a narrow lobe needs a finer grid, its rings near the
+/// pole).
 #[cfg(test)]
-pub(crate) fn yarn_transmittance_brute_force(
-    look: &FabricLook,
-    wi: DVec3,
-    n_t: usize,
-    n_p: usize,
-) -> f64 {
+pub(crate) fn back_hemisphere_integral(n_t: usize, n_p: usize, f: impl Fn(DVec3) -> f64) -> f64 {
     let mut sum = 0.0;
     for i in 0..n_t {
         let mu = (i as f64 + 0.5) / n_t as f64;
         let s = (1.0 - mu * mu).sqrt();
         for j in 0..n_p {
             let phi = 2.0 * PI * (j as f64 + 0.5) / n_p as f64;
-            let wo = DVec3::new(s * phi.cos(), s * phi.sin(), -mu);
-            sum += look.yarn_btdf(wi, wo) * mu;
+            sum += f(DVec3::new(s * phi.cos(), s * phi.sin(), -mu)) * mu;
         }
     }
     sum * (1.0 / n_t as f64) * (2.0 * PI / n_p as f64)
@@ -234,18 +229,7 @@ mod tests {
 
     /// ∫ f_y(wi, wo)|cosθi| dωi over the back hemisphere by brute-force midpoint quadrature.
     fn yarn_transmittance(look: &FabricLook, wo: DVec3) -> f64 {
-        let (n_t, n_p) = (800, 200);
-        let mut sum = 0.0;
-        for i in 0..n_t {
-            let mu = (i as f64 + 0.5) / n_t as f64;
-            let s = (1.0 - mu * mu).sqrt();
-            for j in 0..n_p {
-                let phi = 2.0 * PI * (j as f64 + 0.5) / n_p as f64;
-                let wi = DVec3::new(s * phi.cos(), s * phi.sin(), -mu);
-                sum += look.yarn_btdf(wi, wo) * mu;
-            }
-        }
-        sum * (1.0 / n_t as f64) * (2.0 * PI / n_p as f64)
+        back_hemisphere_integral(800, 200, |wi| look.yarn_btdf(wi, wo))
     }
 
     #[test]
@@ -273,7 +257,7 @@ mod tests {
 
     /// ∫ f_y(wi, wo)|cosθo| dωo over the back hemisphere for light from `wi`.
     fn yarn_transmittance_from(look: &FabricLook, wi: DVec3) -> f64 {
-        super::yarn_transmittance_brute_force(look, wi, 800, 200)
+        back_hemisphere_integral(800, 200, |wo| look.yarn_btdf(wi, wo))
     }
 
     /// Optics with a fitted direct term beside the scattered part (occluded gaps too).
