@@ -729,44 +729,21 @@ impl RealtimeRenderer {
             count: settings.msaa,
             ..Default::default()
         };
-        let background = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("background"),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs_background"),
-                compilation_options: compilation_options.clone(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: None,
-            multisample,
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs_background"),
-                compilation_options: compilation_options.clone(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: TARGET_FORMAT,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
-        // The floor's sunlight, added over the room where the camera sees the floor (in the room,
-        // above the floor).
-        let sees_floor =
-            room.is_some_and(|r| cam.position.y > r.floor_y_m && cam.position.z > r.wall_z_m);
-        let floor = (sun.is_some() && sees_floor).then(|| {
+        // The frame's render pipelines: triangles, unculled and without depth, into one target.
+        let pipeline = |label: &str,
+                        layout: &wgpu::PipelineLayout,
+                        (vertex, buffers): (&str, &[Option<wgpu::VertexBufferLayout<'_>>]),
+                        fragment: &str,
+                        multisample: wgpu::MultisampleState,
+                        blend: Option<wgpu::BlendState>| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some("floor sun"),
-                layout: Some(&pipeline_layout),
+                label: Some(label),
+                layout: Some(layout),
                 vertex: wgpu::VertexState {
                     module: &shader,
-                    entry_point: Some("vs_floor"),
+                    entry_point: Some(vertex),
                     compilation_options: compilation_options.clone(),
-                    buffers: &[],
+                    buffers,
                 },
                 primitive: wgpu::PrimitiveState {
                     cull_mode: None,
@@ -776,68 +753,69 @@ impl RealtimeRenderer {
                 multisample,
                 fragment: Some(wgpu::FragmentState {
                     module: &shader,
-                    entry_point: Some("fs_floor_sun"),
+                    entry_point: Some(fragment),
                     compilation_options: compilation_options.clone(),
                     targets: &[Some(wgpu::ColorTargetState {
                         format: TARGET_FORMAT,
-                        blend: Some(wgpu::BlendState {
-                            color: wgpu::BlendComponent {
-                                src_factor: wgpu::BlendFactor::One,
-                                dst_factor: wgpu::BlendFactor::One,
-                                operation: wgpu::BlendOperation::Add,
-                            },
-                            alpha: wgpu::BlendComponent {
-                                src_factor: wgpu::BlendFactor::Zero,
-                                dst_factor: wgpu::BlendFactor::One,
-                                operation: wgpu::BlendOperation::Add,
-                            },
-                        }),
+                        blend,
                         write_mask: wgpu::ColorWrites::ALL,
                     })],
                 }),
                 multiview_mask: None,
                 cache: None,
             })
-        });
-        let room_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("room"),
-            layout: Some(
-                &device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                    label: Some("room"),
-                    bind_group_layouts: &[Some(&layout)],
-                    immediate_size: 0,
+        };
+        let background = pipeline(
+            "background",
+            &pipeline_layout,
+            ("vs_background", &[]),
+            "fs_background",
+            multisample,
+            None,
+        );
+        // The floor's sunlight, added over the room where the camera sees the floor (in the room,
+        // above the floor).
+        let sees_floor =
+            room.is_some_and(|r| cam.position.y > r.floor_y_m && cam.position.z > r.wall_z_m);
+        let floor = (sun.is_some() && sees_floor).then(|| {
+            pipeline(
+                "floor sun",
+                &pipeline_layout,
+                ("vs_floor", &[]),
+                "fs_floor_sun",
+                multisample,
+                Some(wgpu::BlendState {
+                    color: wgpu::BlendComponent {
+                        src_factor: wgpu::BlendFactor::One,
+                        dst_factor: wgpu::BlendFactor::One,
+                        operation: wgpu::BlendOperation::Add,
+                    },
+                    alpha: wgpu::BlendComponent {
+                        src_factor: wgpu::BlendFactor::Zero,
+                        dst_factor: wgpu::BlendFactor::One,
+                        operation: wgpu::BlendOperation::Add,
+                    },
                 }),
-            ),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs_background"),
-                compilation_options: compilation_options.clone(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: None,
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs_room"),
-                compilation_options: compilation_options.clone(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: TARGET_FORMAT,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
+            )
         });
-        let curtain = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("curtain"),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs_curtain"),
-                compilation_options: compilation_options.clone(),
-                buffers: &[
+        let room_pipeline = pipeline(
+            "room",
+            &device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("room"),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            }),
+            ("vs_background", &[]),
+            "fs_room",
+            wgpu::MultisampleState::default(),
+            None,
+        );
+        let curtain = pipeline(
+            "curtain",
+            &pipeline_layout,
+            (
+                "vs_curtain",
+                &[
                     Some(curtain_vertices),
                     Some(wgpu::VertexBufferLayout {
                         array_stride: LOBE_BYTES_PER_VERTEX,
@@ -845,33 +823,18 @@ impl RealtimeRenderer {
                         attributes: &wgpu::vertex_attr_array![3 => Float32x4, 4 => Float32x4, 5 => Float32x4],
                     }),
                 ],
-            },
-            primitive: wgpu::PrimitiveState {
-                cull_mode: None,
-                ..Default::default()
-            },
-            depth_stencil: None,
+            ),
+            "fs_curtain",
             multisample,
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs_curtain"),
-                compilation_options: compilation_options.clone(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: TARGET_FORMAT,
-                    blend: Some(wgpu::BlendState {
-                        color: wgpu::BlendComponent {
-                            src_factor: wgpu::BlendFactor::One,
-                            dst_factor: wgpu::BlendFactor::SrcAlpha,
-                            operation: wgpu::BlendOperation::Add,
-                        },
-                        alpha: wgpu::BlendComponent::OVER,
-                    }),
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
+            Some(wgpu::BlendState {
+                color: wgpu::BlendComponent {
+                    src_factor: wgpu::BlendFactor::One,
+                    dst_factor: wgpu::BlendFactor::SrcAlpha,
+                    operation: wgpu::BlendOperation::Add,
+                },
+                alpha: wgpu::BlendComponent::OVER,
             }),
-            multiview_mask: None,
-            cache: None,
-        });
+        );
 
         let storage_entry = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
             binding,
